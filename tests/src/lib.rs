@@ -1,0 +1,2 @@
+//! Shared helpers for the vcan integration tests.
+#![deny(missing_docs)]
