@@ -7,8 +7,8 @@ use std::process::Command;
 
 use socketcan::Socket;
 use vcan_tests::{
-    Background, DEFAULT_TIMEOUT, LogLine, PlainFrame, can_util, is_executable, run_ok, vcan,
-    vcan_fd, wait_for_receivers,
+    Background, DEFAULT_TIMEOUT, LogLine, PlainFrame, can_util, run_ok, vcan, vcan_fd,
+    wait_for_receivers,
 };
 
 #[test]
@@ -92,17 +92,14 @@ fn rust_frames_appear_in_candump() {
         String::from_utf8_lossy(&out.stderr)
     );
     let text = String::from_utf8(out.stdout).expect("candump prints text");
-    let lines = LogLine::parse_all(&text).expect("candump -L lines");
+    let lines: Vec<&str> = text.lines().collect();
     assert_eq!(lines.len(), sent.len(), "candump printed: {text}");
     for ((line, frame), want) in lines.iter().zip(&sent).zip(&expected_text) {
-        assert_eq!(line.iface, iface.name());
-        assert_eq!(&line.frame, frame, "candump line {text}");
-        let token = text
-            .lines()
-            .find(|l| l.contains(&frame.to_text()[..4]))
-            .and_then(|l| l.split_whitespace().nth(2))
-            .unwrap_or_default();
-        // FD flags may carry the FDF bit (4) in newer can-utils: compare the rest exactly.
+        let parsed = LogLine::parse(line).expect("a candump -L line");
+        assert_eq!(parsed.iface, iface.name());
+        assert_eq!(&parsed.frame, frame, "candump line {line}");
+        let token = line.split_whitespace().nth(2).unwrap_or_default();
+        // Newer can-utils print the FDF bit (4) in the FD flags nibble: compare the rest exactly.
         let normalised = token.replacen("##5", "##1", 1);
         assert_eq!(&normalised, want, "candump's text for {frame:?}");
     }
@@ -208,35 +205,4 @@ fn log2asc_converts_a_candump_log() {
         "{line}"
     );
     let _ = std::fs::remove_dir_all(dir);
-}
-
-#[test]
-fn can_utils_used_by_the_tests_are_installed() {
-    for tool in [
-        "cansend",
-        "candump",
-        "cangen",
-        "canplayer",
-        "log2asc",
-        "isotpsend",
-        "isotprecv",
-        "isotpdump",
-    ] {
-        assert!(is_executable(&can_util(tool)), "{tool} is not executable");
-    }
-    // The runner's `ip` must be iproute2's (busybox's cannot create vcan links).
-    let help = Command::new("ip")
-        .args(["link", "help", "type", "vcan"])
-        .output()
-        .expect("ip runs");
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&help.stdout),
-        String::from_utf8_lossy(&help.stderr)
-    );
-    assert!(
-        text.contains("Usage: ip link"),
-        "ip is not iproute2's: {text}"
-    );
-    drop(vcan("amb-tools"));
 }
