@@ -1,0 +1,343 @@
+//! The loop: measurement codes in, amplifier reference out, once per 100 µs.
+//!
+//! Per step: convert codes to SI, supervise, run both observers (always: they stay warm for a
+//! mode switch), form the compensation of the active law, run the PID with saturation and
+//! anti-windup, check the result. `O(1)`, no allocation, no fallible path.
+//!
+//! **Bumpless changes.** The compensation of the active law is `c = wa d1 + wb d2` with weights
+//! `(0, 0)` in PID, `(0, 1)` in DOB and `(g_ob, 1 - g_ob)` in CDOB. When the weights change (mode
+//! switch, new `g_ob`, fault fallback, clearing faults) the PID integrator is shifted by the
+//! change of `c` computed on the *current* estimates, so `u_pid - c` is continuous at the switch;
+//! the new law then acts on what follows. In steady state under a constant disturbance this is
+//! exactly the new law's own steady state (the integrator had been holding what the observer now
+//! supplies). New PID gains are bumpless the same way: the integrator absorbs the difference
+//! between the old and new law's output at the first step (a `z_ref` change is not absorbed:
+//! the step in the error is what the law demands). New observer time constants keep the DF1
+//! histories and settle with the new filter's transient.
+//!
+//! **Atomic parameter changes.** [`Controller::apply`] validates and builds every coefficient
+//! first and only then swaps them in; with `&mut self` no step can observe a half-applied set.
+//! On an interrupt-driven target wrap the controller in a critical-section mutex.
+
+use crate::dob::{Estimates, ObserverCoeffs, ObserverState};
+use crate::faults::{self, Faults};
+use crate::filter::SAMPLE_PERIOD;
+use crate::nominal::NominalModel;
+use crate::params::{Field, Mode, ParamError, Params};
+use crate::pid::{PidCoeffs, PidState};
+use crate::units::{self, AdcCode};
+
+#[cfg(test)]
+mod tests;
+
+/// One synchronous sample of the two ADC channels (step 1 of the paper's procedure).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Measurement {
+    /// Displacement sensor code.
+    pub z_code: AdcCode,
+    /// Current sensor code.
+    pub i_code: AdcCode,
+}
+
+impl Measurement {
+    /// The codes for a displacement [m] and current [A] (what the plant simulator produces).
+    pub fn from_si(z: f32, i: f32) -> Self {
+        Self {
+            z_code: units::code_from_displacement(z),
+            i_code: units::code_from_current(i),
+        }
+    }
+}
+
+/// The amplifier reference computed at step `k`; the plant applies it from `k+1`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Command {
+    /// Amplifier reference, volts, within `±current_limit / k_wz`.
+    pub u_volts: f32,
+}
+
+/// The signals of the last step, SI, for telemetry.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Sample {
+    /// Steps since construction (wraps).
+    pub counter: u32,
+    /// Displacement, m.
+    pub z: f32,
+    /// Coil current, A.
+    pub i: f32,
+    /// Command, V.
+    pub u: f32,
+    /// PID output before compensation, V.
+    pub u_pid: f32,
+    /// DOB A estimate, V at the amplifier input.
+    pub d1: f32,
+    /// DOB B estimate, V at the amplifier input.
+    pub d2: f32,
+    /// Fused estimate of the requested law (eq. 8; `d2` in DOB mode), V.
+    pub d_hat: f32,
+    /// Compensation actually subtracted this step, V (0 in PID or in fallback).
+    pub comp: f32,
+    /// Law actually in force (PID while a fault fallback is latched).
+    pub mode: Mode,
+    /// Latched faults.
+    pub faults: Faults,
+}
+
+/// Everything built from a [`Params`]: swapped as one value.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Coefficients {
+    pid: PidCoeffs,
+    obs: ObserverCoeffs,
+    u_max: f32,
+}
+
+impl Coefficients {
+    fn build(p: &Params, model: &NominalModel) -> Result<Self, ParamError> {
+        p.validate()?;
+        let t = SAMPLE_PERIOD;
+        let pid = PidCoeffs::new(p.kp.into(), p.ki.into(), p.kd.into(), p.kf.into(), t).map_err(
+            |source| ParamError::Unrealisable {
+                field: Field::Kf,
+                source,
+            },
+        )?;
+        let obs =
+            ObserverCoeffs::new(model, p.tau_a.into(), p.tau_b.into(), t).map_err(|source| {
+                ParamError::Unrealisable {
+                    field: Field::TauA,
+                    source,
+                }
+            })?;
+        Ok(Self {
+            pid,
+            obs,
+            u_max: (f64::from(p.current_limit) / model.k_wz) as f32,
+        })
+    }
+}
+
+/// The axial bearing controller: coefficients, state, parameters and supervision.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    params: Params,
+    model: NominalModel,
+    coeffs: Coefficients,
+    /// PID coefficients replaced by the last `apply`, used once for a bumpless retune.
+    retuned_from: Option<PidCoeffs>,
+    pid: PidState,
+    obs: ObserverState,
+    /// The command computed at the previous step: what the plant applies now.
+    u_prev: f32,
+    /// Compensation weights `(wa, wb)` used at the previous step.
+    weights: (f32, f32),
+    faults: Faults,
+    /// Latched drop to PID.
+    fallback: bool,
+    invalid_run: u32,
+    saturated_run: u32,
+    sample: Sample,
+}
+
+impl Controller {
+    /// A controller for the centre nominal model ([`NominalModel::centre`]), at rest.
+    pub fn new(params: &Params) -> Result<Self, ParamError> {
+        Self::with_model(params, &NominalModel::centre())
+    }
+
+    /// A controller whose observers invert `model` (robustness studies).
+    pub fn with_model(params: &Params, model: &NominalModel) -> Result<Self, ParamError> {
+        let coeffs = Coefficients::build(params, model)?;
+        Ok(Self {
+            params: *params,
+            model: *model,
+            coeffs,
+            retuned_from: None,
+            pid: PidState::ZERO,
+            obs: ObserverState::ZERO,
+            u_prev: 0.0,
+            weights: (0.0, 0.0),
+            faults: Faults::empty(),
+            fallback: false,
+            invalid_run: 0,
+            saturated_run: 0,
+            sample: Sample {
+                mode: params.mode,
+                ..Sample::default()
+            },
+        })
+    }
+
+    /// Validates `params`, builds every coefficient, then swaps them in for the next step.
+    /// On `Err` nothing changes.
+    pub fn apply(&mut self, params: &Params) -> Result<(), ParamError> {
+        let coeffs = Coefficients::build(params, &self.model)?;
+        if coeffs.pid != self.coeffs.pid {
+            self.retuned_from = Some(self.retuned_from.unwrap_or(self.coeffs.pid));
+        }
+        self.coeffs = coeffs;
+        self.params = *params;
+        Ok(())
+    }
+
+    /// The parameters in force.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The nominal model the observers invert.
+    pub fn model(&self) -> &NominalModel {
+        &self.model
+    }
+
+    /// The signals of the last step.
+    pub fn sample(&self) -> &Sample {
+        &self.sample
+    }
+
+    /// Latched faults.
+    pub fn faults(&self) -> Faults {
+        self.faults
+    }
+
+    /// Clears the latched faults and the drop to PID; the requested mode resumes bumplessly.
+    pub fn clear_faults(&mut self) {
+        self.faults = Faults::empty();
+        self.fallback = false;
+        self.saturated_run = 0;
+    }
+
+    /// The command limit, volts (`current_limit / k_wz`).
+    pub fn command_limit(&self) -> f32 {
+        self.coeffs.u_max
+    }
+
+    /// The law in force: the requested mode, or PID during a fault fallback.
+    pub fn active_mode(&self) -> Mode {
+        if self.fallback {
+            Mode::Pid
+        } else {
+            self.params.mode
+        }
+    }
+
+    fn weights_for(&self, mode: Mode) -> (f32, f32) {
+        match mode {
+            Mode::Pid => (0.0, 0.0),
+            Mode::Dob => (0.0, 1.0),
+            Mode::Cdob if self.faults.contains(Faults::CURRENT_SENSOR) => (0.0, 1.0),
+            Mode::Cdob => (self.params.g_ob, 1.0 - self.params.g_ob),
+        }
+    }
+
+    fn reset_states(&mut self) {
+        self.pid = PidState::ZERO;
+        self.obs = ObserverState::ZERO;
+        self.retuned_from = None;
+    }
+
+    fn trip(&mut self, f: Faults) {
+        self.faults.insert(f);
+        self.fallback = true;
+    }
+
+    /// One control step. `O(1)`, no allocation, never fails or panics.
+    pub fn step(&mut self, m: Measurement) -> Command {
+        let z = units::displacement_from_code(m.z_code);
+        let i = units::current_from_code(m.i_code);
+        if m.i_code.is_rail() || libm::fabsf(i) > faults::CURRENT_TRIP_A {
+            self.faults.insert(Faults::CURRENT_SENSOR);
+        }
+        if !units::displacement_code_valid(m.z_code, faults::SENSOR_MARGIN_V) {
+            return self.invalid_displacement(z, i);
+        }
+        self.invalid_run = 0;
+        if libm::fabsf(z) >= faults::CLEARANCE_TRIP_M {
+            self.trip(Faults::CLEARANCE);
+            self.reset_states();
+        }
+
+        let c = self.coeffs;
+        let est = c.obs.step(&mut self.obs, i, z, self.u_prev);
+        let e = self.params.z_ref - z;
+        self.bumpless(&est, e, z);
+        let (wa, wb) = self.weights;
+        let comp = wa * est.d1 + wb * est.d2;
+        let out = c.pid.step(&mut self.pid, e, z, comp, c.u_max);
+
+        let mut u = out.u;
+        if !(out.u_pid.is_finite() && est.d1.is_finite() && est.d2.is_finite()) {
+            self.trip(Faults::NON_FINITE);
+            self.reset_states();
+            u = self.u_prev;
+        }
+        self.supervise_saturation(out.saturated);
+        self.finish(z, i, u, out.u_pid, est, comp)
+    }
+
+    /// Shifts the integrator so a change of law or gains does not jump the command.
+    fn bumpless(&mut self, est: &Estimates, e: f32, z: f32) {
+        let w = self.weights_for(self.active_mode());
+        if w != self.weights {
+            let (oa, ob) = self.weights;
+            let delta = (w.0 - oa) * est.d1 + (w.1 - ob) * est.d2;
+            self.pid.shift_integrator(delta);
+            self.weights = w;
+        }
+        if let Some(old) = self.retuned_from.take() {
+            let delta = old.peek(&self.pid, e, z) - self.coeffs.pid.peek(&self.pid, e, z);
+            if delta.is_finite() {
+                self.pid.shift_integrator(delta);
+            }
+        }
+    }
+
+    fn supervise_saturation(&mut self, saturated: bool) {
+        self.saturated_run = if saturated {
+            self.saturated_run.saturating_add(1)
+        } else {
+            0
+        };
+        if self.saturated_run >= faults::SATURATION_TRIP_SAMPLES
+            && !self.faults.contains(Faults::SATURATION)
+        {
+            self.trip(Faults::SATURATION);
+            self.obs = ObserverState::ZERO;
+        }
+    }
+
+    /// Displacement reading unusable: hold, then command zero; reset so recovery starts clean.
+    fn invalid_displacement(&mut self, z: f32, i: f32) -> Command {
+        self.trip(Faults::SENSOR_RANGE);
+        self.invalid_run = self.invalid_run.saturating_add(1);
+        let u = if self.invalid_run <= faults::SENSOR_HOLD_SAMPLES {
+            self.u_prev
+        } else {
+            self.reset_states();
+            0.0
+        };
+        self.finish(z, i, u, 0.0, Estimates::default(), 0.0)
+    }
+
+    fn finish(&mut self, z: f32, i: f32, u: f32, u_pid: f32, est: Estimates, comp: f32) -> Command {
+        self.u_prev = u;
+        let g = if self.params.mode == Mode::Dob {
+            0.0
+        } else {
+            self.params.g_ob
+        };
+        self.sample = Sample {
+            counter: self.sample.counter.wrapping_add(1),
+            z,
+            i,
+            u,
+            u_pid,
+            d1: est.d1,
+            d2: est.d2,
+            d_hat: est.fuse(g),
+            comp,
+            mode: self.active_mode(),
+            faults: self.faults,
+        };
+        Command { u_volts: u }
+    }
+}
