@@ -269,6 +269,34 @@ pub fn tracking(law: &Law, plant: &DiscretePlant, inj: Injection, freq_hz: f64) 
     (t.norm(), t.arg().to_degrees())
 }
 
+/// Tracking of the fused estimate `g_ob d1 + (1 - g_ob) d2` while `law` runs (which may be PID,
+/// the observers then only watch): `(amplitude ratio, phase in degrees)` of `d̂ / d`.
+pub fn estimate_tracking(
+    law: &Law,
+    plant: &DiscretePlant,
+    inj: Injection,
+    freq_hz: f64,
+    g_ob: f64,
+) -> (f64, f64) {
+    let w = 2.0 * core::f64::consts::PI * freq_hz;
+    let [v, y, i, _] = closed(law, plant, inj, w);
+    let r = responses(law, plant, w);
+    let d1 = r.qai * i - r.qa * v;
+    let d2 = r.qbi * y - r.qb * v;
+    let zz = z_of(w);
+    let d_ref = match inj {
+        Injection::Amplifier => Complex64::new(1.0, 0.0),
+        Injection::RotorForce => {
+            plant.tf(inj, Output::Displacement).eval(zz)
+                / plant
+                    .tf(Injection::Amplifier, Output::Displacement)
+                    .eval(zz)
+        }
+    };
+    let t = (g_ob * d1 + (1.0 - g_ob) * d2) / d_ref;
+    (t.norm(), t.arg().to_degrees())
+}
+
 /// Displacement per unit disturbance (m/V or m/N) at `freq_hz`, in closed loop.
 pub fn disturbance_to_displacement(
     law: &Law,

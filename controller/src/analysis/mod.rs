@@ -12,8 +12,8 @@ mod robust;
 pub mod roots;
 
 pub use loops::{
-    Law, Margins, characteristic, closed_loop_radius, disturbance_to_displacement, is_stable,
-    margins, pid_loop_gain, pid_loop_tf, pid_margins, tracking,
+    Law, Margins, characteristic, closed_loop_radius, disturbance_to_displacement,
+    estimate_tracking, is_stable, margins, pid_loop_gain, pid_loop_tf, pid_margins, tracking,
 };
 pub use plant::{DiscretePlant, Injection, Output};
 pub use robust::{

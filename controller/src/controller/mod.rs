@@ -229,10 +229,13 @@ impl Controller {
         }
     }
 
+    /// Forgets all dynamic state, including the previous law's compensation (so the next
+    /// step does not shift the fresh integrator).
     fn reset_states(&mut self) {
         self.pid = PidState::ZERO;
         self.obs = ObserverState::ZERO;
         self.retuned_from = None;
+        self.weights = (0.0, 0.0);
     }
 
     fn trip(&mut self, f: Faults) {
@@ -264,11 +267,12 @@ impl Controller {
         let comp = wa * est.d1 + wb * est.d2;
         let out = c.pid.step(&mut self.pid, e, z, comp, c.u_max);
 
-        let mut u = out.u;
+        let (mut u, mut est) = (out.u, est);
         if !(out.u_pid.is_finite() && est.d1.is_finite() && est.d2.is_finite()) {
             self.trip(Faults::NON_FINITE);
             self.reset_states();
             u = self.u_prev;
+            est = Estimates::default();
         }
         self.supervise_saturation(out.saturated);
         self.finish(z, i, u, out.u_pid, est, comp)

@@ -4,7 +4,8 @@ use super::*;
 use crate::nominal::PhysicalParams;
 
 /// The continuous plant of eq. 1-4 with a disturbance at the amplifier input, integrated by RK4
-/// over each 100 µs sample; the command computed at step k is applied from k+1.
+/// over each 100 µs sample; the command computed at step k is applied from k+1; inelastic
+/// contact with the protective bearing at ±0.3 mm.
 struct Plant {
     p: PhysicalParams,
     x: [f64; 3], // z, z', i
@@ -53,6 +54,14 @@ impl Plant {
             }
         }
         self.pending = f64::from(u);
+        // protective bearing at ±0.3 mm: inelastic contact
+        let gap = 0.3e-3;
+        if self.x[0].abs() >= gap {
+            self.x[0] = self.x[0].clamp(-gap, gap);
+            if self.x[0] * self.x[1] > 0.0 {
+                self.x[1] = 0.0;
+            }
+        }
     }
 }
 
@@ -114,4 +123,240 @@ fn every_mode_settles_and_rejects_a_constant_amplifier_disturbance() {
         }
         assert!((s.d_hat - 0.05).abs() < 2e-3, "{mode:?}: d_hat {}", s.d_hat);
     }
+}
+
+/// Runs PID under a constant disturbance to steady state, then switches through the laws. At
+/// each switch the command must equal (within 0.5 mV) what an unswitched twin commands from the
+/// same measurement, and the rotor must not move afterwards.
+#[test]
+fn mode_switches_are_bumpless() {
+    let mut ctl = Controller::new(&with_mode(Mode::Pid)).unwrap();
+    let mut plant = Plant::new(PhysicalParams::CENTRE);
+    run(&mut ctl, &mut plant, 20_000, 0.05);
+    // the observers are warm although unused
+    assert!((ctl.sample().d_hat - 0.05).abs() < 2e-3);
+    for (mode, g) in [
+        (Mode::Cdob, 0.7),
+        (Mode::Dob, 0.7),
+        (Mode::Cdob, 0.3),
+        (Mode::Pid, 0.3),
+        (Mode::Cdob, 1.0),
+    ] {
+        let mut twin = ctl.clone();
+        let mut p = *ctl.params();
+        p.mode = mode;
+        p.g_ob = g;
+        ctl.apply(&p).unwrap();
+        let m = plant.measure();
+        let u = ctl.step(m).u_volts;
+        let u_twin = twin.step(m).u_volts;
+        assert!((u - u_twin).abs() < 5e-4, "{mode:?}: {u_twin} -> {u}");
+        plant.advance(u, 0.05);
+        let (lo, hi) = run(&mut ctl, &mut plant, 2000, 0.05);
+        assert!(hi - lo < 1e-6, "{mode:?}: transient {} m", hi - lo);
+        assert_eq!(ctl.sample().mode, mode);
+    }
+}
+
+/// Without the integrator shift the same switch would jump by the whole estimate: the test
+/// above can fail.
+#[test]
+fn without_bumpless_transfer_the_switch_would_jump() {
+    let mut ctl = Controller::new(&with_mode(Mode::Pid)).unwrap();
+    let mut plant = Plant::new(PhysicalParams::CENTRE);
+    run(&mut ctl, &mut plant, 20_000, 0.05);
+    let mut twin = ctl.clone();
+    let mut p = *ctl.params();
+    p.mode = Mode::Cdob;
+    ctl.apply(&p).unwrap();
+    ctl.weights = ctl.weights_for(Mode::Cdob); // pretend the law had always been CDOB
+    let m = plant.measure();
+    let jump = ctl.step(m).u_volts - twin.step(m).u_volts;
+    assert!((jump + 0.05).abs() < 3e-3, "{jump}");
+}
+
+#[test]
+fn pid_retune_is_bumpless_and_a_refused_set_changes_nothing() {
+    let mut ctl = Controller::new(&with_mode(Mode::Cdob)).unwrap();
+    let mut plant = Plant::new(PhysicalParams::CENTRE);
+    run(&mut ctl, &mut plant, 10_000, 0.05);
+    let snapshot = ctl.clone();
+    // refused: nothing changes, and the next step equals the one the untouched copy takes
+    let mut bad = *ctl.params();
+    bad.kp = 3000.0;
+    bad.tau_b = f32::NAN;
+    assert!(ctl.apply(&bad).is_err());
+    bad.tau_b = 3e-4;
+    bad.g_ob = -0.1;
+    assert!(ctl.apply(&bad).is_err());
+    assert_eq!(ctl.params(), snapshot.params());
+    let m = plant.measure();
+    let mut twin = snapshot.clone();
+    assert_eq!(ctl.step(m), twin.step(m));
+    assert_eq!(ctl.sample(), twin.sample());
+    let u = ctl.sample().u;
+    plant.advance(u, 0.05);
+    // accepted retune: the integrator absorbs the new law's step
+    let mut twin = ctl.clone();
+    let mut p = *ctl.params();
+    p.kp = 2300.0;
+    p.kd = 1.2e-3;
+    ctl.apply(&p).unwrap();
+    let m = plant.measure();
+    let (u, u_twin) = (ctl.step(m).u_volts, twin.step(m).u_volts);
+    assert!((u - u_twin).abs() < 1e-5, "{u_twin} -> {u}");
+    assert_eq!(ctl.params().kp, 2300.0);
+    plant.advance(u, 0.05);
+    let (lo, hi) = run(&mut ctl, &mut plant, 5000, 0.05);
+    assert!(hi - lo < 1e-6);
+}
+
+#[test]
+fn setpoint_offsets_hold_in_every_mode() {
+    for mode in Mode::ALL {
+        for z_ref in [-100e-6, 100e-6] {
+            let p = Params {
+                mode,
+                z_ref,
+                ..Params::default()
+            };
+            let mut ctl = Controller::new(&p).unwrap();
+            let mut plant = Plant::new(PhysicalParams::CENTRE);
+            run(&mut ctl, &mut plant, 10_000, 0.0);
+            assert!(
+                (plant.x[0] - f64::from(z_ref)).abs() < 0.5e-6,
+                "{mode:?} {z_ref}"
+            );
+        }
+    }
+}
+
+#[test]
+fn touchdown_drops_to_pid_resets_and_relevitates() {
+    let mut ctl = Controller::new(&with_mode(Mode::Cdob)).unwrap();
+    let mut plant = Plant::new(PhysicalParams::CENTRE);
+    run(&mut ctl, &mut plant, 5000, 0.0);
+    // rotor lying on the protective bearing
+    plant.x = [0.29e-3, 0.0, 0.0];
+    ctl.step(plant.measure());
+    assert!(ctl.faults().contains(Faults::CLEARANCE));
+    assert_eq!(ctl.sample().mode, Mode::Pid);
+    assert_eq!(ctl.pid.integrator(), 0.0);
+    // it lifts off and recentres in PID, fault still latched
+    run(&mut ctl, &mut plant, 10_000, 0.0);
+    assert!(plant.x[0].abs() < 1e-6, "{}", plant.x[0]);
+    assert_eq!(ctl.sample().mode, Mode::Pid);
+    ctl.clear_faults();
+    let prev = ctl.sample().u;
+    let u = ctl.step(plant.measure()).u_volts;
+    plant.advance(u, 0.0);
+    assert!(ctl.faults().is_empty());
+    assert_eq!(ctl.sample().mode, Mode::Cdob);
+    assert!((u - prev).abs() < 5e-3);
+}
+
+#[test]
+fn invalid_displacement_holds_then_commands_zero() {
+    let mut ctl = Controller::new(&Params::default()).unwrap();
+    let mut plant = Plant::new(PhysicalParams::CENTRE);
+    run(&mut ctl, &mut plant, 3000, 0.05);
+    let held = ctl.sample().u;
+    let broken = Measurement {
+        z_code: AdcCode::saturating(0),
+        i_code: plant.measure().i_code,
+    };
+    for k in 1..=faults::SENSOR_HOLD_SAMPLES {
+        assert_eq!(ctl.step(broken).u_volts, held, "sample {k}");
+    }
+    assert_eq!(ctl.step(broken).u_volts, 0.0);
+    assert!(ctl.faults().contains(Faults::SENSOR_RANGE));
+    // a short glitch is ridden through: sensor back, loop resumes (in PID until cleared)
+    let mut ctl = Controller::new(&Params::default()).unwrap();
+    let mut plant = Plant::new(PhysicalParams::CENTRE);
+    run(&mut ctl, &mut plant, 3000, 0.0);
+    for _ in 0..3 {
+        let u = ctl.step(broken).u_volts;
+        plant.advance(u, 0.0);
+    }
+    run(&mut ctl, &mut plant, 3000, 0.0);
+    assert!(plant.x[0].abs() < 1e-6);
+    assert_eq!(ctl.sample().mode, Mode::Pid);
+}
+
+#[test]
+fn sustained_saturation_trips() {
+    // a disturbance larger than the command limit can hold
+    let mut ctl = Controller::new(&with_mode(Mode::Cdob)).unwrap();
+    let mut plant = Plant::new(PhysicalParams::CENTRE);
+    run(&mut ctl, &mut plant, 1000, 0.0);
+    let mut tripped_at = None;
+    for k in 0..3000 {
+        let u = ctl.step(plant.measure()).u_volts;
+        assert!(u.abs() <= ctl.command_limit());
+        plant.advance(u, 1.0);
+        // keep the rotor off the bearing so only saturation can trip
+        plant.x[0] = plant.x[0].clamp(-0.2e-3, 0.2e-3);
+        if tripped_at.is_none() && ctl.faults().contains(Faults::SATURATION) {
+            tripped_at = Some(k);
+        }
+    }
+    let k = tripped_at.expect("saturation fault");
+    assert!(k >= faults::SATURATION_TRIP_SAMPLES as usize - 1);
+    assert_eq!(ctl.sample().mode, Mode::Pid);
+}
+
+#[test]
+fn current_sensor_fault_degrades_cdob_to_dob() {
+    let mut ctl = Controller::new(&with_mode(Mode::Cdob)).unwrap();
+    let mut plant = Plant::new(PhysicalParams::CENTRE);
+    run(&mut ctl, &mut plant, 3000, 0.0);
+    let m = Measurement {
+        z_code: plant.measure().z_code,
+        i_code: AdcCode::saturating(4095),
+    };
+    let u = ctl.step(m).u_volts;
+    plant.advance(u, 0.0);
+    assert!(ctl.faults().contains(Faults::CURRENT_SENSOR));
+    assert_eq!(ctl.weights, (0.0, 1.0));
+    assert_eq!(ctl.sample().mode, Mode::Cdob);
+}
+
+#[test]
+fn any_code_sequence_is_survived() {
+    // xorshift codes, including rails and wild jumps: never a panic, never a non-finite command
+    let mut ctl = Controller::new(&Params::default()).unwrap();
+    let mut x: u32 = 0x1234_5678;
+    for _ in 0..200_000 {
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        let m = Measurement {
+            z_code: AdcCode::saturating((x & 0xfff) as u16),
+            i_code: AdcCode::saturating(((x >> 12) & 0xfff) as u16),
+        };
+        let u = ctl.step(m).u_volts;
+        assert!(u.is_finite() && u.abs() <= ctl.command_limit());
+    }
+    // and afterwards it levitates again once faults are cleared
+    let mut plant = Plant::new(PhysicalParams::CENTRE);
+    ctl.clear_faults();
+    run(&mut ctl, &mut plant, 10_000, 0.0);
+    assert!(plant.x[0].abs() < 1e-6, "{} {:?}", plant.x[0], ctl.sample());
+}
+
+#[test]
+fn non_finite_state_is_recovered() {
+    let mut ctl = Controller::new(&Params::default()).unwrap();
+    let mut plant = Plant::new(PhysicalParams::CENTRE);
+    run(&mut ctl, &mut plant, 3000, 0.0);
+    let last = ctl.sample().u;
+    // an infinite integrator is clamped by the anti-windup bound; NaN is what can get through
+    ctl.pid.shift_integrator(f32::NAN);
+    let u = ctl.step(plant.measure()).u_volts;
+    assert_eq!(u, last);
+    assert!(ctl.faults().contains(Faults::NON_FINITE));
+    assert!(ctl.pid.is_finite());
+    plant.advance(u, 0.0);
+    run(&mut ctl, &mut plant, 5000, 0.0);
+    assert!(plant.x[0].abs() < 1e-6);
 }
