@@ -129,8 +129,8 @@ impl ObserverCoeffs {
         Ok(Self { a_i, a_u, b_z, b_u })
     }
 
-    /// One step of both observers: measured current `i` [A] and displacement `z` [m], and the
-    /// command the plant is applying now, `u_applied` [V]. Never fails.
+    /// One step of both observers: measured current `i` (A) and displacement `z` (m), and the
+    /// command the plant is applying now, `u_applied` (V). Never fails.
     #[inline]
     pub fn step(&self, s: &mut ObserverState, i: f32, z: f32, u_applied: f32) -> Estimates {
         let d1 = self.a_i.process(&mut s.a_i, i) - self.a_u.process(&mut s.a_u, u_applied);

@@ -2,7 +2,7 @@
 //!
 //! `C(s) = kp (1 + 1/(ki s) + kd s / (kf s + 1))`: `ki` is the integral time, `kd` the derivative
 //! time, `kf` the derivative filter time constant (expanding this gives eq. 5's printed ratio).
-//! Error `e = z_ref - z` [m], output volts at the amplifier reference.
+//! Error `e = z_ref - z` (m), output volts at the amplifier reference.
 //!
 //! Discretisation (Tustin, not prewarped: the design in `analysis` is done on this discrete law,
 //! so the stated margins are the implemented ones):

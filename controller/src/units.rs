@@ -2,9 +2,9 @@
 //!
 //! The unit chain (see `docs/architecture.md`):
 //! ```text
-//! z [m] --eddy-current sensor--> V_z [V] --12-bit ADC, 3 V--> z_code [LSB] --controller--> z [m]
-//! i [A] --current sensor-------> V_i [V] --12-bit ADC, 3 V--> i_code [LSB] --controller--> i [A]
-//! controller --> u [V] (amplifier reference) --amplifier--> i [A] --bearing--> F [N] --rotor--> z
+//! z (m) --eddy-current sensor--> V_z (V) --12-bit ADC, 3 V--> z_code [LSB] --controller--> z (m)
+//! i (A) --current sensor-------> V_i (V) --12-bit ADC, 3 V--> i_code [LSB] --controller--> i (A)
+//! controller --> u (V) (amplifier reference) --amplifier--> i (A) --bearing--> F (N) --rotor--> z
 //! ```
 //! The plant simulator uses the same functions in the other direction (SI to code), so both
 //! sides quantise identically.
@@ -93,22 +93,22 @@ impl AdcCode {
     }
 }
 
-/// Displacement sensor voltage for a displacement `z` [m] (the sensor's linear law).
+/// Displacement sensor voltage for a displacement `z` (m) (the sensor's linear law).
 pub fn volts_from_displacement(z: f32) -> f32 {
     Z_SENSOR_OFFSET_V + z * Z_SENSOR_V_PER_M
 }
 
-/// Displacement [m] for a displacement sensor voltage.
+/// Displacement (m) for a displacement sensor voltage.
 pub fn displacement_from_volts(v: f32) -> f32 {
     (v - Z_SENSOR_OFFSET_V) / Z_SENSOR_V_PER_M
 }
 
-/// ADC code of the displacement sensor for a displacement `z` [m].
+/// ADC code of the displacement sensor for a displacement `z` (m).
 pub fn code_from_displacement(z: f32) -> AdcCode {
     AdcCode::from_volts(volts_from_displacement(z))
 }
 
-/// Displacement [m] for a displacement ADC code.
+/// Displacement (m) for a displacement ADC code.
 pub fn displacement_from_code(c: AdcCode) -> f32 {
     (c.0 as f32 - Z_SENSOR_OFFSET_V / VOLT_PER_LSB) * METRE_PER_LSB
 }
@@ -120,22 +120,22 @@ pub fn displacement_code_valid(c: AdcCode, margin_v: f32) -> bool {
     !c.is_rail() && v >= Z_SENSOR_MIN_V - margin_v && v <= Z_SENSOR_MAX_V + margin_v
 }
 
-/// Current sensor voltage for a coil current `i` [A].
+/// Current sensor voltage for a coil current `i` (A).
 pub fn volts_from_current(i: f32) -> f32 {
     I_SENSOR_OFFSET_V + i * I_SENSOR_V_PER_A
 }
 
-/// Coil current [A] for a current sensor voltage.
+/// Coil current (A) for a current sensor voltage.
 pub fn current_from_volts(v: f32) -> f32 {
     (v - I_SENSOR_OFFSET_V) / I_SENSOR_V_PER_A
 }
 
-/// ADC code of the current sensor for a coil current `i` [A].
+/// ADC code of the current sensor for a coil current `i` (A).
 pub fn code_from_current(i: f32) -> AdcCode {
     AdcCode::from_volts(volts_from_current(i))
 }
 
-/// Coil current [A] for a current ADC code.
+/// Coil current (A) for a current ADC code.
 pub fn current_from_code(c: AdcCode) -> f32 {
     (c.0 as f32 - I_SENSOR_OFFSET_V / VOLT_PER_LSB) * AMPERE_PER_LSB
 }

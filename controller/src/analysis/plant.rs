@@ -3,8 +3,8 @@
 //! States `x = [z, z', i]`. Without back-EMF this is eq. 1-4: `m z'' = Kxz z + Kiz i`,
 //! `i' = w_pz (k_wz u - i)`. With back-EMF the coil sees `Kiz z'` (the same coefficient as the
 //! current stiffness, by energy conservation): `L i' = k_amp (u - k_is i) - R i - Kiz z'`.
-//! Inputs: the amplifier reference `u` [V] (where the paper's lumped `d` enters) and a force on
-//! the rotor [N] (where a droplet impact enters).
+//! Inputs: the amplifier reference `u` (V) (where the paper's lumped `d` enters) and a force on
+//! the rotor (N) (where a droplet impact enters).
 
 use crate::nominal::PhysicalParams;
 use crate::tf::{Poly, Tf};

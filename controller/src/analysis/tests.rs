@@ -210,3 +210,38 @@ fn table2_has_no_stabilising_gain() {
     let l = c.series(&NominalModel::centre().g_n());
     assert!(hurwitz(&l.den.add(&l.num)));
 }
+
+/// The grid search that produced the shipped gains (`--ignored --nocapture` prints the path):
+/// maximise the centre phase margin subject to an upper gain margin >= 4.5 dB and a lower gain
+/// margin <= -6.5 dB (the 0.4 A plants lose up to ~5.5 dB of low-frequency loop gain). The
+/// optimum sits at `kf = T/2`; the shipped gains are rounded from it.
+#[test]
+#[ignore]
+fn design_search() {
+    let plant = DiscretePlant::new(&PhysicalParams::CENTRE, false, T);
+    let mut best = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for kp_i in 0..30 {
+        let kp = 1500.0 * libm::pow(1.05, f64::from(kp_i));
+        for kd_i in 0..30 {
+            let kd = 6e-4 * libm::pow(1.06, f64::from(kd_i));
+            for kf_i in 0..12 {
+                let kf = 5e-5 * libm::pow(1.1, f64::from(kf_i));
+                let Ok(pid) = PidCoeffs::new(kp, 0.05, kd, kf, T) else {
+                    continue;
+                };
+                let m = pid_margins(&pid, &plant);
+                if m.lower_gain_margin_db > -6.5 || m.gain_margin_db < 4.5 {
+                    continue;
+                }
+                if m.phase_margin_deg > best.0 {
+                    best = (m.phase_margin_deg, kp, kd, kf, m.crossover_hz);
+                    println!(
+                        "pm {:.1} kp {kp:.0} kd {kd:.2e} kf {kf:.2e} fc {:.0}",
+                        best.0, best.4
+                    );
+                }
+            }
+        }
+    }
+    assert!(best.0 >= 25.0);
+}

@@ -40,7 +40,7 @@ pub struct Measurement {
 }
 
 impl Measurement {
-    /// The codes for a displacement [m] and current [A] (what the plant simulator produces).
+    /// The codes for a displacement (m) and current (A) (what the plant simulator produces).
     pub fn from_si(z: f32, i: f32) -> Self {
         Self {
             z_code: units::code_from_displacement(z),

@@ -97,7 +97,7 @@ impl Biquad {
     /// Tustin (bilinear) discretisation of the continuous section
     /// `(n0 + n1 s + n2 s²) / (d0 + d1 s + d2 s²)` (ascending powers) at sample period `t`.
     ///
-    /// With `prewarp = Some(w0)` [rad/s] the discrete response equals the continuous one
+    /// With `prewarp = Some(w0)` (rad/s) the discrete response equals the continuous one
     /// exactly at `w0` (`s = w0 / tan(w0 t / 2) · (z - 1)/(z + 1)`); DC is exact either way.
     /// Errors: non-finite input, `t <= 0` or `w0` outside `(0, π/t)`, an improper or vanishing
     /// section, a denominator with a root in the closed right half plane.
