@@ -138,6 +138,17 @@ impl ObserverCoeffs {
         Estimates { d1, d2 }
     }
 
+    /// The state at rest for constant inputs: starts the observers without the filters' own
+    /// start-up transient (their output is then the steady-state estimate for these inputs).
+    pub fn steady_state(&self, i: f32, z: f32, u_applied: f32) -> ObserverState {
+        ObserverState {
+            a_i: self.a_i.steady_state(i),
+            a_u: self.a_u.steady_state(u_applied),
+            b_z: self.b_z.steady_state(z),
+            b_u: self.b_u.steady_state(u_applied),
+        }
+    }
+
     /// The implemented filters as ratios of polynomials in `z`:
     /// `[G_w⁻¹G_LA, G_LA, G_n⁻¹G_LB, G_LB]` (each pair shares its denominator).
     pub fn tf_z(&self) -> [crate::tf::Tf; 4] {

@@ -15,6 +15,10 @@
 //! the step in the error is what the law demands). New observer time constants keep the DF1
 //! histories and settle with the new filter's transient.
 //!
+//! **Start-up.** The first valid sample (and the first after a state reset) starts the observers
+//! at rest for that sample (`ObserverCoeffs::steady_state`), so their start-up transient never
+//! reaches the command or the integrator.
+//!
 //! **Atomic parameter changes.** [`Controller::apply`] validates and builds every coefficient
 //! first and only then swaps them in; with `&mut self` no step can observe a half-applied set.
 //! On an interrupt-driven target wrap the controller in a critical-section mutex.
@@ -131,6 +135,8 @@ pub struct Controller {
     /// Compensation weights `(wa, wb)` used at the previous step.
     weights: (f32, f32),
     faults: Faults,
+    /// False until the observers have been initialised from a valid measurement.
+    primed: bool,
     /// Latched drop to PID.
     fallback: bool,
     invalid_run: u32,
@@ -157,6 +163,7 @@ impl Controller {
             u_prev: 0.0,
             weights: (0.0, 0.0),
             faults: Faults::empty(),
+            primed: false,
             fallback: false,
             invalid_run: 0,
             saturated_run: 0,
@@ -236,6 +243,7 @@ impl Controller {
         self.obs = ObserverState::ZERO;
         self.retuned_from = None;
         self.weights = (0.0, 0.0);
+        self.primed = false;
     }
 
     fn trip(&mut self, f: Faults) {
@@ -260,6 +268,13 @@ impl Controller {
         }
 
         let c = self.coeffs;
+        if !self.primed {
+            // First valid sample (start-up or after a reset): start the observers at rest for
+            // it and take the law as it is; there is no earlier command to be continuous with.
+            self.obs = c.obs.steady_state(i, z, self.u_prev);
+            self.weights = self.weights_for(self.active_mode());
+            self.primed = true;
+        }
         let est = c.obs.step(&mut self.obs, i, z, self.u_prev);
         let e = self.params.z_ref - z;
         self.bumpless(&est, e, z);

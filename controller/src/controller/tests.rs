@@ -360,3 +360,29 @@ fn non_finite_state_is_recovered() {
     run(&mut ctl, &mut plant, 5000, 0.0);
     assert!(plant.x[0].abs() < 1e-6);
 }
+
+#[test]
+fn start_up_primes_the_observers() {
+    // rotor at rest 50 µm high, no current: the first estimates are the steady-state ones
+    // (G_n⁻¹(0) z for DOB B, 0 for DOB A), not the filters' start-up transient
+    let mut ctl = Controller::new(&Params::default()).unwrap();
+    let m = Measurement::from_si(50e-6, 0.0);
+    ctl.step(m);
+    let z = ctl.sample().z;
+    let n = NominalModel::centre();
+    let want = (-n.kxz / (n.kiz * n.k_wz)) as f32 * z;
+    assert!(
+        (ctl.sample().d2 - want).abs() < 1e-4,
+        "{} vs {want}",
+        ctl.sample().d2
+    );
+    assert!(ctl.sample().d1.abs() < 1e-4);
+    // and it levitates from there in every mode
+    for mode in Mode::ALL {
+        let mut ctl = Controller::new(&with_mode(mode)).unwrap();
+        let mut plant = Plant::new(PhysicalParams::CENTRE);
+        plant.x[0] = 50e-6;
+        let (lo, hi) = run(&mut ctl, &mut plant, 5000, 0.0);
+        assert!(plant.x[0].abs() < 1e-6 && hi - lo < 150e-6, "{mode:?}");
+    }
+}
