@@ -143,6 +143,9 @@ pub enum ParamError {
         /// The refused value.
         value: f32,
     },
+    /// The nominal model handed to `Controller::with_model` has a non-finite or non-positive
+    /// parameter.
+    InvalidModel,
     /// The field is in range but its filter could not be built.
     Unrealisable {
         /// Which field.
@@ -164,6 +167,9 @@ impl fmt::Display for ParamError {
                     field.name(),
                     field.unit()
                 )
+            }
+            Self::InvalidModel => {
+                f.write_str("nominal model has a non-finite or non-positive value")
             }
             Self::Unrealisable { field, source } => {
                 write!(f, "{}: {source}", field.name())

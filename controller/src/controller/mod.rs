@@ -98,6 +98,9 @@ struct Coefficients {
 impl Coefficients {
     fn build(p: &Params, model: &NominalModel) -> Result<Self, ParamError> {
         p.validate()?;
+        if !model.is_valid() {
+            return Err(ParamError::InvalidModel);
+        }
         let t = SAMPLE_PERIOD;
         let pid = PidCoeffs::new(p.kp.into(), p.ki.into(), p.kd.into(), p.kf.into(), t).map_err(
             |source| ParamError::Unrealisable {

@@ -386,3 +386,29 @@ fn start_up_primes_the_observers() {
         assert!(plant.x[0].abs() < 1e-6 && hi - lo < 150e-6, "{mode:?}");
     }
 }
+
+#[test]
+fn construction_refuses_bad_params_and_models() {
+    let bad = Params {
+        kf: 1e-6,
+        ..Params::default()
+    };
+    assert!(matches!(
+        Controller::new(&bad),
+        Err(ParamError::OutOfRange {
+            field: Field::Kf,
+            ..
+        })
+    ));
+    let model = NominalModel {
+        kiz: f64::NAN,
+        ..NominalModel::centre()
+    };
+    assert!(matches!(
+        Controller::with_model(&Params::default(), &model),
+        Err(ParamError::InvalidModel)
+    ));
+    let ctl = Controller::new(&Params::default()).unwrap();
+    assert!((ctl.command_limit() - 0.4 / 0.983).abs() < 1e-3);
+    assert_eq!(ctl.active_mode(), Mode::Cdob);
+}
