@@ -245,3 +245,42 @@ fn design_search() {
     }
     assert!(best.0 >= 25.0);
 }
+
+/// Linear 50 Hz rejection relative to PID (the paper's Fig. 13 scales the disturbance so that PID
+/// gives 200 µm p-p; 25 µm is a ratio of 0.125), at both injection points.
+#[test]
+fn rejection_at_50_hz() {
+    for emf in [false, true] {
+        let plant = DiscretePlant::new(&PhysicalParams::CENTRE, emf, T);
+        for inj in [Injection::Amplifier, Injection::RotorForce] {
+            let amp =
+                |mode, g| disturbance_to_displacement(&law(mode, g), &plant, inj, 50.0).norm();
+            let pid = amp(Mode::Pid, 0.0);
+            let dob = amp(Mode::Dob, 0.0) / pid;
+            let cdob = amp(Mode::Cdob, 0.7) / pid;
+            println!(
+                "50 Hz back-EMF {emf:5} {inj:?}: DOB/PID {dob:.4} ({:.1} µm of 200), CDOB/PID {cdob:.4} ({:.1} µm)",
+                200.0 * dob,
+                200.0 * cdob
+            );
+            assert!(dob <= 0.125);
+            match inj {
+                Injection::Amplifier => assert!(cdob <= 0.125 && cdob < dob),
+                // DOB A barely sees a force on the rotor, so weighting it by 0.7 throws away
+                // most of DOB B's estimate: CDOB is much worse than DOB here.
+                Injection::RotorForce => assert!(cdob > 5.0 * dob),
+            }
+        }
+    }
+}
+
+#[test]
+fn dob_a_hardly_sees_a_rotor_force_even_with_back_emf() {
+    let plant = DiscretePlant::new(&PhysicalParams::CENTRE, true, T);
+    for hz in [5.0, 80.0] {
+        let (r, _) =
+            estimate_tracking(&law(Mode::Pid, 0.0), &plant, Injection::RotorForce, hz, 1.0);
+        println!("DOB A alone, rotor force, back-EMF, {hz} Hz: ratio {r:.4}");
+        assert!(r < 0.1);
+    }
+}
