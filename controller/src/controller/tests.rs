@@ -412,3 +412,23 @@ fn construction_refuses_bad_params_and_models() {
     assert!((ctl.command_limit() - 0.4 / 0.983).abs() < 1e-3);
     assert_eq!(ctl.active_mode(), Mode::Cdob);
 }
+
+#[test]
+fn observer_retune_is_bumpless() {
+    let mut ctl = Controller::new(&with_mode(Mode::Cdob)).unwrap();
+    let mut plant = Plant::new(PhysicalParams::CENTRE);
+    run(&mut ctl, &mut plant, 10_000, 0.05);
+    let mut twin = ctl.clone();
+    let mut p = *ctl.params();
+    p.tau_a = 6e-4;
+    p.tau_b = 1e-3;
+    p.g_ob = 0.5;
+    ctl.apply(&p).unwrap();
+    let m = plant.measure();
+    let (u, u_twin) = (ctl.step(m).u_volts, twin.step(m).u_volts);
+    assert!((u - u_twin).abs() < 5e-4, "{u_twin} -> {u}");
+    plant.advance(u, 0.05);
+    let (lo, hi) = run(&mut ctl, &mut plant, 5000, 0.05);
+    assert!(hi - lo < 1e-6, "{}", hi - lo);
+    assert!((ctl.sample().comp - 0.05).abs() < 2e-3);
+}
