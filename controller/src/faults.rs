@@ -5,7 +5,7 @@
 //! | fault | detection | reaction |
 //! | --- | --- | --- |
 //! | [`Faults::SENSOR_RANGE`] | displacement code at a rail or outside 0.25-2.75 V by more than [`SENSOR_MARGIN_V`] | the sample is not used; the last command is held for up to [`SENSOR_HOLD_SAMPLES`] (glitch ride-through), then the command is 0 V: without a position there is no way to levitate, and no current is the only command whose effect is known (the rotor lands on the protective bearing, which is built for it). All states are reset; when valid samples return the loop re-levitates in PID. |
-//! | [`Faults::CLEARANCE`] | `|z| >= ` [`CLEARANCE_TRIP_M`] (at or within 30 µm of the ±0.3 mm protective bearing) | drop to PID; the integrator and both observers are reset on every such sample (contact forces wind them up with nothing the model knows); P and D keep lifting the rotor off. |
+//! | [`Faults::CLEARANCE`] | `|z| >= ` [`CLEARANCE_TRIP_M`] (at or within 30 µm of the ±0.3 mm protective bearing) | drop to PID; the integrator and both observers are reset on every such sample (contact forces wind them up with nothing the model knows); P and D (its history kept) lift the rotor off. |
 //! | [`Faults::NON_FINITE`] | a non-finite PID output or estimate | all states reset, the last (finite) command is repeated for this step, drop to PID. |
 //! | [`Faults::SATURATION`] | command at the limit for [`SATURATION_TRIP_SAMPLES`] consecutive samples | drop to PID and reset the observers (if a diverging estimate drives the saturation, removing it is the recovery). |
 //! | [`Faults::CURRENT_SENSOR`] | current code at a rail or `|i| >` [`CURRENT_TRIP_A`] | DOB A is ignored: CDOB runs as DOB (`g_ob` treated as 0). |

@@ -64,6 +64,11 @@ impl PidState {
         self.integ
     }
 
+    /// Empties the integrator (keeps the derivative's history).
+    pub fn reset_integrator(&mut self) {
+        self.integ = 0.0;
+    }
+
     /// Adds `delta` volts to the integrator (bumpless transfer between laws).
     pub fn shift_integrator(&mut self, delta: f32) {
         self.integ += delta;

@@ -277,7 +277,12 @@ impl Controller {
         self.invalid_run = 0;
         if libm::fabsf(z) >= faults::CLEARANCE_TRIP_M {
             self.trip(Faults::CLEARANCE);
+            // contact forces wind up the integrator and fool the observers; the derivative's
+            // history is still true and keeps damping the lift-off
+            let pid = self.pid;
             self.reset_states();
+            self.pid = pid;
+            self.pid.reset_integrator();
         }
 
         let c = self.coeffs;
@@ -304,15 +309,14 @@ impl Controller {
         let comp = wa * est.d1 + wb * est.d2;
         let out = c.pid.step(&mut self.pid, e, z, comp, c.u_max);
 
-        let (mut u, mut est) = (out.u, est);
         if !(out.u_pid.is_finite() && est.d1.is_finite() && est.d2.is_finite()) {
             self.trip(Faults::NON_FINITE);
             self.reset_states();
-            u = self.u_prev;
-            est = Estimates::default();
+            let u = self.u_prev;
+            return self.finish(z, i, u, 0.0, Estimates::default(), 0.0);
         }
         self.supervise_saturation(out.saturated);
-        self.finish(z, i, u, out.u_pid, est, comp)
+        self.finish(z, i, out.u, out.u_pid, est, comp)
     }
 
     /// Shifts the integrator so a change of law, weights, observers or gains does not jump the
