@@ -2,6 +2,9 @@
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    println!("vcan-sim: demo placeholder (controller sample rate {} Hz)", controller::SAMPLE_RATE_HZ);
+    println!(
+        "vcan-sim: demo placeholder (controller sample rate {} Hz)",
+        controller::SAMPLE_RATE_HZ
+    );
     ExitCode::SUCCESS
 }

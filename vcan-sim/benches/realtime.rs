@@ -1,0 +1,2 @@
+//! Real-time factor of the simulator (filled in with the Simulation).
+fn main() {}

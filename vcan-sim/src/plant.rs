@@ -1,0 +1,363 @@
+//! The continuous plant: rotor, bearing force, coil circuit with back-EMF behind a
+//! current-controlled amplifier, and the protective bearing; integrated by fixed-step RK4.
+//!
+//! State `x = [z, ż, i]` (m, m/s, A). Equations (SI):
+//! ```text
+//! m z̈      = F(z, i) + F_contact(z, ż) + F_d(t)
+//! v        = sat(k_amp (u + d(t) − k_is i), ±V_supply)
+//! L(z) di/dt = v − R i − Kiz(z, i) ż                (back-EMF)
+//! ```
+//! `F_d` is the `rotor_force` disturbance, `d` the `amplifier` disturbance. The amplifier's
+//! chopper also limits the current to ±`current_limit_a`.
+
+use crate::maps::BearingMaps;
+use crate::params::PlantParams;
+
+/// Plant state.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PlantState {
+    /// Axial displacement, m (+ toward the side positive current pulls to).
+    pub z: f64,
+    /// Axial velocity, m/s.
+    pub v: f64,
+    /// Coil (control) current, A.
+    pub i: f64,
+}
+
+/// Inputs held over one integration interval, and the disturbances as functions of time.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PlantInput {
+    /// Amplifier reference from the controller, V (zero-order hold).
+    pub u_volts: f64,
+}
+
+/// Disturbance values at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DisturbanceValue {
+    /// Force on the rotor, N.
+    pub rotor_force_n: f64,
+    /// Voltage added at the amplifier input, V.
+    pub amplifier_v: f64,
+}
+
+/// Contact with the protective bearing, accumulated since the last [`Plant::take_contact`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ContactReport {
+    /// Number of separate touchdowns (entries into contact).
+    pub touchdowns: u32,
+    /// Largest penetration into the protective bearing, m.
+    pub max_penetration_m: f64,
+}
+
+/// The plant and its integrator.
+#[derive(Debug, Clone)]
+pub struct Plant {
+    params: PlantParams,
+    maps: BearingMaps,
+    state: PlantState,
+    in_contact: bool,
+    contact: ContactReport,
+}
+
+impl Plant {
+    /// A plant at rest at `z0` holding its equilibrium current.
+    pub fn new(params: PlantParams, z0: f64) -> Self {
+        let maps = BearingMaps::new(&params);
+        let i = maps.equilibrium_current(z0);
+        Self {
+            params,
+            maps,
+            state: PlantState { z: z0, v: 0.0, i },
+            in_contact: false,
+            contact: ContactReport::default(),
+        }
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &PlantParams {
+        &self.params
+    }
+
+    /// The bearing maps.
+    pub fn maps(&self) -> &BearingMaps {
+        &self.maps
+    }
+
+    /// The current state.
+    pub fn state(&self) -> PlantState {
+        self.state
+    }
+
+    /// Overwrite the state (tests, initial conditions).
+    pub fn set_state(&mut self, s: PlantState) {
+        self.state = s;
+    }
+
+    /// True while the rotor touches the protective bearing.
+    pub fn in_contact(&self) -> bool {
+        self.in_contact
+    }
+
+    /// Contact since the last call, and reset the tally.
+    pub fn take_contact(&mut self) -> ContactReport {
+        core::mem::take(&mut self.contact)
+    }
+
+    /// Contact since construction or the last [`Plant::take_contact`], without resetting.
+    pub fn contact(&self) -> ContactReport {
+        self.contact
+    }
+
+    /// Voltage the amplifier puts on the coil, V.
+    pub fn amplifier_voltage(&self, u: f64, d: f64, i: f64) -> f64 {
+        let p = &self.params;
+        (p.k_amp * (u + d - p.k_is * i)).clamp(-p.supply_v, p.supply_v)
+    }
+
+    /// Force of the protective bearing, N (pushes only, never pulls).
+    fn contact_force(&self, z: f64, v: f64) -> f64 {
+        let c = self.params.clearance_m;
+        let pen = if z > c {
+            z - c
+        } else if z < -c {
+            z + c
+        } else {
+            return 0.0;
+        };
+        let f = -self.params.contact_stiffness * pen - self.params.contact_damping * v;
+        if pen > 0.0 { f.min(0.0) } else { f.max(0.0) }
+    }
+
+    /// Time derivative of the state.
+    pub fn derivative(&self, s: &PlantState, u: f64, d: DisturbanceValue) -> PlantState {
+        let p = &self.params;
+        let force = self.maps.force(s.z, s.i) + self.contact_force(s.z, s.v) + d.rotor_force_n;
+        let vcoil = self.amplifier_voltage(u, d.amplifier_v, s.i);
+        let emf = self.maps.kiz(s.z, s.i) * s.v;
+        let mut di = (vcoil - p.resistance_ohm * s.i - emf) / self.maps.inductance(s.z);
+        // chopper current limit: the current cannot grow past the limit
+        if (s.i >= p.current_limit_a && di > 0.0) || (s.i <= -p.current_limit_a && di < 0.0) {
+            di = 0.0;
+        }
+        PlantState {
+            z: s.v,
+            v: force / p.mass_kg,
+            i: di,
+        }
+    }
+
+    /// Advance by `dt` seconds in `substeps` RK4 steps, with `u` held and the disturbance
+    /// evaluated at each RK4 stage through `dist(t)`; `t0` is the time at the start.
+    pub fn advance(
+        &mut self,
+        t0: f64,
+        dt: f64,
+        substeps: u32,
+        u: f64,
+        dist: &impl Fn(f64) -> DisturbanceValue,
+    ) {
+        let h = dt / f64::from(substeps.max(1));
+        let mut t = t0;
+        for _ in 0..substeps.max(1) {
+            let s = self.state;
+            let k1 = self.derivative(&s, u, dist(t));
+            let k2 = self.derivative(&add(&s, &k1, 0.5 * h), u, dist(t + 0.5 * h));
+            let k3 = self.derivative(&add(&s, &k2, 0.5 * h), u, dist(t + 0.5 * h));
+            let k4 = self.derivative(&add(&s, &k3, h), u, dist(t + h));
+            let mut n = PlantState {
+                z: s.z + h / 6.0 * (k1.z + 2.0 * k2.z + 2.0 * k3.z + k4.z),
+                v: s.v + h / 6.0 * (k1.v + 2.0 * k2.v + 2.0 * k3.v + k4.v),
+                i: s.i + h / 6.0 * (k1.i + 2.0 * k2.i + 2.0 * k3.i + k4.i),
+            };
+            n.i =
+                n.i.clamp(-self.params.current_limit_a, self.params.current_limit_a);
+            self.state = n;
+            t += h;
+            self.track_contact();
+        }
+    }
+
+    fn track_contact(&mut self) {
+        let pen = self.state.z.abs() - self.params.clearance_m;
+        if pen > 0.0 {
+            if !self.in_contact {
+                self.contact.touchdowns += 1;
+            }
+            self.in_contact = true;
+            self.contact.max_penetration_m = self.contact.max_penetration_m.max(pen);
+        } else {
+            self.in_contact = false;
+        }
+    }
+}
+
+fn add(s: &PlantState, k: &PlantState, h: f64) -> PlantState {
+    PlantState {
+        z: s.z + h * k.z,
+        v: s.v + h * k.v,
+        i: s.i + h * k.i,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const T: f64 = 1e-4;
+
+    fn no_dist(_: f64) -> DisturbanceValue {
+        DisturbanceValue::default()
+    }
+
+    /// Small-signal current response of the amplifier with the rotor clamped (v = 0): the
+    /// -3 dB frequency must be `(R + k_amp k_is) / (2π L)`: 764 Hz at -0.1 mm, 821 Hz at +0.1 mm.
+    fn bandwidth_hz(z: f64) -> f64 {
+        let mut params = PlantParams::paper();
+        params.mass_kg = 1e12; // clamp the rotor: only the electrical circuit responds
+        let mut p = Plant::new(params, z);
+        p.set_state(PlantState { z, v: 0.0, i: 0.0 });
+        let u = 0.01;
+        // time constant from the step response: i reaches 63.2 % at t = 1/w
+        let target = (1.0 - (-1.0f64).exp()) * (p.params().k_wz() * u);
+        let dt = 1e-7;
+        let mut t = 0.0;
+        while p.state().i < target {
+            p.advance(t, dt, 1, u, &no_dist);
+            t += dt;
+            assert!(t < 1e-2);
+        }
+        1.0 / (2.0 * std::f64::consts::PI * t)
+    }
+
+    #[test]
+    fn amplifier_bandwidth_spans_764_to_821_hz() {
+        let lo = bandwidth_hz(-0.1e-3);
+        let mid = bandwidth_hz(0.0);
+        let hi = bandwidth_hz(0.1e-3);
+        assert!((lo - 764.5).abs() < 3.0, "{lo}");
+        assert!((hi - 820.8).abs() < 3.0, "{hi}");
+        assert!(mid > lo && mid < hi);
+    }
+
+    #[test]
+    fn amplifier_saturates_at_supply() {
+        let p = Plant::new(PlantParams::paper(), 0.0);
+        assert_eq!(p.amplifier_voltage(10.0, 0.0, 0.0), 24.0);
+        assert_eq!(p.amplifier_voltage(-10.0, 0.0, 0.0), -24.0);
+        assert!((p.amplifier_voltage(0.01, 0.0, 0.0) - 2.32).abs() < 1e-12);
+    }
+
+    #[test]
+    fn open_loop_is_unstable_at_139_hz() {
+        // with the coil current held (huge inductance), z grows like cosh(p t), p = sqrt(Kxz/m)
+        let mut params = PlantParams::paper();
+        params.inductance = crate::params::ThreePoint {
+            minus: 1e9,
+            centre: 1e9,
+            plus: 1e9,
+        };
+        let mut p = Plant::new(params, 0.0);
+        p.set_state(PlantState {
+            z: 1e-9,
+            v: 0.0,
+            i: 0.0,
+        });
+        let dt = 1e-4;
+        for k in 0..20 {
+            p.advance(k as f64 * dt, dt, 10, 0.0, &no_dist);
+        }
+        let pole = (65.58e3f64 / 0.086).sqrt();
+        let expect = 1e-9 * (pole * 20.0 * dt).cosh();
+        assert!(
+            (p.state().z / expect - 1.0).abs() < 0.01,
+            "{} vs {expect}",
+            p.state().z
+        );
+        assert!((pole / (2.0 * std::f64::consts::PI) - 139.0).abs() < 1.0);
+    }
+
+    #[test]
+    fn back_emf_opposes_motion() {
+        let p = Plant::new(PlantParams::paper(), 0.0);
+        let s = PlantState {
+            z: 0.0,
+            v: 0.01,
+            i: 0.0,
+        };
+        let d = p.derivative(&s, 0.0, DisturbanceValue::default());
+        // di/dt = -Kiz v / L
+        assert!((d.i - (-73.46 * 0.01 / 47.32e-3)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn protective_bearing_stops_the_rotor_and_reports_touchdown() {
+        let mut p = Plant::new(PlantParams::paper(), 0.0);
+        p.set_state(PlantState {
+            z: 0.29e-3,
+            v: 0.2,
+            i: 0.0,
+        });
+        let mut peak: f64 = 0.0;
+        for k in 0..100 {
+            p.advance(k as f64 * T, T, 20, 0.0, &no_dist);
+            peak = peak.max(p.state().z);
+        }
+        let c = p.take_contact();
+        assert!(c.touchdowns >= 1);
+        assert!(
+            c.max_penetration_m > 0.0 && c.max_penetration_m < 0.05e-3,
+            "{c:?}"
+        );
+        assert!(peak < 0.35e-3);
+        assert_eq!(p.take_contact().touchdowns, 0, "tally resets");
+    }
+
+    #[test]
+    fn current_limit_holds() {
+        let mut p = Plant::new(PlantParams::paper(), 0.0);
+        p.set_state(PlantState {
+            z: 0.0,
+            v: 0.0,
+            i: 0.0,
+        });
+        let mut params = p.params().clone();
+        params.mass_kg = 1e12;
+        let mut p = Plant::new(params, 0.0);
+        for k in 0..200 {
+            p.advance(k as f64 * T, T, 10, 5.0, &no_dist);
+        }
+        assert!((p.state().i - 1.5).abs() < 1e-12);
+    }
+
+    /// RK4 at the default 10 substeps agrees with 80 substeps on a hard case (large motion,
+    /// saturating amplifier, back-EMF): the error falls like h^4.
+    #[test]
+    fn rk4_converges_against_a_finer_step() {
+        let run = |n: u32| {
+            let mut p = Plant::new(PlantParams::paper(), 0.0);
+            p.set_state(PlantState {
+                z: 20e-6,
+                v: 0.0,
+                i: 0.0,
+            });
+            let dist = |t: f64| DisturbanceValue {
+                rotor_force_n: 3.0 * (300.0 * t).sin(),
+                amplifier_v: 0.0,
+            };
+            for k in 0..40 {
+                // a crude stabilising PD on the true state, so the run stays in range
+                let s = p.state();
+                let u = -(1.2e4 * s.z + 15.0 * s.v) / 232.0 * 236.0 / 73.46;
+                p.advance(k as f64 * T, T, n, u, &dist);
+            }
+            p.state()
+        };
+        let fine = run(80);
+        let e10 = (run(10).z - fine.z).abs();
+        let e20 = (run(20).z - fine.z).abs();
+        assert!(fine.z.abs() > 50e-6, "the case must move the rotor far");
+        assert!(e10 < 1e-9 * fine.z.abs(), "e10 = {e10}, z = {}", fine.z);
+        // fourth order: halving h divides the error by about 16
+        assert!(e20 < e10 / 8.0, "e10 {e10} e20 {e20}");
+    }
+}
