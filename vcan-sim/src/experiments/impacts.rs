@@ -1,0 +1,132 @@
+//! Figs. 15-20 and Table 3: water-droplet impacts at the centre and at ±100 µm, PID, DOB and
+//! CDOB, repeated over seeds. Each seed draws one impact train; all three methods and all
+//! three offsets see the same train (paired comparison), the sensor noise uses the same seed.
+
+use controller::Mode;
+use serde::Serialize;
+
+use super::runner::{progress, run_all};
+use super::{MeanStd, SETTLE_S};
+use crate::cases::PlantCase;
+use crate::disturbance::{Disturbances, ImpactSpec, ImpactTrain, Injection, Signal};
+use crate::scenario::{Outcome, Scenario};
+
+/// Offsets of the paper, µm.
+pub const OFFSETS_UM: [i32; 3] = [0, -100, 100];
+/// Length of the impact period, s.
+pub const IMPACT_S: f64 = 2.0;
+/// Peak-to-peak window after the impacts start, s.
+pub const WINDOW_S: (f64, f64) = (0.2, IMPACT_S);
+/// DOB at the centre is scaled to Table 3's mean, µm.
+pub const DOB_CENTRE_TARGET_UM: f64 = 196.0;
+
+/// The unit impact train (median peak 1 N, or 10 mV at the amplifier) before calibration.
+pub fn unit_spec(injection: Injection) -> ImpactSpec {
+    let median = match injection {
+        Injection::RotorForce => 1.0,
+        Injection::Amplifier => 0.01,
+    };
+    ImpactSpec { median, ..ImpactSpec::default() }
+}
+
+/// Per-seed peak-to-peak of one method, µm (`None`: that seed went unstable).
+pub type PerSeed = Vec<Option<f64>>;
+
+/// One row of the Table 3 analogue.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ImpactRow {
+    /// Injection point.
+    pub injection: Injection,
+    /// Axial offset, µm.
+    pub offset_um: i32,
+    /// Number of seeds.
+    pub seeds: usize,
+    /// Median impact peak after calibration (N or V).
+    pub median_peak: f64,
+    /// PID p-p over seeds, µm (null if any seed is unstable).
+    pub pid_pp_um: Option<MeanStd>,
+    /// DOB p-p over seeds, µm.
+    pub dob_pp_um: Option<MeanStd>,
+    /// CDOB p-p over seeds, µm.
+    pub cdob_pp_um: Option<MeanStd>,
+    /// Per-seed values `[pid, dob, cdob]`.
+    pub per_seed: [PerSeed; 3],
+}
+
+fn scenario(injection: Injection, offset_um: i32, mode: Mode, seed: u64, scale: f64) -> Scenario {
+    let case = PlantCase::at_offset_um(offset_um).expect("paper offsets");
+    let train = ImpactTrain::generate(unit_spec(injection), SETTLE_S, SETTLE_S + IMPACT_S, seed).scaled(scale);
+    Scenario {
+        disturbances: Disturbances::single(injection, Signal::Impacts(train)),
+        seed,
+        ..Scenario::new(case, mode, SETTLE_S + IMPACT_S)
+    }
+}
+
+fn pp(o: &Outcome) -> Option<f64> {
+    o.pp_um(SETTLE_S + WINDOW_S.0, SETTLE_S + WINDOW_S.1)
+}
+
+fn stats(v: &[Option<f64>]) -> Option<MeanStd> {
+    let x: Option<Vec<f64>> = v.iter().copied().collect();
+    x.map(|x| MeanStd::of(&x))
+}
+
+/// Scale of the unit train that makes DOB at the centre average [`DOB_CENTRE_TARGET_UM`].
+pub fn calibrate(injection: Injection, seeds: &[u64], quiet: bool) -> f64 {
+    let mut scale = 1.0;
+    let pb = progress(2 * seeds.len(), "calibrate", quiet);
+    for _ in 0..2 {
+        let s: Vec<Scenario> = seeds.iter().map(|&k| scenario(injection, 0, Mode::Dob, k, scale)).collect();
+        let v = run_all(&s, &pb, |_, o| pp(&o));
+        match stats(&v) {
+            Some(m) if m.mean > 0.0 => scale *= DOB_CENTRE_TARGET_UM / m.mean,
+            _ => scale *= 0.5,
+        }
+    }
+    pb.finish_and_clear();
+    scale
+}
+
+/// A trace for Figs. 15-17: `(t, z_meas µm)` at 1 kHz, one per method, seed `seeds[0]`.
+pub type Trace = Vec<(f64, f64)>;
+
+/// The rows for one injection, and the traces `[offset][method]` of the first seed.
+pub fn table(injection: Injection, seeds: &[u64], quiet: bool) -> (Vec<ImpactRow>, Vec<[Trace; 3]>) {
+    let scale = calibrate(injection, seeds, quiet);
+    let mut scenarios = Vec::new();
+    for &off in &OFFSETS_UM {
+        for mode in Mode::ALL {
+            for &seed in seeds {
+                scenarios.push(scenario(injection, off, mode, seed, scale));
+            }
+        }
+    }
+    let pb = progress(scenarios.len(), "impacts", quiet);
+    let first = seeds[0];
+    let out = run_all(&scenarios, &pb, |s, o| {
+        let trace = (s.seed == first).then(|| o.recorder.records().iter().step_by(10).map(|r| (r.t, r.z_meas * 1e6)).collect::<Vec<_>>());
+        (pp(&o), trace)
+    });
+    pb.finish_and_clear();
+    let n = seeds.len();
+    let mut rows = Vec::new();
+    let mut traces = Vec::new();
+    let median_peak = unit_spec(injection).median * scale;
+    for (ko, &offset_um) in OFFSETS_UM.iter().enumerate() {
+        let block = |m: usize| &out[(ko * 3 + m) * n..(ko * 3 + m + 1) * n];
+        let per: [PerSeed; 3] = [0, 1, 2].map(|m| block(m).iter().map(|v| v.0).collect());
+        traces.push([0, 1, 2].map(|m| block(m)[0].1.clone().unwrap_or_default()));
+        rows.push(ImpactRow {
+            injection,
+            offset_um,
+            seeds: n,
+            median_peak,
+            pid_pp_um: stats(&per[0]),
+            dob_pp_um: stats(&per[1]),
+            cdob_pp_um: stats(&per[2]),
+            per_seed: per,
+        });
+    }
+    (rows, traces)
+}

@@ -1,0 +1,51 @@
+//! Fig. 11: the sensitivity function of eq. 17 for several `g_ob`.
+
+use serde::Serialize;
+
+use crate::linear::{sensitivity_eq17, sensitivity_eq17_peak};
+
+/// `g_ob` values of the report.
+pub const G_OB: [f64; 5] = [0.0, 0.3, 0.5, 0.7, 1.0];
+/// Section 4.1: `tau_a = tau_b = 0.0003 s`.
+pub const TAU: f64 = 3e-4;
+
+/// One row of the eq. 17 table.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct SensitivityRow {
+    /// Fusion weight.
+    pub g_ob: f64,
+    /// `G_LA` time constant, s.
+    pub tau_a: f64,
+    /// `G_LB` time constant, s.
+    pub tau_b: f64,
+    /// Peak of `|S|`.
+    pub peak: f64,
+    /// Frequency of the peak, Hz.
+    pub peak_hz: f64,
+}
+
+/// The table.
+pub fn table() -> Vec<SensitivityRow> {
+    G_OB.iter()
+        .map(|&g_ob| {
+            let (peak, peak_hz) = sensitivity_eq17_peak(g_ob, TAU, TAU);
+            SensitivityRow { g_ob, tau_a: TAU, tau_b: TAU, peak, peak_hz }
+        })
+        .collect()
+}
+
+/// `|S(f)|` curves for the plot, `(g_ob, [(f Hz, |S|)])`.
+pub fn curves() -> Vec<(f64, Vec<(f64, f64)>)> {
+    G_OB.iter()
+        .map(|&g| {
+            let pts = (0..400)
+                .map(|k| {
+                    let f = 1.0 * 1e5f64.powf(f64::from(k) / 399.0);
+                    let s = num_complex::Complex64::new(0.0, 2.0 * std::f64::consts::PI * f);
+                    (f, sensitivity_eq17(g, TAU, TAU, s).norm())
+                })
+                .collect();
+            (g, pts)
+        })
+        .collect()
+}

@@ -1,0 +1,112 @@
+//! Scenarios: a plant case, controller settings with timed mode switches, disturbances, and a
+//! run with the real controller in the loop.
+
+use controller::{Controller, Mode, ParamError, Params};
+
+use crate::cases::PlantCase;
+use crate::disturbance::Disturbances;
+use crate::plant::ContactReport;
+use crate::recorder::Recorder;
+use crate::sensor::SensorNoise;
+use crate::sim::{DEFAULT_SUBSTEPS, SimConfig, Simulation};
+
+/// A closed-loop run to make.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    /// Plant (its offset becomes the controller's `z_ref`).
+    pub case: PlantCase,
+    /// Controller settings at the start (`z_ref` is overwritten by the case's offset).
+    pub params: Params,
+    /// Mode switches `(time s, mode)`, in time order.
+    pub switches: Vec<(f64, Mode)>,
+    /// Disturbances.
+    pub disturbances: Disturbances,
+    /// Length of the run, s.
+    pub duration_s: f64,
+    /// Sensor noise.
+    pub noise: SensorNoise,
+    /// Seed of the sensor noise.
+    pub seed: u64,
+    /// Record every n-th step.
+    pub record_every: u32,
+}
+
+impl Scenario {
+    /// A run of `case` in `mode` with the shipped settings, no disturbance, default noise.
+    pub fn new(case: PlantCase, mode: Mode, duration_s: f64) -> Self {
+        Self {
+            case,
+            params: Params { mode, ..Params::default() },
+            switches: Vec::new(),
+            disturbances: Disturbances::none(),
+            duration_s,
+            noise: SensorNoise::default(),
+            seed: 0,
+            record_every: 1,
+        }
+    }
+
+    /// The simulation of this scenario, at t = 0.
+    pub fn build(&self) -> Result<Simulation<Controller>, ParamError> {
+        let params = Params { z_ref: self.case.offset_m() as f32, ..self.params };
+        let ctl = Controller::new(&params)?;
+        let config = SimConfig {
+            plant: self.case.params(),
+            z0: self.case.offset_m(),
+            noise: self.noise,
+            noise_seed: self.seed,
+            substeps: DEFAULT_SUBSTEPS,
+            disturbances: self.disturbances.clone(),
+            record_every: self.record_every,
+        };
+        Ok(Simulation::new(config, ctl))
+    }
+
+    /// Run it to the end.
+    pub fn run(&self) -> Result<Outcome, ParamError> {
+        let mut sim = self.build()?;
+        let mut switches = self.switches.iter().peekable();
+        let mut faulted_at = None;
+        while sim.time() + 0.5 * crate::sim::CONTROL_PERIOD_S < self.duration_s {
+            while let Some(&&(t, mode)) = switches.peek() {
+                if sim.time() + 1e-9 < t {
+                    break;
+                }
+                let p = Params { mode, ..*sim.law().params() };
+                sim.law_mut().apply(&p)?;
+                switches.next();
+            }
+            sim.step();
+            if faulted_at.is_none() && !sim.law().faults().is_empty() {
+                faulted_at = Some(sim.time());
+            }
+        }
+        let faults = sim.law().faults().names().map(str::to_owned).collect();
+        Ok(Outcome { contact: sim.contact(), faulted_at, faults, recorder: sim.take_recorder() })
+    }
+}
+
+/// What a run produced.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// Recorded signals.
+    pub recorder: Recorder,
+    /// Touchdowns on the protective bearing.
+    pub contact: ContactReport,
+    /// Time of the first controller fault, s.
+    pub faulted_at: Option<f64>,
+    /// Names of the faults latched at the end.
+    pub faults: Vec<String>,
+}
+
+impl Outcome {
+    /// Stable: no touchdown and no controller fault during the run.
+    pub fn stable(&self) -> bool {
+        self.contact.touchdowns == 0 && self.faulted_at.is_none()
+    }
+
+    /// Peak-to-peak of the measured displacement over `[t0, t1)`, µm, or `None` if unstable.
+    pub fn pp_um(&self, t0: f64, t1: f64) -> Option<f64> {
+        self.stable().then(|| self.recorder.z_pp(t0, t1) * 1e6)
+    }
+}

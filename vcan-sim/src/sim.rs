@@ -1,0 +1,298 @@
+//! The closed loop: plant, sensors and a control law stepped at 10 kHz.
+//!
+//! One [`Simulation::step`] is one control period `T = 100 µs`:
+//! 1. sample `z` and `i` at `t_k` (ADC codes, with noise);
+//! 2. the control law computes `u_k` from them;
+//! 3. the plant integrates over `[t_k, t_k + T]` with the command of the *previous* step
+//!    `u_{k−1}` held (the one-sample computation delay of the DSP: the command computed from
+//!    the samples of step `k` is written to the PWM at the start of step `k + 1`).
+//!
+//! The law is generic ([`ControlLaw`]) so the loop can be tested on its own; in the product it
+//! is the real `controller::Controller` (see `crate::glue`). Between steps, the caller may
+//! reach the law ([`Simulation::law_mut`]): the SocketCAN bridge polls the controller's CAN
+//! node there.
+
+use serde::Serialize;
+
+use crate::disturbance::Disturbances;
+use crate::params::PlantParams;
+use crate::plant::{ContactReport, Plant, PlantState};
+use crate::recorder::{Record, Recorder};
+use crate::sensor::{Codes, SensorNoise, Sensors};
+
+/// Control period, s.
+pub const CONTROL_PERIOD_S: f64 = 1.0 / 10_000.0;
+/// Default RK4 substeps per control period (10 µs each).
+pub const DEFAULT_SUBSTEPS: u32 = 10;
+
+/// Disturbance estimates and status a law reports after its step (volts at the amplifier input).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct LawReport {
+    /// DOB A (current channel) estimate, V.
+    pub d1: f64,
+    /// DOB B (displacement channel) estimate, V.
+    pub d2: f64,
+    /// Fused estimate subtracted from the command, V.
+    pub d_hat: f64,
+    /// True while the law is in a fault state.
+    pub faulted: bool,
+}
+
+/// A discrete control law at the sampling rate: ADC codes in, amplifier reference out.
+pub trait ControlLaw {
+    /// One control step: the command `u` (V) from the codes sampled at this step.
+    fn control(&mut self, codes: Codes) -> f64;
+    /// Estimates and status of the last step.
+    fn report(&self) -> LawReport;
+}
+
+/// How to build a [`Simulation`].
+#[derive(Debug, Clone)]
+pub struct SimConfig {
+    /// Plant parameters.
+    pub plant: PlantParams,
+    /// Initial position, m (the rotor starts at rest there with its equilibrium current).
+    pub z0: f64,
+    /// Sensor noise.
+    pub noise: SensorNoise,
+    /// Seed of the sensor noise.
+    pub noise_seed: u64,
+    /// RK4 substeps per control period.
+    pub substeps: u32,
+    /// Disturbances.
+    pub disturbances: Disturbances,
+    /// Record every `n`-th step (0: record nothing).
+    pub record_every: u32,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            plant: PlantParams::paper(),
+            z0: 0.0,
+            noise: SensorNoise::default(),
+            noise_seed: 0,
+            substeps: DEFAULT_SUBSTEPS,
+            disturbances: Disturbances::none(),
+            record_every: 1,
+        }
+    }
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepReport {
+    /// Time at the end of the step, s.
+    pub t: f64,
+    /// Plant state at the end of the step.
+    pub state: PlantState,
+    /// The command computed at this step (applied from the next), V.
+    pub u: f64,
+    /// True if the rotor touched the protective bearing during the step.
+    pub touched: bool,
+}
+
+/// Plant, sensors and law in the loop.
+#[derive(Debug, Clone)]
+pub struct Simulation<C> {
+    plant: Plant,
+    sensors: Sensors,
+    law: C,
+    disturbances: Disturbances,
+    substeps: u32,
+    u_applied: f64,
+    t: f64,
+    steps: u64,
+    record_every: u32,
+    recorder: Recorder,
+    contact_total: ContactReport,
+}
+
+impl<C: ControlLaw> Simulation<C> {
+    /// A loop of `law` on the plant of `config`.
+    pub fn new(config: SimConfig, law: C) -> Self {
+        Self {
+            plant: Plant::new(config.plant, config.z0),
+            sensors: Sensors::new(config.noise, config.noise_seed),
+            law,
+            disturbances: config.disturbances,
+            substeps: config.substeps.max(1),
+            u_applied: 0.0,
+            t: 0.0,
+            steps: 0,
+            record_every: config.record_every,
+            recorder: Recorder::default(),
+            contact_total: ContactReport::default(),
+        }
+    }
+
+    /// Advance one control period.
+    pub fn step(&mut self) -> StepReport {
+        let s = self.plant.state();
+        let codes = self.sensors.sample(s.z, s.i);
+        let u = self.law.control(codes);
+        let t0 = self.t;
+        if self.record_every > 0 && self.steps.is_multiple_of(u64::from(self.record_every)) {
+            let d = self.disturbances.value(t0);
+            let r = self.law.report();
+            self.recorder.push(Record {
+                t: t0,
+                z: s.z,
+                z_meas: crate::sensor::code_to_z(codes.z),
+                i: s.i,
+                u_applied: self.u_applied,
+                u_cmd: u,
+                amplifier_v: d.amplifier_v,
+                rotor_force_n: d.rotor_force_n,
+                d1: r.d1,
+                d2: r.d2,
+                d_hat: r.d_hat,
+                faulted: r.faulted,
+            });
+        }
+        let dist = &self.disturbances;
+        self.plant
+            .advance(t0, CONTROL_PERIOD_S, self.substeps, self.u_applied, &|t| {
+                dist.value(t)
+            });
+        self.u_applied = u;
+        self.steps += 1;
+        self.t = self.steps as f64 * CONTROL_PERIOD_S;
+        let c = self.plant.take_contact();
+        self.contact_total.touchdowns += c.touchdowns;
+        self.contact_total.max_penetration_m = self
+            .contact_total
+            .max_penetration_m
+            .max(c.max_penetration_m);
+        StepReport {
+            t: self.t,
+            state: self.plant.state(),
+            u,
+            touched: c.touchdowns > 0 || self.plant.in_contact(),
+        }
+    }
+
+    /// Advance until `t_end` (s).
+    pub fn run_until(&mut self, t_end: f64) {
+        while self.t + 0.5 * CONTROL_PERIOD_S < t_end {
+            self.step();
+        }
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The plant.
+    pub fn plant(&self) -> &Plant {
+        &self.plant
+    }
+
+    /// The law.
+    pub fn law(&self) -> &C {
+        &self.law
+    }
+
+    /// The law, mutably (between steps: parameter changes, mode switches, CAN polling).
+    pub fn law_mut(&mut self) -> &mut C {
+        &mut self.law
+    }
+
+    /// The disturbances, mutably (change them between steps).
+    pub fn disturbances_mut(&mut self) -> &mut Disturbances {
+        &mut self.disturbances
+    }
+
+    /// The recorded signals.
+    pub fn recorder(&self) -> &Recorder {
+        &self.recorder
+    }
+
+    /// Take the recorded signals, leaving an empty recorder.
+    pub fn take_recorder(&mut self) -> Recorder {
+        core::mem::take(&mut self.recorder)
+    }
+
+    /// Touchdowns and deepest penetration since the start.
+    pub fn contact(&self) -> ContactReport {
+        self.contact_total
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sensor::code_to_z;
+
+    /// Records the codes it sees and outputs a ramp, to check the step's ordering.
+    struct Probe {
+        k: u32,
+    }
+
+    impl ControlLaw for Probe {
+        fn control(&mut self, _codes: Codes) -> f64 {
+            self.k += 1;
+            f64::from(self.k) * 1e-3
+        }
+        fn report(&self) -> LawReport {
+            LawReport::default()
+        }
+    }
+
+    #[test]
+    fn command_of_step_k_is_applied_from_k_plus_1() {
+        let config = SimConfig {
+            noise: SensorNoise::NONE,
+            ..SimConfig::default()
+        };
+        let mut sim = Simulation::new(config, Probe { k: 0 });
+        for _ in 0..3 {
+            sim.step();
+        }
+        let r = sim.recorder().records();
+        assert_eq!(r[0].u_applied, 0.0);
+        assert_eq!(r[0].u_cmd, 1e-3);
+        assert_eq!(r[1].u_applied, 1e-3);
+        assert_eq!(r[2].u_applied, 2e-3);
+        assert!((sim.time() - 3e-4).abs() < 1e-15);
+    }
+
+    /// A plain PD on the codes (no integral) to check the loop closes and the sign chain holds.
+    struct Pd {
+        last: f64,
+    }
+
+    impl ControlLaw for Pd {
+        fn control(&mut self, codes: Codes) -> f64 {
+            let z = code_to_z(codes.z);
+            let dz = (z - self.last) / CONTROL_PERIOD_S;
+            self.last = z;
+            -(2400.0 * z + 2400.0 * 1.2e-3 * dz)
+        }
+        fn report(&self) -> LawReport {
+            LawReport::default()
+        }
+    }
+
+    #[test]
+    fn a_pd_levitates_the_rotor_from_an_offset() {
+        let config = SimConfig {
+            z0: 30e-6,
+            ..SimConfig::default()
+        };
+        let mut sim = Simulation::new(config, Pd { last: 30e-6 });
+        sim.run_until(0.2);
+        assert!(
+            sim.plant().state().z.abs() < 5e-6,
+            "{:?}",
+            sim.plant().state()
+        );
+        assert_eq!(sim.contact().touchdowns, 0);
+    }
+}
