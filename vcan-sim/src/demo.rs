@@ -28,7 +28,10 @@ pub struct DemoResult {
 
 /// Run the demo at `injection`, printing to `out` as it goes, plots into `dir`.
 pub fn run(injection: Injection, dir: &Path, out: &mut impl Write) -> anyhow::Result<DemoResult> {
-    writeln!(out, "vcan-sim demo: axial AMB, 10 kHz loop with the real controller, plant with back-EMF")?;
+    writeln!(
+        out,
+        "vcan-sim demo: axial AMB, 10 kHz loop with the real controller, plant with back-EMF"
+    )?;
     let amplitude = rejection::calibrate(injection, true);
     writeln!(
         out,
@@ -49,7 +52,10 @@ pub fn run(injection: Injection, dir: &Path, out: &mut impl Write) -> anyhow::Re
     writeln!(out, "   t [s]  law   p-p over 0.1 s")?;
     while sim.time() + 0.5 * CONTROL_PERIOD_S < FIG13_DURATION_S {
         if !switched && sim.time() + 1e-9 >= FIG13_SWITCH_S {
-            let p = controller::Params { mode: Mode::Cdob, ..*sim.law().params() };
+            let p = controller::Params {
+                mode: Mode::Cdob,
+                ..*sim.law().params()
+            };
             sim.law_mut().apply(&p)?;
             switched = true;
             writeln!(out, "   ---- CDOB on ----")?;
@@ -65,7 +71,14 @@ pub fn run(injection: Injection, dir: &Path, out: &mut impl Write) -> anyhow::Re
             let pp = (hi - lo) * 1e6;
             let mode = sim.law().sample().mode;
             let bar = "#".repeat((pp / 5.0).round().clamp(0.0, 60.0) as usize);
-            writeln!(out, "  {:6.2}  {:<5} {:6.1} µm {}", sim.time(), mode.name(), pp, bar)?;
+            writeln!(
+                out,
+                "  {:6.2}  {:<5} {:6.1} µm {}",
+                sim.time(),
+                mode.name(),
+                pp,
+                bar
+            )?;
             windows.push((sim.time(), mode, pp));
             lo = f64::INFINITY;
             hi = f64::NEG_INFINITY;
@@ -74,17 +87,40 @@ pub fn run(injection: Injection, dir: &Path, out: &mut impl Write) -> anyhow::Re
     let rec = sim.recorder();
     let before = rec.z_pp(FIG13_SWITCH_S - 0.5, FIG13_SWITCH_S) * 1e6;
     let after = rec.z_pp(FIG13_DURATION_S - 0.5, FIG13_DURATION_S) * 1e6;
-    writeln!(out, "\n  window            law    p-p        paper (Fig. 13)")?;
-    writeln!(out, "  {:.1}-{:.1} s       PID    {:6.1} µm  about 200 µm", FIG13_SWITCH_S - 0.5, FIG13_SWITCH_S, before)?;
-    writeln!(out, "  {:.1}-{:.1} s       CDOB   {:6.1} µm  about 25 µm", FIG13_DURATION_S - 0.5, FIG13_DURATION_S, after)?;
+    writeln!(
+        out,
+        "\n  window            law    p-p        paper (Fig. 13)"
+    )?;
+    writeln!(
+        out,
+        "  {:.1}-{:.1} s       PID    {:6.1} µm  about 200 µm",
+        FIG13_SWITCH_S - 0.5,
+        FIG13_SWITCH_S,
+        before
+    )?;
+    writeln!(
+        out,
+        "  {:.1}-{:.1} s       CDOB   {:6.1} µm  about 25 µm",
+        FIG13_DURATION_S - 0.5,
+        FIG13_DURATION_S,
+        after
+    )?;
     if sim.contact().touchdowns > 0 || !sim.law().faults().is_empty() {
-        writeln!(out, "  note: touchdowns {}, faults {}", sim.contact().touchdowns, sim.law().faults())?;
+        writeln!(
+            out,
+            "  note: touchdowns {}, faults {}",
+            sim.contact().touchdowns,
+            sim.law().faults()
+        )?;
     }
     std::fs::create_dir_all(dir)?;
     let mut files = Vec::new();
     let path = dir.join(format!("fig13_{}.svg", injection.name()));
     let axes = Axes {
-        title: format!("50 Hz disturbance ({} injection): PID, CDOB from {FIG13_SWITCH_S} s", injection.name()),
+        title: format!(
+            "50 Hz disturbance ({} injection): PID, CDOB from {FIG13_SWITCH_S} s",
+            injection.name()
+        ),
         x_label: "t [s]".into(),
         y_label: "z [µm]".into(),
         log_x: false,
@@ -93,13 +129,33 @@ pub fn run(injection: Injection, dir: &Path, out: &mut impl Write) -> anyhow::Re
     files.push(path);
     let est: Vec<_> = rec.records().iter().step_by(10).collect();
     let path = dir.join(format!("estimates_{}.svg", injection.name()));
-    let axes = Axes { title: "disturbance and its estimates (V at the amplifier input)".into(), x_label: "t [s]".into(), y_label: "V".into(), log_x: false };
-    let d = |f: fn(&crate::recorder::Record) -> f64| est.iter().map(|r| (r.t, f(r))).collect::<Vec<_>>();
+    let axes = Axes {
+        title: "disturbance and its estimates (V at the amplifier input)".into(),
+        x_label: "t [s]".into(),
+        y_label: "V".into(),
+        log_x: false,
+    };
+    let d = |f: fn(&crate::recorder::Record) -> f64| {
+        est.iter().map(|r| (r.t, f(r))).collect::<Vec<_>>()
+    };
     plot(
         &path,
         &axes,
         &[
-            Series::line("d", est.iter().map(|r| (r.t, crate::experiments::volts_equivalent(injection, r.amplifier_v + r.rotor_force_n))).collect()),
+            Series::line(
+                "d",
+                est.iter()
+                    .map(|r| {
+                        (
+                            r.t,
+                            crate::experiments::volts_equivalent(
+                                injection,
+                                r.amplifier_v + r.rotor_force_n,
+                            ),
+                        )
+                    })
+                    .collect(),
+            ),
             Series::line("d1 (DOB A)", d(|r| r.d1)),
             Series::line("d2 (DOB B)", d(|r| r.d2)),
             Series::line("d_hat", d(|r| r.d_hat)),
@@ -113,5 +169,11 @@ pub fn run(injection: Injection, dir: &Path, out: &mut impl Write) -> anyhow::Re
     for f in &files {
         writeln!(out, "  {}", f.display())?;
     }
-    Ok(DemoResult { amplitude, windows, pp_before_um: before, pp_after_um: after, files })
+    Ok(DemoResult {
+        amplitude,
+        windows,
+        pp_before_um: before,
+        pp_after_um: after,
+        files,
+    })
 }

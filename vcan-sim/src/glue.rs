@@ -8,7 +8,10 @@ use crate::sim::{ControlLaw, LawReport};
 
 impl ControlLaw for Controller {
     fn control(&mut self, codes: Codes) -> f64 {
-        let m = Measurement { z_code: AdcCode::saturating(codes.z), i_code: AdcCode::saturating(codes.i) };
+        let m = Measurement {
+            z_code: AdcCode::saturating(codes.z),
+            i_code: AdcCode::saturating(codes.i),
+        };
         f64::from(self.step(m).u_volts)
     }
 

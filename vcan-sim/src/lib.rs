@@ -1,14 +1,21 @@
+//! Library behind `vcan-sim`: the axial AMB plant, disturbances and scenarios, running the real
 //! controller in the loop.
 #![deny(missing_docs)]
 
 pub mod cases;
+pub mod demo;
 pub mod disturbance;
+pub mod experiments;
 pub mod fit;
+pub mod glue;
 pub mod linear;
 pub mod maps;
+pub mod markdown;
 pub mod params;
 pub mod plant;
 pub mod plot;
 pub mod recorder;
+pub mod report;
+pub mod scenario;
 pub mod sensor;
 pub mod sim;

@@ -174,12 +174,16 @@ pub fn sensitivity_eq17(g_ob: f64, tau_a: f64, tau_b: f64, s: Complex64) -> Comp
     1.0 - (g_ob * g_la(tau_a, s) + (1.0 - g_ob) * g_lb(tau_b, s))
 }
 
-/// Peak of `|S|` of eq. 17 and its frequency (Hz), over 0.1 Hz to 1 MHz.
+/// Upper end of the eq. 17 sweep, Hz.
+pub const EQ17_SWEEP_MAX_HZ: f64 = 1e6;
+
+/// Supremum of `|S|` of eq. 17 over 0.1 Hz to 1 MHz and where it is reached (Hz). When it is
+/// reached at the top of the sweep, `|S|` has no resonant peak: it tends to 1 from above.
 pub fn sensitivity_eq17_peak(g_ob: f64, tau_a: f64, tau_b: f64) -> (f64, f64) {
     let n = 40_000;
     (0..n)
         .map(|k| {
-            let f = 0.1 * 1e7f64.powf(k as f64 / (n - 1) as f64);
+            let f = 0.1 * (EQ17_SWEEP_MAX_HZ / 0.1).powf(k as f64 / (n - 1) as f64);
             let s = Complex64::new(0.0, 2.0 * std::f64::consts::PI * f);
             (sensitivity_eq17(g_ob, tau_a, tau_b, s).norm(), f)
         })

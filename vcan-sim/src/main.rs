@@ -1,10 +1,94 @@
 //! `vcan-sim`: the plant simulator with the real controller in the loop.
+use std::path::PathBuf;
 use std::process::ExitCode;
 
+use anyhow::Context as _;
+use clap::{Args, Parser, Subcommand};
+use vcan_sim::disturbance::Injection;
+use vcan_sim::report::{PaperOptions, compute};
+
+#[derive(Parser)]
+#[command(
+    version,
+    about = "Axial AMB plant simulator (SI, back-EMF, 12-bit ADC) with the real CDOB controller in the loop"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// The Fig. 13 scenario in the terminal: 50 Hz disturbance, PID, then CDOB at 1.5 s.
+    Demo(DemoArgs),
+    /// Every result of the paper, recomputed, beside the paper's figure.
+    Paper(PaperArgs),
+    // `run` (the SocketCAN bridge) is added by `src/run*.rs`.
+}
+
+#[derive(Args)]
+struct DemoArgs {
+    /// Where the disturbance enters: the amplifier input (the paper's lumped d) or the rotor.
+    #[arg(long, value_enum, default_value = "amplifier")]
+    injection: Injection,
+    /// Folder for the plots and the CSV of the run.
+    #[arg(long, default_value = "out/demo")]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+struct PaperArgs {
+    /// Print one JSON object instead of the table.
+    #[arg(long, conflicts_with = "markdown")]
+    json: bool,
+    /// Print the Markdown tables of `docs/paper-results.md` instead of the table.
+    #[arg(long)]
+    markdown: bool,
+    /// Write SVG plots of Figs. 11, 12, 13, 15-20 into this folder.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Impact repetitions per offset and method (at least 3).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(3..=50))]
+    seeds: u16,
+    /// No progress bars.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+fn run() -> anyhow::Result<()> {
+    match Cli::parse().command {
+        Command::Demo(a) => {
+            vcan_sim::demo::run(a.injection, &a.out, &mut std::io::stdout().lock())?;
+        }
+        Command::Paper(a) => {
+            let report = compute(PaperOptions {
+                seeds: a.seeds.into(),
+                quiet: a.quiet,
+            });
+            if a.json {
+                println!("{}", serde_json::to_string(&report)?);
+            } else if a.markdown {
+                print!("{}", report.markdown());
+            } else {
+                print!("{}", report.text());
+            }
+            if let Some(dir) = a.out {
+                std::fs::create_dir_all(&dir)
+                    .with_context(|| format!("creating {}", dir.display()))?;
+                let files = report.write_plots(&dir)?;
+                eprintln!("wrote {} plots to {}", files.len(), dir.display());
+            }
+        }
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
-    println!(
-        "vcan-sim: demo placeholder (controller sample rate {} Hz)",
-        controller::SAMPLE_RATE_HZ
-    );
-    ExitCode::SUCCESS
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("vcan-sim: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
 }

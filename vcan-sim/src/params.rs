@@ -57,6 +57,9 @@ pub struct PlantParams {
     pub supply_v: f64,
     /// Hard current limit of the amplifier (chopper current limit), A.
     pub current_limit_a: f64,
+    /// Scale of the motion-induced voltage `Kiz ż` in the coil (1: physical; 0: the paper's
+    /// eq. 1-4, which leave it out; for ablation studies).
+    pub back_emf_scale: f64,
     /// Radial clearance of the protective (touchdown) bearing, m.
     pub clearance_m: f64,
     /// Contact stiffness of the protective bearing, N/m.
@@ -97,6 +100,7 @@ impl PlantParams {
             k_is: 1.0,
             supply_v: 24.0,
             current_limit_a: 1.5,
+            back_emf_scale: 1.0,
             clearance_m: 0.3e-3,
             contact_stiffness: 2.0e7,
             // damping ratio 0.2 of the rotor on the contact spring: restitution about 0.5

@@ -27,7 +27,10 @@ pub struct PaperOptions {
 
 impl Default for PaperOptions {
     fn default() -> Self {
-        Self { seeds: 3, quiet: false }
+        Self {
+            seeds: 3,
+            quiet: false,
+        }
     }
 }
 
@@ -59,7 +62,12 @@ pub struct ParamsView {
 
 impl From<&Params> for ParamsView {
     fn from(p: &Params) -> Self {
-        Self { g_ob: p.g_ob.into(), tau_a: p.tau_a.into(), tau_b: p.tau_b.into(), current_limit: p.current_limit.into() }
+        Self {
+            g_ob: crate::experiments::dec(p.g_ob),
+            tau_a: crate::experiments::dec(p.tau_a),
+            tau_b: crate::experiments::dec(p.tau_b),
+            current_limit: crate::experiments::dec(p.current_limit),
+        }
     }
 }
 
@@ -80,6 +88,8 @@ pub struct PaperReport {
     pub impacts: Vec<ImpactRow>,
     /// Fig. 13 itself (PID, then CDOB at 1.5 s), per injection.
     pub fig13: Vec<Fig13>,
+    /// The closest eq. 8/16 filter setting to the paper's 80 Hz untuned figure.
+    pub tracking_80hz_consistency: tracking::Consistency,
     /// Assumptions.
     pub settings: Settings,
     #[serde(skip)]
@@ -103,7 +113,10 @@ pub fn compute(opts: PaperOptions) -> PaperReport {
     let fig13 = Injection::ALL
         .iter()
         .map(|&inj| {
-            let a = rejection.iter().find(|r| r.injection == inj).map_or(0.0, |r| r.amplitude);
+            let a = rejection
+                .iter()
+                .find(|r| r.injection == inj)
+                .map_or(0.0, |r| r.amplitude);
             rejection::fig13(inj, a)
         })
         .collect();
@@ -123,13 +136,17 @@ pub fn compute(opts: PaperOptions) -> PaperReport {
         stability,
         impacts: impact_rows,
         fig13,
+        tracking_80hz_consistency: tracking::paper_80hz_consistency(),
         settings: Settings {
             sensor_noise: SensorNoise::default(),
             impact_spec: ImpactSpec::default(),
             seeds,
             shipped: (&shipped).into(),
         },
-        traces: Traces { tracking: tracking_all, impacts: impact_traces },
+        traces: Traces {
+            tracking: tracking_all,
+            impacts: impact_traces,
+        },
     }
 }
 
@@ -138,7 +155,10 @@ fn um(v: Option<f64>) -> String {
 }
 
 fn ms(v: &Option<crate::experiments::MeanStd>) -> String {
-    v.map_or_else(|| "unstable".to_owned(), |m| format!("{:.1} ± {:.1} µm", m.mean, m.std))
+    v.map_or_else(
+        || "unstable".to_owned(),
+        |m| format!("{:.1} ± {:.1} µm", m.mean, m.std),
+    )
 }
 
 fn reduction(a: Option<f64>, b: Option<f64>) -> String {
@@ -154,7 +174,10 @@ impl PaperReport {
         let mut s = String::new();
         let p = &self.pid;
         s += "PID (eq. 5, shipped gains, loop with ZOH + one-sample delay, plant with back-EMF)\n";
-        s += &format!("  gains: kp {:.1} V/m, ki {} s, kd {} s, kf {} s   (paper Table 2: 0.0005, 0.05, 0.01, 0.0002 in undisclosed DSP units)\n", p.kp, p.ki, p.kd, p.kf);
+        s += &format!(
+            "  gains: kp {:.1} V/m, ki {} s, kd {} s, kf {} s   (paper Table 2: 0.0005, 0.05, 0.01, 0.0002 in undisclosed DSP units)\n",
+            p.kp, p.ki, p.kd, p.kf
+        );
         for m in &p.plants {
             let g = &m.margins;
             s += &format!(
@@ -162,14 +185,26 @@ impl PaperReport {
                 m.plant,
                 g.phase_margin_deg,
                 g.crossover_hz,
-                g.gain_margin_up_db.map_or("-".into(), |v| format!("{v:.1} dB")),
-                g.gain_margin_down_db.map_or("-".into(), |v| format!("{v:.1} dB")),
+                g.gain_margin_up_db
+                    .map_or("-".into(), |v| format!("{v:.1} dB")),
+                g.gain_margin_down_db
+                    .map_or("-".into(), |v| format!("{v:.1} dB")),
                 g.sensitivity_peak
             );
         }
         s += "\nFig. 11 / eq. 17: sensitivity peak, tau_a = tau_b = 0.3 ms   (paper: about 1.62 at most, falling as g_ob grows)\n";
         for r in &self.sensitivity_eq17 {
-            s += &format!("  g_ob {:.1}: peak {:.3} at {:.0} Hz\n", r.g_ob, r.peak, r.peak_hz);
+            match r.peak_hz {
+                Some(f) => {
+                    s += &format!("  g_ob {:.1}: peak {:.3} at {:.0} Hz\n", r.g_ob, r.peak, f)
+                }
+                None => {
+                    s += &format!(
+                        "  g_ob {:.1}: no resonant peak (sup |S| = {:.3}, approached as f -> inf)\n",
+                        r.g_ob, r.peak
+                    )
+                }
+            }
         }
         s += "\nFig. 12: estimate tracking, CDOB, centre   (paper: 5 Hz negligible deviation; 80 Hz untuned 58.2 % amplitude (41.8 % attenuation), 36° lag; tuned ≈100 %, 14° lag)\n";
         for r in &self.tracking {
@@ -188,6 +223,16 @@ impl PaperReport {
                 if r.stable { "" } else { "  UNSTABLE" }
             );
         }
+        let c = &self.tracking_80hz_consistency;
+        s += &format!(
+            "  consistency: the closest eq. 8/16 setting to the paper's 80 Hz untuned {:.3} / {:.0}° is g_ob {:.2}, tau {:.2} ms: {:.3} / {:.1}°\n",
+            c.paper.0,
+            c.paper.1,
+            c.g_ob,
+            c.tau * 1e3,
+            c.ratio,
+            c.phase_deg
+        );
         s += "\nFig. 13: 50 Hz disturbance, PID then CDOB at 1.5 s   (paper: about 200 µm p-p -> about 25 µm)\n";
         for f in &self.fig13 {
             s += &format!(
@@ -212,7 +257,10 @@ impl PaperReport {
         }
         s += "\nStability on the six plants (simulated step response settles, no touchdown, no fault)   (paper: CDOB robust across positions; PID unstable at offsets under impacts)\n";
         for r in &self.stability {
-            s += &format!("  {:<16} PID {:<5} DOB {:<5} CDOB {:<5}\n", r.plant, r.pid, r.dob, r.cdob);
+            s += &format!(
+                "  {:<16} PID {:<5} DOB {:<5} CDOB {:<5}\n",
+                r.plant, r.pid, r.dob, r.cdob
+            );
         }
         s += "\nFigs. 15-17: impacts, first seed   (paper, single runs: centre PID 238, DOB 180, CDOB 110 µm; +0.1 mm PID unstable, DOB 264, CDOB 162; -0.1 mm PID unstable, DOB 256, CDOB 174)\n";
         for r in &self.impacts {
@@ -230,12 +278,13 @@ impl PaperReport {
         s += "\nTable 3 / Figs. 18-20: impacts over seeds, mean ± std   (paper: 0 µm CDOB 126.7 ± 14.5, DOB 196.0 ± 10.7 (-35 %); -100 µm 189.3 ± 7.5 vs 246.3 ± 14.1 (-23 %); +100 µm 190.3 ± 4.0 vs 250.0 ± 5.3 (-24 %))\n";
         for r in &self.impacts {
             s += &format!(
-                "  {:<11} {:+4} µm ({} seeds, median peak {:.3} {}): PID {:>18}  DOB {:>18}  CDOB {:>18}   CDOB vs DOB {}\n",
+                "  {:<11} {:+4} µm ({} seeds, median peak {:.3} {}, scaled on {}): PID {:>18}  DOB {:>18}  CDOB {:>18}   CDOB vs DOB {}\n",
                 r.injection.name(),
                 r.offset_um,
                 r.seeds,
                 r.median_peak,
                 r.injection.unit(),
+                r.calibrated_on.unwrap_or("none"),
                 ms(&r.pid_pp_um),
                 ms(&r.dob_pp_um),
                 ms(&r.cdob_pp_um),
@@ -254,23 +303,57 @@ impl PaperReport {
             files.push(path);
             Ok(())
         };
-        let axes = |title: &str, x: &str, y: &str, log_x: bool| Axes { title: title.into(), x_label: x.into(), y_label: y.into(), log_x };
+        let axes = |title: &str, x: &str, y: &str, log_x: bool| Axes {
+            title: title.into(),
+            x_label: x.into(),
+            y_label: y.into(),
+            log_x,
+        };
         emit(
             "fig11_sensitivity.svg",
-            axes("Fig. 11 analogue: |S| of eq. 17, tau = 0.3 ms", "frequency [Hz]", "|S|", true),
-            sensitivity::curves().into_iter().map(|(g, pts)| Series::line(format!("g_ob = {g}"), pts)).collect(),
+            axes(
+                "Fig. 11 analogue: |S| of eq. 17, tau = 0.3 ms",
+                "frequency [Hz]",
+                "|S|",
+                true,
+            ),
+            sensitivity::curves()
+                .into_iter()
+                .map(|(g, pts)| Series::line(format!("g_ob = {g}"), pts))
+                .collect(),
         )?;
         for inj in Injection::ALL {
             for f in tracking::FREQS_HZ {
-                let rows: Vec<_> = self.traces.tracking.iter().filter(|(r, _)| r.injection == inj && r.freq_hz == f).collect();
-                let Some((_, first)) = rows.first() else { continue };
-                let mut series = vec![Series::line("d (V at amplifier input)", first.iter().map(|p| (p.0, p.1)).collect())];
+                let rows: Vec<_> = self
+                    .traces
+                    .tracking
+                    .iter()
+                    .filter(|(r, _)| r.injection == inj && r.freq_hz == f)
+                    .collect();
+                let Some((_, first)) = rows.first() else {
+                    continue;
+                };
+                let mut series = vec![Series::line(
+                    "d (V at amplifier input)",
+                    first.iter().map(|p| (p.0, p.1)).collect(),
+                )];
                 for (r, tr) in &rows {
-                    series.push(Series::line(format!("d_hat {}", r.setting), tr.iter().map(|p| (p.0, p.2)).collect()));
+                    series.push(Series::line(
+                        format!("d_hat {}", r.setting),
+                        tr.iter().map(|p| (p.0, p.2)).collect(),
+                    ));
                 }
                 emit(
                     &format!("fig12_{}_{}hz.svg", inj.name(), f),
-                    axes(&format!("Fig. 12 analogue: tracking at {f} Hz, {} injection", inj.name()), "t [s]", "V", false),
+                    axes(
+                        &format!(
+                            "Fig. 12 analogue: tracking at {f} Hz, {} injection",
+                            inj.name()
+                        ),
+                        "t [s]",
+                        "V",
+                        false,
+                    ),
                     series,
                 )?;
             }
@@ -278,7 +361,15 @@ impl PaperReport {
         for f in &self.fig13 {
             emit(
                 &format!("fig13_{}.svg", f.injection.name()),
-                axes(&format!("Fig. 13 analogue: 50 Hz, PID then CDOB at 1.5 s ({} injection)", f.injection.name()), "t [s]", "z [µm]", false),
+                axes(
+                    &format!(
+                        "Fig. 13 analogue: 50 Hz, PID then CDOB at 1.5 s ({} injection)",
+                        f.injection.name()
+                    ),
+                    "t [s]",
+                    "z [µm]",
+                    false,
+                ),
                 vec![Series::line("z (measured)", f.trace.clone())],
             )?;
         }
@@ -291,22 +382,50 @@ impl PaperReport {
         for (inj, traces) in &self.traces.impacts {
             for (k, &off) in impacts::OFFSETS_UM.iter().enumerate() {
                 let (fa, fb) = fig_of(off);
-                let series = (0..3).map(|m| Series::line(methods[m], traces[k][m].clone())).collect();
+                let series = (0..3)
+                    .map(|m| Series::line(methods[m], traces[k][m].clone()))
+                    .collect();
                 emit(
                     &format!("fig{fa}_impacts_{}_{off:+}um.svg", inj.name()),
-                    axes(&format!("Fig. {fa} analogue: impacts at {off:+} µm ({} injection), seed 1", inj.name()), "t [s]", "z [µm]", false),
+                    axes(
+                        &format!(
+                            "Fig. {fa} analogue: impacts at {off:+} µm ({} injection), seed 1",
+                            inj.name()
+                        ),
+                        "t [s]",
+                        "z [µm]",
+                        false,
+                    ),
                     series,
                 )?;
-                let Some(row) = self.impacts.iter().find(|r| r.injection == *inj && r.offset_um == off) else { continue };
+                let Some(row) = self
+                    .impacts
+                    .iter()
+                    .find(|r| r.injection == *inj && r.offset_um == off)
+                else {
+                    continue;
+                };
                 let series = (0..3)
                     .map(|m| {
-                        let pts = row.per_seed[m].iter().enumerate().filter_map(|(s, v)| v.map(|v| ((s + 1) as f64, v))).collect();
+                        let pts = row.per_seed[m]
+                            .iter()
+                            .enumerate()
+                            .filter_map(|(s, v)| v.map(|v| ((s + 1) as f64, v)))
+                            .collect();
                         Series::markers(methods[m], pts)
                     })
                     .collect();
                 emit(
                     &format!("fig{fb}_repeats_{}_{off:+}um.svg", inj.name()),
-                    axes(&format!("Fig. {fb} analogue: p-p over seeds at {off:+} µm ({} injection)", inj.name()), "seed", "p-p [µm]", false),
+                    axes(
+                        &format!(
+                            "Fig. {fb} analogue: p-p over seeds at {off:+} µm ({} injection)",
+                            inj.name()
+                        ),
+                        "seed",
+                        "p-p [µm]",
+                        false,
+                    ),
                     series,
                 )?;
             }

@@ -5,6 +5,7 @@ use controller::{Controller, Mode, ParamError, Params};
 
 use crate::cases::PlantCase;
 use crate::disturbance::Disturbances;
+use crate::params::PlantParams;
 use crate::plant::ContactReport;
 use crate::recorder::Recorder;
 use crate::sensor::SensorNoise;
@@ -29,30 +30,60 @@ pub struct Scenario {
     pub seed: u64,
     /// Record every n-th step.
     pub record_every: u32,
+    /// Model the coil's back-EMF (true: physical; false: the paper's eq. 1-4).
+    pub back_emf: bool,
+    /// The rotor starts at rest at the centre and the setpoint `z_ref` ramps to the case's
+    /// offset over this time (s), with the law of `params.mode` in force from the start.
+    ///
+    /// At power-up the observers' filter states are zero, which is consistent only with the
+    /// rotor at rest at the centre (z = 0, i = 0, u = 0). Starting at an offset instead would
+    /// feed the whole offset into the nominal-plant inverse of DOB B as a step and throw the rotor
+    /// onto the protective bearing. So, as in the paper's tests, the rotor is levitated at the
+    /// centre and moved to the offset in closed loop.
+    pub ramp_s: f64,
 }
+
+/// Default setpoint ramp time of [`Scenario::ramp_s`], s.
+pub const RAMP_S: f64 = 0.15;
 
 impl Scenario {
     /// A run of `case` in `mode` with the shipped settings, no disturbance, default noise.
     pub fn new(case: PlantCase, mode: Mode, duration_s: f64) -> Self {
         Self {
             case,
-            params: Params { mode, ..Params::default() },
+            params: Params {
+                mode,
+                ..Params::default()
+            },
             switches: Vec::new(),
             disturbances: Disturbances::none(),
             duration_s,
             noise: SensorNoise::default(),
             seed: 0,
             record_every: 1,
+            back_emf: true,
+            ramp_s: RAMP_S,
         }
     }
 
     /// The simulation of this scenario, at t = 0.
     pub fn build(&self) -> Result<Simulation<Controller>, ParamError> {
-        let params = Params { z_ref: self.case.offset_m() as f32, ..self.params };
+        let z_ref = if self.ramp_s > 0.0 {
+            0.0
+        } else {
+            self.case.offset_m()
+        };
+        let params = Params {
+            z_ref: z_ref as f32,
+            ..self.params
+        };
         let ctl = Controller::new(&params)?;
         let config = SimConfig {
-            plant: self.case.params(),
-            z0: self.case.offset_m(),
+            plant: PlantParams {
+                back_emf_scale: if self.back_emf { 1.0 } else { 0.0 },
+                ..self.case.params()
+            },
+            z0: z_ref,
             noise: self.noise,
             noise_seed: self.seed,
             substeps: DEFAULT_SUBSTEPS,
@@ -66,15 +97,30 @@ impl Scenario {
     pub fn run(&self) -> Result<Outcome, ParamError> {
         let mut sim = self.build()?;
         let mut switches = self.switches.iter().peekable();
+        let offset = self.case.offset_m();
         let mut faulted_at = None;
         while sim.time() + 0.5 * crate::sim::CONTROL_PERIOD_S < self.duration_s {
             while let Some(&&(t, mode)) = switches.peek() {
                 if sim.time() + 1e-9 < t {
                     break;
                 }
-                let p = Params { mode, ..*sim.law().params() };
+                let p = Params {
+                    mode,
+                    ..*sim.law().params()
+                };
                 sim.law_mut().apply(&p)?;
                 switches.next();
+            }
+            if offset != 0.0
+                && self.ramp_s > 0.0
+                && sim.time() <= self.ramp_s + 0.5 * crate::sim::CONTROL_PERIOD_S
+            {
+                let z_ref = (offset * (sim.time() / self.ramp_s).min(1.0)) as f32;
+                let p = Params {
+                    z_ref,
+                    ..*sim.law().params()
+                };
+                sim.law_mut().apply(&p)?;
             }
             sim.step();
             if faulted_at.is_none() && !sim.law().faults().is_empty() {
@@ -82,7 +128,12 @@ impl Scenario {
             }
         }
         let faults = sim.law().faults().names().map(str::to_owned).collect();
-        Ok(Outcome { contact: sim.contact(), faulted_at, faults, recorder: sim.take_recorder() })
+        Ok(Outcome {
+            contact: sim.contact(),
+            faulted_at,
+            faults,
+            recorder: sim.take_recorder(),
+        })
     }
 }
 

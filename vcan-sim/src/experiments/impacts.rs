@@ -17,8 +17,10 @@ pub const OFFSETS_UM: [i32; 3] = [0, -100, 100];
 pub const IMPACT_S: f64 = 2.0;
 /// Peak-to-peak window after the impacts start, s.
 pub const WINDOW_S: (f64, f64) = (0.2, IMPACT_S);
-/// DOB at the centre is scaled to Table 3's mean, µm.
-pub const DOB_CENTRE_TARGET_UM: f64 = 196.0;
+/// Calibration references, tried in turn until one is stable at the centre: DOB to Table 3's
+/// mean (196.0 µm), else PID to Fig. 15 (238 µm), else CDOB to Table 3 (126.7 µm).
+pub const CALIBRATION: [(Mode, f64); 3] =
+    [(Mode::Dob, 196.0), (Mode::Pid, 238.0), (Mode::Cdob, 126.7)];
 
 /// The unit impact train (median peak 1 N, or 10 mV at the amplifier) before calibration.
 pub fn unit_spec(injection: Injection) -> ImpactSpec {
@@ -26,7 +28,10 @@ pub fn unit_spec(injection: Injection) -> ImpactSpec {
         Injection::RotorForce => 1.0,
         Injection::Amplifier => 0.01,
     };
-    ImpactSpec { median, ..ImpactSpec::default() }
+    ImpactSpec {
+        median,
+        ..ImpactSpec::default()
+    }
 }
 
 /// Per-seed peak-to-peak of one method, µm (`None`: that seed went unstable).
@@ -43,6 +48,8 @@ pub struct ImpactRow {
     pub seeds: usize,
     /// Median impact peak after calibration (N or V).
     pub median_peak: f64,
+    /// Method whose centre p-p was scaled to the paper's (null: none stable, unit train used).
+    pub calibrated_on: Option<&'static str>,
     /// PID p-p over seeds, µm (null if any seed is unstable).
     pub pid_pp_um: Option<MeanStd>,
     /// DOB p-p over seeds, µm.
@@ -55,7 +62,8 @@ pub struct ImpactRow {
 
 fn scenario(injection: Injection, offset_um: i32, mode: Mode, seed: u64, scale: f64) -> Scenario {
     let case = PlantCase::at_offset_um(offset_um).expect("paper offsets");
-    let train = ImpactTrain::generate(unit_spec(injection), SETTLE_S, SETTLE_S + IMPACT_S, seed).scaled(scale);
+    let train = ImpactTrain::generate(unit_spec(injection), SETTLE_S, SETTLE_S + IMPACT_S, seed)
+        .scaled(scale);
     Scenario {
         disturbances: Disturbances::single(injection, Signal::Impacts(train)),
         seed,
@@ -72,28 +80,62 @@ fn stats(v: &[Option<f64>]) -> Option<MeanStd> {
     x.map(|x| MeanStd::of(&x))
 }
 
-/// Scale of the unit train that makes DOB at the centre average [`DOB_CENTRE_TARGET_UM`].
-pub fn calibrate(injection: Injection, seeds: &[u64], quiet: bool) -> f64 {
-    let mut scale = 1.0;
-    let pb = progress(2 * seeds.len(), "calibrate", quiet);
-    for _ in 0..2 {
-        let s: Vec<Scenario> = seeds.iter().map(|&k| scenario(injection, 0, Mode::Dob, k, scale)).collect();
-        let v = run_all(&s, &pb, |_, o| pp(&o));
-        match stats(&v) {
-            Some(m) if m.mean > 0.0 => scale *= DOB_CENTRE_TARGET_UM / m.mean,
-            _ => scale *= 0.5,
+/// Scale of the unit train that makes the first reference of [`CALIBRATION`] that can reach
+/// its target (stably) average that target at the centre, and that reference's mode.
+///
+/// Secant steps on the scale (the p-p is nearly proportional to it); a step that makes a seed
+/// unstable is halved back toward the last stable scale. After 8 steps the stable scale closest
+/// to the target is taken if it reaches 80 % of it (near the paper's amplitudes the coil current
+/// reaches the 0.4 A limit and p-p grows steeply with the scale). `None` when no reference
+/// gets there; the unit train is used then.
+pub fn calibrate(injection: Injection, seeds: &[u64], quiet: bool) -> (f64, Option<Mode>) {
+    let pb = progress(8 * seeds.len() * CALIBRATION.len(), "calibrate", quiet);
+    for (mode, target) in CALIBRATION {
+        let (mut scale, mut stable_scale) = (1.0, None::<f64>);
+        let mut best: Option<(f64, f64)> = None; // (scale, mean)
+        for _ in 0..8 {
+            let s: Vec<Scenario> = seeds
+                .iter()
+                .map(|&k| scenario(injection, 0, mode, k, scale))
+                .collect();
+            match stats(&run_all(&s, &pb, |_, o| pp(&o))) {
+                Some(m) if m.mean > 0.0 => {
+                    if best.is_none_or(|b| (m.mean - target).abs() < (b.1 - target).abs()) {
+                        best = Some((scale, m.mean));
+                    }
+                    if (m.mean / target - 1.0).abs() < 0.02 {
+                        break;
+                    }
+                    stable_scale = Some(scale);
+                    scale *= (target / m.mean).clamp(0.25, 4.0);
+                }
+                _ => match stable_scale {
+                    Some(good) => scale = 0.5 * (good + scale),
+                    None => break,
+                },
+            }
+        }
+        if let Some((scale, mean)) = best
+            && mean >= 0.8 * target
+        {
+            pb.finish_and_clear();
+            return (scale, Some(mode));
         }
     }
     pb.finish_and_clear();
-    scale
+    (1.0, None)
 }
 
 /// A trace for Figs. 15-17: `(t, z_meas µm)` at 1 kHz, one per method, seed `seeds[0]`.
 pub type Trace = Vec<(f64, f64)>;
 
 /// The rows for one injection, and the traces `[offset][method]` of the first seed.
-pub fn table(injection: Injection, seeds: &[u64], quiet: bool) -> (Vec<ImpactRow>, Vec<[Trace; 3]>) {
-    let scale = calibrate(injection, seeds, quiet);
+pub fn table(
+    injection: Injection,
+    seeds: &[u64],
+    quiet: bool,
+) -> (Vec<ImpactRow>, Vec<[Trace; 3]>) {
+    let (scale, reference) = calibrate(injection, seeds, quiet);
     let mut scenarios = Vec::new();
     for &off in &OFFSETS_UM {
         for mode in Mode::ALL {
@@ -105,7 +147,14 @@ pub fn table(injection: Injection, seeds: &[u64], quiet: bool) -> (Vec<ImpactRow
     let pb = progress(scenarios.len(), "impacts", quiet);
     let first = seeds[0];
     let out = run_all(&scenarios, &pb, |s, o| {
-        let trace = (s.seed == first).then(|| o.recorder.records().iter().step_by(10).map(|r| (r.t, r.z_meas * 1e6)).collect::<Vec<_>>());
+        let trace = (s.seed == first).then(|| {
+            o.recorder
+                .records()
+                .iter()
+                .step_by(10)
+                .map(|r| (r.t, r.z_meas * 1e6))
+                .collect::<Vec<_>>()
+        });
         (pp(&o), trace)
     });
     pb.finish_and_clear();
@@ -122,6 +171,7 @@ pub fn table(injection: Injection, seeds: &[u64], quiet: bool) -> (Vec<ImpactRow
             offset_um,
             seeds: n,
             median_peak,
+            calibrated_on: reference.map(Mode::name),
             pid_pp_um: stats(&per[0]),
             dob_pp_um: stats(&per[1]),
             cdob_pp_um: stats(&per[2]),

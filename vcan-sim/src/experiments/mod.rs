@@ -32,6 +32,12 @@ pub fn volts_equivalent(injection: Injection, value: f64) -> f64 {
     }
 }
 
+/// An `f32` setting as the `f64` of its shortest decimal form (`0.02f32` -> `0.02`, not
+/// `0.019999999552965164`), for reports.
+pub fn dec(x: f32) -> f64 {
+    x.to_string().parse().unwrap_or(f64::from(x))
+}
+
 /// Mean and standard deviation of repeated runs.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct MeanStd {

@@ -42,14 +42,22 @@ pub struct PidReport {
 
 /// The gains of a parameter set.
 pub fn gains(p: &Params) -> PidGains {
-    PidGains { kp: p.kp.into(), ki: p.ki.into(), kd: p.kd.into(), kf: p.kf.into() }
+    PidGains {
+        kp: crate::experiments::dec(p.kp),
+        ki: crate::experiments::dec(p.ki),
+        kd: crate::experiments::dec(p.kd),
+        kf: crate::experiments::dec(p.kf),
+    }
 }
 
 /// Check `pid` on the six plants.
 pub fn check(pid: PidGains) -> PidReport {
     let plants: Vec<PlantMargins> = PlantCase::ALL
         .iter()
-        .map(|&c| PlantMargins { plant: c.name(), margins: margins(&pid, &LinearPlant::of_case(c)) })
+        .map(|&c| PlantMargins {
+            plant: c.name(),
+            margins: margins(&pid, &LinearPlant::of_case(c)),
+        })
         .collect();
     let centre = plants[0].margins;
     PidReport {

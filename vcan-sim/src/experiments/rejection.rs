@@ -120,7 +120,10 @@ pub struct Fig13 {
 /// The Fig. 13 scenario at `injection` with amplitude `amplitude` (the disturbance from 0 s).
 pub fn fig13_scenario(injection: Injection, amplitude: f64) -> Scenario {
     Scenario {
-        params: Params { mode: Mode::Pid, ..Params::default() },
+        params: Params {
+            mode: Mode::Pid,
+            ..Params::default()
+        },
         switches: vec![(FIG13_SWITCH_S, Mode::Cdob)],
         disturbances: Disturbances::single(injection, Signal::sine(amplitude, FREQ_HZ, 0.0)),
         ..Scenario::new(PlantCase::Centre, Mode::Pid, FIG13_DURATION_S)
@@ -129,9 +132,17 @@ pub fn fig13_scenario(injection: Injection, amplitude: f64) -> Scenario {
 
 /// Run Fig. 13.
 pub fn fig13(injection: Injection, amplitude: f64) -> Fig13 {
-    let o = fig13_scenario(injection, amplitude).run().expect("shipped settings are valid");
+    let o = fig13_scenario(injection, amplitude)
+        .run()
+        .expect("shipped settings are valid");
     let pp = |a: f64, b: f64| o.stable().then(|| o.recorder.z_pp(a, b) * 1e6);
-    let trace = o.recorder.records().iter().step_by(10).map(|r: &Record| (r.t, r.z_meas * 1e6)).collect();
+    let trace = o
+        .recorder
+        .records()
+        .iter()
+        .step_by(10)
+        .map(|r: &Record| (r.t, r.z_meas * 1e6))
+        .collect();
     Fig13 {
         injection,
         amplitude,

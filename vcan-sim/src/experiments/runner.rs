@@ -11,7 +11,8 @@ pub fn progress(n: usize, label: &str, quiet: bool) -> ProgressBar {
     }
     let pb = ProgressBar::new(n as u64);
     pb.set_style(
-        ProgressStyle::with_template("{prefix:>12} [{bar:30}] {pos}/{len} {elapsed}").unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ProgressStyle::with_template("{prefix:>12} [{bar:30}] {pos}/{len} {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
     pb.set_prefix(label.to_owned());
     pb
@@ -19,8 +20,14 @@ pub fn progress(n: usize, label: &str, quiet: bool) -> ProgressBar {
 
 /// Run every scenario and map its outcome with `f`, in parallel; results in input order.
 /// A scenario whose settings the controller refuses is a bug in the experiment: it panics.
-pub fn run_all<T: Send>(scenarios: &[Scenario], pb: &ProgressBar, f: impl Fn(&Scenario, Outcome) -> T + Sync) -> Vec<T> {
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(scenarios.len().max(1));
+pub fn run_all<T: Send>(
+    scenarios: &[Scenario],
+    pb: &ProgressBar,
+    f: impl Fn(&Scenario, Outcome) -> T + Sync,
+) -> Vec<T> {
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(scenarios.len().max(1));
     let next = std::sync::atomic::AtomicUsize::new(0);
     let mut out: Vec<Option<T>> = (0..scenarios.len()).map(|_| None).collect();
     let results = std::sync::Mutex::new(&mut out);
@@ -30,7 +37,9 @@ pub fn run_all<T: Send>(scenarios: &[Scenario], pb: &ProgressBar, f: impl Fn(&Sc
                 loop {
                     let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     let Some(sc) = scenarios.get(k) else { break };
-                    let outcome = sc.run().unwrap_or_else(|e| panic!("scenario {k} refused by the controller: {e}"));
+                    let outcome = sc
+                        .run()
+                        .unwrap_or_else(|e| panic!("scenario {k} refused by the controller: {e}"));
                     let v = f(sc, outcome);
                     results.lock().unwrap_or_else(|e| e.into_inner())[k] = Some(v);
                     pb.inc(1);
@@ -38,5 +47,7 @@ pub fn run_all<T: Send>(scenarios: &[Scenario], pb: &ProgressBar, f: impl Fn(&Sc
             });
         }
     });
-    out.into_iter().map(|v| v.expect("every scenario ran")).collect()
+    out.into_iter()
+        .map(|v| v.expect("every scenario ran"))
+        .collect()
 }

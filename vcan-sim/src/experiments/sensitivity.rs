@@ -20,8 +20,9 @@ pub struct SensitivityRow {
     pub tau_b: f64,
     /// Peak of `|S|`.
     pub peak: f64,
-    /// Frequency of the peak, Hz.
-    pub peak_hz: f64,
+    /// Frequency of the peak, Hz; null when `|S|` has no resonant peak (its supremum is 1,
+    /// approached from above as f → ∞).
+    pub peak_hz: Option<f64>,
 }
 
 /// The table.
@@ -29,7 +30,14 @@ pub fn table() -> Vec<SensitivityRow> {
     G_OB.iter()
         .map(|&g_ob| {
             let (peak, peak_hz) = sensitivity_eq17_peak(g_ob, TAU, TAU);
-            SensitivityRow { g_ob, tau_a: TAU, tau_b: TAU, peak, peak_hz }
+            let resonant = peak_hz < 0.99 * crate::linear::EQ17_SWEEP_MAX_HZ;
+            SensitivityRow {
+                g_ob,
+                tau_a: TAU,
+                tau_b: TAU,
+                peak,
+                peak_hz: resonant.then_some(peak_hz),
+            }
         })
         .collect()
 }

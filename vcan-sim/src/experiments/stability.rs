@@ -34,7 +34,13 @@ pub struct StabilityRow {
 /// The scenario for one plant and mode.
 pub fn scenario(case: PlantCase, mode: Mode) -> Scenario {
     Scenario {
-        disturbances: Disturbances::single(Injection::Amplifier, Signal::Step { amplitude: STEP_V, t0: SETTLE_S }),
+        disturbances: Disturbances::single(
+            Injection::Amplifier,
+            Signal::Step {
+                amplitude: STEP_V,
+                t0: SETTLE_S,
+            },
+        ),
         ..Scenario::new(case, mode, DURATION_S)
     }
 }
@@ -61,6 +67,11 @@ pub fn table(quiet: bool) -> Vec<StabilityRow> {
     PlantCase::ALL
         .iter()
         .enumerate()
-        .map(|(k, c)| StabilityRow { plant: c.name(), pid: ok[3 * k], dob: ok[3 * k + 1], cdob: ok[3 * k + 2] })
+        .map(|(k, c)| StabilityRow {
+            plant: c.name(),
+            pid: ok[3 * k],
+            dob: ok[3 * k + 1],
+            cdob: ok[3 * k + 2],
+        })
         .collect()
 }

@@ -31,10 +31,24 @@ pub struct Setting {
 /// The paper's untuned setting (Table 2's `g_ob = 0.7`, section 4.1's `tau = 0.3 ms`) and the
 /// shipped default.
 pub fn settings() -> [Setting; 2] {
-    let shipped = Params { mode: Mode::Cdob, ..Params::default() };
+    let shipped = Params {
+        mode: Mode::Cdob,
+        ..Params::default()
+    };
     [
-        Setting { name: "paper_untuned", params: Params { g_ob: 0.7, tau_a: 3e-4, tau_b: 3e-4, ..shipped } },
-        Setting { name: "shipped", params: shipped },
+        Setting {
+            name: "paper_untuned",
+            params: Params {
+                g_ob: 0.7,
+                tau_a: 3e-4,
+                tau_b: 3e-4,
+                ..shipped
+            },
+        },
+        Setting {
+            name: "shipped",
+            params: shipped,
+        },
     ]
 }
 
@@ -78,9 +92,14 @@ fn scenario(setting: &Setting, injection: Injection, f: f64) -> Scenario {
 }
 
 fn measure(setting: &Setting, injection: Injection, f: f64, o: &Outcome) -> (TrackingRow, Trace) {
-    let w = o.recorder.window(SETTLE_S + FIT_WINDOW_S.0, SETTLE_S + FIT_WINDOW_S.1);
+    let w = o
+        .recorder
+        .window(SETTLE_S + FIT_WINDOW_S.0, SETTLE_S + FIT_WINDOW_S.1);
     let t: Vec<f64> = w.iter().map(|r| r.t).collect();
-    let d: Vec<f64> = w.iter().map(|r| volts_equivalent(injection, r.amplifier_v + r.rotor_force_n)).collect();
+    let d: Vec<f64> = w
+        .iter()
+        .map(|r| volts_equivalent(injection, r.amplifier_v + r.rotor_force_n))
+        .collect();
     let pick = |g: fn(&crate::recorder::Record) -> f64| -> Vec<f64> { w.iter().map(g).collect() };
     let pd = fit_sine(&t, &d, f);
     let ph = fit_sine(&t, &pick(|r| r.d_hat), f);
@@ -90,9 +109,9 @@ fn measure(setting: &Setting, injection: Injection, f: f64, o: &Outcome) -> (Tra
     let p = &setting.params;
     let row = TrackingRow {
         freq_hz: f,
-        g_ob: p.g_ob.into(),
-        tau_a: p.tau_a.into(),
-        tau_b: p.tau_b.into(),
+        g_ob: crate::experiments::dec(p.g_ob),
+        tau_a: crate::experiments::dec(p.tau_a),
+        tau_b: crate::experiments::dec(p.tau_b),
         injection,
         setting: setting.name,
         amplitude_ratio: rel.norm(),
@@ -104,7 +123,18 @@ fn measure(setting: &Setting, injection: Injection, f: f64, o: &Outcome) -> (Tra
     // the last 0.4 s (5 Hz) or 4 periods (80 Hz) for the plot
     let span = if f < 20.0 { 0.4 } else { 0.05 };
     let end = SETTLE_S + FIT_WINDOW_S.1;
-    let trace = o.recorder.window(end - span, end).iter().map(|r| (r.t, volts_equivalent(injection, r.amplifier_v + r.rotor_force_n), r.d_hat)).collect();
+    let trace = o
+        .recorder
+        .window(end - span, end)
+        .iter()
+        .map(|r| {
+            (
+                r.t,
+                volts_equivalent(injection, r.amplifier_v + r.rotor_force_n),
+                r.d_hat,
+            )
+        })
+        .collect();
     (row, trace)
 }
 
@@ -122,5 +152,59 @@ pub fn table(quiet: bool) -> Vec<(TrackingRow, Trace)> {
     let pb = progress(scenarios.len(), "tracking", quiet);
     let out = run_all(&scenarios, &pb, |_, o| o);
     pb.finish_and_clear();
-    jobs.iter().zip(out).map(|((s, i, f), o)| measure(s, *i, *f, &o)).collect()
+    jobs.iter()
+        .zip(out)
+        .map(|((s, i, f), o)| measure(s, *i, *f, &o))
+        .collect()
+}
+
+/// The paper's 80 Hz untuned figure: amplitude 0.582 (41.8 % attenuation), phase −36°.
+pub const PAPER_80HZ_UNTUNED: (f64, f64) = (0.582, -36.0);
+
+/// Can eq. 8 with the filters of eq. 16 produce the paper's 80 Hz untuned figure at all?
+/// The closest `g_ob G_LA(τ) + (1 − g_ob) G_LB(τ)` (one τ for both, 0.1-10 ms, any g_ob) at
+/// 80 Hz, with the ideal estimate `d_hat/d = g G_LA + (1 − g) G_LB` of eq. 7 (nominal plant).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Consistency {
+    /// Target `(ratio, phase deg)`.
+    pub paper: (f64, f64),
+    /// Best `g_ob`.
+    pub g_ob: f64,
+    /// Best τ, s.
+    pub tau: f64,
+    /// Its ratio.
+    pub ratio: f64,
+    /// Its phase, degrees.
+    pub phase_deg: f64,
+}
+
+/// Search the closest filter setting to [`PAPER_80HZ_UNTUNED`].
+pub fn paper_80hz_consistency() -> Consistency {
+    let target =
+        num_complex::Complex64::from_polar(PAPER_80HZ_UNTUNED.0, PAPER_80HZ_UNTUNED.1.to_radians());
+    let s = num_complex::Complex64::new(0.0, 2.0 * std::f64::consts::PI * 80.0);
+    let mut best = (
+        f64::INFINITY,
+        0.0,
+        0.0,
+        num_complex::Complex64::new(0.0, 0.0),
+    );
+    for kt in 0..=400 {
+        let tau = 1e-4 * 100f64.powf(f64::from(kt) / 400.0);
+        for kg in 0..=100 {
+            let g = f64::from(kg) / 100.0;
+            let h = g * crate::linear::g_la(tau, s) + (1.0 - g) * crate::linear::g_lb(tau, s);
+            let e = (h - target).norm();
+            if e < best.0 {
+                best = (e, g, tau, h);
+            }
+        }
+    }
+    Consistency {
+        paper: PAPER_80HZ_UNTUNED,
+        g_ob: best.1,
+        tau: best.2,
+        ratio: best.3.norm(),
+        phase_deg: best.3.arg().to_degrees(),
+    }
 }

@@ -1,0 +1,205 @@
+//! Markdown tables of a [`PaperReport`] for `docs/paper-results.md` (`vcan-sim paper --markdown`),
+//! so no figure in the docs is typed by hand.
+
+use std::fmt::Write as _;
+
+use crate::experiments::MeanStd;
+use crate::report::PaperReport;
+
+fn opt(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "unstable".into(), |v| format!("{v:.digits$}"))
+}
+
+fn ms(v: Option<MeanStd>) -> String {
+    v.map_or_else(
+        || "unstable".into(),
+        |m| format!("{:.1} ± {:.1}", m.mean, m.std),
+    )
+}
+
+fn pct(a: Option<f64>, b: Option<f64>) -> String {
+    match (a, b) {
+        (Some(a), Some(b)) if b > 0.0 => format!("{:+.0} %", -100.0 * (1.0 - a / b)),
+        _ => "n/a".into(),
+    }
+}
+
+/// Table 3 of the paper: `(offset µm, CDOB mean, std, DOB mean, std)`.
+const TABLE3: [(i32, f64, f64, f64, f64); 3] = [
+    (0, 126.7, 14.5, 196.0, 10.7),
+    (-100, 189.3, 7.5, 246.3, 14.1),
+    (100, 190.3, 4.0, 250.0, 5.3),
+];
+
+impl PaperReport {
+    /// The generated tables.
+    pub fn markdown(&self) -> String {
+        let mut s = String::new();
+        let p = &self.pid;
+        let _ = writeln!(s, "### PID of eq. 5 (shipped gains) on the six plants\n");
+        let _ = writeln!(
+            s,
+            "Gains: kp = {} V/m, ki = {} s, kd = {} s, kf = {} s. Loop: Tustin PID, ZOH, one-sample delay, plant with back-EMF.\n",
+            p.kp, p.ki, p.kd, p.kf
+        );
+        let _ = writeln!(
+            s,
+            "| plant | phase margin | crossover | gain margin up | gain margin down | peak \\|S\\| |"
+        );
+        let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- |");
+        for m in &p.plants {
+            let g = &m.margins;
+            let _ = writeln!(
+                s,
+                "| {} | {:.1}° | {:.0} Hz | {} | {} | {:.2} |",
+                m.plant,
+                g.phase_margin_deg,
+                g.crossover_hz,
+                g.gain_margin_up_db
+                    .map_or("none".into(), |v| format!("{v:.1} dB")),
+                g.gain_margin_down_db
+                    .map_or("none".into(), |v| format!("{v:.1} dB")),
+                g.sensitivity_peak
+            );
+        }
+        let _ = writeln!(
+            s,
+            "\n### Fig. 11: peak of eq. 17, tau_a = tau_b = 0.3 ms (paper: about 1.62, falling with g_ob)\n"
+        );
+        let _ = writeln!(s, "| g_ob | peak \\|S\\| | at |");
+        let _ = writeln!(s, "| --- | --- | --- |");
+        for r in &self.sensitivity_eq17 {
+            let _ = writeln!(
+                s,
+                "| {} | {:.3} | {} |",
+                r.g_ob,
+                r.peak,
+                r.peak_hz
+                    .map_or("no resonant peak (→ 1 as f → ∞)".into(), |f| format!(
+                        "{f:.0} Hz"
+                    ))
+            );
+        }
+        let _ = writeln!(
+            s,
+            "\n### Fig. 12: estimate tracking, CDOB at the centre (paper: 5 Hz ≈ exact; 80 Hz untuned 0.582 and −36°, tuned ≈ 1 and −14°)\n"
+        );
+        let _ = writeln!(
+            s,
+            "| injection | f | setting | g_ob | tau_a | tau_b | \\|d_hat/d\\| | phase | \\|d1/d\\| | \\|d2/d\\| |"
+        );
+        let _ = writeln!(
+            s,
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+        );
+        for r in &self.tracking {
+            let _ = writeln!(
+                s,
+                "| {} | {} Hz | {} | {} | {} | {} | {:.3} | {:+.1}° | {:.3} | {:.3} |{}",
+                r.injection.name(),
+                r.freq_hz,
+                r.setting,
+                r.g_ob,
+                r.tau_a,
+                r.tau_b,
+                r.amplitude_ratio,
+                r.phase_deg,
+                r.d1_ratio,
+                r.d2_ratio,
+                if r.stable { "" } else { " unstable" }
+            );
+        }
+        let c = &self.tracking_80hz_consistency;
+        let _ = writeln!(
+            s,
+            "\nThe closest that eq. 8 with the filters of eq. 16 (one τ, any g_ob, ideal nominal plant) comes to the paper's 80 Hz untuned {:.3} at {:.0}° is g_ob = {:.2}, τ = {:.2} ms: {:.3} at {:.1}°.",
+            c.paper.0,
+            c.paper.1,
+            c.g_ob,
+            c.tau * 1e3,
+            c.ratio,
+            c.phase_deg
+        );
+        let _ = writeln!(
+            s,
+            "\n### Fig. 13: 50 Hz, PID then CDOB at 1.5 s (paper: about 200 µm → about 25 µm)\n"
+        );
+        let _ = writeln!(
+            s,
+            "| injection | amplitude | PID (1.0-1.5 s) | CDOB (2.5-3.0 s) |"
+        );
+        let _ = writeln!(s, "| --- | --- | --- | --- |");
+        for f in &self.fig13 {
+            let _ = writeln!(
+                s,
+                "| {} | {:.4} {} | {} µm | {} µm |",
+                f.injection.name(),
+                f.amplitude,
+                f.injection.unit(),
+                opt(f.pp_before_um, 1),
+                opt(f.pp_after_um, 1)
+            );
+        }
+        let _ = writeln!(s, "\nThe same amplitude on the three positions (p-p µm):\n");
+        let _ = writeln!(s, "| injection | plant | PID | DOB | CDOB |");
+        let _ = writeln!(s, "| --- | --- | --- | --- | --- |");
+        for r in &self.rejection_50hz {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} |",
+                r.injection.name(),
+                r.plant,
+                opt(r.pid_pp_um, 1),
+                opt(r.dob_pp_um, 1),
+                opt(r.cdob_pp_um, 1)
+            );
+        }
+        let _ = writeln!(
+            s,
+            "\n### Stability on the six plants (simulated: settles after a step, no touchdown, no fault)\n"
+        );
+        let _ = writeln!(s, "| plant | PID | DOB | CDOB |");
+        let _ = writeln!(s, "| --- | --- | --- | --- |");
+        for r in &self.stability {
+            let _ = writeln!(s, "| {} | {} | {} | {} |", r.plant, r.pid, r.dob, r.cdob);
+        }
+        let _ = writeln!(
+            s,
+            "\n### Figs. 15-20 and Table 3: droplet impacts, p-p µm over {} seeds (mean ± std)\n",
+            self.settings.seeds.len()
+        );
+        let _ = writeln!(
+            s,
+            "| injection | offset | scaled on | PID | DOB | CDOB | CDOB vs DOB | paper DOB | paper CDOB | paper CDOB vs DOB |"
+        );
+        let _ = writeln!(
+            s,
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+        );
+        for r in &self.impacts {
+            let paper = TABLE3.iter().find(|t| t.0 == r.offset_um);
+            let (pd, pc, pr) = paper.map_or(("".into(), "".into(), "".into()), |t| {
+                (
+                    format!("{:.1} ± {:.1}", t.3, t.4),
+                    format!("{:.1} ± {:.1}", t.1, t.2),
+                    format!("{:+.0} %", -100.0 * (1.0 - t.1 / t.3)),
+                )
+            });
+            let _ = writeln!(
+                s,
+                "| {} | {:+} µm | {} | {} | {} | {} | {} | {} | {} | {} |",
+                r.injection.name(),
+                r.offset_um,
+                r.calibrated_on.unwrap_or("none"),
+                ms(r.pid_pp_um),
+                ms(r.dob_pp_um),
+                ms(r.cdob_pp_um),
+                pct(r.cdob_pp_um.map(|m| m.mean), r.dob_pp_um.map(|m| m.mean)),
+                pd,
+                pc,
+                pr
+            );
+        }
+        s
+    }
+}
