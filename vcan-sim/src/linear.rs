@@ -46,6 +46,20 @@ impl LinearPlant {
         }
     }
 
+    /// The same operating point as the controller's analysis takes it.
+    pub fn physical(&self) -> controller::nominal::PhysicalParams {
+        let p = crate::params::PlantParams::paper();
+        controller::nominal::PhysicalParams {
+            mass: self.mass,
+            kxz: self.kxz,
+            kiz: self.kiz,
+            inductance: self.inductance,
+            resistance: p.resistance_ohm,
+            k_amp: p.k_amp,
+            k_is: p.k_is,
+        }
+    }
+
     /// `z/u`, m/V, with back-EMF: `Kiz k_amp / ((L s + R_eff)(m s² − Kxz) + Kiz² s)`.
     pub fn z_over_u(&self, s: Complex64) -> Complex64 {
         let mech = self.mass * s * s - self.kxz;

@@ -158,10 +158,27 @@ impl PaperReport {
             s,
             "\n### Stability on the six plants (simulated: settles after a step, no touchdown, no fault)\n"
         );
-        let _ = writeln!(s, "| plant | PID | DOB | CDOB |");
-        let _ = writeln!(s, "| --- | --- | --- | --- |");
+        let _ = writeln!(
+            s,
+            "| plant | PID | DOB | CDOB | linear, tabulated point (PID/DOB/CDOB) | linear, operating point (PID/DOB/CDOB) | eq. 13 \\|G_LA Δw\\|∞ | eq. 14 \\|G_LB Δn\\|∞ |"
+        );
+        let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- | --- |");
         for r in &self.stability {
-            let _ = writeln!(s, "| {} | {} | {} | {} |", r.plant, r.pid, r.dob, r.cdob);
+            let l = |x: &crate::experiments::stability::LinearStability| {
+                format!("{}/{}/{}", x.pid, x.dob, x.cdob)
+            };
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {} | {:.3} | {:.3} |",
+                r.plant,
+                r.pid,
+                r.dob,
+                r.cdob,
+                l(&r.linear_tabulated),
+                l(&r.linear_operating_point),
+                r.eq13_14.dob_a_norm,
+                r.eq13_14.dob_b_norm
+            );
         }
         let _ = writeln!(
             s,

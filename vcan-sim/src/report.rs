@@ -257,9 +257,17 @@ impl PaperReport {
         }
         s += "\nStability on the six plants (simulated step response settles, no touchdown, no fault)   (paper: CDOB robust across positions; PID unstable at offsets under impacts)\n";
         for r in &self.stability {
+            let l = |x: &crate::experiments::stability::LinearStability| {
+                format!("{}/{}/{}", x.pid, x.dob, x.cdob)
+            };
             s += &format!(
-                "  {:<16} PID {:<5} DOB {:<5} CDOB {:<5}\n",
-                r.plant, r.pid, r.dob, r.cdob
+                "  {:<16} PID {:<5} DOB {:<5} CDOB {:<5}   linear PID/DOB/CDOB: tabulated point {}, operating point {}\n",
+                r.plant,
+                r.pid,
+                r.dob,
+                r.cdob,
+                l(&r.linear_tabulated),
+                l(&r.linear_operating_point)
             );
         }
         s += "\nFigs. 15-17: impacts, first seed   (paper, single runs: centre PID 238, DOB 180, CDOB 110 µm; +0.1 mm PID unstable, DOB 264, CDOB 162; -0.1 mm PID unstable, DOB 256, CDOB 174)\n";

@@ -106,3 +106,39 @@ fn the_papers_80_hz_untuned_figure_is_out_of_reach_of_eq_16() {
     .norm();
     assert!(miss > 0.1, "{c:?}");
 }
+
+#[test]
+fn pid_margins_agree_with_the_controllers_own_analysis() {
+    // two independent implementations: vcan-sim's (continuous plant, ZOH and delay as factors)
+    // and controller::analysis (exact ZOH discretisation)
+    use controller::analysis::{DiscretePlant, pid_margins};
+    let p = controller::Params::default();
+    let pid = controller::pid::PidCoeffs::new(
+        p.kp.into(),
+        p.ki.into(),
+        p.kd.into(),
+        p.kf.into(),
+        controller::filter::SAMPLE_PERIOD,
+    )
+    .unwrap();
+    for case in PlantCase::ALL {
+        let lin = vcan_sim::linear::LinearPlant::of_case(case);
+        let theirs = pid_margins(
+            &pid,
+            &DiscretePlant::new(&lin.physical(), true, controller::filter::SAMPLE_PERIOD),
+        );
+        let ours = vcan_sim::linear::margins(&pid_check::gains(&p), &lin);
+        if theirs.phase_margin_deg.abs() < 90.0 && ours.crossover_hz > 50.0 {
+            assert!(
+                (theirs.phase_margin_deg - ours.phase_margin_deg).abs() < 1.5,
+                "{}: {theirs:?} vs {ours:?}",
+                case.name()
+            );
+            assert!(
+                (theirs.crossover_hz / ours.crossover_hz - 1.0).abs() < 0.03,
+                "{}: {theirs:?} vs {ours:?}",
+                case.name()
+            );
+        }
+    }
+}

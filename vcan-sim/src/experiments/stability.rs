@@ -18,17 +18,83 @@ pub const DURATION_S: f64 = SETTLE_S + 0.4;
 /// Settled: the rms of the displacement over the last 0.1 s is below this, m.
 pub const SETTLED_RMS_M: f64 = 3e-6;
 
+/// Linear closed-loop stability of the three laws (poles of the discrete loop, from
+/// `controller::analysis`, plant with back-EMF and the one-sample delay).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LinearStability {
+    /// PID.
+    pub pid: bool,
+    /// DOB.
+    pub dob: bool,
+    /// CDOB.
+    pub cdob: bool,
+}
+
 /// One row.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct StabilityRow {
     /// Plant.
     pub plant: &'static str,
-    /// PID stable.
+    /// PID stable (simulated: settles, no touchdown, no fault).
     pub pid: bool,
-    /// DOB stable.
+    /// DOB stable (simulated).
     pub dob: bool,
-    /// CDOB stable.
+    /// CDOB stable (simulated).
     pub cdob: bool,
+    /// Linear check on the tabulated point (`Kxz`, `Kiz`, `L` of section 3.1 as printed).
+    pub linear_tabulated: LinearStability,
+    /// Linear check on the simulated plant linearised at its operating point (with the
+    /// stiffness the bias current adds through `∂Kiz/∂z`).
+    pub linear_operating_point: LinearStability,
+    /// Eq. 13-14 on the operating-point plant against the nominal model, shipped `tau`.
+    pub eq13_14: Eq1314,
+}
+
+/// The two norms of eq. 13-14 (each must be ≤ 1 for its observer's stability).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Eq1314 {
+    /// `||G_LA Δw||∞` (DOB A, eq. 13).
+    pub dob_a_norm: f64,
+    /// `||G_LB Δn||∞` (DOB B, eq. 14).
+    pub dob_b_norm: f64,
+}
+
+/// Eq. 13-14 for `p` with the shipped time constants.
+pub fn eq13_14(p: &controller::nominal::PhysicalParams) -> Eq1314 {
+    let s = controller::Params::default();
+    let r = controller::analysis::eq13_14_for(
+        &controller::NominalModel::centre(),
+        p,
+        s.tau_a.into(),
+        s.tau_b.into(),
+    );
+    Eq1314 {
+        dob_a_norm: r.dob_a.value,
+        dob_b_norm: r.dob_b.value,
+    }
+}
+
+/// Linear stability of the shipped laws around `p`.
+pub fn linear(p: &controller::nominal::PhysicalParams) -> LinearStability {
+    use controller::analysis::{DiscretePlant, Law, is_stable};
+    let plant = DiscretePlant::new(p, true, controller::filter::SAMPLE_PERIOD);
+    let model = controller::NominalModel::centre();
+    let ok = |mode| {
+        let law = Law::new(
+            &controller::Params {
+                mode,
+                ..controller::Params::default()
+            },
+            &model,
+        )
+        .expect("shipped settings");
+        is_stable(&law, &plant)
+    };
+    LinearStability {
+        pid: ok(Mode::Pid),
+        dob: ok(Mode::Dob),
+        cdob: ok(Mode::Cdob),
+    }
 }
 
 /// The scenario for one plant and mode.
@@ -72,6 +138,9 @@ pub fn table(quiet: bool) -> Vec<StabilityRow> {
             pid: ok[3 * k],
             dob: ok[3 * k + 1],
             cdob: ok[3 * k + 2],
+            linear_tabulated: linear(&controller::nominal::PhysicalParams::SIX[k].1),
+            linear_operating_point: linear(&crate::linear::LinearPlant::of_case(*c).physical()),
+            eq13_14: eq13_14(&crate::linear::LinearPlant::of_case(*c).physical()),
         })
         .collect()
 }
