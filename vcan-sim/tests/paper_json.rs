@@ -1,0 +1,84 @@
+//! `vcan-sim paper --json` end to end: one JSON object with the agreed keys and shapes.
+
+use std::process::Command;
+
+#[test]
+fn paper_json_has_the_agreed_keys() {
+    let out = Command::new(env!("CARGO_BIN_EXE_vcan-sim"))
+        .args(["paper", "--json", "--quiet"])
+        .output()
+        .expect("run vcan-sim");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let pid = &v["pid"];
+    for k in ["kp", "ki", "kd", "kf", "phase_margin_deg", "crossover_hz"] {
+        assert!(pid[k].is_number(), "pid.{k}");
+    }
+    let sens = v["sensitivity_eq17"].as_array().unwrap();
+    let g: Vec<f64> = sens.iter().map(|r| r["g_ob"].as_f64().unwrap()).collect();
+    assert_eq!(g, [0.0, 0.3, 0.5, 0.7, 1.0]);
+    for r in sens {
+        assert_eq!(r["tau_a"].as_f64(), Some(0.0003));
+        assert!(r["peak"].is_number() && r.get("peak_hz").is_some());
+    }
+    let tracking = v["tracking"].as_array().unwrap();
+    assert_eq!(tracking.len(), 8, "2 freqs x 2 settings x 2 injections");
+    for r in tracking {
+        for k in [
+            "freq_hz",
+            "g_ob",
+            "tau_a",
+            "tau_b",
+            "amplitude_ratio",
+            "phase_deg",
+        ] {
+            assert!(r[k].is_number(), "tracking.{k}");
+        }
+        assert!(["amplifier", "rotor_force"].contains(&r["injection"].as_str().unwrap()));
+    }
+    let rej = v["rejection_50hz"].as_array().unwrap();
+    assert_eq!(rej.len(), 6);
+    for r in rej {
+        for k in ["pid_pp_um", "dob_pp_um", "cdob_pp_um"] {
+            assert!(r[k].is_number() || r[k].is_null());
+        }
+    }
+    let centre_amp = rej
+        .iter()
+        .find(|r| r["plant"] == "centre" && r["injection"] == "amplifier")
+        .unwrap();
+    assert!((centre_amp["pid_pp_um"].as_f64().unwrap() - 200.0).abs() < 5.0);
+    let stab = v["stability"].as_array().unwrap();
+    let names: Vec<&str> = stab.iter().map(|r| r["plant"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        [
+            "centre",
+            "minus100um",
+            "plus100um",
+            "centre_0.4A",
+            "minus100um_0.4A",
+            "plus100um_0.4A"
+        ]
+    );
+    for r in stab {
+        assert!(r["pid"].is_boolean() && r["dob"].is_boolean() && r["cdob"].is_boolean());
+    }
+    let imp = v["impacts"].as_array().unwrap();
+    assert_eq!(imp.len(), 6, "3 offsets x 2 injections");
+    for r in imp {
+        assert!(r["seeds"].as_u64().unwrap() >= 3);
+        assert!([0, -100, 100].contains(&r["offset_um"].as_i64().unwrap()));
+        for k in ["pid_pp_um", "dob_pp_um", "cdob_pp_um"] {
+            let m = &r[k];
+            assert!(
+                m.is_null() || (m["mean"].is_number() && m["std"].is_number()),
+                "impacts.{k}: {m}"
+            );
+        }
+    }
+}
