@@ -210,3 +210,77 @@ fn table2_has_no_stabilising_gain() {
     let l = c.series(&NominalModel::centre().g_n());
     assert!(hurwitz(&l.den.add(&l.num)));
 }
+
+/// The grid search that produced the shipped gains (`--ignored --nocapture` prints the path):
+/// maximise the centre phase margin subject to an upper gain margin >= 4.5 dB and a lower gain
+/// margin <= -6.5 dB (the 0.4 A plants lose up to ~5.5 dB of low-frequency loop gain). The
+/// optimum sits at `kf = T/2`; the shipped gains are rounded from it.
+#[test]
+#[ignore]
+fn design_search() {
+    let plant = DiscretePlant::new(&PhysicalParams::CENTRE, false, T);
+    let mut best = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for kp_i in 0..30 {
+        let kp = 1500.0 * libm::pow(1.05, f64::from(kp_i));
+        for kd_i in 0..30 {
+            let kd = 6e-4 * libm::pow(1.06, f64::from(kd_i));
+            for kf_i in 0..12 {
+                let kf = 5e-5 * libm::pow(1.1, f64::from(kf_i));
+                let Ok(pid) = PidCoeffs::new(kp, 0.05, kd, kf, T) else {
+                    continue;
+                };
+                let m = pid_margins(&pid, &plant);
+                if m.lower_gain_margin_db > -6.5 || m.gain_margin_db < 4.5 {
+                    continue;
+                }
+                if m.phase_margin_deg > best.0 {
+                    best = (m.phase_margin_deg, kp, kd, kf, m.crossover_hz);
+                    println!(
+                        "pm {:.1} kp {kp:.0} kd {kd:.2e} kf {kf:.2e} fc {:.0}",
+                        best.0, best.4
+                    );
+                }
+            }
+        }
+    }
+    assert!(best.0 >= 25.0);
+}
+
+/// Linear 50 Hz rejection relative to PID (the paper's Fig. 13 scales the disturbance so that PID
+/// gives 200 µm p-p; 25 µm is a ratio of 0.125), at both injection points.
+#[test]
+fn rejection_at_50_hz() {
+    for emf in [false, true] {
+        let plant = DiscretePlant::new(&PhysicalParams::CENTRE, emf, T);
+        for inj in [Injection::Amplifier, Injection::RotorForce] {
+            let amp =
+                |mode, g| disturbance_to_displacement(&law(mode, g), &plant, inj, 50.0).norm();
+            let pid = amp(Mode::Pid, 0.0);
+            let dob = amp(Mode::Dob, 0.0) / pid;
+            let cdob = amp(Mode::Cdob, 0.7) / pid;
+            println!(
+                "50 Hz back-EMF {emf:5} {inj:?}: DOB/PID {dob:.4} ({:.1} µm of 200), CDOB/PID {cdob:.4} ({:.1} µm)",
+                200.0 * dob,
+                200.0 * cdob
+            );
+            assert!(dob <= 0.125);
+            match inj {
+                Injection::Amplifier => assert!(cdob <= 0.125 && cdob < dob),
+                // DOB A barely sees a force on the rotor, so weighting it by 0.7 throws away
+                // most of DOB B's estimate: CDOB is much worse than DOB here.
+                Injection::RotorForce => assert!(cdob > 5.0 * dob),
+            }
+        }
+    }
+}
+
+#[test]
+fn dob_a_hardly_sees_a_rotor_force_even_with_back_emf() {
+    let plant = DiscretePlant::new(&PhysicalParams::CENTRE, true, T);
+    for hz in [5.0, 80.0] {
+        let (r, _) =
+            estimate_tracking(&law(Mode::Pid, 0.0), &plant, Injection::RotorForce, hz, 1.0);
+        println!("DOB A alone, rotor force, back-EMF, {hz} Hz: ratio {r:.4}");
+        assert!(r < 0.1);
+    }
+}

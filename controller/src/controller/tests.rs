@@ -360,3 +360,75 @@ fn non_finite_state_is_recovered() {
     run(&mut ctl, &mut plant, 5000, 0.0);
     assert!(plant.x[0].abs() < 1e-6);
 }
+
+#[test]
+fn start_up_primes_the_observers() {
+    // rotor at rest 50 µm high, no current: the first estimates are the steady-state ones
+    // (G_n⁻¹(0) z for DOB B, 0 for DOB A), not the filters' start-up transient
+    let mut ctl = Controller::new(&Params::default()).unwrap();
+    let m = Measurement::from_si(50e-6, 0.0);
+    ctl.step(m);
+    let z = ctl.sample().z;
+    let n = NominalModel::centre();
+    let want = (-n.kxz / (n.kiz * n.k_wz)) as f32 * z;
+    assert!(
+        (ctl.sample().d2 - want).abs() < 1e-4,
+        "{} vs {want}",
+        ctl.sample().d2
+    );
+    assert!(ctl.sample().d1.abs() < 1e-4);
+    // and it levitates from there in every mode
+    for mode in Mode::ALL {
+        let mut ctl = Controller::new(&with_mode(mode)).unwrap();
+        let mut plant = Plant::new(PhysicalParams::CENTRE);
+        plant.x[0] = 50e-6;
+        let (lo, hi) = run(&mut ctl, &mut plant, 5000, 0.0);
+        assert!(plant.x[0].abs() < 1e-6 && hi - lo < 150e-6, "{mode:?}");
+    }
+}
+
+#[test]
+fn construction_refuses_bad_params_and_models() {
+    let bad = Params {
+        kf: 1e-6,
+        ..Params::default()
+    };
+    assert!(matches!(
+        Controller::new(&bad),
+        Err(ParamError::OutOfRange {
+            field: Field::Kf,
+            ..
+        })
+    ));
+    let model = NominalModel {
+        kiz: f64::NAN,
+        ..NominalModel::centre()
+    };
+    assert!(matches!(
+        Controller::with_model(&Params::default(), &model),
+        Err(ParamError::InvalidModel)
+    ));
+    let ctl = Controller::new(&Params::default()).unwrap();
+    assert!((ctl.command_limit() - 0.4 / 0.983).abs() < 1e-3);
+    assert_eq!(ctl.active_mode(), Mode::Cdob);
+}
+
+#[test]
+fn observer_retune_is_bumpless() {
+    let mut ctl = Controller::new(&with_mode(Mode::Cdob)).unwrap();
+    let mut plant = Plant::new(PhysicalParams::CENTRE);
+    run(&mut ctl, &mut plant, 10_000, 0.05);
+    let mut twin = ctl.clone();
+    let mut p = *ctl.params();
+    p.tau_a = 6e-4;
+    p.tau_b = 1e-3;
+    p.g_ob = 0.5;
+    ctl.apply(&p).unwrap();
+    let m = plant.measure();
+    let (u, u_twin) = (ctl.step(m).u_volts, twin.step(m).u_volts);
+    assert!((u - u_twin).abs() < 5e-4, "{u_twin} -> {u}");
+    plant.advance(u, 0.05);
+    let (lo, hi) = run(&mut ctl, &mut plant, 5000, 0.05);
+    assert!(hi - lo < 1e-6, "{}", hi - lo);
+    assert!((ctl.sample().comp - 0.05).abs() < 2e-3);
+}
