@@ -48,7 +48,7 @@ struct PaperArgs {
     #[arg(long)]
     out: Option<PathBuf>,
     /// Impact repetitions per offset and method (at least 3).
-    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u16).range(3..=50))]
+    #[arg(long, default_value_t = 5, value_parser = clap::value_parser!(u16).range(3..=50))]
     seeds: u16,
     /// No progress bars.
     #[arg(long, short)]

@@ -35,32 +35,39 @@ impl PaperReport {
     /// The generated tables.
     pub fn markdown(&self) -> String {
         let mut s = String::new();
-        let p = &self.pid;
-        let _ = writeln!(s, "### PID of eq. 5 (shipped gains) on the six plants\n");
-        let _ = writeln!(
-            s,
-            "Gains: kp = {} V/m, ki = {} s, kd = {} s, kf = {} s. Loop: Tustin PID, ZOH, one-sample delay, plant with back-EMF.\n",
-            p.kp, p.ki, p.kd, p.kf
-        );
-        let _ = writeln!(
-            s,
-            "| plant | phase margin | crossover | gain margin up | gain margin down | peak \\|S\\| |"
-        );
-        let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- |");
-        for m in &p.plants {
-            let g = &m.margins;
+        for (title, p) in [
+            ("PID of eq. 5 (shipped gains) on the six plants", &self.pid),
+            (
+                "Alternative PID (proposal: all six operating-point plants stable under PID alone)",
+                &self.pid_alternative,
+            ),
+        ] {
+            let _ = writeln!(s, "\n### {title}\n");
             let _ = writeln!(
                 s,
-                "| {} | {:.1}° | {:.0} Hz | {} | {} | {:.2} |",
-                m.plant,
-                g.phase_margin_deg,
-                g.crossover_hz,
-                g.gain_margin_up_db
-                    .map_or("none".into(), |v| format!("{v:.1} dB")),
-                g.gain_margin_down_db
-                    .map_or("none".into(), |v| format!("{v:.1} dB")),
-                g.sensitivity_peak
+                "Gains: kp = {} V/m, ki = {} s, kd = {} s, kf = {} s. Loop: Tustin PID, ZOH, one-sample delay, plant with back-EMF.\n",
+                p.kp, p.ki, p.kd, p.kf
             );
+            let _ = writeln!(
+                s,
+                "| plant | phase margin | crossover | gain margin up | gain margin down | peak \\|S\\| |"
+            );
+            let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- |");
+            for m in &p.plants {
+                let g = &m.margins;
+                let _ = writeln!(
+                    s,
+                    "| {} | {:.1}° | {:.0} Hz | {} | {} | {:.2} |",
+                    m.plant,
+                    g.phase_margin_deg,
+                    g.crossover_hz,
+                    g.gain_margin_up_db
+                        .map_or("none".into(), |v| format!("{v:.1} dB")),
+                    g.gain_margin_down_db
+                        .map_or("none".into(), |v| format!("{v:.1} dB")),
+                    g.sensitivity_peak
+                );
+            }
         }
         let _ = writeln!(
             s,
@@ -160,20 +167,21 @@ impl PaperReport {
         );
         let _ = writeln!(
             s,
-            "| plant | PID | DOB | CDOB | linear, tabulated point (PID/DOB/CDOB) | linear, operating point (PID/DOB/CDOB) | eq. 13 \\|G_LA Δw\\|∞ | eq. 14 \\|G_LB Δn\\|∞ |"
+            "| plant | PID | DOB | CDOB | alternative PID | linear, tabulated point (PID/DOB/CDOB) | linear, operating point (PID/DOB/CDOB) | eq. 13 \\|G_LA Δw\\|∞ | eq. 14 \\|G_LB Δn\\|∞ |"
         );
-        let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- | --- |");
+        let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
         for r in &self.stability {
             let l = |x: &crate::experiments::stability::LinearStability| {
                 format!("{}/{}/{}", x.pid, x.dob, x.cdob)
             };
             let _ = writeln!(
                 s,
-                "| {} | {} | {} | {} | {} | {} | {:.3} | {:.3} |",
+                "| {} | {} | {} | {} | {} | {} | {} | {:.3} | {:.3} |",
                 r.plant,
                 r.pid,
                 r.dob,
                 r.cdob,
+                r.pid_alternative,
                 l(&r.linear_tabulated),
                 l(&r.linear_operating_point),
                 r.eq13_14.dob_a_norm,

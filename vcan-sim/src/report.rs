@@ -76,6 +76,8 @@ impl From<&Params> for ParamsView {
 pub struct PaperReport {
     /// PID of eq. 5 (shipped gains) and its margins.
     pub pid: PidReport,
+    /// The alternative PID of [`pid_check::ALTERNATIVE`] on the same plants.
+    pub pid_alternative: PidReport,
     /// Eq. 17 peaks.
     pub sensitivity_eq17: Vec<SensitivityRow>,
     /// Fig. 12 tracking.
@@ -130,6 +132,7 @@ pub fn compute(opts: PaperOptions) -> PaperReport {
     }
     PaperReport {
         pid,
+        pid_alternative: pid_check::check(pid_check::ALTERNATIVE),
         sensitivity_eq17: sens,
         tracking: tracking_all.iter().map(|(r, _)| r.clone()).collect(),
         rejection_50hz: rejection,

@@ -72,3 +72,14 @@ pub fn check(pid: PidGains) -> PidReport {
         plants,
     }
 }
+
+/// An alternative PID that keeps all six operating-point plants stable under PID alone, at the
+/// price of centre phase margin (found by a grid search over eq. 5 with `kf >= T/2`, maximising
+/// the centre phase margin subject to every plant's phase margin above 10° and lower gain margin
+/// below -1 dB; see `docs/paper-results.md`).
+pub const ALTERNATIVE: PidGains = PidGains {
+    kp: 2600.0,
+    ki: 0.05,
+    kd: 1.0e-3,
+    kf: 5e-5,
+};

@@ -41,6 +41,8 @@ pub struct StabilityRow {
     pub dob: bool,
     /// CDOB stable (simulated).
     pub cdob: bool,
+    /// The alternative PID of `pid_check::ALTERNATIVE` stable (simulated, PID mode).
+    pub pid_alternative: bool,
     /// Linear check on the tabulated point (`Kxz`, `Kiz`, `L` of section 3.1 as printed).
     pub linear_tabulated: LinearStability,
     /// Linear check on the simulated plant linearised at its operating point (with the
@@ -126,6 +128,16 @@ pub fn table(quiet: bool) -> Vec<StabilityRow> {
         for mode in Mode::ALL {
             scenarios.push(scenario(case, mode));
         }
+        let alt = super::pid_check::ALTERNATIVE;
+        let mut s = scenario(case, Mode::Pid);
+        s.params = controller::Params {
+            kp: alt.kp as f32,
+            ki: alt.ki as f32,
+            kd: alt.kd as f32,
+            kf: alt.kf as f32,
+            ..s.params
+        };
+        scenarios.push(s);
     }
     let pb = progress(scenarios.len(), "stability", quiet);
     let ok = run_all(&scenarios, &pb, |_, o| settled(&o));
@@ -135,9 +147,10 @@ pub fn table(quiet: bool) -> Vec<StabilityRow> {
         .enumerate()
         .map(|(k, c)| StabilityRow {
             plant: c.name(),
-            pid: ok[3 * k],
-            dob: ok[3 * k + 1],
-            cdob: ok[3 * k + 2],
+            pid: ok[4 * k],
+            dob: ok[4 * k + 1],
+            cdob: ok[4 * k + 2],
+            pid_alternative: ok[4 * k + 3],
             linear_tabulated: linear(&controller::nominal::PhysicalParams::SIX[k].1),
             linear_operating_point: linear(&crate::linear::LinearPlant::of_case(*c).physical()),
             eq13_14: eq13_14(&crate::linear::LinearPlant::of_case(*c).physical()),
