@@ -1,9 +1,38 @@
-//! The CAN protocol of the axial magnetic bearing controller.
+//! The CAN protocol of the axial magnetic bearing (AMB) controller.
 //!
 //! `no_std`, no `alloc`: the single source of truth for the wire format shared by the
-//! controller's CAN node, `host-tool`, the DBC export and the written spec.
+//! controller's CAN node, `host-tool`, the DBC export and the written spec
+//! (`docs/protocol.md`, checked against this crate by its tests).
+//!
+//! - [`ids`]: 29-bit identifiers in J1939's proprietary PGN ranges, [`NodeId`].
+//! - [`messages`]: requests/responses (ISO-TP payloads, postcard), heartbeat, fault events.
+//! - [`telemetry`]: channel frames (fixed layouts) and the bus-load calculator.
+//! - [`catalogue`]: the parameter table; [`value`]: keys, types, values.
+//! - [`codec`]: messages to and from `embedded_can::Frame`s; [`isotp`]: ISO 15765-2.
+//! - [`schema`]: the compile-time schema hash; [`frame`]: [`RawFrame`], a plain frame value.
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
 
-/// Protocol version carried in the heartbeat; a host refuses a node whose version differs.
-pub const PROTOCOL_VERSION: u8 = 1;
+pub mod catalogue;
+pub mod codec;
+pub mod frame;
+pub mod ids;
+pub mod isotp;
+pub mod messages;
+pub mod schema;
+pub mod telemetry;
+pub mod value;
+pub mod wire;
+
+pub use catalogue::{CATALOGUE, PROTOCOL_VERSION, ParamSpec};
+pub use codec::{Broadcast, DecodeError, EncodeError};
+pub use frame::RawFrame;
+pub use ids::NodeId;
+pub use messages::{
+    Descriptor, ErrorCode, FaultEvent, FaultsReply, Heartbeat, InfoReply, Mode, NodeState, Op,
+    Reply, Request, Response,
+};
+pub use schema::SCHEMA_HASH;
+pub use telemetry::{Channel, ChannelMask, TelemetryStatus, TelemetryValue};
+pub use value::{Access, ParamId, ParamType, Raw, Value};
+pub use wire::{U16Le, U32Le};

@@ -1,0 +1,620 @@
+//! The parameter catalogue: the one table both ends of the bus agree on.
+//!
+//! The node serves it entry by entry (`Describe`), so a host lists a node's parameters without
+//! hard-coding them; the host tool may still use this table to parse values before sending.
+
+use crate::messages::{Descriptor, ErrorCode, Mode};
+use crate::value::{Access, ParamId, ParamType, Raw, Value};
+
+/// One catalogue entry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamSpec {
+    /// Wire key.
+    pub id: ParamId,
+    /// Name (snake_case), as typed on the command line.
+    pub name: &'static str,
+    /// Value type.
+    pub ty: ParamType,
+    /// SI unit (empty if none).
+    pub unit: &'static str,
+    /// Smallest valid value (inclusive).
+    pub min: Value,
+    /// Largest valid value (inclusive).
+    pub max: Value,
+    /// Factory default.
+    pub default: Value,
+    /// Read-only or read-write.
+    pub access: Access,
+    /// Saved to non-volatile storage by `Save`.
+    pub persisted: bool,
+    /// Names of the choices of an `Enum` parameter (index = raw value).
+    pub choices: &'static [&'static str],
+    /// What it does.
+    pub doc: &'static str,
+}
+
+impl ParamSpec {
+    /// Validates wire bits against this entry: type, finiteness, range. This is the check the
+    /// node applies before anything changes.
+    pub fn validate(&self, raw: Raw) -> Result<Value, ErrorCode> {
+        let v = Value::from_raw(self.ty, raw).ok_or(ErrorCode::InvalidValue)?;
+        self.check(v)
+    }
+
+    /// Validates a typed value (its type must be this entry's).
+    pub fn check(&self, v: Value) -> Result<Value, ErrorCode> {
+        let in_range = match (v, self.min, self.max) {
+            (Value::F32(x), Value::F32(lo), Value::F32(hi)) => {
+                if !x.is_finite() {
+                    return Err(ErrorCode::NotFinite);
+                }
+                lo <= x && x <= hi
+            }
+            (Value::U32(x), Value::U32(lo), Value::U32(hi)) => lo <= x && x <= hi,
+            (Value::Enum(x), _, _) if self.ty == ParamType::Enum => {
+                (x as usize) < self.choices.len()
+            }
+            (Value::Bool(_), _, _) if self.ty == ParamType::Bool => true,
+            _ => return Err(ErrorCode::InvalidValue),
+        };
+        if in_range {
+            Ok(v)
+        } else {
+            Err(ErrorCode::OutOfRange)
+        }
+    }
+
+    /// Parses a value typed by a person: a number, `true`/`false`, or a choice name.
+    pub fn parse(&self, text: &str) -> Result<Value, ErrorCode> {
+        let text = text.trim();
+        let v = match self.ty {
+            ParamType::F32 => Value::F32(text.parse().map_err(|_| ErrorCode::InvalidValue)?),
+            ParamType::U32 => Value::U32(parse_u32(text).ok_or(ErrorCode::InvalidValue)?),
+            ParamType::Bool => match text {
+                "true" | "1" | "on" => Value::Bool(true),
+                "false" | "0" | "off" => Value::Bool(false),
+                _ => return Err(ErrorCode::InvalidValue),
+            },
+            ParamType::Enum => {
+                let i = self
+                    .choices
+                    .iter()
+                    .position(|c| c.eq_ignore_ascii_case(text))
+                    .or_else(|| text.parse::<usize>().ok())
+                    .ok_or(ErrorCode::InvalidValue)?;
+                Value::Enum(u8::try_from(i).map_err(|_| ErrorCode::OutOfRange)?)
+            }
+        };
+        self.check(v)
+    }
+
+    /// The entry as sent on the wire, with `index` and the current value.
+    pub fn descriptor(&self, index: u8, value: Raw) -> Descriptor<'static> {
+        Descriptor {
+            index,
+            id: self.id,
+            name: self.name,
+            ty: self.ty,
+            unit: self.unit,
+            access: self.access,
+            persisted: self.persisted,
+            min: self.min.to_raw(),
+            max: self.max.to_raw(),
+            default: self.default.to_raw(),
+            value,
+            choices: CHOICES_JOINED[index as usize],
+            doc: self.doc,
+        }
+    }
+}
+
+fn parse_u32(text: &str) -> Option<u32> {
+    match text.strip_prefix("0x").or_else(|| text.strip_prefix("0X")) {
+        Some(hex) => u32::from_str_radix(hex, 16).ok(),
+        None => text.parse().ok(),
+    }
+}
+
+/// Parameter keys.
+pub mod id {
+    use crate::value::ParamId;
+
+    /// Control mode.
+    pub const MODE: ParamId = ParamId(0x01);
+    /// Fusion gain.
+    pub const G_OB: ParamId = ParamId(0x02);
+    /// DOB A filter time constant.
+    pub const TAU_A: ParamId = ParamId(0x03);
+    /// DOB B filter time constant.
+    pub const TAU_B: ParamId = ParamId(0x04);
+    /// PID proportional gain.
+    pub const KP: ParamId = ParamId(0x05);
+    /// PID integral time.
+    pub const KI: ParamId = ParamId(0x06);
+    /// PID derivative time.
+    pub const KD: ParamId = ParamId(0x07);
+    /// PID derivative filter time constant.
+    pub const KF: ParamId = ParamId(0x08);
+    /// Setpoint offset.
+    pub const Z_REF: ParamId = ParamId(0x09);
+    /// Coil current limit.
+    pub const CURRENT_LIMIT: ParamId = ParamId(0x0A);
+    /// Telemetry decimation.
+    pub const TELEMETRY_DECIMATION: ParamId = ParamId(0x10);
+    /// Telemetry channel mask.
+    pub const TELEMETRY_CHANNELS: ParamId = ParamId(0x11);
+    /// Heartbeat period.
+    pub const HEARTBEAT_MS: ParamId = ParamId(0x12);
+    /// Comm timeout.
+    pub const COMM_TIMEOUT_MS: ParamId = ParamId(0x13);
+    /// Fall back to the safe baseline on comm timeout.
+    pub const COMM_FALLBACK: ParamId = ParamId(0x14);
+    /// Protocol version.
+    pub const PROTOCOL_VERSION: ParamId = ParamId(0x20);
+    /// Schema hash.
+    pub const SCHEMA_HASH: ParamId = ParamId(0x21);
+    /// Firmware version.
+    pub const FIRMWARE_VERSION: ParamId = ParamId(0x22);
+    /// Uptime.
+    pub const UPTIME_S: ParamId = ParamId(0x23);
+    /// Controller step counter.
+    pub const SAMPLE_COUNTER: ParamId = ParamId(0x24);
+    /// Controller fault bits.
+    pub const FAULTS: ParamId = ParamId(0x25);
+    /// Valid requests served.
+    pub const RX_REQUESTS: ParamId = ParamId(0x30);
+    /// Malformed frames.
+    pub const RX_MALFORMED: ParamId = ParamId(0x31);
+    /// Unknown request kinds.
+    pub const RX_UNKNOWN: ParamId = ParamId(0x32);
+    /// Foreign frames.
+    pub const RX_FOREIGN: ParamId = ParamId(0x33);
+    /// Transmit queue overflows.
+    pub const TX_OVERFLOW: ParamId = ParamId(0x34);
+    /// Aborted ISO-TP transfers.
+    pub const ISOTP_ABORTS: ParamId = ParamId(0x35);
+    /// Comm timeouts.
+    pub const COMM_TIMEOUTS: ParamId = ParamId(0x36);
+    /// Refused writes.
+    pub const REFUSED_WRITES: ParamId = ParamId(0x37);
+}
+
+/// Protocol revision, also a read-only parameter.
+pub const PROTOCOL_VERSION: u8 = 1;
+
+const RW: Access = Access::ReadWrite;
+const RO: Access = Access::ReadOnly;
+const NONE: &[&str] = &[];
+
+const fn f32_rw(
+    id: ParamId,
+    name: &'static str,
+    unit: &'static str,
+    min: f32,
+    max: f32,
+    default: f32,
+    doc: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        id,
+        name,
+        ty: ParamType::F32,
+        unit,
+        min: Value::F32(min),
+        max: Value::F32(max),
+        default: Value::F32(default),
+        access: RW,
+        persisted: true,
+        choices: NONE,
+        doc,
+    }
+}
+
+const fn u32_rw(
+    id: ParamId,
+    name: &'static str,
+    unit: &'static str,
+    min: u32,
+    max: u32,
+    default: u32,
+    doc: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        id,
+        name,
+        ty: ParamType::U32,
+        unit,
+        min: Value::U32(min),
+        max: Value::U32(max),
+        default: Value::U32(default),
+        access: RW,
+        persisted: true,
+        choices: NONE,
+        doc,
+    }
+}
+
+const fn u32_ro(
+    id: ParamId,
+    name: &'static str,
+    unit: &'static str,
+    doc: &'static str,
+) -> ParamSpec {
+    ParamSpec {
+        id,
+        name,
+        ty: ParamType::U32,
+        unit,
+        min: Value::U32(0),
+        max: Value::U32(u32::MAX),
+        default: Value::U32(0),
+        access: RO,
+        persisted: false,
+        choices: NONE,
+        doc,
+    }
+}
+
+/// Factory defaults of the control parameters: `controller::Params::default()` must agree
+/// (a controller test checks it).
+pub mod defaults {
+    /// Default mode index (`cdob`).
+    pub const MODE: u8 = 2;
+    /// Default fusion gain.
+    pub const G_OB: f32 = 0.5;
+    /// Default DOB A time constant, s.
+    pub const TAU_A: f32 = 0.0003;
+    /// Default DOB B time constant, s.
+    pub const TAU_B: f32 = 0.0003;
+    /// Default proportional gain, V/m.
+    pub const KP: f32 = 3000.0;
+    /// Default integral time, s.
+    pub const KI: f32 = 0.05;
+    /// Default derivative time, s.
+    pub const KD: f32 = 0.0015;
+    /// Default derivative filter time constant, s.
+    pub const KF: f32 = 0.0001;
+    /// Default setpoint offset, m.
+    pub const Z_REF: f32 = 0.0;
+    /// Default current limit, A.
+    pub const CURRENT_LIMIT: f32 = 1.2;
+    /// Default telemetry decimation (100 Hz).
+    pub const TELEMETRY_DECIMATION: u32 = 100;
+    /// Default channel mask (all seven).
+    pub const TELEMETRY_CHANNELS: u32 = 0x7F;
+    /// Default heartbeat period, ms.
+    pub const HEARTBEAT_MS: u32 = 100;
+    /// Default comm timeout, ms.
+    pub const COMM_TIMEOUT_MS: u32 = 1000;
+    /// Default: keep the last valid parameters on comm timeout.
+    pub const COMM_FALLBACK: bool = false;
+}
+
+/// The catalogue, in `Describe` index order.
+pub const CATALOGUE: &[ParamSpec] = &[
+    ParamSpec {
+        id: id::MODE,
+        name: "mode",
+        ty: ParamType::Enum,
+        unit: "",
+        min: Value::Enum(0),
+        max: Value::Enum(2),
+        default: Value::Enum(defaults::MODE),
+        access: RW,
+        persisted: true,
+        choices: &Mode::NAMES,
+        doc: "Control mode: pid (eq. 5 only), dob (conventional DOB, g_ob = 0), cdob (cascade DOB, eq. 8). Switching is bumpless.",
+    },
+    f32_rw(
+        id::G_OB,
+        "g_ob",
+        "",
+        0.0,
+        1.0,
+        defaults::G_OB,
+        "Fusion gain of eq. 8: d = g_ob d1 + (1 - g_ob) d2 (d1 current channel, d2 displacement channel).",
+    ),
+    f32_rw(
+        id::TAU_A,
+        "tau_a",
+        "s",
+        1.0e-5,
+        1.0e-2,
+        defaults::TAU_A,
+        "Time constant of DOB A's low-pass G_LA (2nd order, eq. 16).",
+    ),
+    f32_rw(
+        id::TAU_B,
+        "tau_b",
+        "s",
+        1.0e-5,
+        1.0e-2,
+        defaults::TAU_B,
+        "Time constant of DOB B's low-pass G_LB (4th order, eq. 16).",
+    ),
+    f32_rw(
+        id::KP,
+        "kp",
+        "V/m",
+        0.0,
+        1.0e6,
+        defaults::KP,
+        "PID proportional gain (eq. 5): amplifier reference volts per metre of displacement error.",
+    ),
+    f32_rw(
+        id::KI,
+        "ki",
+        "s",
+        1.0e-4,
+        10.0,
+        defaults::KI,
+        "PID integral time (eq. 5: kp (1 + 1/(ki s) + ...)).",
+    ),
+    f32_rw(
+        id::KD,
+        "kd",
+        "s",
+        0.0,
+        1.0e-2,
+        defaults::KD,
+        "PID derivative time (eq. 5: kd s / (kf s + 1)).",
+    ),
+    f32_rw(
+        id::KF,
+        "kf",
+        "s",
+        1.0e-6,
+        1.0e-2,
+        defaults::KF,
+        "PID derivative filter time constant (eq. 5).",
+    ),
+    f32_rw(
+        id::Z_REF,
+        "z_ref",
+        "m",
+        -2.0e-4,
+        2.0e-4,
+        defaults::Z_REF,
+        "Setpoint offset of the rotor from the bearing centre (the paper tests +-100 um).",
+    ),
+    f32_rw(
+        id::CURRENT_LIMIT,
+        "current_limit",
+        "A",
+        0.1,
+        1.5,
+        defaults::CURRENT_LIMIT,
+        "Coil current limit (saturation with anti-windup); the current sensor spans +-1.5 A.",
+    ),
+    u32_rw(
+        id::TELEMETRY_DECIMATION,
+        "telemetry_decimation",
+        "steps",
+        1,
+        10_000,
+        defaults::TELEMETRY_DECIMATION,
+        "One telemetry sample every N control steps (10 kHz / N). Check the bus load before lowering it.",
+    ),
+    u32_rw(
+        id::TELEMETRY_CHANNELS,
+        "telemetry_channels",
+        "",
+        0,
+        0x7F,
+        defaults::TELEMETRY_CHANNELS,
+        "Channel mask: bit0 z, bit1 i, bit2 u, bit3 d1, bit4 d2, bit5 d_hat, bit6 status; 0 stops telemetry.",
+    ),
+    u32_rw(
+        id::HEARTBEAT_MS,
+        "heartbeat_ms",
+        "ms",
+        10,
+        10_000,
+        defaults::HEARTBEAT_MS,
+        "Heartbeat period.",
+    ),
+    u32_rw(
+        id::COMM_TIMEOUT_MS,
+        "comm_timeout_ms",
+        "ms",
+        0,
+        600_000,
+        defaults::COMM_TIMEOUT_MS,
+        "Raise the comm-timeout flag when no valid request arrived for this long after a host had talked; 0 disables.",
+    ),
+    ParamSpec {
+        id: id::COMM_FALLBACK,
+        name: "comm_fallback",
+        ty: ParamType::Bool,
+        unit: "",
+        min: Value::Bool(false),
+        max: Value::Bool(true),
+        default: Value::Bool(defaults::COMM_FALLBACK),
+        access: RW,
+        persisted: true,
+        choices: NONE,
+        doc: "On comm timeout, switch to the safe baseline (PID with default gains) instead of keeping the last valid parameters. Never switches the current off.",
+    },
+    u32_ro(
+        id::PROTOCOL_VERSION,
+        "protocol_version",
+        "",
+        "Protocol revision; a host refuses a node whose version differs.",
+    ),
+    u32_ro(
+        id::SCHEMA_HASH,
+        "schema_hash",
+        "",
+        "Hash of the message schema and this catalogue.",
+    ),
+    u32_ro(
+        id::FIRMWARE_VERSION,
+        "firmware_version",
+        "",
+        "Firmware version: major << 16 | minor << 8 | patch.",
+    ),
+    u32_ro(id::UPTIME_S, "uptime_s", "s", "Seconds since start."),
+    u32_ro(
+        id::SAMPLE_COUNTER,
+        "sample_counter",
+        "steps",
+        "Controller step counter (the telemetry sample counter).",
+    ),
+    u32_ro(id::FAULTS, "faults", "", "Controller fault bits."),
+    u32_ro(id::RX_REQUESTS, "rx_requests", "", "Valid requests served."),
+    u32_ro(
+        id::RX_MALFORMED,
+        "rx_malformed",
+        "",
+        "Frames to this node that did not decode (bad ISO-TP or postcard).",
+    ),
+    u32_ro(
+        id::RX_UNKNOWN,
+        "rx_unknown",
+        "",
+        "Requests of an unknown kind.",
+    ),
+    u32_ro(
+        id::RX_FOREIGN,
+        "rx_foreign",
+        "",
+        "Frames of this protocol's PGNs not addressed to this node from the host.",
+    ),
+    u32_ro(
+        id::TX_OVERFLOW,
+        "tx_overflow",
+        "",
+        "Frames dropped because the transmit queue was full.",
+    ),
+    u32_ro(
+        id::ISOTP_ABORTS,
+        "isotp_aborts",
+        "",
+        "Multi-frame responses aborted (flow-control timeout or overflow).",
+    ),
+    u32_ro(
+        id::COMM_TIMEOUTS,
+        "comm_timeouts",
+        "",
+        "Comm timeouts since start.",
+    ),
+    u32_ro(
+        id::REFUSED_WRITES,
+        "refused_writes",
+        "",
+        "Refused set/mode/load requests.",
+    ),
+];
+
+/// The `|`-joined choices of each entry, by index (Descriptor carries one string).
+const CHOICES_JOINED: [&str; CATALOGUE.len()] = {
+    let mut out = [""; CATALOGUE.len()];
+    out[0] = "pid|dob|cdob";
+    out
+};
+
+const _: () = {
+    // The joined choices above must match the entry they belong to.
+    assert!(CATALOGUE[0].id.0 == id::MODE.0 && CATALOGUE[0].choices.len() == 3);
+    assert!(CATALOGUE.len() < 256);
+};
+
+/// The entry with key `id`.
+pub fn by_id(id: ParamId) -> Option<&'static ParamSpec> {
+    CATALOGUE.iter().find(|p| p.id == id)
+}
+
+/// The entry named `name`.
+pub fn by_name(name: &str) -> Option<&'static ParamSpec> {
+    CATALOGUE.iter().find(|p| p.name == name)
+}
+
+/// The catalogue index of `id`.
+pub fn index_of(id: ParamId) -> Option<u8> {
+    CATALOGUE.iter().position(|p| p.id == id).map(|i| i as u8)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::HashSet;
+
+    #[test]
+    fn ids_and_names_unique() {
+        let ids: HashSet<_> = CATALOGUE.iter().map(|p| p.id).collect();
+        let names: HashSet<_> = CATALOGUE.iter().map(|p| p.name).collect();
+        assert_eq!(ids.len(), CATALOGUE.len());
+        assert_eq!(names.len(), CATALOGUE.len());
+    }
+
+    #[test]
+    fn defaults_are_valid_and_typed() {
+        for p in CATALOGUE {
+            assert_eq!(p.default.ty(), p.ty, "{}", p.name);
+            assert_eq!(p.validate(p.default.to_raw()), Ok(p.default), "{}", p.name);
+            assert_eq!(p.access == Access::ReadWrite, p.persisted, "{}", p.name);
+            let joined = CHOICES_JOINED[index_of(p.id).unwrap() as usize];
+            assert_eq!(
+                joined.split('|').filter(|s| !s.is_empty()).count(),
+                p.choices.len()
+            );
+        }
+    }
+
+    #[test]
+    fn required_parameters_exist() {
+        for n in [
+            "g_ob",
+            "tau_a",
+            "tau_b",
+            "kp",
+            "ki",
+            "kd",
+            "kf",
+            "mode",
+            "z_ref",
+            "current_limit",
+            "telemetry_decimation",
+            "telemetry_channels",
+            "heartbeat_ms",
+            "comm_timeout_ms",
+            "protocol_version",
+            "uptime_s",
+        ] {
+            assert!(by_name(n).is_some(), "{n}");
+        }
+    }
+
+    #[test]
+    fn validation() {
+        let g = by_id(id::G_OB).unwrap();
+        assert_eq!(g.validate(Value::F32(0.7).to_raw()), Ok(Value::F32(0.7)));
+        assert_eq!(
+            g.validate(Value::F32(1.5).to_raw()),
+            Err(ErrorCode::OutOfRange)
+        );
+        assert_eq!(
+            g.validate(Value::F32(f32::NAN).to_raw()),
+            Err(ErrorCode::NotFinite)
+        );
+        assert_eq!(
+            g.validate(Value::F32(f32::INFINITY).to_raw()),
+            Err(ErrorCode::NotFinite)
+        );
+        assert_eq!(g.parse("nan"), Err(ErrorCode::NotFinite));
+        assert_eq!(g.parse("x"), Err(ErrorCode::InvalidValue));
+        let m = by_id(id::MODE).unwrap();
+        assert_eq!(m.parse("PID"), Ok(Value::Enum(0)));
+        assert_eq!(m.validate(Raw::from_bits(3)), Err(ErrorCode::OutOfRange));
+        assert_eq!(
+            m.validate(Raw::from_bits(256)),
+            Err(ErrorCode::InvalidValue)
+        );
+        let b = by_id(id::COMM_FALLBACK).unwrap();
+        assert_eq!(b.validate(Raw::from_bits(2)), Err(ErrorCode::InvalidValue));
+        assert_eq!(b.check(Value::F32(1.0)), Err(ErrorCode::InvalidValue));
+        let d = by_id(id::TELEMETRY_DECIMATION).unwrap();
+        assert_eq!(d.parse("0"), Err(ErrorCode::OutOfRange));
+        assert_eq!(d.parse("0x10"), Ok(Value::U32(16)));
+    }
+}

@@ -1,0 +1,87 @@
+//! A plain classic CAN frame value that implements `embedded_can::Frame`.
+//!
+//! The node queues these (they are `Copy` and need no driver), tests use them as the mock
+//! bus's frame type, and [`RawFrame::convert`] turns them into any driver's frame type.
+
+use embedded_can::{Frame, Id};
+
+/// A classic CAN frame: identifier, up to 8 data bytes, or a remote request.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct RawFrame {
+    id: Id,
+    remote: bool,
+    len: u8,
+    data: [u8; 8],
+}
+
+impl RawFrame {
+    /// Converts any frame (`None` if it carries more than 8 data bytes, e.g. CAN FD).
+    pub fn from_frame<F: Frame>(f: &F) -> Option<RawFrame> {
+        if f.is_remote_frame() {
+            RawFrame::new_remote(f.id(), f.dlc())
+        } else {
+            RawFrame::new(f.id(), f.data())
+        }
+    }
+
+    /// Converts into another frame type.
+    pub fn convert<F: Frame>(&self) -> Option<F> {
+        if self.remote {
+            F::new_remote(self.id, self.len as usize)
+        } else {
+            F::new(self.id, self.data())
+        }
+    }
+}
+
+impl Frame for RawFrame {
+    fn new(id: impl Into<Id>, data: &[u8]) -> Option<Self> {
+        if data.len() > 8 {
+            return None;
+        }
+        let mut d = [0u8; 8];
+        d[..data.len()].copy_from_slice(data);
+        Some(RawFrame {
+            id: id.into(),
+            remote: false,
+            len: data.len() as u8,
+            data: d,
+        })
+    }
+
+    fn new_remote(id: impl Into<Id>, dlc: usize) -> Option<Self> {
+        if dlc > 8 {
+            return None;
+        }
+        Some(RawFrame {
+            id: id.into(),
+            remote: true,
+            len: dlc as u8,
+            data: [0; 8],
+        })
+    }
+
+    fn is_extended(&self) -> bool {
+        matches!(self.id, Id::Extended(_))
+    }
+
+    fn is_remote_frame(&self) -> bool {
+        self.remote
+    }
+
+    fn id(&self) -> Id {
+        self.id
+    }
+
+    fn dlc(&self) -> usize {
+        self.len as usize
+    }
+
+    fn data(&self) -> &[u8] {
+        if self.remote {
+            &[]
+        } else {
+            &self.data[..self.len as usize]
+        }
+    }
+}

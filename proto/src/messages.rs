@@ -1,0 +1,304 @@
+//! Request, response and broadcast messages (serde + postcard).
+//!
+//! Requests and responses travel as ISO-TP payloads on the request/response ids; every
+//! request fits one ISO-TP single frame (at most 7 bytes), every response except `Info` and
+//! `Descriptor` does too. Broadcasts (heartbeat, fault events, telemetry) are raw single
+//! frames of fixed layout.
+
+use postcard_schema::Schema;
+use serde::{Deserialize, Serialize};
+
+use crate::value::{Access, ParamId, ParamType, Raw};
+use crate::wire::{U16Le, U32Le};
+
+/// Control mode of the bearing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Schema)]
+pub enum Mode {
+    /// PID only (eq. 5).
+    Pid = 0,
+    /// Conventional DOB: CDOB with `g_ob = 0`.
+    Dob = 1,
+    /// Cascade DOB (eq. 8).
+    Cdob = 2,
+}
+
+impl Mode {
+    /// Every mode, in wire order.
+    pub const ALL: [Mode; 3] = [Mode::Pid, Mode::Dob, Mode::Cdob];
+    /// Names of the modes, in wire order (the catalogue's choices for `mode`).
+    pub const NAMES: [&'static str; 3] = ["pid", "dob", "cdob"];
+
+    /// The mode with wire index `i`.
+    pub const fn from_index(i: u32) -> Option<Mode> {
+        match i {
+            0 => Some(Mode::Pid),
+            1 => Some(Mode::Dob),
+            2 => Some(Mode::Cdob),
+            _ => None,
+        }
+    }
+
+    /// Lower-case name.
+    pub const fn name(self) -> &'static str {
+        Self::NAMES[self as usize]
+    }
+}
+
+/// Mode and node flags in one byte: bits 0-1 the [`Mode`], bits 2-7 the `FLAG_*` bits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize, Schema)]
+pub struct NodeState(pub u8);
+
+impl NodeState {
+    /// No valid request for the comm-timeout while a host had been talking.
+    pub const FLAG_COMM_TIMEOUT: u8 = 1 << 2;
+    /// The safe baseline (PID, default gains) replaced the parameters after a comm-timeout.
+    pub const FLAG_FALLBACK: u8 = 1 << 3;
+    /// The non-volatile store was empty or corrupt at start-up: factory defaults run.
+    pub const FLAG_STORE_DEFAULTED: u8 = 1 << 4;
+    /// A frame was dropped from the transmit queue since the last heartbeat.
+    pub const FLAG_TX_OVERFLOW: u8 = 1 << 5;
+    /// The controller reports at least one active fault.
+    pub const FLAG_FAULT: u8 = 1 << 6;
+
+    /// Packs a mode and flags (mode bits of `flags` are ignored).
+    pub const fn new(mode: Mode, flags: u8) -> NodeState {
+        NodeState((flags & !0b11) | mode as u8)
+    }
+
+    /// The mode; `None` for the unused code 3.
+    pub const fn mode(self) -> Option<Mode> {
+        Mode::from_index((self.0 & 0b11) as u32)
+    }
+
+    /// Whether all bits of `flag` are set.
+    pub const fn has(self, flag: u8) -> bool {
+        self.0 & flag == flag
+    }
+}
+
+/// Why a request was refused. Every refused request changes nothing on the node.
+#[non_exhaustive]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Schema)]
+pub enum ErrorCode {
+    /// The request did not decode (truncated, trailing bytes, bad encoding).
+    Malformed,
+    /// The request kind is not known to this node.
+    UnknownRequest,
+    /// No parameter with this id.
+    UnknownParam,
+    /// The parameter is read-only.
+    ReadOnly,
+    /// Value outside the catalogue's `min..=max` (the host knows the range from the catalogue).
+    OutOfRange,
+    /// NaN or infinite.
+    NotFinite,
+    /// Bits that are no value of the parameter's type (bool other than 0/1).
+    InvalidValue,
+    /// The controller refused the resulting parameter set as a whole.
+    Rejected,
+    /// The non-volatile store failed to read or write.
+    StorageFailed,
+    /// The store holds no saved parameters.
+    StorageEmpty,
+    /// The store's record failed its checksum or version check.
+    StorageCorrupt,
+    /// A multi-frame response is still being sent.
+    Busy,
+    /// Catalogue index past the last entry.
+    IndexOutOfRange,
+}
+
+impl core::fmt::Display for ErrorCode {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(match self {
+            ErrorCode::Malformed => "malformed request",
+            ErrorCode::UnknownRequest => "unknown request",
+            ErrorCode::UnknownParam => "unknown parameter",
+            ErrorCode::ReadOnly => "parameter is read-only",
+            ErrorCode::OutOfRange => "value out of range",
+            ErrorCode::NotFinite => "value is not finite",
+            ErrorCode::InvalidValue => "invalid value for the parameter's type",
+            ErrorCode::Rejected => "controller rejected the parameter set",
+            ErrorCode::StorageFailed => "non-volatile storage failed",
+            ErrorCode::StorageEmpty => "non-volatile storage is empty",
+            ErrorCode::StorageCorrupt => "non-volatile storage is corrupt",
+            ErrorCode::Busy => "node busy with a multi-frame response",
+            ErrorCode::IndexOutOfRange => "catalogue index out of range",
+        })
+    }
+}
+
+impl core::error::Error for ErrorCode {}
+
+/// What a request asks for.
+#[non_exhaustive]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Schema)]
+pub enum Op {
+    /// Versions, schema hash, uptime, catalogue size. Reply: [`Reply::Info`].
+    Info,
+    /// Read a parameter. Reply: [`Reply::Value`].
+    Get {
+        /// Parameter key.
+        id: ParamId,
+    },
+    /// Write a parameter (validated, then applied atomically). Reply: [`Reply::Value`] with
+    /// the value now in force.
+    Set {
+        /// Parameter key.
+        id: ParamId,
+        /// Value bits, typed by the catalogue entry of `id`.
+        raw: Raw,
+    },
+    /// Describe the catalogue entry at `index` (0..count). Reply: [`Reply::Descriptor`].
+    Describe {
+        /// Catalogue index.
+        index: u8,
+    },
+    /// Save the persisted parameters to non-volatile storage. Reply: [`Reply::Done`].
+    Save,
+    /// Load and apply the saved parameters. Reply: [`Reply::Done`].
+    Load,
+    /// Apply factory defaults (not saved until `Save`). Reply: [`Reply::Done`].
+    Defaults,
+    /// Switch mode (bumpless). Reply: [`Reply::Value`] of the `mode` parameter.
+    SetMode(Mode),
+    /// Read faults. Reply: [`Reply::Faults`].
+    ReadFaults,
+    /// Clear latched faults and the comm-timeout flag. Reply: [`Reply::Faults`] after clearing.
+    ClearFaults,
+}
+
+/// A request from the host.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Schema)]
+pub struct Request {
+    /// Sequence number, echoed by the response.
+    pub seq: u8,
+    /// What is asked.
+    pub op: Op,
+}
+
+/// Node identity and versions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Schema)]
+pub struct InfoReply {
+    /// [`crate::PROTOCOL_VERSION`] of the node.
+    pub protocol_version: u8,
+    /// [`crate::SCHEMA_HASH`] of the node.
+    pub schema_hash: U32Le,
+    /// Firmware version (major, minor, patch).
+    pub firmware: [u8; 3],
+    /// The node's id.
+    pub node_id: u8,
+    /// Number of catalogue entries (describe indices `0..param_count`).
+    pub param_count: u8,
+    /// Seconds since start.
+    pub uptime_s: U32Le,
+    /// Mode and flags.
+    pub state: NodeState,
+}
+
+/// A catalogue entry with the parameter's current value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Schema)]
+pub struct Descriptor<'a> {
+    /// Catalogue index.
+    pub index: u8,
+    /// Parameter key.
+    pub id: ParamId,
+    /// Name (snake_case).
+    pub name: &'a str,
+    /// Type of the value.
+    pub ty: ParamType,
+    /// SI unit (empty if none).
+    pub unit: &'a str,
+    /// Read-only or read-write.
+    pub access: Access,
+    /// Saved by `Save`.
+    pub persisted: bool,
+    /// Smallest valid value.
+    pub min: Raw,
+    /// Largest valid value.
+    pub max: Raw,
+    /// Factory default.
+    pub default: Raw,
+    /// Current value.
+    pub value: Raw,
+    /// Names of enum choices separated by `|` (empty unless the type is `Enum`).
+    pub choices: &'a str,
+    /// What the parameter does.
+    pub doc: &'a str,
+}
+
+/// Controller faults and node state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Schema)]
+pub struct FaultsReply {
+    /// Controller fault bits.
+    pub faults: U16Le,
+    /// Mode and node flags.
+    pub state: NodeState,
+}
+
+/// The answer to a request.
+#[non_exhaustive]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Schema)]
+pub enum Reply<'a> {
+    /// Refused: nothing changed.
+    Error(ErrorCode),
+    /// Answer to `Info`.
+    Info(InfoReply),
+    /// A parameter's value (answer to `Get`, `Set`, `SetMode`).
+    Value {
+        /// Parameter key.
+        id: ParamId,
+        /// Value bits, typed by the catalogue.
+        raw: Raw,
+    },
+    /// Answer to `Describe`.
+    Descriptor(#[serde(borrow)] Descriptor<'a>),
+    /// Success without data (`Save`, `Load`, `Defaults`).
+    Done,
+    /// Answer to `ReadFaults` and `ClearFaults`.
+    Faults(FaultsReply),
+}
+
+/// A response from a node.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Schema)]
+pub struct Response<'a> {
+    /// The request's sequence number.
+    pub seq: u8,
+    /// The answer.
+    #[serde(borrow)]
+    pub reply: Reply<'a>,
+}
+
+/// Periodic node heartbeat: 8 bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Schema)]
+pub struct Heartbeat {
+    /// [`crate::PROTOCOL_VERSION`] (byte 0).
+    pub protocol_version: u8,
+    /// Mode and flags (byte 1).
+    pub state: NodeState,
+    /// Controller fault bits (bytes 2-3, LE).
+    pub faults: U16Le,
+    /// Seconds since start (bytes 4-7, LE): a decrease means the node rebooted.
+    pub uptime_s: U32Le,
+}
+
+impl Heartbeat {
+    /// Encoded length, bytes.
+    pub const LEN: usize = 8;
+}
+
+/// Sent when a fault or node flag rises: 5 bytes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Schema)]
+pub struct FaultEvent {
+    /// Controller fault bits that rose since the last event (bytes 0-1, LE).
+    pub raised: U16Le,
+    /// Controller fault bits now active (bytes 2-3, LE).
+    pub active: U16Le,
+    /// Mode and flags (byte 4).
+    pub state: NodeState,
+}
+
+impl FaultEvent {
+    /// Encoded length, bytes.
+    pub const LEN: usize = 5;
+}

@@ -1,0 +1,409 @@
+//! Exact bytes of every message, and every variant against its frame size.
+
+use embedded_can::{Frame, Id};
+use proto::catalogue::{self, id};
+use proto::codec::{self, MAX_REQUEST_LEN, MAX_RESPONSE_LEN};
+use proto::ids::{self, Kind};
+use proto::*;
+
+fn node() -> NodeId {
+    NodeId::new(0x80).unwrap()
+}
+
+fn req(seq: u8, op: Op) -> Vec<u8> {
+    let mut buf = [0u8; 16];
+    codec::encode_request(&Request { seq, op }, &mut buf)
+        .unwrap()
+        .to_vec()
+}
+
+fn resp(seq: u8, reply: Reply<'_>) -> Vec<u8> {
+    let mut buf = [0u8; MAX_RESPONSE_LEN];
+    codec::encode_response(&Response { seq, reply }, &mut buf)
+        .unwrap()
+        .to_vec()
+}
+
+fn raw_f32(v: f32) -> Raw {
+    Value::F32(v).to_raw()
+}
+
+#[test]
+fn request_bytes() {
+    assert_eq!(req(1, Op::Info), [0x01, 0x00]);
+    assert_eq!(req(1, Op::Get { id: id::G_OB }), [0x01, 0x01, 0x02]);
+    // 0.7f32 = 0x3F333333, little-endian.
+    assert_eq!(
+        req(
+            2,
+            Op::Set {
+                id: id::G_OB,
+                raw: raw_f32(0.7)
+            }
+        ),
+        [0x02, 0x02, 0x02, 0x33, 0x33, 0x33, 0x3F]
+    );
+    assert_eq!(req(3, Op::Describe { index: 4 }), [0x03, 0x03, 0x04]);
+    assert_eq!(req(4, Op::Save), [0x04, 0x04]);
+    assert_eq!(req(5, Op::Load), [0x05, 0x05]);
+    assert_eq!(req(6, Op::Defaults), [0x06, 0x06]);
+    assert_eq!(req(7, Op::SetMode(Mode::Pid)), [0x07, 0x07, 0x00]);
+    assert_eq!(req(7, Op::SetMode(Mode::Cdob)), [0x07, 0x07, 0x02]);
+    assert_eq!(req(8, Op::ReadFaults), [0x08, 0x08]);
+    assert_eq!(req(0xFF, Op::ClearFaults), [0xFF, 0x09]);
+}
+
+#[test]
+fn response_bytes() {
+    assert_eq!(
+        resp(2, Reply::Error(ErrorCode::OutOfRange)),
+        [0x02, 0x00, 0x04]
+    );
+    assert_eq!(
+        resp(2, Reply::Error(ErrorCode::NotFinite)),
+        [0x02, 0x00, 0x05]
+    );
+    assert_eq!(
+        resp(2, Reply::Error(ErrorCode::IndexOutOfRange)),
+        [0x02, 0x00, 0x0C]
+    );
+    assert_eq!(
+        resp(
+            1,
+            Reply::Value {
+                id: id::G_OB,
+                raw: raw_f32(0.5)
+            }
+        ),
+        [0x01, 0x02, 0x02, 0x00, 0x00, 0x00, 0x3F]
+    );
+    assert_eq!(resp(4, Reply::Done), [0x04, 0x04]);
+    let faults = FaultsReply {
+        faults: U16Le(0x0103),
+        state: NodeState::new(Mode::Dob, NodeState::FLAG_COMM_TIMEOUT),
+    };
+    assert_eq!(
+        resp(8, Reply::Faults(faults)),
+        [0x08, 0x05, 0x03, 0x01, 0x05]
+    );
+    let info = InfoReply {
+        protocol_version: 1,
+        schema_hash: U32Le(0xA1B2_C3D4),
+        firmware: [0, 1, 2],
+        node_id: 0x80,
+        param_count: 29,
+        uptime_s: U32Le(3600),
+        state: NodeState::new(Mode::Cdob, 0),
+    };
+    assert_eq!(
+        resp(9, Reply::Info(info)),
+        [
+            0x09, 0x01, 0x01, 0xD4, 0xC3, 0xB2, 0xA1, 0x00, 0x01, 0x02, 0x80, 29, 0x10, 0x0E, 0x00,
+            0x00, 0x02
+        ]
+    );
+    let d = Descriptor {
+        index: 1,
+        id: ParamId(2),
+        name: "g",
+        ty: ParamType::F32,
+        unit: "m",
+        access: Access::ReadWrite,
+        persisted: true,
+        min: raw_f32(0.0),
+        max: raw_f32(1.0),
+        default: raw_f32(0.5),
+        value: raw_f32(0.7),
+        choices: "",
+        doc: "d",
+    };
+    assert_eq!(
+        resp(3, Reply::Descriptor(d)),
+        [
+            0x03, 0x03, // seq, Reply::Descriptor
+            0x01, 0x02, // index, id
+            0x01, b'g', // name
+            0x00, // F32
+            0x01, b'm', // unit
+            0x01, 0x01, // ReadWrite, persisted
+            0x00, 0x00, 0x00, 0x00, // min 0.0
+            0x00, 0x00, 0x80, 0x3F, // max 1.0
+            0x00, 0x00, 0x00, 0x3F, // default 0.5
+            0x33, 0x33, 0x33, 0x3F, // value 0.7
+            0x00, // choices ""
+            0x01, b'd', // doc
+        ]
+    );
+}
+
+fn bcast(msg: Broadcast) -> (u32, Vec<u8>) {
+    let f: RawFrame = codec::broadcast_frame(node(), &msg).unwrap();
+    let Id::Extended(id) = f.id() else {
+        panic!("standard id")
+    };
+    (id.as_raw(), f.data().to_vec())
+}
+
+#[test]
+fn broadcast_bytes() {
+    let st = NodeState::new(Mode::Cdob, NodeState::FLAG_COMM_TIMEOUT);
+    assert_eq!(st.0, 0x06);
+    assert_eq!(
+        bcast(Broadcast::Heartbeat(Heartbeat {
+            protocol_version: 1,
+            state: st,
+            faults: U16Le(0x0102),
+            uptime_s: U32Le(0x1234_5678)
+        })),
+        (
+            0x18FF_A080,
+            vec![0x01, 0x06, 0x02, 0x01, 0x78, 0x56, 0x34, 0x12]
+        )
+    );
+    assert_eq!(
+        bcast(Broadcast::FaultEvent(FaultEvent {
+            raised: U16Le(0x0004),
+            active: U16Le(0x0005),
+            state: st
+        })),
+        (0x14FF_A180, vec![0x04, 0x00, 0x05, 0x00, 0x06])
+    );
+    assert_eq!(
+        bcast(Broadcast::Value {
+            channel: Channel::Displacement,
+            sample: TelemetryValue {
+                counter: U32Le(0x0102_0304),
+                value: 1.0e-4
+            }
+        }),
+        // 1e-4 f32 = 0x38D1B717
+        (
+            0x1CFF_B080,
+            vec![0x04, 0x03, 0x02, 0x01, 0x17, 0xB7, 0xD1, 0x38]
+        )
+    );
+    assert_eq!(
+        bcast(Broadcast::Value {
+            channel: Channel::DHat,
+            sample: TelemetryValue {
+                counter: U32Le(10),
+                value: -1.0
+            }
+        }),
+        (
+            0x1CFF_B580,
+            vec![0x0A, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0xBF]
+        )
+    );
+    assert_eq!(
+        bcast(Broadcast::Status(TelemetryStatus {
+            counter: U32Le(10),
+            state: st,
+            faults: U16Le(0x0201)
+        })),
+        (0x1CFF_B680, vec![0x0A, 0x00, 0x00, 0x00, 0x06, 0x01, 0x02])
+    );
+}
+
+#[test]
+fn get_g_ob_frames() {
+    // The spec's cansend example: `cansend vcan0 18EF80F9#03010102`.
+    let f: RawFrame = codec::request_frame(
+        node(),
+        &Request {
+            seq: 1,
+            op: Op::Get { id: id::G_OB },
+        },
+    )
+    .unwrap();
+    assert_eq!(f.id(), Id::Extended(ids::request_id(node())));
+    assert_eq!(f.data(), [0x03, 0x01, 0x01, 0x02]);
+    assert_eq!(
+        codec::decode_request_frame(&f, node()),
+        Ok(Request {
+            seq: 1,
+            op: Op::Get { id: id::G_OB }
+        })
+    );
+}
+
+fn all_ops() -> Vec<Op> {
+    let big = Raw::from_bits(u32::MAX);
+    let mut v = vec![
+        Op::Info,
+        Op::Get { id: ParamId(0xFF) },
+        Op::Set {
+            id: ParamId(0xFF),
+            raw: big,
+        },
+        Op::Describe { index: 0xFF },
+        Op::Save,
+        Op::Load,
+        Op::Defaults,
+        Op::ReadFaults,
+        Op::ClearFaults,
+    ];
+    v.extend(Mode::ALL.map(Op::SetMode));
+    v
+}
+
+#[test]
+fn every_request_fits_a_single_frame() {
+    for op in all_ops() {
+        let bytes = req(0xFF, op);
+        assert!(
+            bytes.len() <= MAX_REQUEST_LEN,
+            "{op:?}: {} bytes",
+            bytes.len()
+        );
+        let _: RawFrame = codec::request_frame(node(), &Request { seq: 0xFF, op }).unwrap();
+    }
+}
+
+#[test]
+fn every_response_fits_its_transport() {
+    let big = Raw::from_bits(u32::MAX);
+    // Single-frame replies.
+    let mut single = vec![
+        Reply::Value {
+            id: ParamId(0xFF),
+            raw: big,
+        },
+        Reply::Done,
+        Reply::Faults(FaultsReply {
+            faults: U16Le(0xFFFF),
+            state: NodeState(0xFF),
+        }),
+    ];
+    for code in [
+        ErrorCode::Malformed,
+        ErrorCode::UnknownRequest,
+        ErrorCode::UnknownParam,
+        ErrorCode::ReadOnly,
+        ErrorCode::OutOfRange,
+        ErrorCode::NotFinite,
+        ErrorCode::InvalidValue,
+        ErrorCode::Rejected,
+        ErrorCode::StorageFailed,
+        ErrorCode::StorageEmpty,
+        ErrorCode::StorageCorrupt,
+        ErrorCode::Busy,
+        ErrorCode::IndexOutOfRange,
+    ] {
+        single.push(Reply::Error(code));
+    }
+    for r in single {
+        assert!(resp(0xFF, r).len() <= isotp::SF_MAX, "{r:?}");
+    }
+    // Multi-frame replies fit the response buffer: Info and every catalogue descriptor.
+    let info = InfoReply {
+        protocol_version: 0xFF,
+        schema_hash: U32Le(u32::MAX),
+        firmware: [0xFF; 3],
+        node_id: 0xFF,
+        param_count: 0xFF,
+        uptime_s: U32Le(u32::MAX),
+        state: NodeState(0xFF),
+    };
+    assert!(resp(0xFF, Reply::Info(info)).len() <= MAX_RESPONSE_LEN);
+    for (i, p) in CATALOGUE.iter().enumerate() {
+        let n = resp(0xFF, Reply::Descriptor(p.descriptor(i as u8, big))).len();
+        assert!(n <= MAX_RESPONSE_LEN, "{}: {n} bytes", p.name);
+    }
+}
+
+#[test]
+fn every_broadcast_has_its_fixed_length() {
+    let st = NodeState(0xFF);
+    let hb = Heartbeat {
+        protocol_version: 0xFF,
+        state: st,
+        faults: U16Le(0xFFFF),
+        uptime_s: U32Le(u32::MAX),
+    };
+    assert_eq!(bcast(Broadcast::Heartbeat(hb)).1.len(), Heartbeat::LEN);
+    let fe = FaultEvent {
+        raised: U16Le(0xFFFF),
+        active: U16Le(0xFFFF),
+        state: st,
+    };
+    assert_eq!(bcast(Broadcast::FaultEvent(fe)).1.len(), FaultEvent::LEN);
+    for c in Channel::ALL {
+        let msg = if c == Channel::Status {
+            Broadcast::Status(TelemetryStatus {
+                counter: U32Le(u32::MAX),
+                state: st,
+                faults: U16Le(0xFFFF),
+            })
+        } else {
+            Broadcast::Value {
+                channel: c,
+                sample: TelemetryValue {
+                    counter: U32Le(u32::MAX),
+                    value: f32::MAX,
+                },
+            }
+        };
+        let (id, data) = bcast(msg);
+        assert_eq!(data.len(), c.payload_len(), "{c:?}");
+        assert_eq!(id, ids::telemetry_id(node(), c).as_raw());
+        let f = RawFrame::new(Id::Extended(ids::telemetry_id(node(), c)), &data).unwrap();
+        assert_eq!(codec::decode_broadcast(&f), Ok((node(), msg)));
+    }
+    // A value frame on the status channel is refused, not mis-encoded.
+    let bad = Broadcast::Value {
+        channel: Channel::Status,
+        sample: TelemetryValue {
+            counter: U32Le(0),
+            value: 0.0,
+        },
+    };
+    assert!(codec::broadcast_frame::<RawFrame>(node(), &bad).is_err());
+}
+
+#[test]
+fn strict_decoding() {
+    assert_eq!(codec::decode_request(&[0x01]), Err(DecodeError::Malformed));
+    assert_eq!(
+        codec::decode_request(&[0x01, 0x01]),
+        Err(DecodeError::Malformed)
+    );
+    assert_eq!(
+        codec::decode_request(&[0x01, 0x0A]),
+        Err(DecodeError::Malformed)
+    );
+    assert_eq!(
+        codec::decode_request(&[0x01, 0x00, 0x00]),
+        Err(DecodeError::TrailingBytes)
+    );
+    let hb = RawFrame::new(Id::Extended(ids::heartbeat_id(node())), &[1, 2, 3]).unwrap();
+    assert_eq!(codec::decode_broadcast(&hb), Err(DecodeError::BadLength));
+    let rtr = RawFrame::new_remote(Id::Extended(ids::heartbeat_id(node())), 8).unwrap();
+    assert_eq!(codec::decode_broadcast(&rtr), Err(DecodeError::BadLength));
+    let req_f = RawFrame::new(Id::Extended(ids::request_id(node())), &[0x03, 1, 1, 2]).unwrap();
+    assert_eq!(codec::decode_broadcast(&req_f), Err(DecodeError::WrongKind));
+    let other = NodeId::new(1).unwrap();
+    assert_eq!(
+        codec::decode_request_frame(&req_f, other),
+        Err(DecodeError::WrongKind)
+    );
+    assert_eq!(
+        ids::classify(req_f.id()).map(|a| a.kind),
+        Some(Kind::Request)
+    );
+}
+
+#[test]
+fn catalogue_key_plus_value_fits_one_frame() {
+    for p in CATALOGUE {
+        let set = req(
+            0xFF,
+            Op::Set {
+                id: p.id,
+                raw: p.max.to_raw(),
+            },
+        );
+        assert!(set.len() <= MAX_REQUEST_LEN, "{}", p.name);
+    }
+    assert!(catalogue::by_name("g_ob").is_some());
+}
