@@ -261,23 +261,23 @@ pub mod defaults {
     /// Default mode index (`cdob`).
     pub const MODE: u8 = 2;
     /// Default fusion gain.
-    pub const G_OB: f32 = 0.5;
+    pub const G_OB: f32 = 0.7;
     /// Default DOB A time constant, s.
     pub const TAU_A: f32 = 0.0003;
     /// Default DOB B time constant, s.
     pub const TAU_B: f32 = 0.0003;
     /// Default proportional gain, V/m.
-    pub const KP: f32 = 3000.0;
+    pub const KP: f32 = 2200.0;
     /// Default integral time, s.
-    pub const KI: f32 = 0.05;
+    pub const KI: f32 = 0.02;
     /// Default derivative time, s.
-    pub const KD: f32 = 0.0015;
+    pub const KD: f32 = 2.0e-3;
     /// Default derivative filter time constant, s.
-    pub const KF: f32 = 0.0001;
+    pub const KF: f32 = 1.5e-4;
     /// Default setpoint offset, m.
     pub const Z_REF: f32 = 0.0;
     /// Default current limit, A.
-    pub const CURRENT_LIMIT: f32 = 1.2;
+    pub const CURRENT_LIMIT: f32 = 0.4;
     /// Default telemetry decimation (100 Hz).
     pub const TELEMETRY_DECIMATION: u32 = 100;
     /// Default channel mask (all seven).
@@ -318,7 +318,7 @@ pub const CATALOGUE: &[ParamSpec] = &[
         id::TAU_A,
         "tau_a",
         "s",
-        1.0e-5,
+        1.0e-4,
         1.0e-2,
         defaults::TAU_A,
         "Time constant of DOB A's low-pass G_LA (2nd order, eq. 16).",
@@ -327,7 +327,7 @@ pub const CATALOGUE: &[ParamSpec] = &[
         id::TAU_B,
         "tau_b",
         "s",
-        1.0e-5,
+        1.0e-4,
         1.0e-2,
         defaults::TAU_B,
         "Time constant of DOB B's low-pass G_LB (4th order, eq. 16).",
@@ -336,8 +336,8 @@ pub const CATALOGUE: &[ParamSpec] = &[
         id::KP,
         "kp",
         "V/m",
-        0.0,
-        1.0e6,
+        1.0,
+        1.0e5,
         defaults::KP,
         "PID proportional gain (eq. 5): amplifier reference volts per metre of displacement error.",
     ),
@@ -345,7 +345,7 @@ pub const CATALOGUE: &[ParamSpec] = &[
         id::KI,
         "ki",
         "s",
-        1.0e-4,
+        1.0e-3,
         10.0,
         defaults::KI,
         "PID integral time (eq. 5: kp (1 + 1/(ki s) + ...)).",
@@ -355,7 +355,7 @@ pub const CATALOGUE: &[ParamSpec] = &[
         "kd",
         "s",
         0.0,
-        1.0e-2,
+        0.1,
         defaults::KD,
         "PID derivative time (eq. 5: kd s / (kf s + 1)).",
     ),
@@ -363,8 +363,8 @@ pub const CATALOGUE: &[ParamSpec] = &[
         id::KF,
         "kf",
         "s",
-        1.0e-6,
-        1.0e-2,
+        5.0e-5,
+        0.1,
         defaults::KF,
         "PID derivative filter time constant (eq. 5).",
     ),
@@ -381,7 +381,7 @@ pub const CATALOGUE: &[ParamSpec] = &[
         id::CURRENT_LIMIT,
         "current_limit",
         "A",
-        0.1,
+        0.05,
         1.5,
         defaults::CURRENT_LIMIT,
         "Coil current limit (saturation with anti-windup); the current sensor spans +-1.5 A.",

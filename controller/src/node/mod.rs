@@ -1,0 +1,436 @@
+//! The controller's CAN node: serves the protocol of [`proto`], streams telemetry, sends the
+//! heartbeat and watches the host.
+//!
+//! Generic over `embedded_can::nb::Can`; `no_std`, fixed-capacity queues, no heap. The loop
+//! calls [`Node::after_step`] after every control step (O(1): at most one telemetry sample
+//! and one fault event queued) and [`Node::poll`] whenever it has time (bounded: at most
+//! [`MAX_RX_PER_POLL`] frames read and [`tx::MAX_TX_PER_POLL`] written; `WouldBlock` just ends
+//! the work for this poll). Nothing received can panic the node or change state unless it is
+//! a valid request from the host to this node; everything else is counted.
+
+mod serve;
+pub mod settings;
+pub mod storage;
+pub mod tx;
+
+#[cfg(test)]
+mod tests;
+
+use embedded_can::Frame;
+use embedded_can::nb::Can;
+use proto::codec::{self, MAX_RESPONSE_LEN};
+use proto::ids::{self, Kind, NodeId};
+use proto::isotp::{self, FlowControl, Pci};
+use proto::{
+    Broadcast, FaultEvent, Heartbeat, NodeState, RawFrame, Reply, Response, TelemetryStatus,
+    TelemetryValue,
+};
+use proto::{Channel, U16Le, U32Le};
+
+use crate::{Controller, Params};
+pub use settings::{NodeConfig, Settings};
+pub use storage::{MemStorage, Storage, StorageError};
+use tx::TxQueues;
+
+/// Frames read from the driver per poll at most.
+pub const MAX_RX_PER_POLL: usize = 16;
+
+/// Diagnostic counters (also readable as read-only parameters). All wrap.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Counters {
+    /// Valid requests served.
+    pub rx_requests: u32,
+    /// Frames to this node that did not decode.
+    pub rx_malformed: u32,
+    /// Requests of an unknown kind.
+    pub rx_unknown: u32,
+    /// Protocol frames not addressed to this node from the host.
+    pub rx_foreign: u32,
+    /// Frames dropped from a full transmit queue.
+    pub tx_overflow: u32,
+    /// Multi-frame responses aborted.
+    pub isotp_aborts: u32,
+    /// Comm timeouts.
+    pub comm_timeouts: u32,
+    /// Refused writes (set, mode, load, defaults).
+    pub refused_writes: u32,
+}
+
+/// Firmware version of this crate, `[major, minor, patch]`.
+pub const FIRMWARE_VERSION: [u8; 3] = [
+    parse_u8(env!("CARGO_PKG_VERSION_MAJOR")),
+    parse_u8(env!("CARGO_PKG_VERSION_MINOR")),
+    parse_u8(env!("CARGO_PKG_VERSION_PATCH")),
+];
+
+const fn parse_u8(s: &str) -> u8 {
+    let b = s.as_bytes();
+    let mut v: u8 = 0;
+    let mut i = 0;
+    while i < b.len() {
+        v = v * 10 + (b[i] - b'0');
+        i += 1;
+    }
+    v
+}
+
+/// Node flags that raise a fault event when they rise.
+const EVENT_FLAGS: u8 =
+    NodeState::FLAG_COMM_TIMEOUT | NodeState::FLAG_FALLBACK | NodeState::FLAG_STORE_DEFAULTED;
+
+/// The CAN node of one pump.
+pub struct Node<S: Storage> {
+    id: NodeId,
+    storage: S,
+    config: NodeConfig,
+    boot: Option<Params>,
+    tx: TxQueues,
+    responder: isotp::Sender<MAX_RESPONSE_LEN>,
+    counters: Counters,
+    /// `NodeState::FLAG_*` bits owned by the node (comm timeout, fallback, store).
+    flags: u8,
+    decim_left: u32,
+    last_faults: u16,
+    last_flags: u8,
+    next_heartbeat_us: Option<u64>,
+    now_us: u64,
+    last_request_us: Option<u64>,
+}
+
+impl<S: Storage> Node<S> {
+    /// A node with address `node_id`; reads the saved parameters from `storage` (applied to the
+    /// controller at the first [`Node::poll`], or use [`Node::boot_params`] to build it). An
+    /// empty store means factory defaults; a corrupt or unreadable one also means factory
+    /// defaults, and the `FLAG_STORE_DEFAULTED` flag says so.
+    pub fn new(node_id: NodeId, mut storage: S) -> Self {
+        let mut flags = 0;
+        let mut settings = Settings {
+            params: Params::default(),
+            config: NodeConfig::default(),
+        };
+        let mut buf = [0u8; storage::RECORD_MAX];
+        let boot = match storage.read(&mut buf) {
+            Ok(n) => match storage::decode_record(&buf[..n.min(buf.len())], |k, v| {
+                settings.set(k, v);
+            }) {
+                Ok(()) => Some(settings.params),
+                Err(storage::RecordError::Empty) => None,
+                Err(storage::RecordError::Corrupt) => {
+                    flags |= NodeState::FLAG_STORE_DEFAULTED;
+                    Some(Params::default())
+                }
+            },
+            Err(_) => {
+                flags |= NodeState::FLAG_STORE_DEFAULTED;
+                Some(Params::default())
+            }
+        };
+        let config = if flags & NodeState::FLAG_STORE_DEFAULTED != 0 {
+            NodeConfig::default()
+        } else {
+            settings.config
+        };
+        Node {
+            id: node_id,
+            storage,
+            config,
+            boot,
+            tx: TxQueues::default(),
+            responder: isotp::Sender::new(),
+            counters: Counters::default(),
+            flags,
+            decim_left: config.telemetry_decimation,
+            last_faults: 0,
+            last_flags: 0,
+            next_heartbeat_us: None,
+            now_us: 0,
+            last_request_us: None,
+        }
+    }
+
+    /// The control parameters the node starts with (saved ones, else factory defaults).
+    pub fn boot_params(&self) -> Params {
+        self.boot.unwrap_or_default()
+    }
+
+    /// This node's address.
+    pub fn node_id(&self) -> NodeId {
+        self.id
+    }
+
+    /// The node's own settings in force.
+    pub fn config(&self) -> &NodeConfig {
+        &self.config
+    }
+
+    /// Diagnostic counters.
+    pub fn counters(&self) -> Counters {
+        Counters {
+            tx_overflow: self.tx.overflow,
+            ..self.counters
+        }
+    }
+
+    /// Node flags (`NodeState::FLAG_*`) currently raised by the node itself.
+    pub fn flags(&self) -> u8 {
+        self.flags
+    }
+
+    /// Frames waiting to be sent.
+    pub fn tx_pending(&self) -> usize {
+        self.tx.len()
+    }
+
+    /// The storage (the simulator flushes or inspects it).
+    pub fn storage(&self) -> &S {
+        &self.storage
+    }
+
+    /// Mode and flags as on the wire.
+    pub fn state(&self, ctl: &Controller) -> NodeState {
+        let mut flags = self.flags;
+        if self.tx.overflowed_since_heartbeat {
+            flags |= NodeState::FLAG_TX_OVERFLOW;
+        }
+        if !ctl.faults().is_empty() {
+            flags |= NodeState::FLAG_FAULT;
+        }
+        NodeState::new(settings::mode_to_wire(ctl.sample().mode), flags)
+    }
+
+    /// Call after every control step: queues this step's telemetry (at the configured
+    /// decimation and channels) and a fault event when a fault or node flag rises. O(1).
+    pub fn after_step(&mut self, ctl: &Controller) {
+        let faults = ctl.faults().bits();
+        let raised = faults & !self.last_faults;
+        let flags_raised = self.flags & !self.last_flags & EVENT_FLAGS;
+        self.last_faults = faults;
+        self.last_flags = self.flags;
+        if raised != 0 || flags_raised != 0 {
+            let ev = FaultEvent {
+                raised: U16Le(raised),
+                active: U16Le(faults),
+                state: self.state(ctl),
+            };
+            self.broadcast(&Broadcast::FaultEvent(ev));
+        }
+
+        let mask = self.config.telemetry_channels;
+        if mask.count() == 0 {
+            return;
+        }
+        self.decim_left = self.decim_left.saturating_sub(1);
+        if self.decim_left > 0 {
+            return;
+        }
+        self.decim_left = self.config.telemetry_decimation.max(1);
+        let s = ctl.sample();
+        let counter = U32Le(s.counter);
+        for c in mask.iter() {
+            let msg = match c {
+                Channel::Status => Broadcast::Status(TelemetryStatus {
+                    counter,
+                    state: self.state(ctl),
+                    faults: U16Le(faults),
+                }),
+                _ => {
+                    let value = match c {
+                        Channel::Displacement => s.z,
+                        Channel::CoilCurrent => s.i,
+                        Channel::Command => s.u,
+                        Channel::D1 => s.d1,
+                        Channel::D2 => s.d2,
+                        _ => s.d_hat,
+                    };
+                    Broadcast::Value {
+                        channel: c,
+                        sample: TelemetryValue { counter, value },
+                    }
+                }
+            };
+            self.broadcast(&msg);
+        }
+    }
+
+    /// Reads and serves received frames, sends the heartbeat, checks the comm timeout, and
+    /// hands queued frames to the driver. Bounded work; never blocks. `now_us` is a monotonic
+    /// clock since start (the uptime).
+    pub fn poll<C: Can>(&mut self, can: &mut C, ctl: &mut Controller, now_us: u64) {
+        self.now_us = now_us;
+        if let Some(p) = self.boot.take()
+            && ctl.params() != &p
+            && ctl.apply(&p).is_err()
+        {
+            self.flags |= NodeState::FLAG_STORE_DEFAULTED;
+        }
+        for _ in 0..MAX_RX_PER_POLL {
+            match can.receive() {
+                Ok(f) => self.on_frame(&f, ctl),
+                Err(_) => break, // WouldBlock: nothing more now; a bus error: try next poll
+            }
+        }
+        self.check_comm_timeout(ctl);
+        self.heartbeat(ctl);
+        self.pump_responder();
+        self.tx.drain(can);
+    }
+
+    fn broadcast(&mut self, msg: &Broadcast) {
+        if let Ok(f) = codec::broadcast_frame::<RawFrame>(self.id, msg) {
+            self.tx.push(f);
+        }
+    }
+
+    fn heartbeat(&mut self, ctl: &Controller) {
+        let period = self.config.heartbeat_ms as u64 * 1000;
+        let due = match self.next_heartbeat_us {
+            None => true,
+            Some(t) => self.now_us >= t,
+        };
+        if !due {
+            return;
+        }
+        let next = match self.next_heartbeat_us {
+            Some(t) if self.now_us - t < period => t + period,
+            _ => self.now_us + period,
+        };
+        self.next_heartbeat_us = Some(next);
+        let hb = Heartbeat {
+            protocol_version: proto::PROTOCOL_VERSION,
+            state: self.state(ctl),
+            faults: U16Le(ctl.faults().bits()),
+            uptime_s: U32Le(self.uptime_s()),
+        };
+        self.tx.overflowed_since_heartbeat = false;
+        self.broadcast(&Broadcast::Heartbeat(hb));
+    }
+
+    fn uptime_s(&self) -> u32 {
+        (self.now_us / 1_000_000).min(u32::MAX as u64) as u32
+    }
+
+    fn check_comm_timeout(&mut self, ctl: &mut Controller) {
+        let timeout = self.config.comm_timeout_ms as u64 * 1000;
+        let Some(last) = self.last_request_us else {
+            return;
+        };
+        if timeout == 0 || self.now_us.saturating_sub(last) <= timeout {
+            return;
+        }
+        self.last_request_us = None; // raised once per silence; the next request re-arms it
+        self.flags |= NodeState::FLAG_COMM_TIMEOUT;
+        self.counters.comm_timeouts = self.counters.comm_timeouts.wrapping_add(1);
+        if self.config.comm_fallback {
+            let baseline = settings::safe_baseline(ctl.params());
+            if ctl.apply(&baseline).is_ok() {
+                self.flags |= NodeState::FLAG_FALLBACK;
+            }
+        }
+    }
+
+    fn on_frame<F: Frame>(&mut self, f: &F, ctl: &mut Controller) {
+        let Some(frame) = RawFrame::from_frame(f) else {
+            return; // longer than classic CAN: not this protocol
+        };
+        let addr = ids::classify(frame.id());
+        let ours = matches!(addr, Some(a) if a.kind == Kind::Request && a.node == self.id);
+        if !ours {
+            if addr.is_some() || self.is_request_pgn_from_elsewhere(&frame) {
+                self.counters.rx_foreign = self.counters.rx_foreign.wrapping_add(1);
+            }
+            return;
+        }
+        if frame.is_remote_frame() {
+            self.count_malformed();
+            return;
+        }
+        match isotp::parse(frame.data()) {
+            Ok(Pci::Single(payload)) => self.on_request(payload, ctl),
+            Ok(Pci::First { .. }) => {
+                // Every request fits a single frame: refuse multi-frame ones outright.
+                self.count_malformed();
+                let mut out = [0u8; 8];
+                let n = FlowControl::OVERFLOW.encode(&mut out);
+                if let Some(fc) = RawFrame::new(ids::response_id(self.id), &out[..n]) {
+                    self.tx.push(fc);
+                }
+            }
+            Ok(Pci::Flow(fc)) => match self.responder.on_flow_control(fc, self.now_us) {
+                Ok(()) => self.pump_responder(),
+                Err(isotp::IsoTpError::Unexpected) => self.count_malformed(),
+                Err(_) => self.counters.isotp_aborts = self.counters.isotp_aborts.wrapping_add(1),
+            },
+            Ok(Pci::Consecutive { .. }) | Err(_) => self.count_malformed(),
+        }
+    }
+
+    /// A Proprietary A frame to this node from a source other than the host.
+    fn is_request_pgn_from_elsewhere(&self, f: &RawFrame) -> bool {
+        match f.id() {
+            embedded_can::Id::Extended(id) => {
+                let raw = id.as_raw();
+                (raw >> 16) as u8 == ids::PF_PROPRIETARY_A
+                    && (raw >> 8) as u8 == self.id.get()
+                    && raw & (0b11 << 24) == 0
+            }
+            embedded_can::Id::Standard(_) => false,
+        }
+    }
+
+    fn count_malformed(&mut self) {
+        self.counters.rx_malformed = self.counters.rx_malformed.wrapping_add(1);
+    }
+
+    fn on_request(&mut self, payload: &[u8], ctl: &mut Controller) {
+        let seq = payload.first().copied().unwrap_or(0);
+        let reply = match codec::decode_request(payload) {
+            Ok(req) => {
+                self.counters.rx_requests = self.counters.rx_requests.wrapping_add(1);
+                self.last_request_us = Some(self.now_us);
+                self.serve(req.op, ctl)
+            }
+            Err(_) if payload.len() >= 2 && payload[1] >= serve::OP_COUNT => {
+                self.counters.rx_unknown = self.counters.rx_unknown.wrapping_add(1);
+                Reply::Error(proto::ErrorCode::UnknownRequest)
+            }
+            Err(_) => {
+                self.count_malformed();
+                Reply::Error(proto::ErrorCode::Malformed)
+            }
+        };
+        self.respond(seq, reply);
+    }
+
+    fn respond(&mut self, seq: u8, reply: Reply<'_>) {
+        let mut buf = [0u8; MAX_RESPONSE_LEN];
+        let Ok(bytes) = codec::encode_response(&Response { seq, reply }, &mut buf) else {
+            return; // cannot happen: every response fits (checked by proto's tests)
+        };
+        if !self.responder.is_idle() {
+            // A new request supersedes the response still in flight.
+            self.responder.abort();
+            self.counters.isotp_aborts = self.counters.isotp_aborts.wrapping_add(1);
+        }
+        if self.responder.start(bytes).is_ok() {
+            self.pump_responder();
+        }
+    }
+
+    fn pump_responder(&mut self) {
+        let mut out = [0u8; 8];
+        while self.tx.control_free() > 0 {
+            match self.responder.poll(self.now_us, &mut out) {
+                Ok(Some(n)) => {
+                    if let Some(f) = RawFrame::new(ids::response_id(self.id), &out[..n]) {
+                        self.tx.push(f);
+                    }
+                }
+                Ok(None) => break,
+                Err(_) => {
+                    self.counters.isotp_aborts = self.counters.isotp_aborts.wrapping_add(1);
+                    break;
+                }
+            }
+        }
+    }
+}

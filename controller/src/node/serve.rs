@@ -1,0 +1,198 @@
+//! Serving requests. A refused request changes nothing: every write is validated against the
+//! catalogue, built into a complete new parameter set, and only then applied atomically.
+
+use proto::catalogue::{self, CATALOGUE, id};
+use proto::{
+    Access, ErrorCode, FaultsReply, InfoReply, NodeState, Op, ParamId, Raw, Reply, U16Le, U32Le,
+    Value,
+};
+
+use super::settings::{self, NodeConfig, Settings};
+use super::storage::{self, RecordError, Storage};
+use super::{FIRMWARE_VERSION, Node};
+use crate::{Controller, Params};
+
+/// Number of request kinds ([`Op`] variants): a tag at or above it is an unknown request.
+pub(super) const OP_COUNT: u8 = 10;
+
+impl<S: Storage> Node<S> {
+    pub(super) fn serve(&mut self, op: Op, ctl: &mut Controller) -> Reply<'static> {
+        let result = match op {
+            Op::Info => Ok(Reply::Info(InfoReply {
+                protocol_version: proto::PROTOCOL_VERSION,
+                schema_hash: U32Le(proto::SCHEMA_HASH),
+                firmware: FIRMWARE_VERSION,
+                node_id: self.id.get(),
+                param_count: CATALOGUE.len() as u8,
+                uptime_s: U32Le(self.uptime_s()),
+                state: self.state(ctl),
+            })),
+            Op::Get { id } => self.read(id, ctl).map(|raw| Reply::Value { id, raw }),
+            Op::Set { id, raw } => self.write(id, raw, ctl).map(|()| self.value_reply(id, ctl)),
+            Op::SetMode(m) => {
+                let raw = Value::Enum(m as u8).to_raw();
+                self.write(id::MODE, raw, ctl)
+                    .map(|()| self.value_reply(id::MODE, ctl))
+            }
+            Op::Describe { index } => match CATALOGUE.get(index as usize) {
+                Some(spec) => {
+                    let value = self.read(spec.id, ctl).unwrap_or_default();
+                    Ok(Reply::Descriptor(spec.descriptor(index, value)))
+                }
+                None => Err(ErrorCode::IndexOutOfRange),
+            },
+            Op::Save => self.save(ctl).map(|()| Reply::Done),
+            Op::Load => self.load(ctl).map(|()| Reply::Done),
+            Op::Defaults => {
+                let s = Settings {
+                    params: Params::default(),
+                    config: NodeConfig::default(),
+                };
+                self.commit(s, true, ctl).map(|()| Reply::Done)
+            }
+            Op::ReadFaults => Ok(self.faults_reply(ctl)),
+            Op::ClearFaults => {
+                ctl.clear_faults();
+                self.flags &= !(NodeState::FLAG_COMM_TIMEOUT
+                    | NodeState::FLAG_FALLBACK
+                    | NodeState::FLAG_STORE_DEFAULTED);
+                Ok(self.faults_reply(ctl))
+            }
+            // `Op` is non-exhaustive: a request this firmware does not know.
+            _ => Err(ErrorCode::UnknownRequest),
+        };
+        result.unwrap_or_else(Reply::Error)
+    }
+
+    fn faults_reply(&self, ctl: &Controller) -> Reply<'static> {
+        Reply::Faults(FaultsReply {
+            faults: U16Le(ctl.faults().bits()),
+            state: self.state(ctl),
+        })
+    }
+
+    fn value_reply(&self, id: ParamId, ctl: &Controller) -> Reply<'static> {
+        Reply::Value {
+            id,
+            raw: self.read(id, ctl).unwrap_or_default(),
+        }
+    }
+
+    fn settings(&self, ctl: &Controller) -> Settings {
+        Settings {
+            params: *ctl.params(),
+            config: self.config,
+        }
+    }
+
+    /// The current value of parameter `key`.
+    pub(super) fn read(&self, key: ParamId, ctl: &Controller) -> Result<Raw, ErrorCode> {
+        catalogue::by_id(key).ok_or(ErrorCode::UnknownParam)?;
+        if let Some(v) = self.settings(ctl).get(key) {
+            return Ok(v.to_raw());
+        }
+        let c = self.counters();
+        let [major, minor, patch] = FIRMWARE_VERSION;
+        let v = match key {
+            id::PROTOCOL_VERSION => proto::PROTOCOL_VERSION as u32,
+            id::SCHEMA_HASH => proto::SCHEMA_HASH,
+            id::FIRMWARE_VERSION => (major as u32) << 16 | (minor as u32) << 8 | patch as u32,
+            id::UPTIME_S => self.uptime_s(),
+            id::SAMPLE_COUNTER => ctl.sample().counter,
+            id::FAULTS => ctl.faults().bits() as u32,
+            id::RX_REQUESTS => c.rx_requests,
+            id::RX_MALFORMED => c.rx_malformed,
+            id::RX_UNKNOWN => c.rx_unknown,
+            id::RX_FOREIGN => c.rx_foreign,
+            id::TX_OVERFLOW => c.tx_overflow,
+            id::ISOTP_ABORTS => c.isotp_aborts,
+            id::COMM_TIMEOUTS => c.comm_timeouts,
+            id::REFUSED_WRITES => c.refused_writes,
+            _ => return Err(ErrorCode::UnknownParam),
+        };
+        Ok(Value::U32(v).to_raw())
+    }
+
+    fn write(&mut self, key: ParamId, raw: Raw, ctl: &mut Controller) -> Result<(), ErrorCode> {
+        let outcome = (|| {
+            let spec = catalogue::by_id(key).ok_or(ErrorCode::UnknownParam)?;
+            if spec.access != Access::ReadWrite {
+                return Err(ErrorCode::ReadOnly);
+            }
+            let v = spec.validate(raw)?;
+            let mut s = self.settings(ctl);
+            if !s.set(key, v) {
+                return Err(ErrorCode::InvalidValue);
+            }
+            Ok((s, settings::is_control(key)))
+        })();
+        match outcome {
+            Ok((s, control)) => self.commit(s, control, ctl),
+            Err(e) => {
+                self.counters.refused_writes = self.counters.refused_writes.wrapping_add(1);
+                Err(e)
+            }
+        }
+    }
+
+    /// Makes `s` the settings in force: the controller's part through `Controller::apply`
+    /// (atomic), then the node's. On `Err` nothing changed.
+    fn commit(
+        &mut self,
+        s: Settings,
+        control: bool,
+        ctl: &mut Controller,
+    ) -> Result<(), ErrorCode> {
+        if control && s.params != *ctl.params() && ctl.apply(&s.params).is_err() {
+            self.counters.refused_writes = self.counters.refused_writes.wrapping_add(1);
+            return Err(ErrorCode::Rejected);
+        }
+        if control {
+            self.flags &= !NodeState::FLAG_FALLBACK; // the host has taken over again
+        }
+        if s.config.telemetry_decimation != self.config.telemetry_decimation {
+            self.decim_left = s.config.telemetry_decimation;
+        }
+        if s.config.heartbeat_ms != self.config.heartbeat_ms {
+            self.next_heartbeat_us = None;
+        }
+        self.config = s.config;
+        Ok(())
+    }
+
+    fn save(&mut self, ctl: &Controller) -> Result<(), ErrorCode> {
+        let s = self.settings(ctl);
+        let mut buf = [0u8; storage::RECORD_MAX];
+        let entries = CATALOGUE
+            .iter()
+            .filter(|p| p.persisted)
+            .filter_map(|p| s.get(p.id).map(|v| (p.id, v.to_raw())));
+        let n = storage::encode_record(entries, &mut buf);
+        self.storage
+            .write(&buf[..n])
+            .map_err(|_| ErrorCode::StorageFailed)
+    }
+
+    fn load(&mut self, ctl: &mut Controller) -> Result<(), ErrorCode> {
+        let mut buf = [0u8; storage::RECORD_MAX];
+        let refused = |node: &mut Self, e| {
+            node.counters.refused_writes = node.counters.refused_writes.wrapping_add(1);
+            Err(e)
+        };
+        let n = match self.storage.read(&mut buf) {
+            Ok(n) => n.min(buf.len()),
+            Err(_) => return refused(self, ErrorCode::StorageFailed),
+        };
+        let mut s = Settings {
+            params: Params::default(),
+            config: NodeConfig::default(),
+        };
+        match storage::decode_record(&buf[..n], |k, v| {
+            s.set(k, v);
+        }) {
+            Ok(()) => self.commit(s, true, ctl),
+            Err(RecordError::Empty) => refused(self, ErrorCode::StorageEmpty),
+            Err(RecordError::Corrupt) => refused(self, ErrorCode::StorageCorrupt),
+        }
+    }
+}

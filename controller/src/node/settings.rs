@@ -1,0 +1,129 @@
+//! The mapping between catalogue keys and the settings they address: the controller's
+//! [`Params`] and the node's own [`NodeConfig`].
+
+use proto::catalogue::{defaults, id};
+use proto::{ChannelMask, ParamId, Value};
+
+use crate::{Mode, Params};
+
+/// The node's own settings (communication, not control).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NodeConfig {
+    /// One telemetry sample every this many steps.
+    pub telemetry_decimation: u32,
+    /// Channels streamed.
+    pub telemetry_channels: ChannelMask,
+    /// Heartbeat period, ms.
+    pub heartbeat_ms: u32,
+    /// Comm timeout, ms (0 = off).
+    pub comm_timeout_ms: u32,
+    /// Switch to the safe baseline on comm timeout.
+    pub comm_fallback: bool,
+}
+
+impl Default for NodeConfig {
+    fn default() -> Self {
+        NodeConfig {
+            telemetry_decimation: defaults::TELEMETRY_DECIMATION,
+            telemetry_channels: ChannelMask(defaults::TELEMETRY_CHANNELS),
+            heartbeat_ms: defaults::HEARTBEAT_MS,
+            comm_timeout_ms: defaults::COMM_TIMEOUT_MS,
+            comm_fallback: defaults::COMM_FALLBACK,
+        }
+    }
+}
+
+/// Everything a `Set` can change.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// Control parameters.
+    pub params: Params,
+    /// Node settings.
+    pub config: NodeConfig,
+}
+
+pub(crate) fn mode_to_wire(m: Mode) -> proto::Mode {
+    match m {
+        Mode::Pid => proto::Mode::Pid,
+        Mode::Dob => proto::Mode::Dob,
+        Mode::Cdob => proto::Mode::Cdob,
+    }
+}
+
+pub(crate) fn mode_from_wire(m: proto::Mode) -> Mode {
+    match m {
+        proto::Mode::Pid => Mode::Pid,
+        proto::Mode::Dob => Mode::Dob,
+        proto::Mode::Cdob => Mode::Cdob,
+    }
+}
+
+/// Whether `id` addresses the controller's [`Params`] (a write goes through `Controller::apply`).
+pub(crate) fn is_control(id: ParamId) -> bool {
+    (id::MODE.0..=id::CURRENT_LIMIT.0).contains(&id.0)
+}
+
+impl Settings {
+    /// The value of a read-write parameter; `None` for read-only and unknown keys.
+    pub fn get(&self, key: ParamId) -> Option<Value> {
+        let p = &self.params;
+        let c = &self.config;
+        Some(match key {
+            id::MODE => Value::Enum(mode_to_wire(p.mode) as u8),
+            id::G_OB => Value::F32(p.g_ob),
+            id::TAU_A => Value::F32(p.tau_a),
+            id::TAU_B => Value::F32(p.tau_b),
+            id::KP => Value::F32(p.kp),
+            id::KI => Value::F32(p.ki),
+            id::KD => Value::F32(p.kd),
+            id::KF => Value::F32(p.kf),
+            id::Z_REF => Value::F32(p.z_ref),
+            id::CURRENT_LIMIT => Value::F32(p.current_limit),
+            id::TELEMETRY_DECIMATION => Value::U32(c.telemetry_decimation),
+            id::TELEMETRY_CHANNELS => Value::U32(c.telemetry_channels.0),
+            id::HEARTBEAT_MS => Value::U32(c.heartbeat_ms),
+            id::COMM_TIMEOUT_MS => Value::U32(c.comm_timeout_ms),
+            id::COMM_FALLBACK => Value::Bool(c.comm_fallback),
+            _ => return None,
+        })
+    }
+
+    /// Stores an already validated value; returns `false` (and changes nothing) if the key is
+    /// not a read-write parameter or the value's type is not the key's.
+    pub fn set(&mut self, key: ParamId, v: Value) -> bool {
+        let p = &mut self.params;
+        let c = &mut self.config;
+        match (key, v) {
+            (id::MODE, Value::Enum(m)) => match proto::Mode::from_index(m as u32) {
+                Some(m) => p.mode = mode_from_wire(m),
+                None => return false,
+            },
+            (id::G_OB, Value::F32(x)) => p.g_ob = x,
+            (id::TAU_A, Value::F32(x)) => p.tau_a = x,
+            (id::TAU_B, Value::F32(x)) => p.tau_b = x,
+            (id::KP, Value::F32(x)) => p.kp = x,
+            (id::KI, Value::F32(x)) => p.ki = x,
+            (id::KD, Value::F32(x)) => p.kd = x,
+            (id::KF, Value::F32(x)) => p.kf = x,
+            (id::Z_REF, Value::F32(x)) => p.z_ref = x,
+            (id::CURRENT_LIMIT, Value::F32(x)) => p.current_limit = x,
+            (id::TELEMETRY_DECIMATION, Value::U32(x)) => c.telemetry_decimation = x,
+            (id::TELEMETRY_CHANNELS, Value::U32(x)) => c.telemetry_channels = ChannelMask(x),
+            (id::HEARTBEAT_MS, Value::U32(x)) => c.heartbeat_ms = x,
+            (id::COMM_TIMEOUT_MS, Value::U32(x)) => c.comm_timeout_ms = x,
+            (id::COMM_FALLBACK, Value::Bool(x)) => c.comm_fallback = x,
+            _ => return false,
+        }
+        true
+    }
+}
+
+/// The safe baseline after a comm timeout: PID with the default gains, keeping the setpoint
+/// so the rotor does not jump. The current is never switched off.
+pub fn safe_baseline(current: &Params) -> Params {
+    Params {
+        mode: Mode::Pid,
+        z_ref: current.z_ref,
+        ..Params::default()
+    }
+}
