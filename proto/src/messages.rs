@@ -53,7 +53,7 @@ impl NodeState {
     pub const FLAG_COMM_TIMEOUT: u8 = 1 << 2;
     /// The safe baseline (PID, default gains) replaced the parameters after a comm-timeout.
     pub const FLAG_FALLBACK: u8 = 1 << 3;
-    /// The non-volatile store was empty or corrupt at start-up: factory defaults run.
+    /// The non-volatile store was corrupt or unreadable at start-up: factory defaults run.
     pub const FLAG_STORE_DEFAULTED: u8 = 1 << 4;
     /// A frame was dropped from the transmit queue since the last heartbeat.
     pub const FLAG_TX_OVERFLOW: u8 = 1 << 5;

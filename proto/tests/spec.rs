@@ -1,0 +1,434 @@
+//! `docs/protocol.md` against the code: the tables and byte examples between
+//! `<!-- BEGIN GENERATED: name -->` and `<!-- END GENERATED: name -->` are generated here and
+//! must match the document exactly. `UPDATE_SPEC=1 cargo test -p proto --test spec` rewrites
+//! them after a deliberate change.
+
+use std::fmt::Write as _;
+
+use embedded_can::{Frame, Id};
+use proto::catalogue::{CATALOGUE, id};
+use proto::codec::{self, MAX_RESPONSE_LEN};
+use proto::ids::{self, HOST_ADDRESS};
+use proto::isotp::{FlowControl, Sender};
+use proto::telemetry::{ChannelMask, bus_load, frame_bits, min_decimation};
+use proto::*;
+
+const DOC: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/protocol.md");
+
+fn node() -> NodeId {
+    NodeId::DEFAULT
+}
+
+fn hex(data: &[u8]) -> String {
+    data.iter().map(|b| format!("{b:02X}")).collect()
+}
+
+fn spaced(data: &[u8]) -> String {
+    data.iter()
+        .map(|b| format!("{b:02X}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+fn id_of(f: &RawFrame) -> u32 {
+    match f.id() {
+        Id::Extended(e) => e.as_raw(),
+        Id::Standard(s) => s.as_raw() as u32,
+    }
+}
+
+/// `cansend` argument and `candump` line of a frame.
+fn cansend(f: &RawFrame) -> String {
+    format!("cansend vcan0 {:08X}#{}", id_of(f), hex(f.data()))
+}
+
+fn candump(f: &RawFrame) -> String {
+    format!(
+        "  vcan0  {:08X}   [{}]  {}",
+        id_of(f),
+        f.data().len(),
+        spaced(f.data())
+    )
+}
+
+fn request(seq: u8, op: Op) -> RawFrame {
+    codec::request_frame(node(), &Request { seq, op }).unwrap()
+}
+
+/// The frames of a response, as the node sends them (flow control answered by the host).
+fn response_frames(seq: u8, reply: Reply<'_>) -> Vec<RawFrame> {
+    let mut buf = [0u8; MAX_RESPONSE_LEN];
+    let bytes = codec::encode_response(&Response { seq, reply }, &mut buf).unwrap();
+    let mut tx = Sender::<MAX_RESPONSE_LEN>::new();
+    tx.start(bytes).unwrap();
+    let mut out = [0u8; 8];
+    let mut frames = Vec::new();
+    for t in 0..100 {
+        match tx.poll(t, &mut out).unwrap() {
+            Some(n) => frames
+                .push(RawFrame::new(Id::Extended(ids::response_id(node())), &out[..n]).unwrap()),
+            None if tx.is_idle() => break,
+            None => tx.on_flow_control(FlowControl::CTS_ALL, t).unwrap(),
+        }
+    }
+    frames
+}
+
+fn flow_control_frame() -> RawFrame {
+    let mut out = [0u8; 8];
+    let n = FlowControl::CTS_ALL.encode(&mut out);
+    RawFrame::new(Id::Extended(ids::request_id(node())), &out[..n]).unwrap()
+}
+
+fn example(out: &mut String, title: &str, req: RawFrame, resp: &[RawFrame]) {
+    writeln!(out, "{title}:\n\n```sh").unwrap();
+    writeln!(out, "{}", cansend(&req)).unwrap();
+    if resp.len() > 1 {
+        writeln!(
+            out,
+            "# candump vcan0 shows the first frame, the host's flow control, then the rest:"
+        )
+        .unwrap();
+        writeln!(out, "{}", candump(&resp[0])).unwrap();
+        writeln!(out, "{}", candump(&flow_control_frame())).unwrap();
+        for f in &resp[1..] {
+            writeln!(out, "{}", candump(f)).unwrap();
+        }
+    } else {
+        writeln!(out, "# candump vcan0 shows the response:").unwrap();
+        writeln!(out, "{}", candump(&resp[0])).unwrap();
+    }
+    writeln!(out, "```\n").unwrap();
+}
+
+fn gen_examples() -> String {
+    let mut s = String::new();
+    let g_ob = proto::catalogue::by_id(id::G_OB).unwrap();
+    example(
+        &mut s,
+        &format!("Get `g_ob` (seq 1), factory default {}", g_ob.default),
+        request(1, Op::Get { id: id::G_OB }),
+        &response_frames(
+            1,
+            Reply::Value {
+                id: id::G_OB,
+                raw: g_ob.default.to_raw(),
+            },
+        ),
+    );
+    let v = Value::F32(0.5).to_raw();
+    example(
+        &mut s,
+        "Set `g_ob` = 0.5 (seq 2; 0.5f32 = 0x3F000000); the reply carries the value now in force",
+        request(
+            2,
+            Op::Set {
+                id: id::G_OB,
+                raw: v,
+            },
+        ),
+        &response_frames(
+            2,
+            Reply::Value {
+                id: id::G_OB,
+                raw: v,
+            },
+        ),
+    );
+    example(
+        &mut s,
+        "Set `g_ob` = 1.5 (seq 3): refused with `OutOfRange`, nothing changes",
+        request(
+            3,
+            Op::Set {
+                id: id::G_OB,
+                raw: Value::F32(1.5).to_raw(),
+            },
+        ),
+        &response_frames(3, Reply::Error(ErrorCode::OutOfRange)),
+    );
+    example(
+        &mut s,
+        "Set `g_ob` = NaN (seq 4; 0x7FC00000): refused with `NotFinite`",
+        request(
+            4,
+            Op::Set {
+                id: id::G_OB,
+                raw: Value::F32(f32::NAN).to_raw(),
+            },
+        ),
+        &response_frames(4, Reply::Error(ErrorCode::NotFinite)),
+    );
+    example(
+        &mut s,
+        "Mode `pid` (seq 5)",
+        request(5, Op::SetMode(Mode::Pid)),
+        &response_frames(
+            5,
+            Reply::Value {
+                id: id::MODE,
+                raw: Value::Enum(0).to_raw(),
+            },
+        ),
+    );
+    let info = InfoReply {
+        protocol_version: PROTOCOL_VERSION,
+        schema_hash: U32Le(SCHEMA_HASH),
+        firmware: [0, 1, 0],
+        node_id: node().get(),
+        param_count: CATALOGUE.len() as u8,
+        uptime_s: U32Le(42),
+        state: NodeState::new(Mode::Cdob, 0),
+    };
+    example(
+        &mut s,
+        &format!(
+            "Info (seq 6), a multi-frame response: protocol {PROTOCOL_VERSION}, schema hash 0x{SCHEMA_HASH:08X}, firmware 0.1.0, {} parameters, uptime 42 s",
+            CATALOGUE.len()
+        ),
+        request(6, Op::Info),
+        &response_frames(6, Reply::Info(info)),
+    );
+    s
+}
+
+fn gen_ids() -> String {
+    let n = node();
+    let mut s = String::from(
+        "| frame | id for node 0x80 | priority | PGN | DLC |\n| --- | --- | --- | --- | --- |\n",
+    );
+    let rows: Vec<(String, u32, usize)> = vec![
+        (
+            "request (host 0xF9 -> node, ISO-TP)".into(),
+            ids::request_id(n).as_raw(),
+            0,
+        ),
+        (
+            "response (node -> host 0xF9, ISO-TP)".into(),
+            ids::response_id(n).as_raw(),
+            0,
+        ),
+        (
+            "heartbeat".into(),
+            ids::heartbeat_id(n).as_raw(),
+            Heartbeat::LEN,
+        ),
+        (
+            "fault event".into(),
+            ids::fault_event_id(n).as_raw(),
+            FaultEvent::LEN,
+        ),
+    ]
+    .into_iter()
+    .chain(Channel::ALL.iter().map(|&c| {
+        (
+            format!(
+                "telemetry `{}` ({})",
+                c.name(),
+                if c.unit().is_empty() { "-" } else { c.unit() }
+            ),
+            ids::telemetry_id(n, c).as_raw(),
+            c.payload_len(),
+        )
+    }))
+    .collect();
+    for (name, raw, dlc) in rows {
+        let pgn = (raw >> 8) & 0xFFFF;
+        let pgn = if (pgn >> 8) as u8 == ids::PF_PROPRIETARY_A {
+            0xEF00
+        } else {
+            pgn
+        };
+        let dlc = if dlc == 0 {
+            "1-8".to_string()
+        } else {
+            dlc.to_string()
+        };
+        writeln!(
+            s,
+            "| {name} | `0x{raw:08X}` | {} | `0x{pgn:04X}` | {dlc} |",
+            raw >> 26
+        )
+        .unwrap();
+    }
+    writeln!(
+        s,
+        "\nThe host's source address is `0x{HOST_ADDRESS:02X}`; node ids are `0..={}`.",
+        NodeId::MAX
+    )
+    .unwrap();
+    s
+}
+
+fn gen_catalogue() -> String {
+    let mut s = String::from(
+        "| key | name | type | unit | min | max | default | access | saved | doc |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    for p in CATALOGUE {
+        let ty = match p.ty {
+            ParamType::F32 => "f32".to_string(),
+            ParamType::U32 => "u32".to_string(),
+            ParamType::Bool => "bool".to_string(),
+            ParamType::Enum => format!("enum {}", p.choices.join("/")),
+        };
+        let access = if p.access == Access::ReadOnly {
+            "RO"
+        } else {
+            "RW"
+        };
+        let (min, max, def) = if p.access == Access::ReadOnly {
+            ("".into(), "".into(), "".into())
+        } else {
+            (p.min.to_string(), p.max.to_string(), p.default.to_string())
+        };
+        writeln!(
+            s,
+            "| `0x{:02X}` | `{}` | {ty} | {} | {min} | {max} | {def} | {access} | {} | {} |",
+            p.id.0,
+            p.name,
+            p.unit,
+            if p.persisted { "yes" } else { "no" },
+            p.doc
+        )
+        .unwrap();
+    }
+    s
+}
+
+fn gen_errors() -> String {
+    let codes = [
+        ErrorCode::Malformed,
+        ErrorCode::UnknownRequest,
+        ErrorCode::UnknownParam,
+        ErrorCode::ReadOnly,
+        ErrorCode::OutOfRange,
+        ErrorCode::NotFinite,
+        ErrorCode::InvalidValue,
+        ErrorCode::Rejected,
+        ErrorCode::StorageFailed,
+        ErrorCode::StorageEmpty,
+        ErrorCode::StorageCorrupt,
+        ErrorCode::Busy,
+        ErrorCode::IndexOutOfRange,
+    ];
+    let mut s = String::from("| code | name | meaning |\n| --- | --- | --- |\n");
+    for c in codes {
+        let mut buf = [0u8; 8];
+        let b = codec::encode_response(
+            &Response {
+                seq: 0,
+                reply: Reply::Error(c),
+            },
+            &mut buf,
+        )
+        .unwrap();
+        writeln!(s, "| `0x{:02X}` | `{c:?}` | {c} |", b[2]).unwrap();
+    }
+    s
+}
+
+fn gen_bus_load() -> String {
+    let mut s = String::from(
+        "| decimation | rate | channels | frames/s | load at 500 kbit/s | load at 1 Mbit/s |\n| --- | --- | --- | --- | --- | --- |\n",
+    );
+    let hb = proto::catalogue::defaults::HEARTBEAT_MS;
+    let all = ChannelMask::ALL;
+    let four = ChannelMask(0b110_0011); // z, i, d_hat, status
+    let z = ChannelMask(1);
+    let mut rows = vec![(100, all), (20, four), (10, four), (10, all)];
+    // The fastest configurations that keep a 1 Mbit/s bus below 80 % in the worst case.
+    for m in [all, four, z] {
+        if let Some(d) = min_decimation(m, hb, 1_000_000, 0.8) {
+            rows.push((d, m));
+        }
+    }
+    rows.push((1, z));
+    for (d, m) in rows {
+        let b = bus_load(d, m, hb);
+        let (n5, w5) = b.load(500_000);
+        let (n1, w1) = b.load(1_000_000);
+        let names: Vec<_> = m.iter().map(|c| c.name()).collect();
+        writeln!(
+            s,
+            "| {d} | {:.0} Hz | {} | {:.0} | {:.1} % - {:.1} % | {:.1} % - {:.1} % |",
+            10_000.0 / d as f32,
+            names.join(", "),
+            b.frames_per_s,
+            n5 * 100.0,
+            w5 * 100.0,
+            n1 * 100.0,
+            w1 * 100.0
+        )
+        .unwrap();
+    }
+    let (n, w) = frame_bits(true, 8);
+    let (sn, sw) = frame_bits(false, 8);
+    writeln!(
+        s,
+        "\nWith a {hb} ms heartbeat. An extended 8-byte frame is {n} bits, {w} with worst-case stuffing (a standard one: {sn} / {sw}); loads are given nominal - worst case."
+    )
+    .unwrap();
+    s
+}
+
+fn sections() -> Vec<(&'static str, String)> {
+    vec![
+        ("ids", gen_ids()),
+        ("catalogue", gen_catalogue()),
+        ("errors", gen_errors()),
+        ("examples", gen_examples()),
+        ("bus-load", gen_bus_load()),
+    ]
+}
+
+fn splice(doc: &str, name: &str, body: &str) -> Option<String> {
+    let begin = format!("<!-- BEGIN GENERATED: {name} -->\n");
+    let end = format!("<!-- END GENERATED: {name} -->");
+    let a = doc.find(&begin)? + begin.len();
+    let b = a + doc[a..].find(&end)?;
+    Some(format!("{}{}{}", &doc[..a], body, &doc[b..]))
+}
+
+#[test]
+fn spec_matches_code() {
+    let mut doc = std::fs::read_to_string(DOC).expect("docs/protocol.md");
+    let original = doc.clone();
+    for (name, body) in sections() {
+        doc = splice(&doc, name, &body)
+            .unwrap_or_else(|| panic!("docs/protocol.md lacks the generated section {name}"));
+    }
+    if std::env::var_os("UPDATE_SPEC").is_some() {
+        std::fs::write(DOC, &doc).unwrap();
+        return;
+    }
+    assert!(
+        doc == original,
+        "docs/protocol.md drifted from the code; rerun with UPDATE_SPEC=1 and review the diff"
+    );
+}
+
+/// The byte examples decode back to what they claim (a second, independent check of the
+/// exact bytes the spec shows for `cansend`).
+#[test]
+fn spec_cansend_lines_decode() {
+    let doc = std::fs::read_to_string(DOC).expect("docs/protocol.md");
+    let mut seen = 0;
+    for line in doc.lines().filter(|l| l.starts_with("cansend vcan0 ")) {
+        let arg = line.trim_start_matches("cansend vcan0 ");
+        let (id, data) = arg.split_once('#').unwrap();
+        let id = u32::from_str_radix(id, 16).unwrap();
+        let data: Vec<u8> = (0..data.len())
+            .step_by(2)
+            .map(|i| u8::from_str_radix(&data[i..i + 2], 16).unwrap())
+            .collect();
+        let f = RawFrame::new(
+            Id::Extended(embedded_can::ExtendedId::new(id).unwrap()),
+            &data,
+        )
+        .unwrap();
+        let req = codec::decode_request_frame(&f, node()).unwrap_or_else(|e| panic!("{line}: {e}"));
+        assert_eq!(cansend(&request(req.seq, req.op)), line);
+        seen += 1;
+    }
+    assert!(seen >= 5, "the spec should show cansend examples");
+}
