@@ -102,7 +102,8 @@ pub enum ErrorCode {
     StorageEmpty,
     /// The store's record failed its checksum or version check.
     StorageCorrupt,
-    /// A multi-frame response is still being sent.
+    /// Reserved: the node cannot take the request now. This firmware never sends it (a new
+    /// request supersedes a multi-frame response still in flight).
     Busy,
     /// Catalogue index past the last entry.
     IndexOutOfRange,

@@ -798,3 +798,68 @@ fn response_kinds() {
         matches!(ids::classify(Id::Extended(ids::response_id(NODE))), Some(a) if a.kind == Kind::Response)
     );
 }
+
+#[test]
+fn poll_work_is_bounded() {
+    let mut b = Bench::new();
+    for i in 0..1000u32 {
+        let f = RawFrame::new(ext(0x18FF_A000 | (i % 200)), &[0; 8]).unwrap();
+        b.can.rx.push_back(f);
+    }
+    b.node.poll(&mut b.can, &mut b.ctl, 0);
+    assert_eq!(
+        b.can.rx.len(),
+        1000 - MAX_RX_PER_POLL,
+        "one poll reads at most MAX_RX_PER_POLL frames"
+    );
+    b.can.rx.clear();
+    b.set(id::TELEMETRY_DECIMATION, Value::U32(1));
+    b.sent();
+    b.ctl.step(Measurement::from_si(0.0, 0.0));
+    for _ in 0..10 {
+        b.node.after_step(&b.ctl);
+    }
+    b.node.poll(&mut b.can, &mut b.ctl, b.t_us);
+    assert_eq!(
+        b.sent().len(),
+        tx::MAX_TX_PER_POLL,
+        "one poll writes at most MAX_TX_PER_POLL frames"
+    );
+}
+
+/// A driver that hands back a lower-priority frame when a new one takes its mailbox.
+#[derive(Default)]
+struct DisplacingCan {
+    tx: Vec<RawFrame>,
+    mailbox: Option<RawFrame>,
+}
+
+impl Can for DisplacingCan {
+    type Frame = RawFrame;
+    type Error = ErrorKind;
+
+    fn transmit(&mut self, f: &RawFrame) -> nb::Result<Option<RawFrame>, ErrorKind> {
+        self.tx.push(*f);
+        Ok(self.mailbox.replace(*f))
+    }
+
+    fn receive(&mut self) -> nb::Result<RawFrame, ErrorKind> {
+        Err(nb::Error::WouldBlock)
+    }
+}
+
+#[test]
+fn displaced_frames_are_requeued_not_lost() {
+    let mut node = Node::new(NODE, MemStorage::default());
+    let mut ctl = Controller::new(&Params::default()).unwrap();
+    let mut can = DisplacingCan::default();
+    ctl.step(Measurement::from_si(0.0, 0.0));
+    node.poll(&mut can, &mut ctl, 0); // first heartbeat, now in the mailbox
+    assert_eq!(can.tx.len(), 1);
+    node.poll(&mut can, &mut ctl, 100_000); // second heartbeat displaces the first
+    // Each transmit displaces the previous frame, which is queued again: the node never
+    // loses it, and stops at its per-poll budget instead of spinning.
+    assert_eq!(can.tx.len(), 1 + tx::MAX_TX_PER_POLL);
+    assert_eq!(node.counters().tx_overflow, 0);
+    assert_eq!(node.tx_pending(), 1);
+}
