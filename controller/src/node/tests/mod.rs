@@ -1,0 +1,179 @@
+//! Host-side tests of the node with a mock `embedded_can::nb::Can`.
+
+mod requests;
+mod robustness;
+mod streams;
+
+use std::collections::VecDeque;
+use std::vec::Vec;
+
+use embedded_can::{ErrorKind, ExtendedId, Frame, Id};
+use proto::catalogue;
+use proto::codec::{self, MAX_RESPONSE_LEN};
+use proto::ids;
+use proto::isotp::{self, RxEvent};
+use proto::*;
+
+use super::*;
+use crate::{Controller, Measurement};
+
+/// A bus with a receive queue for the node and a record of what it sent.
+#[derive(Default)]
+struct MockCan {
+    rx: VecDeque<RawFrame>,
+    tx: Vec<RawFrame>,
+    /// When set, transmit would block.
+    blocked: bool,
+}
+
+impl Can for MockCan {
+    type Frame = RawFrame;
+    type Error = ErrorKind;
+
+    fn transmit(&mut self, f: &RawFrame) -> nb::Result<Option<RawFrame>, ErrorKind> {
+        if self.blocked {
+            return Err(nb::Error::WouldBlock);
+        }
+        self.tx.push(*f);
+        Ok(None)
+    }
+
+    fn receive(&mut self) -> nb::Result<RawFrame, ErrorKind> {
+        self.rx.pop_front().ok_or(nb::Error::WouldBlock)
+    }
+}
+
+const NODE: NodeId = match NodeId::new(0x80) {
+    Some(n) => n,
+    None => unreachable!(),
+};
+
+struct Bench {
+    ctl: Controller,
+    node: Node<MemStorage>,
+    can: MockCan,
+    t_us: u64,
+    seq: u8,
+}
+
+impl Bench {
+    fn new() -> Self {
+        Self::with_storage(MemStorage::default())
+    }
+
+    fn with_storage(storage: MemStorage) -> Self {
+        let node = Node::new(NODE, storage);
+        let ctl = Controller::new(&node.boot_params()).unwrap();
+        Bench {
+            ctl,
+            node,
+            can: MockCan::default(),
+            t_us: 0,
+            seq: 0,
+        }
+    }
+
+    /// One 100 µs control step followed by a poll.
+    fn step(&mut self) {
+        self.ctl.step(Measurement::from_si(0.0, 0.0));
+        self.node.after_step(&self.ctl);
+        self.node.poll(&mut self.can, &mut self.ctl, self.t_us);
+        self.t_us += 100;
+    }
+
+    fn steps(&mut self, n: usize) {
+        for _ in 0..n {
+            self.step();
+        }
+    }
+
+    fn sent(&mut self) -> Vec<RawFrame> {
+        std::mem::take(&mut self.can.tx)
+    }
+
+    /// Sends `op`, steps until the whole response arrived (answering flow control), returns
+    /// the response payload. Other frames sent meanwhile are dropped.
+    fn transact(&mut self, op: Op) -> Vec<u8> {
+        self.seq = self.seq.wrapping_add(1);
+        let f: RawFrame = codec::request_frame(NODE, &Request { seq: self.seq, op }).unwrap();
+        self.transact_frame(f).expect("no response")
+    }
+
+    fn transact_frame(&mut self, f: RawFrame) -> Option<Vec<u8>> {
+        self.sent();
+        self.can.rx.push_back(f);
+        let mut rx = isotp::Receiver::<MAX_RESPONSE_LEN>::new();
+        for _ in 0..100 {
+            self.step();
+            for f in self.sent() {
+                if f.id() != Id::Extended(ids::response_id(NODE)) {
+                    continue;
+                }
+                match rx.on_frame(f.data(), self.t_us) {
+                    Ok(RxEvent::Complete(m)) => return Some(m.to_vec()),
+                    Ok(RxEvent::SendFlowControl(fc)) => {
+                        let mut out = [0u8; 8];
+                        let n = fc.encode(&mut out);
+                        self.can.rx.push_back(
+                            RawFrame::new(Id::Extended(ids::request_id(NODE)), &out[..n]).unwrap(),
+                        );
+                    }
+                    Ok(RxEvent::InProgress) => {}
+                    Err(e) => panic!("bad response frame {f:?}: {e}"),
+                }
+            }
+        }
+        None
+    }
+
+    fn reply(&mut self, op: Op) -> Reply<'static> {
+        let bytes = self.transact(op);
+        let resp = codec::decode_response(&bytes).unwrap();
+        assert_eq!(resp.seq, self.seq, "response echoes the sequence number");
+        // Leak to 'static: fine in a test.
+        let bytes: &'static [u8] = Vec::leak(bytes);
+        codec::decode_response(bytes).unwrap().reply
+    }
+
+    fn get(&mut self, key: ParamId) -> Value {
+        match self.reply(Op::Get { id: key }) {
+            Reply::Value { id, raw } => {
+                assert_eq!(id, key);
+                Value::from_raw(catalogue::by_id(key).unwrap().ty, raw).unwrap()
+            }
+            r => panic!("get: {r:?}"),
+        }
+    }
+
+    fn set(&mut self, key: ParamId, v: Value) -> Reply<'static> {
+        self.reply(Op::Set {
+            id: key,
+            raw: v.to_raw(),
+        })
+    }
+}
+
+fn ext(raw: u32) -> Id {
+    Id::Extended(ExtendedId::new(raw).unwrap())
+}
+
+fn telemetry(frames: &[RawFrame]) -> Vec<(Channel, u32)> {
+    frames
+        .iter()
+        .filter_map(|f| match codec::decode_broadcast(f) {
+            Ok((_, Broadcast::Value { channel, sample })) => Some((channel, sample.counter.0)),
+            Ok((_, Broadcast::Status(s))) => Some((Channel::Status, s.counter.0)),
+            _ => None,
+        })
+        .collect()
+}
+
+fn heartbeats(frames: &[RawFrame]) -> Vec<Heartbeat> {
+    frames
+        .iter()
+        .filter_map(|f| match codec::decode_broadcast(f) {
+            Ok((_, Broadcast::Heartbeat(h))) => Some(h),
+            _ => None,
+        })
+        .collect()
+}

@@ -1,0 +1,302 @@
+//! Every request path.
+
+use std::vec::Vec;
+
+use embedded_can::{Frame, Id};
+use proto::catalogue::{self, CATALOGUE, defaults, id};
+use proto::codec;
+use proto::ids;
+use proto::*;
+
+use super::*;
+use crate::{Controller, Mode as CtlMode, Params};
+
+#[test]
+fn catalogue_defaults_match_controller_defaults() {
+    let p = Params::default();
+    let s = Settings {
+        params: p,
+        config: NodeConfig::default(),
+    };
+    for spec in CATALOGUE.iter().filter(|p| p.access == Access::ReadWrite) {
+        assert_eq!(s.get(spec.id), Some(spec.default), "{}", spec.name);
+    }
+    assert_eq!(p.mode, CtlMode::Cdob);
+    assert_eq!(defaults::MODE, proto::Mode::Cdob as u8);
+    // The catalogue's ranges are the controller's ranges.
+    for field in crate::Field::NUMERIC {
+        let spec = catalogue::by_name(field.name()).unwrap();
+        let (lo, hi) = field.range();
+        assert_eq!(
+            (spec.min, spec.max),
+            (Value::F32(lo), Value::F32(hi)),
+            "{}",
+            spec.name
+        );
+        assert_eq!(spec.unit.is_empty(), field.unit() == "1", "{}", spec.name);
+    }
+}
+
+#[test]
+fn get_g_ob_exact_frames() {
+    let mut b = Bench::new();
+    b.steps(2);
+    b.sent();
+    // The spec's example: cansend vcan0 18EF80F9#03010102
+    b.can
+        .rx
+        .push_back(RawFrame::new(ext(0x18EF_80F9), &[0x03, 0x01, 0x01, 0x02]).unwrap());
+    b.step();
+    let resp: Vec<_> = b
+        .sent()
+        .into_iter()
+        .filter(|f| f.id() == ext(0x18EF_F980))
+        .collect();
+    assert_eq!(resp.len(), 1);
+    assert_eq!(
+        resp[0].data(),
+        [0x07, 0x01, 0x02, 0x02, 0x33, 0x33, 0x33, 0x3F]
+    );
+}
+
+#[test]
+fn set_applies_and_refused_writes_change_nothing() {
+    let mut b = Bench::new();
+    assert_eq!(
+        b.set(id::G_OB, Value::F32(0.5)),
+        Reply::Value {
+            id: id::G_OB,
+            raw: Value::F32(0.5).to_raw()
+        }
+    );
+    assert_eq!(b.ctl.params().g_ob, 0.5);
+    assert_eq!(b.get(id::G_OB), Value::F32(0.5));
+    let before = (*b.ctl.params(), *b.node.config());
+    let cases = [
+        (id::G_OB, Value::F32(1.5).to_raw(), ErrorCode::OutOfRange),
+        (
+            id::G_OB,
+            Value::F32(f32::NAN).to_raw(),
+            ErrorCode::NotFinite,
+        ),
+        (
+            id::KP,
+            Value::F32(f32::NEG_INFINITY).to_raw(),
+            ErrorCode::NotFinite,
+        ),
+        (id::TAU_A, Value::F32(0.0).to_raw(), ErrorCode::OutOfRange),
+        (id::MODE, Raw::from_bits(3), ErrorCode::OutOfRange),
+        (
+            id::COMM_FALLBACK,
+            Raw::from_bits(7),
+            ErrorCode::InvalidValue,
+        ),
+        (
+            id::TELEMETRY_DECIMATION,
+            Raw::from_bits(0),
+            ErrorCode::OutOfRange,
+        ),
+        (
+            id::TELEMETRY_CHANNELS,
+            Raw::from_bits(0x80),
+            ErrorCode::OutOfRange,
+        ),
+        (id::UPTIME_S, Raw::from_bits(0), ErrorCode::ReadOnly),
+        (ParamId(0xEE), Raw::from_bits(0), ErrorCode::UnknownParam),
+    ];
+    for (i, (key, raw, code)) in cases.into_iter().enumerate() {
+        assert_eq!(
+            b.reply(Op::Set { id: key, raw }),
+            Reply::Error(code),
+            "{key:?}"
+        );
+        assert_eq!(
+            (*b.ctl.params(), *b.node.config()),
+            before,
+            "{key:?} changed something"
+        );
+        assert_eq!(b.node.counters().refused_writes, i as u32 + 1);
+    }
+    assert_eq!(
+        b.reply(Op::Get { id: ParamId(0xEE) }),
+        Reply::Error(ErrorCode::UnknownParam)
+    );
+}
+
+#[test]
+fn node_settings_and_read_only_values() {
+    let mut b = Bench::new();
+    assert!(matches!(
+        b.set(id::HEARTBEAT_MS, Value::U32(250)),
+        Reply::Value { .. }
+    ));
+    assert_eq!(b.node.config().heartbeat_ms, 250);
+    assert_eq!(
+        b.get(id::PROTOCOL_VERSION),
+        Value::U32(PROTOCOL_VERSION as u32)
+    );
+    assert_eq!(b.get(id::SCHEMA_HASH), Value::U32(SCHEMA_HASH));
+    let requests = b.node.counters().rx_requests;
+    assert_eq!(b.get(id::RX_REQUESTS), Value::U32(requests + 1));
+    b.steps(20_000); // 2 s
+    assert_eq!(b.get(id::UPTIME_S), Value::U32(2));
+}
+
+#[test]
+fn mode_switch() {
+    let mut b = Bench::new();
+    let r = b.reply(Op::SetMode(proto::Mode::Pid));
+    assert_eq!(
+        r,
+        Reply::Value {
+            id: id::MODE,
+            raw: Value::Enum(0).to_raw()
+        }
+    );
+    assert_eq!(b.ctl.params().mode, CtlMode::Pid);
+    assert!(matches!(
+        b.set(id::MODE, Value::Enum(1)),
+        Reply::Value { .. }
+    ));
+    assert_eq!(b.ctl.params().mode, CtlMode::Dob);
+}
+
+#[test]
+fn info_and_describe_every_entry() {
+    let mut b = Bench::new();
+    let Reply::Info(info) = b.reply(Op::Info) else {
+        panic!()
+    };
+    assert_eq!(info.protocol_version, PROTOCOL_VERSION);
+    assert_eq!(info.schema_hash, U32Le(SCHEMA_HASH));
+    assert_eq!(info.node_id, 0x80);
+    assert_eq!(info.param_count as usize, CATALOGUE.len());
+    for (i, spec) in CATALOGUE.iter().enumerate() {
+        let Reply::Descriptor(d) = b.reply(Op::Describe { index: i as u8 }) else {
+            panic!("{}", spec.name)
+        };
+        assert_eq!(
+            (d.index as usize, d.id, d.name, d.unit, d.doc),
+            (i, spec.id, spec.name, spec.unit, spec.doc)
+        );
+        assert_eq!(
+            (d.min, d.max, d.default),
+            (spec.min.to_raw(), spec.max.to_raw(), spec.default.to_raw())
+        );
+        if spec.access == Access::ReadWrite {
+            assert_eq!(d.value, spec.default.to_raw(), "{}", spec.name);
+        }
+    }
+    assert_eq!(
+        b.reply(Op::Describe {
+            index: CATALOGUE.len() as u8
+        }),
+        Reply::Error(ErrorCode::IndexOutOfRange)
+    );
+}
+
+#[test]
+fn save_load_defaults() {
+    let mut b = Bench::new();
+    b.set(id::G_OB, Value::F32(0.3));
+    b.set(id::TELEMETRY_DECIMATION, Value::U32(20));
+    assert_eq!(b.reply(Op::Load), Reply::Error(ErrorCode::StorageEmpty));
+    assert_eq!(b.ctl.params().g_ob, 0.3, "a refused load changes nothing");
+    assert_eq!(b.reply(Op::Save), Reply::Done);
+    b.set(id::G_OB, Value::F32(0.9));
+    assert_eq!(b.reply(Op::Load), Reply::Done);
+    assert_eq!(b.ctl.params().g_ob, 0.3);
+    assert_eq!(b.reply(Op::Defaults), Reply::Done);
+    assert_eq!(*b.ctl.params(), Params::default());
+    assert_eq!(*b.node.config(), NodeConfig::default());
+
+    // A node started from the saved store runs the saved values.
+    let store = b.node.storage().clone();
+    let mut b2 = Bench::with_storage(store.clone());
+    assert_eq!(b2.node.boot_params().g_ob, 0.3);
+    assert_eq!(b2.node.config().telemetry_decimation, 20);
+    b2.ctl = Controller::new(&Params::default()).unwrap();
+    b2.step();
+    assert_eq!(b2.ctl.params().g_ob, 0.3, "applied at the first poll");
+    assert_eq!(b2.node.flags() & NodeState::FLAG_STORE_DEFAULTED, 0);
+
+    // A corrupt store: defaults, the flag says so, load is refused and changes nothing.
+    let mut bad = store;
+    bad.data[8] ^= 0x40;
+    let mut b3 = Bench::with_storage(bad);
+    assert_eq!(b3.node.boot_params(), Params::default());
+    assert_ne!(b3.node.flags() & NodeState::FLAG_STORE_DEFAULTED, 0);
+    b3.step();
+    let hb = b3
+        .sent()
+        .into_iter()
+        .find(|f| f.id() == Id::Extended(ids::heartbeat_id(NODE)))
+        .unwrap();
+    let (_, Broadcast::Heartbeat(hb)) = codec::decode_broadcast(&hb).unwrap() else {
+        panic!()
+    };
+    assert!(hb.state.has(NodeState::FLAG_STORE_DEFAULTED));
+    b3.set(id::G_OB, Value::F32(0.2));
+    assert_eq!(b3.reply(Op::Load), Reply::Error(ErrorCode::StorageCorrupt));
+    assert_eq!(b3.ctl.params().g_ob, 0.2);
+
+    // A failing medium.
+    let mut b4 = Bench::with_storage(MemStorage {
+        fail: true,
+        ..Default::default()
+    });
+    assert_eq!(b4.reply(Op::Save), Reply::Error(ErrorCode::StorageFailed));
+    assert_eq!(b4.reply(Op::Load), Reply::Error(ErrorCode::StorageFailed));
+}
+
+#[test]
+fn faults_read_and_clear() {
+    let mut b = Bench::new();
+    // Drive the displacement sensor to its rail: the controller latches SENSOR_RANGE.
+    for _ in 0..50 {
+        b.ctl.step(Measurement {
+            z_code: crate::units::AdcCode::saturating(0),
+            i_code: Measurement::from_si(0.0, 0.0).i_code,
+        });
+        b.node.after_step(&b.ctl);
+    }
+    assert!(!b.ctl.faults().is_empty());
+    let events: Vec<_> = b.sent();
+    let Reply::Faults(f) = b.reply(Op::ReadFaults) else {
+        panic!()
+    };
+    assert_eq!(f.faults.0, b.ctl.faults().bits());
+    assert!(f.state.has(NodeState::FLAG_FAULT));
+    let _ = events;
+    let Reply::Faults(f) = b.reply(Op::ClearFaults) else {
+        panic!()
+    };
+    assert_eq!(f.faults.0, 0);
+    assert!(b.ctl.faults().is_empty());
+}
+
+#[test]
+fn fault_event_on_rising_fault() {
+    let mut b = Bench::new();
+    b.steps(3);
+    b.sent();
+    for _ in 0..50 {
+        b.ctl.step(Measurement {
+            z_code: crate::units::AdcCode::saturating(0),
+            i_code: Measurement::from_si(0.0, 0.0).i_code,
+        });
+        b.node.after_step(&b.ctl);
+    }
+    b.node.poll(&mut b.can, &mut b.ctl, b.t_us);
+    let events: Vec<_> = b
+        .sent()
+        .into_iter()
+        .filter(|f| f.id() == Id::Extended(ids::fault_event_id(NODE)))
+        .collect();
+    assert_eq!(events.len(), 1, "one event per rising edge");
+    let (_, Broadcast::FaultEvent(ev)) = codec::decode_broadcast(&events[0]).unwrap() else {
+        panic!()
+    };
+    assert_eq!(ev.active.0, b.ctl.faults().bits());
+    assert_ne!(ev.raised.0, 0);
+}

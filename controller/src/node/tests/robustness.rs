@@ -1,0 +1,278 @@
+//! Bad input, a busy bus, bounded work.
+
+use std::vec::Vec;
+
+use embedded_can::{Frame, Id};
+use proto::catalogue::{self, defaults, id};
+use proto::codec;
+use proto::ids::{self, Kind};
+use proto::*;
+
+use super::*;
+use crate::{Controller, Measurement, Params};
+use embedded_can::{ErrorKind, StandardId};
+
+#[test]
+fn unknown_malformed_and_multiframe_requests() {
+    let mut b = Bench::new();
+    let req = |data: &[u8]| RawFrame::new(Id::Extended(ids::request_id(NODE)), data).unwrap();
+    let resp = |b: &mut Bench, f| {
+        b.transact_frame(f).map(|v| {
+            codec::decode_response(&v)
+                .map(|r| (r.seq, format!("{:?}", r.reply)))
+                .unwrap()
+        })
+    };
+    assert_eq!(
+        resp(&mut b, req(&[0x02, 0x09, 0x3A])),
+        Some((
+            0x09,
+            format!("{:?}", Reply::Error(ErrorCode::UnknownRequest))
+        ))
+    );
+    assert_eq!(b.node.counters().rx_unknown, 1);
+    // Truncated set (id without value).
+    assert_eq!(
+        resp(&mut b, req(&[0x03, 0x05, 0x02, 0x02])),
+        Some((0x05, format!("{:?}", Reply::Error(ErrorCode::Malformed))))
+    );
+    assert_eq!(b.node.counters().rx_malformed, 1);
+    // Bad PCI: counted, no answer.
+    assert_eq!(b.transact_frame(req(&[0x00])), None);
+    assert_eq!(b.transact_frame(req(&[0x45, 1, 2])), None);
+    assert_eq!(b.node.counters().rx_malformed, 3);
+    // A first frame: refused with flow-control overflow.
+    b.sent();
+    b.can.rx.push_back(req(&[0x10, 0x20, 1, 2, 3, 4, 5, 6]));
+    b.step();
+    let fc: Vec<_> = b
+        .sent()
+        .into_iter()
+        .filter(|f| f.id() == Id::Extended(ids::response_id(NODE)))
+        .collect();
+    assert_eq!(fc.len(), 1);
+    assert_eq!(fc[0].data(), [0x32, 0x00, 0x00]);
+    // Foreign: another node's request, a request from a non-host source.
+    let before = b.node.counters().rx_foreign;
+    b.can.rx.push_back(
+        RawFrame::new(
+            Id::Extended(ids::request_id(NodeId::new(1).unwrap())),
+            &[0x02, 0x01, 0x00],
+        )
+        .unwrap(),
+    );
+    b.can
+        .rx
+        .push_back(RawFrame::new(ext(0x18EF_80F1), &[0x02, 0x01, 0x00]).unwrap());
+    b.step();
+    assert_eq!(b.node.counters().rx_foreign, before + 2);
+    assert_eq!(b.node.counters().rx_requests, 0);
+}
+
+#[test]
+fn tx_overflow_counted_never_blocks() {
+    let mut b = Bench::new();
+    b.set(id::TELEMETRY_DECIMATION, Value::U32(1));
+    b.can.blocked = true;
+    b.steps(100); // 700 frames into a 64-frame queue
+    assert!(b.node.counters().tx_overflow > 500);
+    assert!(b.node.tx_pending() <= tx::CONTROL_QUEUE + tx::TELEMETRY_QUEUE);
+    b.can.blocked = false;
+    b.sent();
+    b.steps(5);
+    let hb = heartbeats(&b.sent());
+    let _ = hb;
+    // The node still answers once the bus frees up.
+    assert_eq!(b.get(id::G_OB), Value::F32(defaults::G_OB));
+}
+
+/// xorshift64*: deterministic, no dependency.
+struct Rng(u64);
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+    fn byte(&mut self) -> u8 {
+        self.next() as u8
+    }
+}
+
+/// Whether `f` is a well-formed write request from the host to this node (the random
+/// generator may hit one; those are the only frames allowed to change anything).
+fn is_valid_write(f: &RawFrame) -> bool {
+    match codec::decode_request_frame(f, NODE) {
+        Ok(r) => match r.op {
+            Op::Set { id, raw } => catalogue::by_id(id)
+                .is_some_and(|s| s.access == Access::ReadWrite && s.validate(raw).is_ok()),
+            Op::SetMode(_) | Op::Load | Op::Defaults | Op::ClearFaults => true,
+            _ => false,
+        },
+        Err(_) => false,
+    }
+}
+
+#[test]
+fn ten_thousand_random_frames_change_no_parameter() {
+    let mut b = Bench::new();
+    b.steps(10);
+    let before = (*b.ctl.params(), *b.node.config());
+    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    let (mut sent, mut skipped) = (0, 0);
+    while sent < 10_000 {
+        let len = (rng.next() % 9) as usize;
+        let mut data = [0u8; 8];
+        for d in data.iter_mut().take(len) {
+            *d = rng.byte();
+        }
+        // Make frames interesting: valid PCI and op tags, our ids, truncations.
+        match rng.next() % 4 {
+            0 => {}
+            1 => data[0] = (len.saturating_sub(1)) as u8,
+            2 => {
+                data[0] = (len.saturating_sub(1)) as u8;
+                data[2] = (rng.next() % 12) as u8;
+            }
+            _ => data[0] = 0x10 | (rng.byte() & 0x3F),
+        }
+        let id = match rng.next() % 6 {
+            0 => Id::Standard(StandardId::new((rng.next() % 0x800) as u16).unwrap()),
+            1 => ext((rng.next() % 0x2000_0000) as u32),
+            2 => Id::Extended(ids::request_id(NodeId::new(rng.byte() % 248).unwrap())),
+            3 => ext(0x18EF_8000 | rng.byte() as u32),
+            _ => Id::Extended(ids::request_id(NODE)),
+        };
+        let f = if rng.next().is_multiple_of(50) {
+            RawFrame::new_remote(id, len).unwrap()
+        } else {
+            RawFrame::new(id, &data[..len]).unwrap()
+        };
+        if is_valid_write(&f) {
+            skipped += 1;
+            continue;
+        }
+        b.can.rx.push_back(f);
+        sent += 1;
+        if b.can.rx.len() >= 4 {
+            b.step();
+        }
+    }
+    b.steps(100);
+    assert_eq!((*b.ctl.params(), *b.node.config()), before);
+    let c = b.node.counters();
+    assert!(
+        c.rx_malformed + c.rx_unknown + c.rx_foreign + c.rx_requests > 5_000,
+        "{c:?}"
+    );
+    assert!(skipped < 100, "generator produced {skipped} valid writes");
+    // And the node still serves.
+    assert_eq!(b.get(id::G_OB), Value::F32(defaults::G_OB));
+}
+
+#[test]
+fn flow_control_timeout_aborts_multiframe_response() {
+    let mut b = Bench::new();
+    b.sent();
+    b.can.rx.push_back(
+        codec::request_frame(
+            NODE,
+            &Request {
+                seq: 1,
+                op: Op::Info,
+            },
+        )
+        .unwrap(),
+    );
+    b.steps(15_000); // never answer the first frame's flow control
+    assert_eq!(b.node.counters().isotp_aborts, 1);
+    assert_eq!(
+        b.get(id::G_OB),
+        Value::F32(defaults::G_OB),
+        "node serves again"
+    );
+}
+
+#[test]
+fn response_kinds() {
+    // Every response to the node is on its response id and decodes.
+    let mut b = Bench::new();
+    for op in [
+        Op::Info,
+        Op::ReadFaults,
+        Op::Describe { index: 0 },
+        Op::Get { id: id::KP },
+    ] {
+        let bytes = b.transact(op);
+        assert!(codec::decode_response(&bytes).is_ok());
+    }
+    assert!(
+        matches!(ids::classify(Id::Extended(ids::response_id(NODE))), Some(a) if a.kind == Kind::Response)
+    );
+}
+
+#[test]
+fn poll_work_is_bounded() {
+    let mut b = Bench::new();
+    for i in 0..1000u32 {
+        let f = RawFrame::new(ext(0x18FF_A000 | (i % 200)), &[0; 8]).unwrap();
+        b.can.rx.push_back(f);
+    }
+    b.node.poll(&mut b.can, &mut b.ctl, 0);
+    assert_eq!(
+        b.can.rx.len(),
+        1000 - MAX_RX_PER_POLL,
+        "one poll reads at most MAX_RX_PER_POLL frames"
+    );
+    b.can.rx.clear();
+    b.set(id::TELEMETRY_DECIMATION, Value::U32(1));
+    b.sent();
+    b.ctl.step(Measurement::from_si(0.0, 0.0));
+    for _ in 0..10 {
+        b.node.after_step(&b.ctl);
+    }
+    b.node.poll(&mut b.can, &mut b.ctl, b.t_us);
+    assert_eq!(
+        b.sent().len(),
+        tx::MAX_TX_PER_POLL,
+        "one poll writes at most MAX_TX_PER_POLL frames"
+    );
+}
+
+/// A driver that hands back a lower-priority frame when a new one takes its mailbox.
+#[derive(Default)]
+struct DisplacingCan {
+    tx: Vec<RawFrame>,
+    mailbox: Option<RawFrame>,
+}
+
+impl Can for DisplacingCan {
+    type Frame = RawFrame;
+    type Error = ErrorKind;
+
+    fn transmit(&mut self, f: &RawFrame) -> nb::Result<Option<RawFrame>, ErrorKind> {
+        self.tx.push(*f);
+        Ok(self.mailbox.replace(*f))
+    }
+
+    fn receive(&mut self) -> nb::Result<RawFrame, ErrorKind> {
+        Err(nb::Error::WouldBlock)
+    }
+}
+
+#[test]
+fn displaced_frames_are_requeued_not_lost() {
+    let mut node = Node::new(NODE, MemStorage::default());
+    let mut ctl = Controller::new(&Params::default()).unwrap();
+    let mut can = DisplacingCan::default();
+    ctl.step(Measurement::from_si(0.0, 0.0));
+    node.poll(&mut can, &mut ctl, 0); // first heartbeat, now in the mailbox
+    assert_eq!(can.tx.len(), 1);
+    node.poll(&mut can, &mut ctl, 100_000); // second heartbeat displaces the first
+    // Each transmit displaces the previous frame, which is queued again: the node never
+    // loses it, and stops at its per-poll budget instead of spinning.
+    assert_eq!(can.tx.len(), 1 + tx::MAX_TX_PER_POLL);
+    assert_eq!(node.counters().tx_overflow, 0);
+    assert_eq!(node.tx_pending(), 1);
+}
