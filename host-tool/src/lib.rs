@@ -1,2 +1,27 @@
 //! Library behind the `host-tool` command line: talks to an AMB controller node over SocketCAN.
+//!
+//! The binary is a thin shell: it parses [`cli::Cli`], calls [`run`] and turns the result into
+//! an exit status (see [`exit::Exit`] and the table below). Everything else lives here so tests
+//! and the simulator can drive it without a subprocess.
+//!
+//! # Exit status
+//! | code | meaning |
+//! | --- | --- |
+//! | 0 | success |
+//! | 1 | local failure (file I/O, unexpected error) |
+//! | 2 | usage error (bad command line, unparsable value, malformed backup file) |
+//! | 3 | request refused (out of range, not finite, read-only, unknown parameter, refused by the node) |
+//! | 4 | transport failure (CAN interface missing or down, socket error) |
+//! | 5 | node silent (no answer within `--timeout`) |
+//! | 6 | protocol mismatch (other protocol version or schema, undecodable answer) |
+//! | 7 | frames lost while logging (sample-counter gaps or socket drops) |
 #![deny(missing_docs)]
+
+pub mod candump;
+pub mod cli;
+pub mod error;
+pub mod exit;
+pub mod transport;
+
+pub use error::{Error, Result};
+pub use exit::Exit;

@@ -1,7 +1,11 @@
 //! `host-tool`: configure, monitor and log the AMB controller over SocketCAN.
 use std::process::ExitCode;
 
+use clap::Parser;
+use host_tool::cli::Cli;
+
 fn main() -> ExitCode {
-    eprintln!("host-tool: not implemented yet");
+    let _cli = Cli::parse();
+    eprintln!("host-tool: commands not wired yet");
     ExitCode::FAILURE
 }

@@ -1,0 +1,169 @@
+//! The library's error type: every variant says what went wrong and what to do, and maps to an
+//! exit code.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use crate::exit::Exit;
+use crate::transport::TransportError;
+
+/// Everything a command can fail with.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// The CAN transport failed.
+    #[error(transparent)]
+    Transport(#[from] TransportError),
+    /// No answer within the timeout.
+    #[error(
+        "node {node} on {iface} did not answer {what} within {:.3} s: check that it is powered and on this bus, \
+         that --node is its id, and try a longer --timeout (`candump {iface}` shows the bus traffic)",
+        timeout.as_secs_f64()
+    )]
+    Silent {
+        /// Node id asked.
+        node: u8,
+        /// Interface.
+        iface: String,
+        /// What was asked.
+        what: String,
+        /// How long we waited.
+        timeout: Duration,
+    },
+    /// The node runs another protocol.
+    #[error(
+        "node {node} speaks protocol version {node_version} (schema {node_schema:016x}), this host-tool speaks \
+         version {host_version} (schema {host_schema:016x}): use a host-tool built for the node's firmware"
+    )]
+    ProtocolMismatch {
+        /// Node id.
+        node: u8,
+        /// The host's protocol version.
+        host_version: u8,
+        /// The node's protocol version.
+        node_version: u8,
+        /// The host's schema hash.
+        host_schema: u64,
+        /// The node's schema hash.
+        node_schema: u64,
+    },
+    /// The node answered with frames that do not decode or do not fit the request.
+    #[error("node {node} answered {what} with something this host-tool cannot decode: {detail}")]
+    BadAnswer {
+        /// Node id.
+        node: u8,
+        /// What was asked.
+        what: String,
+        /// What was wrong.
+        detail: String,
+    },
+    /// A value outside the parameter's range (or not finite).
+    #[error("{name} = {value} refused: allowed range is {min} ..= {max} {unit}{note}")]
+    OutOfRange {
+        /// Parameter.
+        name: String,
+        /// The value given.
+        value: String,
+        /// Lowest allowed.
+        min: String,
+        /// Highest allowed.
+        max: String,
+        /// Unit of the range.
+        unit: String,
+        /// Extra explanation (e.g. why NaN is refused), starting with a separator.
+        note: String,
+    },
+    /// The node refused a request.
+    #[error("node {node} refused {what}: {reason}")]
+    Refused {
+        /// Node id.
+        node: u8,
+        /// The request.
+        what: String,
+        /// The node's reason.
+        reason: String,
+    },
+    /// A parameter name that the node's catalogue does not have.
+    #[error("node has no parameter `{name}`; it has: {known}")]
+    UnknownParameter {
+        /// Name given.
+        name: String,
+        /// The names the node lists, comma-separated.
+        known: String,
+    },
+    /// A read-only parameter.
+    #[error("parameter `{name}` is read-only")]
+    ReadOnly {
+        /// Name.
+        name: String,
+    },
+    /// A value that does not parse as the parameter's type.
+    #[error("`{value}` is not a valid value for {name} ({expected})")]
+    BadValue {
+        /// Parameter.
+        name: String,
+        /// Text given.
+        value: String,
+        /// What would be accepted.
+        expected: String,
+    },
+    /// A backup file that is malformed or does not fit the node's catalogue.
+    #[error("{}: {message}; nothing was written to the node", path.display())]
+    BadFile {
+        /// The file.
+        path: PathBuf,
+        /// Every problem found, one per line.
+        message: String,
+    },
+    /// A local file could not be read or written.
+    #[error("{}: {source}", path.display())]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Frames were lost while logging (the log itself was written).
+    #[error("{0}")]
+    Lost(String),
+}
+
+impl Error {
+    /// The exit status for this error.
+    pub fn exit(&self) -> Exit {
+        match self {
+            Error::Transport(_) => Exit::Transport,
+            Error::Silent { .. } => Exit::Silent,
+            Error::ProtocolMismatch { .. } | Error::BadAnswer { .. } => Exit::Protocol,
+            Error::OutOfRange { .. }
+            | Error::Refused { .. }
+            | Error::UnknownParameter { .. }
+            | Error::ReadOnly { .. } => Exit::Refused,
+            Error::BadValue { .. } | Error::BadFile { .. } => Exit::Usage,
+            Error::File { .. } => Exit::Failure,
+            Error::Lost(_) => Exit::Lost,
+        }
+    }
+
+    /// A short machine-readable name of the error class, for `--json`.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Error::Transport(_) => "transport",
+            Error::Silent { .. } => "silent",
+            Error::ProtocolMismatch { .. } => "protocol_mismatch",
+            Error::BadAnswer { .. } => "bad_answer",
+            Error::OutOfRange { .. } => "out_of_range",
+            Error::Refused { .. } => "refused",
+            Error::UnknownParameter { .. } => "unknown_parameter",
+            Error::ReadOnly { .. } => "read_only",
+            Error::BadValue { .. } => "bad_value",
+            Error::BadFile { .. } => "bad_file",
+            Error::File { .. } => "file",
+            Error::Lost(_) => "lost_frames",
+        }
+    }
+}
+
+/// Shorthand for this crate's results.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
