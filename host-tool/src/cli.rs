@@ -132,7 +132,7 @@ pub fn parse_seconds(s: &str) -> Result<Duration, String> {
         .trim()
         .parse()
         .map_err(|_| format!("`{s}` is not a number of seconds"))?;
-    if !v.is_finite() || v < 0.0 || v > 1.0e7 {
+    if !v.is_finite() || !(0.0..=1.0e7).contains(&v) {
         return Err(format!("`{s}`: seconds must be finite, 0..=1e7"));
     }
     Ok(Duration::from_secs_f64(v))

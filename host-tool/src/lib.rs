@@ -19,6 +19,7 @@
 
 pub mod candump;
 pub mod cli;
+pub mod dbc;
 pub mod error;
 pub mod exit;
 pub mod transport;
