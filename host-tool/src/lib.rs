@@ -22,6 +22,8 @@ pub mod cli;
 pub mod dbc;
 pub mod error;
 pub mod exit;
+pub mod gaps;
+pub mod output;
 pub mod transport;
 
 pub use error::{Error, Result};

@@ -1,0 +1,81 @@
+//! Output for people (text) or scripts (`--json`): every command's result implements [`Report`].
+
+use std::io::{self, Write};
+
+use serde::Serialize;
+
+use crate::error::Error;
+
+/// A command's result: serialisable for `--json`, with a text form for people.
+pub trait Report: Serialize {
+    /// The text shown without `--json`.
+    fn human(&self) -> String;
+}
+
+/// Prints a result on stdout, as JSON (one document, one line) or as text.
+pub fn emit<R: Report>(json: bool, report: &R) -> io::Result<()> {
+    let mut out = io::stdout().lock();
+    if json {
+        serde_json::to_writer(&mut out, report).map_err(io::Error::other)?;
+        out.write_all(b"\n")?;
+    } else {
+        let text = report.human();
+        out.write_all(text.as_bytes())?;
+        if !text.ends_with('\n') {
+            out.write_all(b"\n")?;
+        }
+    }
+    out.flush()
+}
+
+/// The JSON document printed on stdout for a failed command under `--json`.
+#[derive(Debug, Serialize)]
+pub struct ErrorReport {
+    /// Error class (see [`Error::kind`]).
+    pub error: &'static str,
+    /// The message a person would see.
+    pub message: String,
+    /// The process exit status.
+    pub exit: u8,
+}
+
+impl ErrorReport {
+    /// The report of `e`.
+    pub fn of(e: &Error) -> Self {
+        Self {
+            error: e.kind(),
+            message: e.to_string(),
+            exit: e.exit().code(),
+        }
+    }
+}
+
+/// Formats an SI value with an engineering prefix-free, fixed significant-digit style.
+pub fn si(value: f64, unit: &str) -> String {
+    let v = if value == 0.0 || (1e-3..1e5).contains(&value.abs()) {
+        format!("{value:.6}")
+            .trim_end_matches('0')
+            .trim_end_matches('.')
+            .to_owned()
+    } else {
+        format!("{value:.4e}")
+    };
+    if unit.is_empty() {
+        v
+    } else {
+        format!("{v} {unit}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn si_formatting() {
+        assert_eq!(si(0.7, ""), "0.7");
+        assert_eq!(si(0.0003, "s"), "3.0000e-4 s");
+        assert_eq!(si(12.5, "A"), "12.5 A");
+        assert_eq!(si(0.0, "m"), "0 m");
+    }
+}
