@@ -25,8 +25,8 @@ pub struct Global {
     /// SocketCAN interface, e.g. can0 or vcan0.
     #[arg(long, global = true, env = "AMB_CAN_IFACE", default_value = "can0")]
     pub iface: String,
-    /// Node id of the pump controller on the bus (1..=15).
-    #[arg(long, global = true, env = "AMB_NODE", default_value_t = 1)]
+    /// Node id (J1939 source address) of the pump controller on the bus, 0..=247.
+    #[arg(long, global = true, env = "AMB_NODE", default_value_t = proto::NodeId::DEFAULT.get())]
     pub node: u8,
     /// Seconds to wait for each answer before declaring the node silent.
     #[arg(long, global = true, default_value = "0.5", value_parser = parse_seconds)]

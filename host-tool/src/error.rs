@@ -32,8 +32,8 @@ pub enum Error {
     },
     /// The node runs another protocol.
     #[error(
-        "node {node} speaks protocol version {node_version} (schema {node_schema:016x}), this host-tool speaks \
-         version {host_version} (schema {host_schema:016x}): use a host-tool built for the node's firmware"
+        "node {node} speaks protocol version {node_version} (schema {node_schema:08x}), this host-tool speaks \
+         version {host_version} (schema {host_schema:08x}): use a host-tool built for the node's firmware"
     )]
     ProtocolMismatch {
         /// Node id.
@@ -43,9 +43,9 @@ pub enum Error {
         /// The node's protocol version.
         node_version: u8,
         /// The host's schema hash.
-        host_schema: u64,
+        host_schema: u32,
         /// The node's schema hash.
-        node_schema: u64,
+        node_schema: u32,
     },
     /// The node answered with frames that do not decode or do not fit the request.
     #[error("node {node} answered {what} with something this host-tool cannot decode: {detail}")]
@@ -58,21 +58,8 @@ pub enum Error {
         detail: String,
     },
     /// A value outside the parameter's range (or not finite).
-    #[error("{name} = {value} refused: allowed range is {min} ..= {max} {unit}{note}")]
-    OutOfRange {
-        /// Parameter.
-        name: String,
-        /// The value given.
-        value: String,
-        /// Lowest allowed.
-        min: String,
-        /// Highest allowed.
-        max: String,
-        /// Unit of the range.
-        unit: String,
-        /// Extra explanation (e.g. why NaN is refused), starting with a separator.
-        note: String,
-    },
+    #[error("{0}")]
+    OutOfRange(Box<RangeRefusal>),
     /// The node refused a request.
     #[error("node {node} refused {what}: {reason}")]
     Refused {
@@ -153,7 +140,7 @@ impl Error {
             Error::Silent { .. } => "silent",
             Error::ProtocolMismatch { .. } => "protocol_mismatch",
             Error::BadAnswer { .. } => "bad_answer",
-            Error::OutOfRange { .. } => "out_of_range",
+            Error::OutOfRange(_) => "out_of_range",
             Error::Refused { .. } => "refused",
             Error::UnknownParameter { .. } => "unknown_parameter",
             Error::ReadOnly { .. } => "read_only",
@@ -163,6 +150,24 @@ impl Error {
             Error::Lost(_) => "lost_frames",
         }
     }
+}
+
+/// A value refused because it lies outside the parameter's range (or is not finite).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{name} = {value} refused: allowed range is {min} ..= {max} {unit}{note}")]
+pub struct RangeRefusal {
+    /// Parameter.
+    pub name: String,
+    /// The value given.
+    pub value: String,
+    /// Lowest allowed.
+    pub min: String,
+    /// Highest allowed.
+    pub max: String,
+    /// Unit of the range.
+    pub unit: String,
+    /// Extra explanation (e.g. why NaN is refused), starting with a separator.
+    pub note: String,
 }
 
 /// Shorthand for this crate's results.

@@ -53,7 +53,7 @@ Exit status:
 
 Environment:
   AMB_CAN_IFACE  default for --iface (else can0)
-  AMB_NODE       default for --node (else 1)";
+  AMB_NODE       default for --node (else 128, the factory node id)";
 
 #[cfg(test)]
 mod tests {

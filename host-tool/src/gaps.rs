@@ -50,7 +50,7 @@ impl CounterTracker {
                 if step == 0 {
                     self.repeats += 1;
                     0
-                } else if step % self.stride == 0 && step <= self.mask() / 2 {
+                } else if step.is_multiple_of(self.stride) && step <= self.mask() / 2 {
                     u64::from(step / self.stride - 1)
                 } else {
                     // Out of order or a restart of the node: not counted as loss, but as a gap.

@@ -1,8 +1,14 @@
 //! Library behind the `host-tool` command line: talks to an AMB controller node over SocketCAN.
 //!
-//! The binary is a thin shell: it parses [`cli::Cli`], calls [`run`] and turns the result into
-//! an exit status (see [`exit::Exit`] and the table below). Everything else lives here so tests
-//! and the simulator can drive it without a subprocess.
+//! The binary is a thin shell: it parses [`cli::Cli`], calls [`commands::run`] and turns the
+//! result into an exit status (see [`exit::Exit`] and the table below). Everything else lives
+//! here so tests and the simulator can drive it without a subprocess.
+//!
+//! Layers, bottom up: [`transport`] (a SocketCAN socket with deadlines, kernel timestamps and
+//! the `SO_RXQ_OVFL` drop counter, behind the [`transport::Bus`] trait), [`isotp`] (the host's
+//! own ISO 15765-2), [`client`] (requests matched to responses by sequence number, protocol
+//! check), [`catalogue`] (the node's parameters as read over the bus), [`telemetry`],
+//! [`candump`], [`schema`]/[`dbc`] (the DBC generated from `proto`), and [`commands`].
 //!
 //! # Exit status
 //! | code | meaning |
@@ -18,12 +24,18 @@
 #![deny(missing_docs)]
 
 pub mod candump;
+pub mod catalogue;
 pub mod cli;
+pub mod client;
+pub mod commands;
 pub mod dbc;
 pub mod error;
 pub mod exit;
 pub mod gaps;
+pub mod isotp;
 pub mod output;
+pub mod schema;
+pub mod telemetry;
 pub mod transport;
 
 pub use error::{Error, Result};

@@ -3,9 +3,23 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use host_tool::cli::Cli;
+use host_tool::output::ErrorReport;
 
 fn main() -> ExitCode {
-    let _cli = Cli::parse();
-    eprintln!("host-tool: commands not wired yet");
-    ExitCode::FAILURE
+    // clap exits with status 2 on usage errors and 0 for --help/--version.
+    let cli = Cli::parse();
+    match host_tool::commands::run(&cli) {
+        Ok(exit) => exit.into(),
+        Err(e) => {
+            if cli.global.json
+                && let Ok(text) = serde_json::to_string(&ErrorReport::of(&e))
+            {
+                println!("{text}");
+            }
+            let code = e.exit();
+            // anyhow's alternate form prints the whole chain of causes.
+            eprintln!("host-tool: error: {:#}", anyhow::Error::new(e));
+            code.into()
+        }
+    }
 }

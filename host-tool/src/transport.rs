@@ -65,6 +65,36 @@ pub struct Received {
     pub time: SystemTime,
 }
 
+/// What the protocol layers need from a CAN bus: the SocketCAN [`CanBus`], or an in-memory bus
+/// in tests.
+pub trait Bus {
+    /// Interface name (for messages and logs).
+    fn iface(&self) -> &str;
+    /// Sends one frame, waiting up to `timeout` for room in the transmit queue.
+    fn send(&mut self, frame: &CanFrame, timeout: Duration) -> Result<(), TransportError>;
+    /// The next received frame, or `None` once `deadline` passes.
+    fn recv_until(&mut self, deadline: Instant) -> Result<Option<Received>, TransportError>;
+    /// Frames the receive queue dropped since the bus was opened.
+    fn dropped(&self) -> u32 {
+        0
+    }
+}
+
+impl Bus for CanBus {
+    fn iface(&self) -> &str {
+        CanBus::iface(self)
+    }
+    fn send(&mut self, frame: &CanFrame, timeout: Duration) -> Result<(), TransportError> {
+        CanBus::send(self, frame, timeout)
+    }
+    fn recv_until(&mut self, deadline: Instant) -> Result<Option<Received>, TransportError> {
+        CanBus::recv_until(self, deadline)
+    }
+    fn dropped(&self) -> u32 {
+        CanBus::dropped(self)
+    }
+}
+
 /// A raw CAN socket bound to one interface.
 #[derive(Debug)]
 pub struct CanBus {

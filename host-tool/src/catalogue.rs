@@ -1,0 +1,355 @@
+//! The node's parameter catalogue as the host sees it: read over the bus (never hard-coded),
+//! with parsing, range checks and formatting of values in SI units.
+
+use proto::messages::Descriptor;
+use proto::value::{Access, ParamType, Raw, Value};
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+
+/// One catalogue entry with its current value.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Param {
+    /// Catalogue index.
+    pub index: u8,
+    /// Wire key.
+    pub id: u8,
+    /// Name.
+    pub name: String,
+    /// Type name: f32, u32, bool, enum.
+    #[serde(rename = "type")]
+    pub ty: &'static str,
+    /// SI unit.
+    pub unit: String,
+    /// Writable from the bus.
+    pub writable: bool,
+    /// Saved by `save`.
+    pub persisted: bool,
+    /// Smallest value, as text.
+    pub min: String,
+    /// Largest value, as text.
+    pub max: String,
+    /// Factory default, as text.
+    pub default: String,
+    /// Value when read, as text.
+    pub value: String,
+    /// Enum choices.
+    pub choices: Vec<String>,
+    /// Description.
+    pub doc: String,
+    #[serde(skip)]
+    kind: ParamType,
+    #[serde(skip)]
+    raw: Raws,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Raws {
+    min: u32,
+    max: u32,
+    default: u32,
+    value: u32,
+}
+
+fn type_name(t: ParamType) -> &'static str {
+    match t {
+        ParamType::F32 => "f32",
+        ParamType::U32 => "u32",
+        ParamType::Bool => "bool",
+        ParamType::Enum => "enum",
+    }
+}
+
+impl Param {
+    /// From the wire descriptor.
+    pub fn from_descriptor(d: &Descriptor<'_>) -> Self {
+        let choices: Vec<String> = if d.choices.is_empty() {
+            Vec::new()
+        } else {
+            d.choices.split('|').map(str::to_owned).collect()
+        };
+        let raw = Raws {
+            min: d.min.bits(),
+            max: d.max.bits(),
+            default: d.default.bits(),
+            value: d.value.bits(),
+        };
+        let mut p = Param {
+            index: d.index,
+            id: d.id.0,
+            name: d.name.to_owned(),
+            ty: type_name(d.ty),
+            unit: d.unit.to_owned(),
+            writable: d.access == Access::ReadWrite,
+            persisted: d.persisted,
+            min: String::new(),
+            max: String::new(),
+            default: String::new(),
+            value: String::new(),
+            choices,
+            doc: d.doc.to_owned(),
+            kind: d.ty,
+            raw,
+        };
+        p.min = p.format_raw(raw.min);
+        p.max = p.format_raw(raw.max);
+        p.default = p.format_raw(raw.default);
+        p.value = p.format_raw(raw.value);
+        p
+    }
+
+    /// The parameter's type.
+    pub fn kind(&self) -> ParamType {
+        self.kind
+    }
+
+    /// Raw bits of the value read with the catalogue.
+    pub fn raw_value(&self) -> u32 {
+        self.raw.value
+    }
+
+    /// Records a freshly read value.
+    pub fn set_raw_value(&mut self, raw: u32) {
+        self.raw.value = raw;
+        self.value = self.format_raw(raw);
+    }
+
+    /// Text of raw bits of this parameter's type (enum choices by name).
+    pub fn format_raw(&self, raw: u32) -> String {
+        match Value::from_raw(self.kind, Raw::from_bits(raw)) {
+            Some(Value::Enum(i)) => self
+                .choices
+                .get(usize::from(i))
+                .cloned()
+                .unwrap_or_else(|| format!("#{i}")),
+            Some(v) => v.to_string(),
+            None => format!("invalid bits 0x{raw:08X}"),
+        }
+    }
+
+    /// The value as a JSON/TOML-friendly number, bool or string.
+    pub fn json_value(&self, raw: u32) -> serde_json::Value {
+        match Value::from_raw(self.kind, Raw::from_bits(raw)) {
+            Some(Value::F32(v)) => serde_json::Number::from_f64(f64::from(v))
+                .map_or(serde_json::Value::Null, serde_json::Value::Number),
+            Some(Value::U32(v)) => v.into(),
+            Some(Value::Bool(v)) => v.into(),
+            Some(Value::Enum(_)) => self.format_raw(raw).into(),
+            None => serde_json::Value::Null,
+        }
+    }
+
+    fn range_error(&self, value: &str, note: &str) -> Error {
+        let (min, max) = if self.kind == ParamType::Enum {
+            (
+                self.choices.first().cloned().unwrap_or_default(),
+                self.choices.last().cloned().unwrap_or_default(),
+            )
+        } else {
+            (self.min.clone(), self.max.clone())
+        };
+        Error::OutOfRange(Box::new(crate::error::RangeRefusal {
+            name: self.name.clone(),
+            value: value.to_owned(),
+            min,
+            max,
+            unit: self.unit.clone(),
+            note: note.to_owned(),
+        }))
+    }
+
+    /// Parses `text` as a value of this parameter and checks it against the catalogue (access,
+    /// finiteness, range). Returns the raw bits to send.
+    pub fn parse(&self, text: &str) -> Result<u32> {
+        if !self.writable {
+            return Err(Error::ReadOnly {
+                name: self.name.clone(),
+            });
+        }
+        let t = text.trim();
+        let bad = |expected: &str| Error::BadValue {
+            name: self.name.clone(),
+            value: text.to_owned(),
+            expected: expected.to_owned(),
+        };
+        let value = match self.kind {
+            ParamType::F32 => {
+                let v: f32 = t
+                    .parse()
+                    .map_err(|_| bad(&format!("a number in {}", self.unit_or("units"))))?;
+                if !v.is_finite() {
+                    return Err(self.range_error(text, " (NaN and infinities are never accepted)"));
+                }
+                let (lo, hi) = (f32::from_bits(self.raw.min), f32::from_bits(self.raw.max));
+                if !(lo..=hi).contains(&v) {
+                    return Err(self.range_error(text, ""));
+                }
+                Value::F32(v)
+            }
+            ParamType::U32 => {
+                let v: u32 = t.parse().map_err(|_| bad("a whole number"))?;
+                if !(self.raw.min..=self.raw.max).contains(&v) {
+                    return Err(self.range_error(text, ""));
+                }
+                Value::U32(v)
+            }
+            ParamType::Bool => match t.to_ascii_lowercase().as_str() {
+                "true" | "1" | "on" | "yes" => Value::Bool(true),
+                "false" | "0" | "off" | "no" => Value::Bool(false),
+                _ => return Err(bad("true or false")),
+            },
+            ParamType::Enum => {
+                let i = match self.choices.iter().position(|c| c.eq_ignore_ascii_case(t)) {
+                    Some(i) => i,
+                    None => t
+                        .parse::<usize>()
+                        .map_err(|_| bad(&format!("one of {}", self.choices.join(", "))))?,
+                };
+                let i = u8::try_from(i).map_err(|_| self.range_error(text, ""))?;
+                if i as usize >= self.choices.len()
+                    || !(self.raw.min..=self.raw.max).contains(&u32::from(i))
+                {
+                    return Err(self.range_error(text, ""));
+                }
+                Value::Enum(i)
+            }
+        };
+        Ok(value.to_raw().bits())
+    }
+
+    /// Like [`Param::parse`] for a value from a JSON/TOML file.
+    pub fn parse_json(&self, v: &serde_json::Value) -> Result<u32> {
+        match v {
+            serde_json::Value::String(s) => self.parse(s),
+            serde_json::Value::Number(n) => self.parse(&n.to_string()),
+            serde_json::Value::Bool(b) => self.parse(if *b { "true" } else { "false" }),
+            other => Err(Error::BadValue {
+                name: self.name.clone(),
+                value: other.to_string(),
+                expected: format!("a {}", self.ty),
+            }),
+        }
+    }
+
+    fn unit_or<'a>(&'a self, fallback: &'a str) -> &'a str {
+        if self.unit.is_empty() {
+            fallback
+        } else {
+            &self.unit
+        }
+    }
+}
+
+/// The whole catalogue of a node, in catalogue order.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct Catalogue {
+    /// Entries.
+    pub params: Vec<Param>,
+}
+
+impl Catalogue {
+    /// The entry called `name`.
+    pub fn find(&self, name: &str) -> Result<&Param> {
+        self.params
+            .iter()
+            .find(|p| p.name == name)
+            .ok_or_else(|| Error::UnknownParameter {
+                name: name.to_owned(),
+                known: self
+                    .params
+                    .iter()
+                    .map(|p| p.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })
+    }
+
+    /// The entry with wire key `id`.
+    pub fn by_id(&self, id: u8) -> Option<&Param> {
+        self.params.iter().find(|p| p.id == id)
+    }
+
+    /// The current value of `name` as f64, if it exists.
+    pub fn number(&self, name: &str) -> Option<f64> {
+        let p = self.params.iter().find(|p| p.name == name)?;
+        Value::from_raw(p.kind, Raw::from_bits(p.raw.value)).map(|v| f64::from(v.as_f32()))
+    }
+
+    /// The raw current value of `name`.
+    pub fn raw(&self, name: &str) -> Option<u32> {
+        self.params
+            .iter()
+            .find(|p| p.name == name)
+            .map(|p| p.raw.value)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proto::value::ParamId;
+
+    fn gob() -> Param {
+        Param::from_descriptor(&Descriptor {
+            index: 0,
+            id: ParamId(1),
+            name: "g_ob",
+            ty: ParamType::F32,
+            unit: "",
+            access: Access::ReadWrite,
+            persisted: true,
+            min: Value::F32(0.0).to_raw(),
+            max: Value::F32(1.0).to_raw(),
+            default: Value::F32(0.5).to_raw(),
+            value: Value::F32(0.5).to_raw(),
+            choices: "",
+            doc: "fusion gain",
+        })
+    }
+
+    #[test]
+    fn range_and_nan_refused_with_the_range() {
+        let p = gob();
+        assert_eq!(p.parse("0.7").unwrap(), 0.7f32.to_bits());
+        let e = p.parse("1.5").unwrap_err().to_string();
+        assert!(e.contains("0 ..= 1"), "{e}");
+        let e = p.parse("nan").unwrap_err();
+        assert!(matches!(e, Error::OutOfRange(_)));
+        assert!(
+            e.to_string().contains("0 ..= 1") && e.to_string().contains("NaN"),
+            "{e}"
+        );
+        assert!(matches!(p.parse("inf").unwrap_err(), Error::OutOfRange(_)));
+        assert!(matches!(
+            p.parse("abc").unwrap_err(),
+            Error::BadValue { .. }
+        ));
+    }
+
+    #[test]
+    fn enum_by_name_or_index() {
+        let p = Param::from_descriptor(&Descriptor {
+            index: 1,
+            id: ParamId(2),
+            name: "mode",
+            ty: ParamType::Enum,
+            unit: "",
+            access: Access::ReadWrite,
+            persisted: true,
+            min: Value::Enum(0).to_raw(),
+            max: Value::Enum(2).to_raw(),
+            default: Value::Enum(2).to_raw(),
+            value: Value::Enum(0).to_raw(),
+            choices: "pid|dob|cdob",
+            doc: "",
+        });
+        assert_eq!(p.value, "pid");
+        assert_eq!(p.parse("CDOB").unwrap(), 2);
+        assert_eq!(p.parse("1").unwrap(), 1);
+        assert!(matches!(p.parse("3").unwrap_err(), Error::OutOfRange(_)));
+        assert!(matches!(
+            p.parse("lqr").unwrap_err(),
+            Error::BadValue { .. }
+        ));
+    }
+}

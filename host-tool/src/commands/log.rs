@@ -1,0 +1,301 @@
+//! `log`: telemetry to a CSV file (SI units, one row per sample) and every frame of the node to
+//! a candump `-L` log, with lost-frame accounting from sample counters and the socket's drop
+//! counter. Both files are flushed at least every [`FLUSH_PERIOD`] and whenever the socket is
+//! drained, so a killed logger keeps what it wrote.
+
+use std::fs::File;
+use std::io::{BufWriter, IsTerminal};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+use proto::catalogue::id as pid;
+use proto::telemetry::Channel;
+use serde::Serialize;
+
+use super::FLUSH_PERIOD;
+use super::info::get_raw;
+use crate::candump::CandumpWriter;
+use crate::client::Client;
+use crate::error::{Error, Result};
+use crate::gaps::CounterTracker;
+use crate::output::Report;
+use crate::telemetry::{Assembler, Broadcast, Sample, csv_header, csv_record, decode};
+use crate::transport::Bus;
+
+/// What `log` does.
+#[derive(Debug, Clone)]
+pub struct LogOptions {
+    /// How long; `None` until Ctrl-C.
+    pub duration: Option<Duration>,
+    /// CSV output.
+    pub csv: PathBuf,
+    /// candump log output.
+    pub candump: PathBuf,
+    /// Show progress on stderr (only when it is a terminal).
+    pub progress: bool,
+}
+
+/// Per-channel counts.
+#[derive(Debug, Clone, Serialize)]
+pub struct ChannelCount {
+    /// Channel name.
+    pub channel: &'static str,
+    /// Frames received.
+    pub frames: u64,
+    /// Frames missing by the sample counter.
+    pub lost: u64,
+}
+
+/// What a log recorded.
+#[derive(Debug, Clone, Serialize)]
+pub struct LogSummary {
+    /// Seconds recorded.
+    pub seconds: f64,
+    /// Frames written to the candump log.
+    pub frames: u64,
+    /// Telemetry frames.
+    pub telemetry_frames: u64,
+    /// Rows written to the CSV (samples).
+    pub samples: u64,
+    /// Telemetry frames per second.
+    pub frames_per_s: f64,
+    /// Frames missing by sample counters (all channels).
+    pub lost_by_counter: u64,
+    /// Frames the socket's receive queue dropped (`SO_RXQ_OVFL`).
+    pub dropped_by_socket: u64,
+    /// Frames of the node that did not decode.
+    pub undecodable: u64,
+    /// Decimation the node reported (`None` when it did not answer: listen-only).
+    pub decimation: Option<u32>,
+    /// Per-channel counts.
+    pub channels: Vec<ChannelCount>,
+    /// CSV file.
+    pub csv: String,
+    /// candump file.
+    pub candump: String,
+}
+
+impl LogSummary {
+    /// All losses.
+    pub fn lost_total(&self) -> u64 {
+        self.lost_by_counter + self.dropped_by_socket
+    }
+}
+
+impl Report for LogSummary {
+    fn human(&self) -> String {
+        let mut s = format!(
+            "logged {:.2} s: {} samples to {}, {} frames to {} ({:.0} telemetry frames/s)\n",
+            self.seconds, self.samples, self.csv, self.frames, self.candump, self.frames_per_s
+        );
+        s.push_str(&format!(
+            "lost: {} by sample counter, {} dropped by the socket{}\n",
+            self.lost_by_counter,
+            self.dropped_by_socket,
+            if self.undecodable > 0 {
+                format!(", {} undecodable frames", self.undecodable)
+            } else {
+                String::new()
+            }
+        ));
+        if self.decimation.is_none() {
+            s.push_str(
+                "(node did not answer: listen-only, decimation inferred from the counters)\n",
+            );
+        }
+        s
+    }
+}
+
+/// Stop flag set by Ctrl-C / SIGTERM.
+static STOP: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Installs the Ctrl-C/SIGTERM handler once; later calls are no-ops.
+pub(crate) fn install_stop_handler() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // If a handler cannot be installed the command still runs; only Ctrl-C is cruder.
+        let _ = ctrlc::set_handler(|| STOP.store(true, std::sync::atomic::Ordering::SeqCst));
+    });
+}
+
+pub(crate) fn stop_requested() -> bool {
+    STOP.load(std::sync::atomic::Ordering::SeqCst)
+}
+
+/// The node's telemetry configuration, if it answers: `(decimation, channel mask)`.
+pub(crate) fn telemetry_config<B: Bus>(client: &mut Client<B>) -> Result<Option<(u32, u32)>> {
+    match client.info() {
+        Ok(_) => {}
+        Err(Error::Silent { .. }) => return Ok(None),
+        Err(e) => return Err(e),
+    }
+    let d = get_raw(
+        client,
+        pid::TELEMETRY_DECIMATION,
+        "get telemetry_decimation",
+    )?;
+    let m = get_raw(client, pid::TELEMETRY_CHANNELS, "get telemetry_channels")?;
+    Ok(Some((d, m)))
+}
+
+/// Records telemetry as `opts` says; see the module docs.
+pub fn log_telemetry<B: Bus>(client: &mut Client<B>, opts: &LogOptions) -> Result<LogSummary> {
+    install_stop_handler();
+    let node = client.node();
+    let config = telemetry_config(client)?;
+    let file = |path: &PathBuf| {
+        File::create(path).map_err(|source| Error::File {
+            path: path.clone(),
+            source,
+        })
+    };
+    let mut csv = csv::Writer::from_writer(file(&opts.csv)?);
+    let csv_err = |e: csv::Error| Error::File {
+        path: opts.csv.clone(),
+        source: std::io::Error::other(e),
+    };
+    csv.write_record(csv_header()).map_err(csv_err)?;
+    csv.flush().map_err(|source| Error::File {
+        path: opts.csv.clone(),
+        source,
+    })?;
+    let iface = client.bus_mut().iface().to_owned();
+    let mut dump = CandumpWriter::new(BufWriter::new(file(&opts.candump)?), &iface);
+
+    let stride = config.map(|(d, _)| d);
+    let mut trackers: Vec<Option<CounterTracker>> = vec![None; Channel::ALL.len()];
+    let mut first_counter: Vec<Option<u32>> = vec![None; Channel::ALL.len()];
+    let mut assembler = Assembler::new(config.map(|(_, m)| m));
+    let (mut frames, mut telemetry, mut samples, mut undecodable) = (0u64, 0u64, 0u64, 0u64);
+    let drops_at_start = client.bus_mut().dropped();
+    let start = Instant::now();
+    let stop_at = opts.duration.map(|d| start + d);
+    let mut last_flush = Instant::now();
+    let show = opts.progress && std::io::stderr().is_terminal();
+
+    let write_sample = |csv: &mut csv::Writer<File>, s: &Sample, samples: &mut u64| -> Result<()> {
+        csv.write_record(csv_record(s)).map_err(csv_err)?;
+        *samples += 1;
+        Ok(())
+    };
+    let flush =
+        |csv: &mut csv::Writer<File>, dump: &mut CandumpWriter<BufWriter<File>>| -> Result<()> {
+            csv.flush().map_err(|source| Error::File {
+                path: opts.csv.clone(),
+                source,
+            })?;
+            dump.flush().map_err(|source| Error::File {
+                path: opts.candump.clone(),
+                source,
+            })
+        };
+
+    loop {
+        let now = Instant::now();
+        if stop_requested() || stop_at.is_some_and(|t| now >= t) {
+            break;
+        }
+        let wake = stop_at.map_or(now + FLUSH_PERIOD, |t| t.min(now + FLUSH_PERIOD));
+        // Drain without waiting first; wait only when the queue is empty (and flush then).
+        let rx = match client.bus_mut().recv_until(now)? {
+            Some(rx) => Some(rx),
+            None => {
+                flush(&mut csv, &mut dump)?;
+                last_flush = Instant::now();
+                client.bus_mut().recv_until(wake)?
+            }
+        };
+        if let Some(rx) = rx {
+            let b = match decode(node, &rx.frame) {
+                Ok(b) => b,
+                Err(crate::telemetry::Skip::NotOurs) => continue,
+                Err(crate::telemetry::Skip::Undecodable) => {
+                    undecodable += 1;
+                    dump.write(rx.time, &rx.frame)
+                        .map_err(|source| Error::File {
+                            path: opts.candump.clone(),
+                            source,
+                        })?;
+                    frames += 1;
+                    continue;
+                }
+            };
+            dump.write(rx.time, &rx.frame)
+                .map_err(|source| Error::File {
+                    path: opts.candump.clone(),
+                    source,
+                })?;
+            frames += 1;
+            if let Some(counter) = b.counter() {
+                telemetry += 1;
+                let ch = match b {
+                    Broadcast::Value(c, _) => c,
+                    _ => Channel::Status,
+                } as usize;
+                match (&mut trackers[ch], stride, first_counter[ch]) {
+                    (Some(t), _, _) => {
+                        t.observe(counter);
+                    }
+                    (slot @ None, Some(d), _) => {
+                        let mut t = CounterTracker::new(32, d.max(1));
+                        t.observe(counter);
+                        *slot = Some(t);
+                    }
+                    // Listen-only: the first two counters of a channel give its stride.
+                    (slot @ None, None, Some(first)) if counter > first => {
+                        let mut t = CounterTracker::new(32, counter - first);
+                        t.observe(first);
+                        t.observe(counter);
+                        *slot = Some(t);
+                    }
+                    (None, None, _) => first_counter[ch] = Some(counter),
+                }
+                for s in assembler.push(&b, rx.time) {
+                    write_sample(&mut csv, &s, &mut samples)?;
+                }
+            }
+        }
+        if last_flush.elapsed() >= FLUSH_PERIOD {
+            flush(&mut csv, &mut dump)?;
+            last_flush = Instant::now();
+            if show {
+                let lost: u64 = trackers.iter().flatten().map(CounterTracker::lost).sum();
+                eprint!("\r{samples} samples, {frames} frames, {lost} lost   ");
+            }
+        }
+    }
+    if let Some(s) = assembler.finish() {
+        write_sample(&mut csv, &s, &mut samples)?;
+    }
+    flush(&mut csv, &mut dump)?;
+    if show {
+        eprintln!();
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let channels: Vec<ChannelCount> = Channel::ALL
+        .iter()
+        .zip(&trackers)
+        .filter_map(|(c, t)| {
+            t.as_ref().map(|t| ChannelCount {
+                channel: c.name(),
+                frames: t.received(),
+                lost: t.lost(),
+            })
+        })
+        .collect();
+    Ok(LogSummary {
+        seconds,
+        frames,
+        telemetry_frames: telemetry,
+        samples,
+        frames_per_s: telemetry as f64 / seconds.max(1e-9),
+        lost_by_counter: channels.iter().map(|c| c.lost).sum(),
+        dropped_by_socket: u64::from(client.bus_mut().dropped().wrapping_sub(drops_at_start)),
+        undecodable,
+        decimation: stride,
+        channels,
+        csv: opts.csv.display().to_string(),
+        candump: opts.candump.display().to_string(),
+    })
+}

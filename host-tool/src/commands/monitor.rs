@@ -1,0 +1,158 @@
+//! `monitor`: a live view of the node's telemetry and heartbeat, redrawn in place.
+
+use std::io::{IsTerminal, Write};
+use std::time::{Duration, Instant, SystemTime};
+
+use proto::telemetry::Channel;
+use serde::Serialize;
+
+use super::info::{flag_names, mode_name};
+use super::log::{install_stop_handler, stop_requested, telemetry_config};
+use crate::client::Client;
+use crate::error::{Error, Result};
+use crate::gaps::CounterTracker;
+use crate::output::si;
+use crate::telemetry::{Broadcast, decode};
+use crate::transport::Bus;
+
+const REFRESH: Duration = Duration::from_millis(200);
+
+/// One refresh of the view (also the `--json` line).
+#[derive(Debug, Default, Serialize)]
+struct View {
+    counter: u32,
+    values: Vec<(String, Option<f32>)>,
+    mode: String,
+    flags: Vec<&'static str>,
+    faults: u16,
+    uptime_s: u32,
+    frames_per_s: f64,
+    lost: u64,
+    dropped: u32,
+    heartbeat_age_s: Option<f64>,
+}
+
+fn render(v: &View) -> Vec<String> {
+    let mut lines = vec![format!(
+        "sample {:>10}   {:>6.0} frames/s   lost {}   socket drops {}",
+        v.counter, v.frames_per_s, v.lost, v.dropped
+    )];
+    for (name, value) in &v.values {
+        lines.push(format!(
+            "  {:<12} {}",
+            name,
+            value.map_or("-".to_owned(), |x| si(f64::from(x), ""))
+        ));
+    }
+    lines.push(format!(
+        "  mode {}   flags: {}   faults 0x{:04X}   uptime {} s   heartbeat {}",
+        v.mode,
+        if v.flags.is_empty() {
+            "none".to_owned()
+        } else {
+            v.flags.join(",")
+        },
+        v.faults,
+        v.uptime_s,
+        v.heartbeat_age_s
+            .map_or("never seen".to_owned(), |a| format!("{a:.1} s ago"))
+    ));
+    lines
+}
+
+pub(super) fn monitor<B: Bus>(
+    client: &mut Client<B>,
+    duration: Option<Duration>,
+    json: bool,
+) -> Result<()> {
+    install_stop_handler();
+    let node = client.node();
+    let stride = telemetry_config(client)?.map(|(d, _)| d);
+    let tty = std::io::stdout().is_terminal() && !json;
+    let mut view = View {
+        values: Channel::ALL
+            .iter()
+            .filter(|&&c| c != Channel::Status)
+            .map(|c| (format!("{} [{}]", c.name(), c.unit()), None))
+            .collect(),
+        mode: "?".into(),
+        ..View::default()
+    };
+    let mut tracker: Option<CounterTracker> = stride.map(|d| CounterTracker::new(32, d.max(1)));
+    let start = Instant::now();
+    let stop_at = duration.map(|d| start + d);
+    let (mut frames_window, mut window_start, mut last_draw) =
+        (0u64, Instant::now(), Instant::now());
+    let mut last_heartbeat: Option<SystemTime> = None;
+    let mut drawn = 0usize;
+    let mut out = std::io::stdout().lock();
+    let io = |source| Error::File {
+        path: "<stdout>".into(),
+        source,
+    };
+    loop {
+        let now = Instant::now();
+        if stop_requested() || stop_at.is_some_and(|t| now >= t) {
+            break;
+        }
+        if let Some(rx) = client.bus_mut().recv_until(now + REFRESH)? {
+            match decode(node, &rx.frame) {
+                Ok(Broadcast::Value(c, v)) => {
+                    view.values[c as usize].1 = Some(v.value);
+                    view.counter = v.counter.0;
+                    frames_window += 1;
+                    if c == Channel::Displacement
+                        && let Some(t) = tracker.as_mut()
+                    {
+                        t.observe(v.counter.0);
+                    }
+                }
+                Ok(Broadcast::Status(s)) => {
+                    view.mode = mode_name(s.state);
+                    view.flags = flag_names(s.state);
+                    view.faults = s.faults.0;
+                    frames_window += 1;
+                }
+                Ok(Broadcast::Heartbeat(h)) => {
+                    view.mode = mode_name(h.state);
+                    view.flags = flag_names(h.state);
+                    view.faults = h.faults.0;
+                    view.uptime_s = h.uptime_s.0;
+                    last_heartbeat = Some(rx.time);
+                }
+                Ok(Broadcast::Fault(_)) | Err(_) => {}
+            }
+        }
+        if last_draw.elapsed() < REFRESH {
+            continue;
+        }
+        let window = window_start.elapsed().as_secs_f64();
+        view.frames_per_s = frames_window as f64 / window.max(1e-9);
+        (frames_window, window_start, last_draw) = (0, Instant::now(), Instant::now());
+        view.lost = tracker.as_ref().map_or(0, CounterTracker::lost);
+        view.dropped = client.bus_mut().dropped();
+        view.heartbeat_age_s = last_heartbeat.map(|t| {
+            SystemTime::now()
+                .duration_since(t)
+                .unwrap_or_default()
+                .as_secs_f64()
+        });
+        if tty {
+            if drawn > 0 {
+                write!(out, "\x1b[{drawn}A").map_err(io)?;
+            }
+            let lines = render(&view);
+            for l in &lines {
+                writeln!(out, "\x1b[2K{l}").map_err(io)?;
+            }
+            drawn = lines.len();
+        } else if json {
+            serde_json::to_writer(&mut out, &view).map_err(|e| io(std::io::Error::other(e)))?;
+            writeln!(out).map_err(io)?;
+        } else {
+            writeln!(out, "{}", render(&view).join(" | ")).map_err(io)?;
+        }
+        out.flush().map_err(io)?;
+    }
+    Ok(())
+}
