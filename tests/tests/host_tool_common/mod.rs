@@ -1,0 +1,168 @@
+//! Shared by the `host_tool_*` and `protocol_*` vcan tests: a running `vcan-sim run` node, the
+//! `host-tool` binary, and reading the node's broadcasts with a plain socket.
+//!
+//! Wire facts used here are written out independently of `proto` on purpose (the tests check
+//! the implementation against the documented protocol): node 128's heartbeat is
+//! `0x18FFA080`, 8 bytes `[version, state, faults LE16, uptime LE32]`, with the comm-timeout
+//! flag in bit 2 of the state byte; telemetry channel `c` is `0x1CFFB080 + (c << 8)`.
+#![allow(dead_code)] // each test file uses a different part
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+use socketcan::{CanSocket, EmbeddedFrame, Id, Socket};
+use vcan_tests::{Background, bin_path, run};
+
+/// The node id `vcan-sim run` uses by default (the factory id).
+pub const NODE: u8 = 0x80;
+/// Heartbeat id of [`NODE`].
+pub const HEARTBEAT_ID: u32 = 0x18FF_A080;
+/// Telemetry id of channel 0 (displacement) of [`NODE`].
+pub const TELEMETRY_Z_ID: u32 = 0x1CFF_B080;
+/// Comm-timeout flag in the state byte.
+pub const FLAG_COMM_TIMEOUT: u8 = 1 << 2;
+/// host-tool's answer timeout in the tests: generous, the VM emulates the CPU.
+pub const ANSWER_TIMEOUT_S: &str = "3";
+
+/// A scratch folder for one test.
+pub fn scratch(test: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("amb-{test}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("create scratch folder");
+    dir
+}
+
+/// A `vcan-sim run` node on an interface.
+pub struct Sim {
+    /// The process.
+    pub proc: Background,
+}
+
+impl Sim {
+    /// Starts `vcan-sim run` on `iface` for `duration_s` simulated seconds with `extra`
+    /// arguments, storing parameters in `dir`, and waits for its first heartbeat.
+    pub fn start(iface: &str, dir: &std::path::Path, duration_s: f64, extra: &[&str]) -> Sim {
+        let sock = socket(iface);
+        let mut cmd = Command::new(bin_path("vcan-sim"));
+        cmd.args([
+            "run",
+            "--iface",
+            iface,
+            "--duration",
+            &duration_s.to_string(),
+            "--json",
+        ])
+        .args(["--status-every", "0"])
+        .arg("--store")
+        .arg(dir.join("params.bin"))
+        .args(extra);
+        let mut sim = Sim {
+            proc: Background::spawn(&mut cmd),
+        };
+        let hb = next_frame(&sock, HEARTBEAT_ID, Duration::from_secs(30));
+        if hb.is_none() {
+            panic!(
+                "no heartbeat from vcan-sim within 30 s; stderr: {}",
+                sim.proc.stderr_so_far()
+            );
+        }
+        if let Some(status) = sim.proc.try_status() {
+            panic!(
+                "vcan-sim ended early ({status}): {}",
+                sim.proc.stderr_so_far()
+            );
+        }
+        sim
+    }
+
+    /// Waits for the run to end by itself and returns its JSON summary.
+    pub fn finish(self, timeout: Duration) -> serde_json::Value {
+        let out = self.proc.finish(timeout);
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            out.status.success(),
+            "vcan-sim failed ({}): {}",
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let line = stdout
+            .lines()
+            .rev()
+            .find(|l| l.starts_with('{'))
+            .unwrap_or_else(|| {
+                panic!(
+                    "no JSON summary from vcan-sim: {stdout} / {}",
+                    String::from_utf8_lossy(&out.stderr)
+                )
+            });
+        serde_json::from_str(line).expect("vcan-sim summary is JSON")
+    }
+}
+
+/// A raw socket on `iface` with a short read timeout.
+pub fn socket(iface: &str) -> CanSocket {
+    let s = CanSocket::open(iface).unwrap_or_else(|e| panic!("open {iface}: {e}"));
+    s.set_read_timeout(Duration::from_millis(200))
+        .expect("read timeout");
+    s
+}
+
+/// The payload of the next frame with extended id `id` within `timeout`.
+pub fn next_frame(sock: &CanSocket, id: u32, timeout: Duration) -> Option<Vec<u8>> {
+    let start = Instant::now();
+    while start.elapsed() < timeout {
+        if let Ok(f) = sock.read_frame()
+            && let Id::Extended(e) = f.id()
+            && e.as_raw() == id
+        {
+            return Some(f.data().to_vec());
+        }
+    }
+    None
+}
+
+/// Runs `host-tool` against `iface` (node [`NODE`]) with `args`.
+pub fn host_tool(iface: &str, args: &[&str]) -> Output {
+    let mut cmd = Command::new(bin_path("host-tool"));
+    cmd.args([
+        "--iface",
+        iface,
+        "--node",
+        &NODE.to_string(),
+        "--timeout",
+        ANSWER_TIMEOUT_S,
+    ])
+    .args(args);
+    run(&mut cmd, Duration::from_secs(120))
+}
+
+/// Runs `host-tool` and requires success; returns stdout.
+pub fn host_tool_ok(iface: &str, args: &[&str]) -> String {
+    let out = host_tool(iface, args);
+    assert!(
+        out.status.success(),
+        "host-tool {args:?} failed ({}): {}{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// `host-tool --json get NAME` as a number.
+pub fn get_number(iface: &str, name: &str) -> f64 {
+    let text = host_tool_ok(iface, &["--json", "get", name]);
+    let v: serde_json::Value = serde_json::from_str(text.trim()).expect("get --json prints JSON");
+    v["value"]
+        .as_f64()
+        .unwrap_or_else(|| panic!("{name} is not a number: {text}"))
+}
+
+/// The displacement (m) in the next displacement telemetry frame.
+pub fn next_z(sock: &CanSocket) -> f32 {
+    let data =
+        next_frame(sock, TELEMETRY_Z_ID, Duration::from_secs(10)).expect("displacement telemetry");
+    assert_eq!(data.len(), 8, "displacement frame is 8 bytes");
+    f32::from_le_bytes([data[4], data[5], data[6], data[7]])
+}

@@ -1,0 +1,342 @@
+//! `vcan-sim run`: the plant and the real controller at 10 kHz, paced to the wall clock, with
+//! the controller's CAN node (`controller::node::Node`) on a SocketCAN interface — a pump a
+//! person can talk to with `host-tool`, or watch with `candump`.
+//!
+//! Each batch of steps is followed by a sleep to its deadline ([`crate::can_pace`]); the node
+//! is polled between steps on a non-blocking `socketcan::CanSocket` (which implements
+//! `embedded_can::nb::Can`), so no bus traffic can hold the loop. Parameters saved over the bus
+//! go to a file ([`crate::can_storage`]).
+
+use std::path::PathBuf;
+use std::str::FromStr;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use controller::node::{Counters, Node};
+use controller::{Controller, Mode, ParamError};
+use proto::NodeId;
+use serde::Serialize;
+use socketcan::{CanSocket, Socket};
+
+use crate::can_pace::{PaceStats, Pacer};
+use crate::can_storage::FileStorage;
+use crate::cases::PlantCase;
+use crate::disturbance::{ImpactSpec, ImpactTrain, Injection, Signal};
+use crate::scenario::Scenario;
+use crate::sim::{CONTROL_PERIOD_S, Simulation};
+
+/// Command-line arguments of `vcan-sim run`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct RunArgs {
+    /// SocketCAN interface the node sits on.
+    #[arg(long, env = "AMB_CAN_IFACE", default_value = "vcan0")]
+    pub iface: String,
+    /// Node id (J1939 source address), 0..=247.
+    #[arg(long, default_value_t = NodeId::DEFAULT.get())]
+    pub node: u8,
+    /// Plant case: centre, minus100um, plus100um, centre_0.4A, minus100um_0.4A, plus100um_0.4A.
+    #[arg(long, default_value = "centre")]
+    pub scenario: CaseArg,
+    /// Run unpaced, as fast as the CPU allows (telemetry rates scale up with it).
+    #[arg(long)]
+    pub fast: bool,
+    /// Stop after this much simulated time, s (default: until Ctrl-C / SIGTERM).
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Sinusoidal disturbance AMPLITUDE,FREQ_HZ[,amplifier|rotor_force] (V or N; default
+    /// amplifier). Repeatable.
+    #[arg(long = "sine", value_name = "AMP,HZ[,AT]")]
+    pub sines: Vec<SineArg>,
+    /// Water-droplet impacts RATE_HZ,MEDIAN_PEAK[,amplifier|rotor_force] (peak in N or V;
+    /// default rotor_force), 1.5 ms half-sine pulses.
+    #[arg(long, value_name = "RATE,PEAK[,AT]")]
+    pub impacts: Option<ImpactArg>,
+    /// File backing the node's non-volatile parameter storage.
+    #[arg(long, default_value = "vcan-sim-params.bin")]
+    pub store: PathBuf,
+    /// Control steps per batch between sleeps (10 = 1 ms).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub batch: u32,
+    /// Lag behind the wall clock that counts as an overrun, ms.
+    #[arg(long, default_value_t = 5.0)]
+    pub slack_ms: f64,
+    /// Poll the CAN node every N steps.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub poll_every: u32,
+    /// Seconds between status lines on stderr (0: none).
+    #[arg(long, default_value_t = 1.0)]
+    pub status_every: f64,
+    /// Print the final summary as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// A plant case by name.
+#[derive(Debug, Clone, Copy)]
+pub struct CaseArg(pub PlantCase);
+
+impl FromStr for CaseArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        PlantCase::ALL.iter().find(|c| c.name().eq_ignore_ascii_case(s)).map(|&c| CaseArg(c)).ok_or_else(|| {
+            format!("unknown scenario `{s}`; one of: {}", PlantCase::ALL.map(|c| c.name()).join(", "))
+        })
+    }
+}
+
+fn parse_injection(s: Option<&str>, default: Injection) -> Result<Injection, String> {
+    match s.map(str::trim) {
+        None => Ok(default),
+        Some("amplifier") => Ok(Injection::Amplifier),
+        Some("rotor_force") => Ok(Injection::RotorForce),
+        Some(other) => Err(format!("`{other}`: injection point is amplifier or rotor_force")),
+    }
+}
+
+fn finite(s: &str, what: &str) -> Result<f64, String> {
+    let v: f64 = s.trim().parse().map_err(|_| format!("`{s}`: {what} must be a number"))?;
+    if v.is_finite() { Ok(v) } else { Err(format!("`{s}`: {what} must be finite")) }
+}
+
+/// A sinusoidal disturbance from the command line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SineArg {
+    /// Amplitude, V or N.
+    pub amplitude: f64,
+    /// Frequency, Hz.
+    pub freq_hz: f64,
+    /// Where it enters.
+    pub at: Injection,
+}
+
+impl FromStr for SineArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let mut it = s.split(',');
+        let amplitude = finite(it.next().unwrap_or(""), "amplitude")?;
+        let freq_hz = finite(it.next().ok_or("expected AMPLITUDE,FREQ_HZ")?, "frequency")?;
+        if freq_hz <= 0.0 || freq_hz > 5_000.0 {
+            return Err(format!("frequency {freq_hz} Hz: must be in (0, 5000] (Nyquist of 10 kHz)"));
+        }
+        let at = parse_injection(it.next(), Injection::Amplifier)?;
+        Ok(SineArg { amplitude, freq_hz, at })
+    }
+}
+
+/// A droplet-impact train from the command line.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImpactArg {
+    /// Mean rate, 1/s.
+    pub rate_hz: f64,
+    /// Median peak, N or V.
+    pub median: f64,
+    /// Where they enter.
+    pub at: Injection,
+}
+
+impl FromStr for ImpactArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let mut it = s.split(',');
+        let rate_hz = finite(it.next().unwrap_or(""), "rate")?;
+        let median = finite(it.next().ok_or("expected RATE_HZ,MEDIAN_PEAK")?, "peak")?;
+        if !(rate_hz > 0.0 && rate_hz <= 1_000.0) {
+            return Err(format!("impact rate {rate_hz}/s: must be in (0, 1000]"));
+        }
+        let at = parse_injection(it.next(), Injection::RotorForce)?;
+        Ok(ImpactArg { rate_hz, median, at })
+    }
+}
+
+/// Why `run` could not start.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RunError {
+    /// The interface could not be opened.
+    #[error(
+        "cannot open CAN interface `{iface}`: {source}. For a virtual bus: \
+         sudo ip link add dev {iface} type vcan && sudo ip link set up {iface}"
+    )]
+    Socket {
+        /// Interface.
+        iface: String,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Node id out of range.
+    #[error("node id {0} is not valid: 0..=247")]
+    NodeId(u8),
+    /// The controller refused the scenario's parameters.
+    #[error("controller parameters refused: {0:?}")]
+    Params(ParamError),
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    /// Control steps.
+    pub steps: u64,
+    /// Simulated time, s.
+    pub sim_s: f64,
+    /// Wall-clock time, s.
+    pub wall_s: f64,
+    /// Pacing counters (overruns are batches more than `--slack-ms` late).
+    pub pace: PaceStats,
+    /// Largest |z| over the run, m.
+    pub max_abs_z_m: f64,
+    /// |z| at the end, m.
+    pub final_z_m: f64,
+    /// Touchdowns on the protective bearing.
+    pub touchdowns: u64,
+    /// The node's diagnostic counters.
+    pub node: NodeCounters,
+    /// Mode at the end.
+    pub mode: String,
+    /// Node flags at the end (`NodeState` bits).
+    pub flags: u8,
+}
+
+/// The node's counters, serialisable.
+#[derive(Debug, Clone, Serialize)]
+pub struct NodeCounters {
+    /// Everything the node reports, as its `Debug` text.
+    pub counters: String,
+}
+
+fn mode_name(m: Mode) -> &'static str {
+    match m {
+        Mode::Pid => "pid",
+        Mode::Dob => "dob",
+        Mode::Cdob => "cdob",
+    }
+}
+
+/// Builds the simulation of `args` (plant case, disturbances; nothing recorded).
+pub fn build_simulation(args: &RunArgs) -> Result<Simulation<Controller>, RunError> {
+    let mut scenario = Scenario::new(args.scenario.0, Mode::Cdob, f64::INFINITY);
+    scenario.record_every = 0; // a long run must not grow memory
+    for s in &args.sines {
+        scenario.disturbances.push(s.at, Signal::sine(s.amplitude, s.freq_hz, 0.0));
+    }
+    if let Some(imp) = args.impacts {
+        // The train is drawn in advance; one hour covers any interactive session.
+        let horizon = args.duration.unwrap_or(3600.0);
+        let spec = ImpactSpec { rate_hz: imp.rate_hz, median: imp.median, ..ImpactSpec::default() };
+        scenario.disturbances.push(imp.at, Signal::Impacts(ImpactTrain::generate(spec, 0.0, horizon, 1)));
+    }
+    scenario.build().map_err(RunError::Params)
+}
+
+/// Runs until `stop` is set or `--duration` passes; returns what happened.
+pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError> {
+    let node_id = NodeId::new(args.node).ok_or(RunError::NodeId(args.node))?;
+    let mut sock =
+        CanSocket::open(&args.iface).map_err(|source| RunError::Socket { iface: args.iface.clone(), source })?;
+    sock.set_nonblocking(true).map_err(|source| RunError::Socket { iface: args.iface.clone(), source })?;
+    let mut sim = build_simulation(args)?;
+    let mut node = Node::new(node_id, FileStorage::new(&args.store));
+
+    let slack = Duration::from_secs_f64(args.slack_ms.max(0.0) / 1000.0);
+    let mut pacer = Pacer::new(Duration::from_secs_f64(CONTROL_PERIOD_S), slack, !args.fast);
+    let start = Instant::now();
+    let status_every = (args.status_every > 0.0).then(|| Duration::from_secs_f64(args.status_every));
+    let mut next_status = start + status_every.unwrap_or(Duration::MAX / 4);
+    let (mut max_abs_z, mut k) = (0.0f64, 0u64);
+    let end_steps = args.duration.map(|d| (d / CONTROL_PERIOD_S).round() as u64);
+    eprintln!(
+        "vcan-sim run: node {} on {}, scenario {}, {}",
+        node_id,
+        args.iface,
+        args.scenario.0.name(),
+        if args.fast { "unpaced (--fast)" } else { "paced at 10 kHz" }
+    );
+    while !stop.load(Ordering::Relaxed) && end_steps.is_none_or(|n| k < n) {
+        for _ in 0..args.batch {
+            let r = sim.step();
+            max_abs_z = max_abs_z.max(r.state.z.abs());
+            node.after_step(sim.law());
+            k += 1;
+            if k.is_multiple_of(u64::from(args.poll_every)) {
+                let now_us = u64::try_from(start.elapsed().as_micros()).unwrap_or(u64::MAX);
+                node.poll(&mut sock, sim.law_mut(), now_us);
+            }
+        }
+        pacer.after_batch(args.batch);
+        if Instant::now() >= next_status {
+            next_status += status_every.unwrap_or_default();
+            let s = sim.law().sample();
+            eprintln!(
+                "t={:.1} s  z={:+.2} um  i={:+.3} A  mode={}  overruns={}  flags=0x{:02X}",
+                sim.time(),
+                f64::from(s.z) * 1e6,
+                s.i,
+                mode_name(s.mode),
+                pacer.stats().overruns,
+                node.flags()
+            );
+        }
+    }
+    let s = sim.law().sample();
+    let counters: Counters = node.counters();
+    Ok(RunSummary {
+        steps: sim.steps(),
+        sim_s: sim.time(),
+        wall_s: start.elapsed().as_secs_f64(),
+        pace: pacer.stats(),
+        max_abs_z_m: max_abs_z,
+        final_z_m: sim.plant().state().z,
+        touchdowns: sim.contact().touchdowns,
+        node: NodeCounters { counters: format!("{counters:?}") },
+        mode: mode_name(s.mode).to_owned(),
+        flags: node.state(sim.law()).0,
+    })
+}
+
+/// `vcan-sim run` as a command: installs Ctrl-C/SIGTERM handling, runs, prints the summary.
+pub fn main(args: &RunArgs) -> Result<RunSummary, RunError> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    // Without a handler Ctrl-C still ends the process, only without the summary.
+    let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
+    let summary = run(args, stop)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&summary).unwrap_or_default());
+    } else {
+        println!(
+            "vcan-sim run: {} steps ({:.2} s simulated in {:.2} s), overruns {} (max lag {} us), max |z| {:.2} um, touchdowns {}, mode {}, flags 0x{:02X}",
+            summary.steps,
+            summary.sim_s,
+            summary.wall_s,
+            summary.pace.overruns,
+            summary.pace.max_lag_us,
+            summary.max_abs_z_m * 1e6,
+            summary.touchdowns,
+            summary.mode,
+            summary.flags
+        );
+    }
+    Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn disturbance_arguments() {
+        let s: SineArg = "0.5,50".parse().unwrap();
+        assert_eq!(s, SineArg { amplitude: 0.5, freq_hz: 50.0, at: Injection::Amplifier });
+        let s: SineArg = "2,80,rotor_force".parse().unwrap();
+        assert_eq!(s.at, Injection::RotorForce);
+        assert!("1,nan".parse::<SineArg>().is_err());
+        assert!("1,6000".parse::<SineArg>().is_err());
+        assert!("1".parse::<SineArg>().is_err());
+        let i: ImpactArg = "40,1.0".parse().unwrap();
+        assert_eq!(i.at, Injection::RotorForce);
+        assert!("0,1".parse::<ImpactArg>().is_err());
+        assert!("centre".parse::<CaseArg>().is_ok());
+        assert!("nowhere".parse::<CaseArg>().is_err());
+    }
+}
