@@ -59,8 +59,10 @@ fn set_gob_reads_back_shows_in_telemetry_and_refuses_bad_values() {
     let iface = vcan("amb-ht-gob");
     let dir = scratch("gob");
     // A 50 Hz disturbance at the amplifier makes both observers' estimates move.
-    let sim = Sim::start(iface.name(), &dir, 60.0, &["--sine", "0.5,50"]);
+    let sim = Sim::start(iface.name(), &dir, 30.0, &["--sine", "0.5,50"]);
 
+    // Start from another gain than the factory 0.7, so the change to 0.7 is observable.
+    host_tool_ok(iface.name(), &["set-gob", "0.2"]);
     let before = dir.join("before.csv");
     host_tool_ok(
         iface.name(),
@@ -93,9 +95,9 @@ fn set_gob_reads_back_shows_in_telemetry_and_refuses_bad_values() {
         ],
     );
 
-    // The telemetry shows the new gain: d_hat is the 0.7/0.3 blend after, the 0.5/0.5 before.
+    // The telemetry shows the new gain: d_hat is the 0.7/0.3 blend after, the 0.2/0.8 before.
     let tol = 1e-4;
-    let (err_before, spread, n) = fusion_error(&before, 0.5);
+    let (err_before, spread, n) = fusion_error(&before, 0.2);
     assert!(n > 20, "only {n} samples logged before");
     assert!(
         spread > 100.0 * tol,
@@ -103,7 +105,7 @@ fn set_gob_reads_back_shows_in_telemetry_and_refuses_bad_values() {
     );
     assert!(
         err_before < tol,
-        "before: d_hat is not 0.5 d1 + 0.5 d2 (error {err_before})"
+        "before: d_hat is not 0.2 d1 + 0.8 d2 (error {err_before})"
     );
     let (err_after, _, n) = fusion_error(&after, 0.7);
     assert!(n > 20, "only {n} samples logged after");
@@ -111,10 +113,10 @@ fn set_gob_reads_back_shows_in_telemetry_and_refuses_bad_values() {
         err_after < tol,
         "after: d_hat is not 0.7 d1 + 0.3 d2 (error {err_after})"
     );
-    let (err_old_gain, _, _) = fusion_error(&after, 0.5);
+    let (err_old_gain, _, _) = fusion_error(&after, 0.2);
     assert!(
         err_old_gain > 10.0 * tol,
-        "after the write d_hat still fits g_ob = 0.5"
+        "after the write d_hat still fits g_ob = 0.2"
     );
 
     for bad in ["1.5", "nan", "-0.1", "inf"] {

@@ -1,10 +1,10 @@
 //! The protocol spec's exact-byte example, sent with can-utils' `cansend` to a running
 //! `vcan-sim run` node, gets the documented response, read back by `candump`.
 //!
-//! Example (docs/protocol.md, "Read g_ob"): the host (source address 0xF9) asks node 0x80 for
-//! parameter 0x02 (`g_ob`) with sequence number 1. Request: ISO-TP single frame of 3 bytes
-//! `01 01 02` (seq 1, op Get, key 0x02) on `18EF80F9`. Response: single frame of 7 bytes
-//! `01 02 02 00 00 00 3F` (seq 1, reply Value, key 0x02, f32 0.5 little-endian) on `18EFF980`.
+//! The example is read from `docs/protocol.md` itself (its first `cansend` line and the
+//! response line under it), so the test follows the spec as written: "Get `g_ob` (seq 1)" —
+//! an ISO-TP single frame `03 01 01 02` (seq 1, op Get, key 0x02) on `18EF80F9`, answered on
+//! `18EFF980` with seq 1, reply Value, key 0x02 and the f32 value.
 
 #[path = "host_tool_common/mod.rs"]
 mod common;
@@ -17,8 +17,39 @@ use vcan_tests::{
     Background, DEFAULT_TIMEOUT, LogLine, PlainFrame, can_util, run_ok, vcan, wait_for_receivers,
 };
 
+const SPEC: &str = include_str!("../../docs/protocol.md");
+
+/// The first example of the spec: the `cansend` frame text and the response frame.
+fn spec_example() -> (String, PlainFrame) {
+    let mut lines = SPEC
+        .lines()
+        .skip_while(|l| !l.starts_with("cansend vcan0 "));
+    let send = lines.next().expect("a cansend example in docs/protocol.md");
+    let frame = send
+        .split_whitespace()
+        .nth(2)
+        .expect("cansend IFACE FRAME")
+        .to_owned();
+    let answer = lines
+        .find(|l| l.contains("[") && l.contains("]"))
+        .expect("the candump line of the response");
+    // `  vcan0  18EFF980   [8]  07 01 02 ...`
+    let mut words = answer.split_whitespace().skip(1);
+    let id = u32::from_str_radix(words.next().unwrap(), 16).expect("hex id");
+    let data: Vec<u8> = words
+        .skip(1)
+        .map(|b| u8::from_str_radix(b, 16).expect("hex byte"))
+        .collect();
+    (frame, PlainFrame::extended(id, &data))
+}
+
 #[test]
 fn cansend_example_gets_the_documented_response_in_candump() {
+    let (request, response) = spec_example();
+    assert_eq!(
+        request, "18EF80F9#03010102",
+        "the spec's first example is Get g_ob"
+    );
     let iface = vcan("amb-p-cansend");
     let dir = scratch("cansend");
     let sim = Sim::start(iface.name(), &dir, 20.0, &[]);
@@ -33,7 +64,7 @@ fn cansend_example_gets_the_documented_response_in_candump() {
     // The node's socket plus candump's.
     wait_for_receivers(iface.name(), 2, DEFAULT_TIMEOUT);
     run_ok(
-        Command::new(can_util("cansend")).args([iface.name(), "18EF80F9#03010102"]),
+        Command::new(can_util("cansend")).args([iface.name(), request.as_str()]),
         DEFAULT_TIMEOUT,
     );
     dump.wait_for_stdout("18EFF980", Duration::from_secs(30));
@@ -42,11 +73,8 @@ fn cansend_example_gets_the_documented_response_in_candump() {
     let lines = LogLine::parse_all(&text).expect("candump -L output");
     assert_eq!(lines.len(), 1, "{text}");
     assert_eq!(
-        lines[0].frame,
-        PlainFrame::extended(
-            0x18EF_F980,
-            &[0x07, 0x01, 0x02, 0x02, 0x00, 0x00, 0x00, 0x3F]
-        )
+        lines[0].frame, response,
+        "the node's answer differs from the spec's"
     );
 
     let summary = sim.finish(Duration::from_secs(300));
