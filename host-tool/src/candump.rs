@@ -1,7 +1,6 @@
 //! The can-utils log format (`candump -L`), as read by `canplayer` and `log2asc`:
 //! `(1700000000.123456) vcan0 123#DEADBEEF`, one frame a line.
 
-use std::fmt::Write as _;
 use std::io::{self, Write};
 use std::time::{Duration, SystemTime};
 
@@ -27,39 +26,60 @@ pub struct LogLine {
 
 /// Formats a frame as a candump `-L` line (without the newline).
 pub fn format_line(time: SystemTime, iface: &str, frame: &CanFrame) -> String {
+    let mut out = Vec::with_capacity(64);
+    write_line(&mut out, time, iface, frame);
+    String::from_utf8(out).expect("ASCII")
+}
+
+const HEX: &[u8; 16] = b"0123456789ABCDEF";
+
+fn push_hex(out: &mut Vec<u8>, value: u32, digits: u32) {
+    for i in (0..digits).rev() {
+        out.push(HEX[((value >> (4 * i)) & 0xF) as usize]);
+    }
+}
+
+fn push_decimal(out: &mut Vec<u8>, mut value: u64, min_digits: usize) {
+    let mut buf = [0u8; 20];
+    let mut n = 0;
+    while value > 0 || n < min_digits {
+        buf[n] = b'0' + (value % 10) as u8;
+        value /= 10;
+        n += 1;
+    }
+    out.extend(buf[..n].iter().rev());
+}
+
+/// Appends a candump `-L` line (without the newline) to `out`. Hand-formatted: the logger
+/// writes one per received frame, thousands a second.
+pub fn write_line(out: &mut Vec<u8>, time: SystemTime, iface: &str, frame: &CanFrame) {
     let since = time
         .duration_since(SystemTime::UNIX_EPOCH)
         .unwrap_or_default();
-    let mut s = String::with_capacity(48);
-    let _ = write!(
-        s,
-        "({}.{:06}) {} ",
-        since.as_secs(),
-        since.subsec_micros(),
-        iface
-    );
+    out.push(b'(');
+    push_decimal(out, since.as_secs(), 1);
+    out.push(b'.');
+    push_decimal(out, u64::from(since.subsec_micros()), 6);
+    out.extend_from_slice(b") ");
+    out.extend_from_slice(iface.as_bytes());
+    out.push(b' ');
     match (frame, frame.id()) {
-        (CanFrame::Error(_), _) => {
-            let _ = write!(s, "{:08X}#", raw_id(frame.id()) | CAN_ERR_FLAG);
-        }
-        (_, Id::Standard(id)) => {
-            let _ = write!(s, "{:03X}#", id.as_raw());
-        }
-        (_, Id::Extended(id)) => {
-            let _ = write!(s, "{:08X}#", id.as_raw());
-        }
+        (CanFrame::Error(_), _) => push_hex(out, raw_id(frame.id()) | CAN_ERR_FLAG, 8),
+        (_, Id::Standard(id)) => push_hex(out, u32::from(id.as_raw()), 3),
+        (_, Id::Extended(id)) => push_hex(out, id.as_raw(), 8),
     }
+    out.push(b'#');
     if frame.is_remote_frame() {
-        s.push('R');
+        out.push(b'R');
         if frame.dlc() > 0 {
-            let _ = write!(s, "{}", frame.dlc());
+            push_decimal(out, frame.dlc() as u64, 1);
         }
     } else {
-        for b in frame.data() {
-            let _ = write!(s, "{b:02X}");
+        for &b in frame.data() {
+            out.push(HEX[usize::from(b >> 4)]);
+            out.push(HEX[usize::from(b & 0xF)]);
         }
     }
-    s
 }
 
 fn raw_id(id: Id) -> u32 {
@@ -113,6 +133,7 @@ pub struct CandumpWriter<W: Write> {
     out: W,
     iface: String,
     lines: u64,
+    line: Vec<u8>,
 }
 
 impl<W: Write> CandumpWriter<W> {
@@ -122,14 +143,16 @@ impl<W: Write> CandumpWriter<W> {
             out,
             iface: iface.to_owned(),
             lines: 0,
+            line: Vec::with_capacity(64),
         }
     }
 
     /// Appends one frame.
     pub fn write(&mut self, time: SystemTime, frame: &CanFrame) -> io::Result<()> {
-        let line = format_line(time, &self.iface, frame);
-        self.out.write_all(line.as_bytes())?;
-        self.out.write_all(b"\n")?;
+        self.line.clear();
+        write_line(&mut self.line, time, &self.iface, frame);
+        self.line.push(b'\n');
+        self.out.write_all(&self.line)?;
         self.lines += 1;
         Ok(())
     }

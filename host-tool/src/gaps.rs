@@ -88,6 +88,64 @@ impl CounterTracker {
     }
 }
 
+/// Loss accounting when the stride is not known (listen-only logging): the stride is the
+/// greatest common divisor of the counter distances seen, and the loss is what the span from
+/// first to last counter should have held minus what arrived. Exact once two frames in a row
+/// arrived somewhere in the stream; counters are unwrapped across the 32-bit wrap.
+#[derive(Debug, Clone, Default)]
+pub struct SpanTracker {
+    first: Option<u64>,
+    last: u64,
+    stride: u64,
+    received: u64,
+}
+
+fn gcd(mut a: u64, mut b: u64) -> u64 {
+    while b != 0 {
+        (a, b) = (b, a % b);
+    }
+    a
+}
+
+impl SpanTracker {
+    /// Records a 32-bit counter.
+    pub fn observe(&mut self, counter: u32) {
+        self.received += 1;
+        let Some(first) = self.first else {
+            self.first = Some(u64::from(counter));
+            self.last = u64::from(counter);
+            return;
+        };
+        // Unwrap: the counter moves forward by less than half its range between frames.
+        let step = counter.wrapping_sub(self.last as u32);
+        if step == 0 || step > u32::MAX / 2 {
+            return; // repeat or out of order: no span change
+        }
+        self.last += u64::from(step);
+        self.stride = gcd(self.stride, self.last - first);
+    }
+
+    /// The inferred stride (0 until two distinct counters arrived).
+    pub fn stride(&self) -> u64 {
+        self.stride
+    }
+
+    /// Frames seen.
+    pub fn received(&self) -> u64 {
+        self.received
+    }
+
+    /// Frames missing inside the span seen.
+    pub fn lost(&self) -> u64 {
+        match (self.first, self.stride) {
+            (Some(first), s) if s > 0 => {
+                ((self.last - first) / s + 1).saturating_sub(self.received)
+            }
+            _ => 0,
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -109,6 +167,18 @@ mod tests {
         assert_eq!(t.observe(14), 1); // 65_530 -> 4 would be next; 14 means one frame missing
         assert_eq!(t.lost(), 1);
         assert_eq!(t.gaps(), 1);
+    }
+
+    #[test]
+    fn span_tracker_infers_stride_despite_early_loss() {
+        let mut t = SpanTracker::default();
+        // Stride 12; the second and fifth frames are lost; the counter wraps.
+        let start = u32::MAX - 30;
+        for k in [0u32, 2, 3, 5, 6, 7] {
+            t.observe(start.wrapping_add(12 * k));
+        }
+        assert_eq!(t.stride(), 12);
+        assert_eq!((t.received(), t.lost()), (6, 2));
     }
 
     #[test]

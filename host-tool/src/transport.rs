@@ -11,6 +11,10 @@ use nix::sys::socket::{ControlMessageOwned, MsgFlags, recvmsg, setsockopt, socko
 use socketcan::frame::can_frame_default;
 use socketcan::{CanFilter, CanFrame, CanSocket, EmbeddedFrame, Socket, SocketOptions};
 
+/// Receive buffer asked for, bytes: about 8,000 queued frames (a CAN skb costs ~1 KiB of
+/// buffer), over a second of the fastest telemetry a 1 Mbit/s bus carries.
+const RECEIVE_BUFFER: usize = 8 << 20;
+
 /// Size of the kernel's `struct can_frame`, the unit a raw CAN socket reads.
 const CAN_FRAME_BYTES: usize = 16;
 
@@ -120,6 +124,12 @@ impl CanBus {
             .map_err(|e| io("enabling SO_RXQ_OVFL")(e.into()))?;
         sock.set_nonblocking(true)
             .map_err(io("setting non-blocking mode"))?;
+        // A deep receive queue rides out scheduling stalls at high frame rates: as root the
+        // limit `net.core.rmem_max` does not apply (SO_RCVBUFFORCE); otherwise the kernel
+        // caps SO_RCVBUF at it. Neither failing is fatal: the drop counter reports the result.
+        if setsockopt(&sock.as_fd(), sockopt::RcvBufForce, &RECEIVE_BUFFER).is_err() {
+            let _ = setsockopt(&sock.as_fd(), sockopt::RcvBuf, &RECEIVE_BUFFER);
+        }
         Ok(Self {
             sock,
             iface: iface.to_owned(),

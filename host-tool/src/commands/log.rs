@@ -1,7 +1,7 @@
 //! `log`: telemetry to a CSV file (SI units, one row per sample) and every frame of the node to
 //! a candump `-L` log, with lost-frame accounting from sample counters and the socket's drop
-//! counter. Both files are flushed at least every [`FLUSH_PERIOD`] and whenever the socket is
-//! drained, so a killed logger keeps what it wrote.
+//! counter. Both files are flushed at least every [`FLUSH_PERIOD`] and when the socket runs
+//! empty (at most every [`IDLE_FLUSH`]), so a killed logger keeps all but its last ~0.1 s.
 
 use std::fs::File;
 use std::io::{BufWriter, IsTerminal};
@@ -17,10 +17,13 @@ use super::info::get_raw;
 use crate::candump::CandumpWriter;
 use crate::client::Client;
 use crate::error::{Error, Result};
-use crate::gaps::CounterTracker;
+use crate::gaps::{CounterTracker, SpanTracker};
 use crate::output::Report;
 use crate::telemetry::{Assembler, Broadcast, Sample, csv_header, csv_record, decode};
 use crate::transport::Bus;
+
+/// Shortest interval between flushes when the socket runs empty.
+const IDLE_FLUSH: Duration = Duration::from_millis(20);
 
 /// What `log` does.
 #[derive(Debug, Clone)]
@@ -165,7 +168,7 @@ pub fn log_telemetry<B: Bus>(client: &mut Client<B>, opts: &LogOptions) -> Resul
 
     let stride = config.map(|(d, _)| d);
     let mut trackers: Vec<Option<CounterTracker>> = vec![None; Channel::ALL.len()];
-    let mut first_counter: Vec<Option<u32>> = vec![None; Channel::ALL.len()];
+    let mut spans: Vec<SpanTracker> = vec![SpanTracker::default(); Channel::ALL.len()];
     let mut assembler = Assembler::new(config.map(|(_, m)| m));
     let (mut frames, mut telemetry, mut samples, mut undecodable) = (0u64, 0u64, 0u64, 0u64);
     let drops_at_start = client.bus_mut().dropped();
@@ -201,8 +204,12 @@ pub fn log_telemetry<B: Bus>(client: &mut Client<B>, opts: &LogOptions) -> Resul
         let rx = match client.bus_mut().recv_until(now)? {
             Some(rx) => Some(rx),
             None => {
-                flush(&mut csv, &mut dump)?;
-                last_flush = Instant::now();
+                // Idle: push what was written to the files, at most every IDLE_FLUSH so a
+                // bursty stream does not cost two writes per burst.
+                if last_flush.elapsed() >= IDLE_FLUSH {
+                    flush(&mut csv, &mut dump)?;
+                    last_flush = Instant::now();
+                }
                 client.bus_mut().recv_until(wake)?
             }
         };
@@ -233,23 +240,17 @@ pub fn log_telemetry<B: Bus>(client: &mut Client<B>, opts: &LogOptions) -> Resul
                     Broadcast::Value(c, _) => c,
                     _ => Channel::Status,
                 } as usize;
-                match (&mut trackers[ch], stride, first_counter[ch]) {
-                    (Some(t), _, _) => {
+                match (&mut trackers[ch], stride) {
+                    (Some(t), _) => {
                         t.observe(counter);
                     }
-                    (slot @ None, Some(d), _) => {
+                    (slot @ None, Some(d)) => {
                         let mut t = CounterTracker::new(32, d.max(1));
                         t.observe(counter);
                         *slot = Some(t);
                     }
-                    // Listen-only: the first two counters of a channel give its stride.
-                    (slot @ None, None, Some(first)) if counter > first => {
-                        let mut t = CounterTracker::new(32, counter - first);
-                        t.observe(first);
-                        t.observe(counter);
-                        *slot = Some(t);
-                    }
-                    (None, None, _) => first_counter[ch] = Some(counter),
+                    // Listen-only: the stride comes from the counters themselves.
+                    (None, None) => spans[ch].observe(counter),
                 }
                 for s in assembler.push(&b, rx.time) {
                     write_sample(&mut csv, &s, &mut samples)?;
@@ -275,13 +276,19 @@ pub fn log_telemetry<B: Bus>(client: &mut Client<B>, opts: &LogOptions) -> Resul
     let seconds = start.elapsed().as_secs_f64();
     let channels: Vec<ChannelCount> = Channel::ALL
         .iter()
-        .zip(&trackers)
-        .filter_map(|(c, t)| {
-            t.as_ref().map(|t| ChannelCount {
+        .enumerate()
+        .filter_map(|(i, c)| match (&trackers[i], &spans[i]) {
+            (Some(t), _) => Some(ChannelCount {
                 channel: c.name(),
                 frames: t.received(),
                 lost: t.lost(),
-            })
+            }),
+            (None, s) if s.received() > 0 => Some(ChannelCount {
+                channel: c.name(),
+                frames: s.received(),
+                lost: s.lost(),
+            }),
+            _ => None,
         })
         .collect();
     Ok(LogSummary {
