@@ -25,6 +25,7 @@ mod controller;
 pub mod dob;
 pub mod faults;
 pub mod filter;
+pub mod node;
 pub mod nominal;
 pub mod params;
 pub mod pid;

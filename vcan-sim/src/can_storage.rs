@@ -18,7 +18,10 @@ pub struct FileStorage {
 impl FileStorage {
     /// Storage in `path` (created by the first `save`; a missing file reads as empty).
     pub fn new(path: impl Into<PathBuf>) -> Self {
-        Self { path: path.into(), writes: 0 }
+        Self {
+            path: path.into(),
+            writes: 0,
+        }
     }
 
     /// The file.

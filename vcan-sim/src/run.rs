@@ -79,9 +79,16 @@ pub struct CaseArg(pub PlantCase);
 impl FromStr for CaseArg {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
-        PlantCase::ALL.iter().find(|c| c.name().eq_ignore_ascii_case(s)).map(|&c| CaseArg(c)).ok_or_else(|| {
-            format!("unknown scenario `{s}`; one of: {}", PlantCase::ALL.map(|c| c.name()).join(", "))
-        })
+        PlantCase::ALL
+            .iter()
+            .find(|c| c.name().eq_ignore_ascii_case(s))
+            .map(|&c| CaseArg(c))
+            .ok_or_else(|| {
+                format!(
+                    "unknown scenario `{s}`; one of: {}",
+                    PlantCase::ALL.map(|c| c.name()).join(", ")
+                )
+            })
     }
 }
 
@@ -90,13 +97,22 @@ fn parse_injection(s: Option<&str>, default: Injection) -> Result<Injection, Str
         None => Ok(default),
         Some("amplifier") => Ok(Injection::Amplifier),
         Some("rotor_force") => Ok(Injection::RotorForce),
-        Some(other) => Err(format!("`{other}`: injection point is amplifier or rotor_force")),
+        Some(other) => Err(format!(
+            "`{other}`: injection point is amplifier or rotor_force"
+        )),
     }
 }
 
 fn finite(s: &str, what: &str) -> Result<f64, String> {
-    let v: f64 = s.trim().parse().map_err(|_| format!("`{s}`: {what} must be a number"))?;
-    if v.is_finite() { Ok(v) } else { Err(format!("`{s}`: {what} must be finite")) }
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: {what} must be a number"))?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(format!("`{s}`: {what} must be finite"))
+    }
 }
 
 /// A sinusoidal disturbance from the command line.
@@ -117,10 +133,16 @@ impl FromStr for SineArg {
         let amplitude = finite(it.next().unwrap_or(""), "amplitude")?;
         let freq_hz = finite(it.next().ok_or("expected AMPLITUDE,FREQ_HZ")?, "frequency")?;
         if freq_hz <= 0.0 || freq_hz > 5_000.0 {
-            return Err(format!("frequency {freq_hz} Hz: must be in (0, 5000] (Nyquist of 10 kHz)"));
+            return Err(format!(
+                "frequency {freq_hz} Hz: must be in (0, 5000] (Nyquist of 10 kHz)"
+            ));
         }
         let at = parse_injection(it.next(), Injection::Amplifier)?;
-        Ok(SineArg { amplitude, freq_hz, at })
+        Ok(SineArg {
+            amplitude,
+            freq_hz,
+            at,
+        })
     }
 }
 
@@ -145,7 +167,11 @@ impl FromStr for ImpactArg {
             return Err(format!("impact rate {rate_hz}/s: must be in (0, 1000]"));
         }
         let at = parse_injection(it.next(), Injection::RotorForce)?;
-        Ok(ImpactArg { rate_hz, median, at })
+        Ok(ImpactArg {
+            rate_hz,
+            median,
+            at,
+        })
     }
 }
 
@@ -218,13 +244,22 @@ pub fn build_simulation(args: &RunArgs) -> Result<Simulation<Controller>, RunErr
     let mut scenario = Scenario::new(args.scenario.0, Mode::Cdob, f64::INFINITY);
     scenario.record_every = 0; // a long run must not grow memory
     for s in &args.sines {
-        scenario.disturbances.push(s.at, Signal::sine(s.amplitude, s.freq_hz, 0.0));
+        scenario
+            .disturbances
+            .push(s.at, Signal::sine(s.amplitude, s.freq_hz, 0.0));
     }
     if let Some(imp) = args.impacts {
         // The train is drawn in advance; one hour covers any interactive session.
         let horizon = args.duration.unwrap_or(3600.0);
-        let spec = ImpactSpec { rate_hz: imp.rate_hz, median: imp.median, ..ImpactSpec::default() };
-        scenario.disturbances.push(imp.at, Signal::Impacts(ImpactTrain::generate(spec, 0.0, horizon, 1)));
+        let spec = ImpactSpec {
+            rate_hz: imp.rate_hz,
+            median: imp.median,
+            ..ImpactSpec::default()
+        };
+        scenario.disturbances.push(
+            imp.at,
+            Signal::Impacts(ImpactTrain::generate(spec, 0.0, horizon, 1)),
+        );
     }
     scenario.build().map_err(RunError::Params)
 }
@@ -232,16 +267,23 @@ pub fn build_simulation(args: &RunArgs) -> Result<Simulation<Controller>, RunErr
 /// Runs until `stop` is set or `--duration` passes; returns what happened.
 pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError> {
     let node_id = NodeId::new(args.node).ok_or(RunError::NodeId(args.node))?;
-    let mut sock =
-        CanSocket::open(&args.iface).map_err(|source| RunError::Socket { iface: args.iface.clone(), source })?;
-    sock.set_nonblocking(true).map_err(|source| RunError::Socket { iface: args.iface.clone(), source })?;
+    let mut sock = CanSocket::open(&args.iface).map_err(|source| RunError::Socket {
+        iface: args.iface.clone(),
+        source,
+    })?;
+    sock.set_nonblocking(true)
+        .map_err(|source| RunError::Socket {
+            iface: args.iface.clone(),
+            source,
+        })?;
     let mut sim = build_simulation(args)?;
     let mut node = Node::new(node_id, FileStorage::new(&args.store));
 
     let slack = Duration::from_secs_f64(args.slack_ms.max(0.0) / 1000.0);
     let mut pacer = Pacer::new(Duration::from_secs_f64(CONTROL_PERIOD_S), slack, !args.fast);
     let start = Instant::now();
-    let status_every = (args.status_every > 0.0).then(|| Duration::from_secs_f64(args.status_every));
+    let status_every =
+        (args.status_every > 0.0).then(|| Duration::from_secs_f64(args.status_every));
     let mut next_status = start + status_every.unwrap_or(Duration::MAX / 4);
     let (mut max_abs_z, mut k) = (0.0f64, 0u64);
     let end_steps = args.duration.map(|d| (d / CONTROL_PERIOD_S).round() as u64);
@@ -250,7 +292,11 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
         node_id,
         args.iface,
         args.scenario.0.name(),
-        if args.fast { "unpaced (--fast)" } else { "paced at 10 kHz" }
+        if args.fast {
+            "unpaced (--fast)"
+        } else {
+            "paced at 10 kHz"
+        }
     );
     while !stop.load(Ordering::Relaxed) && end_steps.is_none_or(|n| k < n) {
         for _ in 0..args.batch {
@@ -287,8 +333,10 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
         pace: pacer.stats(),
         max_abs_z_m: max_abs_z,
         final_z_m: sim.plant().state().z,
-        touchdowns: sim.contact().touchdowns,
-        node: NodeCounters { counters: format!("{counters:?}") },
+        touchdowns: u64::from(sim.contact().touchdowns),
+        node: NodeCounters {
+            counters: format!("{counters:?}"),
+        },
         mode: mode_name(s.mode).to_owned(),
         flags: node.state(sim.law()).0,
     })
@@ -320,6 +368,31 @@ pub fn main(args: &RunArgs) -> Result<RunSummary, RunError> {
     Ok(summary)
 }
 
+/// The `run` subcommand's own parser (until `vcan-sim` has a subcommand enum to hold it).
+#[derive(Debug, clap::Parser)]
+#[command(
+    name = "vcan-sim run",
+    about = "Run the plant and the real controller at 10 kHz with its CAN node on SocketCAN"
+)]
+struct RunCli {
+    #[command(flatten)]
+    args: RunArgs,
+}
+
+/// Parses `run ARGS...` (the first item is the subcommand name) and runs; the exit status is
+/// 0 on a clean stop, 2 for bad arguments (clap), 1 when the run cannot start.
+pub fn cli_main(args: impl IntoIterator<Item = std::ffi::OsString>) -> std::process::ExitCode {
+    use clap::Parser;
+    let cli = RunCli::parse_from(args);
+    match main(&cli.args) {
+        Ok(_) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("vcan-sim run: error: {e}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -327,7 +400,14 @@ mod tests {
     #[test]
     fn disturbance_arguments() {
         let s: SineArg = "0.5,50".parse().unwrap();
-        assert_eq!(s, SineArg { amplitude: 0.5, freq_hz: 50.0, at: Injection::Amplifier });
+        assert_eq!(
+            s,
+            SineArg {
+                amplitude: 0.5,
+                freq_hz: 50.0,
+                at: Injection::Amplifier
+            }
+        );
         let s: SineArg = "2,80,rotor_force".parse().unwrap();
         assert_eq!(s.at, Injection::RotorForce);
         assert!("1,nan".parse::<SineArg>().is_err());
