@@ -130,8 +130,12 @@ impl Param {
     /// The value as a JSON/TOML-friendly number, bool or string.
     pub fn json_value(&self, raw: u32) -> serde_json::Value {
         match Value::from_raw(self.kind, Raw::from_bits(raw)) {
-            Some(Value::F32(v)) => serde_json::Number::from_f64(f64::from(v))
-                .map_or(serde_json::Value::Null, serde_json::Value::Number),
+            // Via f32's shortest text, so 0.0003f32 is written 0.0003 (and reads back exactly),
+            // not 0.00030000001424923539.
+            Some(Value::F32(v)) => {
+                serde_json::Number::from_f64(v.to_string().parse().unwrap_or(f64::NAN))
+                    .map_or(serde_json::Value::Null, serde_json::Value::Number)
+            }
             Some(Value::U32(v)) => v.into(),
             Some(Value::Bool(v)) => v.into(),
             Some(Value::Enum(_)) => self.format_raw(raw).into(),

@@ -46,7 +46,8 @@ impl Report for FaultsReport {
     }
 }
 
-pub(super) fn faults<B: Bus>(client: &mut Client<B>, clear: bool) -> Result<FaultsReport> {
+/// `faults [--clear]`.
+pub fn faults<B: Bus>(client: &mut Client<B>, clear: bool) -> Result<FaultsReport> {
     client.info()?;
     let (op, what) = if clear {
         (Op::ClearFaults, "clear faults")

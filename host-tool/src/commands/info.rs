@@ -174,7 +174,8 @@ pub fn node_bus_load<B: Bus>(client: &mut Client<B>) -> Result<BusLoadReport> {
     Ok(bus_load_report(decimation, channels, heartbeat))
 }
 
-pub(super) fn info<B: Bus>(client: &mut Client<B>) -> Result<InfoReport> {
+/// `info`: identity, versions, state and bus load; refuses a node of another protocol.
+pub fn info<B: Bus>(client: &mut Client<B>) -> Result<InfoReport> {
     let info = client.info()?;
     let bus = node_bus_load(client)?;
     let [a, b, c] = info.firmware;

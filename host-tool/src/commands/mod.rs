@@ -1,10 +1,10 @@
 //! The commands: each turns the parsed command line into requests and a [`Report`].
 
-mod faults;
-mod info;
-mod log;
-mod monitor;
-mod params;
+pub mod faults;
+pub mod info;
+pub mod log;
+pub mod monitor;
+pub mod params;
 
 use std::time::Duration;
 

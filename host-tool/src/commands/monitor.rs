@@ -60,7 +60,8 @@ fn render(v: &View) -> Vec<String> {
     lines
 }
 
-pub(super) fn monitor<B: Bus>(
+/// `monitor`: redraws the view every 200 ms until `duration` or Ctrl-C.
+pub fn monitor<B: Bus>(
     client: &mut Client<B>,
     duration: Option<Duration>,
     json: bool,

@@ -82,7 +82,8 @@ impl Report for ParamsReport {
     }
 }
 
-pub(super) fn params<B: Bus>(client: &mut Client<B>) -> Result<ParamsReport> {
+/// `params`: the catalogue with current values and the bus load.
+pub fn params<B: Bus>(client: &mut Client<B>) -> Result<ParamsReport> {
     let cat = fetch_catalogue(client)?;
     let bus = node_bus_load(client)?;
     Ok(ParamsReport {
@@ -118,7 +119,8 @@ impl Report for ValueReport {
     }
 }
 
-pub(super) fn get<B: Bus>(client: &mut Client<B>, name: &str) -> Result<ValueReport> {
+/// `get NAME`.
+pub fn get<B: Bus>(client: &mut Client<B>, name: &str) -> Result<ValueReport> {
     let cat = fetch_catalogue(client)?;
     let p = cat.find(name)?;
     Ok(ValueReport {
@@ -162,7 +164,9 @@ fn write<B: Bus>(client: &mut Client<B>, p: &Param, raw: u32, text: &str) -> Res
     }
 }
 
-pub(super) fn set<B: Bus>(client: &mut Client<B>, name: &str, text: &str) -> Result<ValueReport> {
+/// `set NAME VALUE` (and `set-gob`): parsed and range-checked against the node's catalogue
+/// first; a refusal by the node names the range too.
+pub fn set<B: Bus>(client: &mut Client<B>, name: &str, text: &str) -> Result<ValueReport> {
     let cat = fetch_catalogue(client)?;
     let p = cat.find(name)?;
     let raw = p.parse(text)?;
@@ -175,7 +179,8 @@ pub(super) fn set<B: Bus>(client: &mut Client<B>, name: &str, text: &str) -> Res
     })
 }
 
-pub(super) fn mode<B: Bus>(client: &mut Client<B>, mode: ModeArg) -> Result<ValueReport> {
+/// `mode pid|dob|cdob`.
+pub fn mode<B: Bus>(client: &mut Client<B>, mode: ModeArg) -> Result<ValueReport> {
     client.info()?;
     let m = match mode {
         ModeArg::Pid => Mode::Pid,
@@ -256,7 +261,8 @@ fn is_json(path: &Path) -> bool {
         .is_some_and(|e| e.eq_ignore_ascii_case("json"))
 }
 
-pub(super) fn backup<B: Bus>(client: &mut Client<B>, file: &Path) -> Result<FileReport> {
+/// `backup FILE`: every writable parameter, TOML (or JSON for `.json`).
+pub fn backup<B: Bus>(client: &mut Client<B>, file: &Path) -> Result<FileReport> {
     let info = client.info()?;
     let cat = fetch_catalogue(client)?;
     let parameters: BTreeMap<String, serde_json::Value> = cat
@@ -353,7 +359,9 @@ pub fn validate_backup(
     Ok(writes)
 }
 
-pub(super) fn restore<B: Bus>(client: &mut Client<B>, file: &Path) -> Result<FileReport> {
+/// `restore FILE`: validated completely against the node's catalogue before the first write;
+/// values already in force are not rewritten.
+pub fn restore<B: Bus>(client: &mut Client<B>, file: &Path) -> Result<FileReport> {
     let doc = read_backup(file)?;
     let cat = fetch_catalogue(client)?;
     let writes = validate_backup(&cat, &doc, file)?;
