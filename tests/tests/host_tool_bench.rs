@@ -7,6 +7,7 @@
 #[path = "host_tool_common/mod.rs"]
 mod common;
 
+use std::io::Write;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -14,6 +15,13 @@ use common::{NODE, scratch};
 use proto::telemetry::{ChannelMask, LOOP_RATE_HZ, bus_load, min_decimation};
 use socketcan::{CanDataFrame, CanFrame, EmbeddedFrame, ExtendedId, Socket};
 use vcan_tests::{Background, bin_path, vcan, wait_for_receivers};
+
+/// Prints past libtest's output capture, so the figures show for a passing test too.
+fn report(line: String) {
+    let mut out = std::io::stdout().lock();
+    let _ = writeln!(out, "{line}");
+    let _ = out.flush();
+}
 
 struct Result {
     sent: u64,
@@ -112,16 +120,16 @@ fn log_keeps_up_with_the_fastest_telemetry_on_1_mbit() {
     let d = min_decimation(all, 100, 1_000_000, 1.0).expect("some decimation fits 1 Mbit/s");
     let load = bus_load(d, all, 100);
     let rate = f64::from(LOOP_RATE_HZ) / f64::from(d);
-    println!(
+    report(format!(
         "bench: fastest telemetry on 1 Mbit/s: decimation {d} -> {rate:.1} samples/s x 7 channels = {:.0} frames/s ({:.1} % worst-case load)",
         load.frames_per_s,
         100.0 * load.load(1_000_000).1
-    );
+    ));
     let r = run_at(iface.name(), &dir, d, rate, 3.0);
-    println!(
+    report(format!(
         "bench: 1x: sent {} frames at {:.0} frames/s; host-tool logged {}, lost {} by counter, {} dropped by the socket",
         r.sent, r.fps, r.logged, r.lost, r.dropped
-    );
+    ));
     assert_eq!(
         (r.logged, r.lost, r.dropped),
         (r.sent, 0, 0),
@@ -129,9 +137,9 @@ fn log_keeps_up_with_the_fastest_telemetry_on_1_mbit() {
     );
     for factor in [2.0, 4.0] {
         let r = run_at(iface.name(), &dir, d, rate * factor, 2.0);
-        println!(
+        report(format!(
             "bench: {factor}x: sent {} frames at {:.0} frames/s; logged {}, lost {}, dropped {}",
             r.sent, r.fps, r.logged, r.lost, r.dropped
-        );
+        ));
     }
 }

@@ -63,9 +63,17 @@ fn cansend_example_gets_the_documented_response_in_candump() {
     ]));
     // The node's socket plus candump's.
     wait_for_receivers(iface.name(), 2, DEFAULT_TIMEOUT);
+    // A plain socket watches too, to tell a silent node from a candump problem.
+    let watch = common::socket(iface.name());
     run_ok(
         Command::new(can_util("cansend")).args([iface.name(), request.as_str()]),
         DEFAULT_TIMEOUT,
+    );
+    let seen = common::next_frame(&watch, 0x18EF_F980, Duration::from_secs(20));
+    assert!(
+        seen.is_some(),
+        "the node did not answer the spec's example; vcan-sim: {}",
+        common::stderr_of(&sim)
     );
     dump.wait_for_stdout("18EFF980", Duration::from_secs(30));
     let out = dump.finish(DEFAULT_TIMEOUT);

@@ -104,7 +104,10 @@ fn foreign(rng: &mut Rng) -> CanFrame {
         1 => ext(rng.below(1 << 29) as u32, &data),
         2 => ext(0x18EF_00F9 | (rng.below(0x80) as u32) << 8, &data), // requests to nodes 0..=127
         3 => ext(0x18EF_F980, &data),                                 // a spoofed response from us
-        4 => ext(0x1CFF_B080 | (rng.below(7) as u32) << 8, &data),    // spoofed telemetry
+        4 => ext(
+            0x1CFF_B000 | (rng.below(7) as u32) << 8 | rng.below(0x80) as u32,
+            &data,
+        ), // other nodes' telemetry
         _ => CanFrame::Remote(
             CanRemoteFrame::new_remote(ExtendedId::new(REQUEST).unwrap(), rng.below(9) as usize)
                 .unwrap(),
@@ -129,7 +132,7 @@ fn writable_params(iface: &str) -> Vec<(String, serde_json::Value)> {
 fn ten_thousand_bad_frames_change_nothing_and_the_rotor_stays_up() {
     let iface = vcan("amb-p-flood");
     let dir = scratch("flood");
-    let sim = Sim::start(iface.name(), &dir, 25.0, &["--slack-ms", "20"]);
+    let sim = Sim::start(iface.name(), &dir, 25.0, &[]);
     let before = writable_params(iface.name());
     let ignored = |i: &str| {
         ["rx_malformed", "rx_unknown", "rx_foreign", "isotp_aborts"]

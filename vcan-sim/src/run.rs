@@ -14,7 +14,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use controller::node::{Counters, Node};
-use controller::{Controller, Mode, ParamError};
+use controller::{Controller, Mode, ParamError, Params};
 use proto::NodeId;
 use serde::Serialize;
 use socketcan::{CanSocket, Socket};
@@ -24,7 +24,7 @@ use crate::can_storage::FileStorage;
 use crate::cases::PlantCase;
 use crate::disturbance::{ImpactSpec, ImpactTrain, Injection, Signal};
 use crate::scenario::Scenario;
-use crate::sim::{CONTROL_PERIOD_S, Simulation};
+use crate::sim::{CONTROL_PERIOD_S, SimConfig, Simulation};
 
 /// Command-line arguments of `vcan-sim run`.
 #[derive(Debug, Clone, clap::Args)]
@@ -64,6 +64,10 @@ pub struct RunArgs {
     /// Poll the CAN node every N steps.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=100))]
     pub poll_every: u32,
+    /// RK4 substeps of the plant per 100 us control step (10 = 10 us; 2 is still accurate for
+    /// the ~5000 rad/s amplifier pole and lets an emulated or slow CPU keep real time).
+    #[arg(long, default_value_t = crate::sim::DEFAULT_SUBSTEPS, value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub substeps: u32,
     /// Seconds between status lines on stderr (0: none).
     #[arg(long, default_value_t = 1.0)]
     pub status_every: f64,
@@ -242,7 +246,6 @@ fn mode_name(m: Mode) -> &'static str {
 /// Builds the simulation of `args` (plant case, disturbances; nothing recorded).
 pub fn build_simulation(args: &RunArgs) -> Result<Simulation<Controller>, RunError> {
     let mut scenario = Scenario::new(args.scenario.0, Mode::Cdob, f64::INFINITY);
-    scenario.record_every = 0; // a long run must not grow memory
     for s in &args.sines {
         scenario
             .disturbances
@@ -261,7 +264,22 @@ pub fn build_simulation(args: &RunArgs) -> Result<Simulation<Controller>, RunErr
             Signal::Impacts(ImpactTrain::generate(spec, 0.0, horizon, 1)),
         );
     }
-    scenario.build().map_err(RunError::Params)
+    // Scenario::build with the chosen substeps.
+    let params = Params {
+        z_ref: scenario.case.offset_m() as f32,
+        ..scenario.params
+    };
+    let ctl = Controller::new(&params).map_err(RunError::Params)?;
+    let config = SimConfig {
+        plant: scenario.case.params(),
+        z0: scenario.case.offset_m(),
+        noise: scenario.noise,
+        noise_seed: scenario.seed,
+        substeps: args.substeps,
+        disturbances: scenario.disturbances,
+        record_every: 0, // a long run must not grow memory
+    };
+    Ok(Simulation::new(config, ctl))
 }
 
 /// Runs until `stop` is set or `--duration` passes; returns what happened.

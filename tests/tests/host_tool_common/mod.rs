@@ -53,7 +53,10 @@ impl Sim {
             &duration_s.to_string(),
             "--json",
         ])
-        .args(["--status-every", "0"])
+        // Under CPU emulation: 2 RK4 substeps (still accurate for the amplifier pole), the node
+        // polled every 0.5 ms, 2 ms batches, 20 ms of lag before an overrun counts.
+        .args(["--status-every", "0", "--substeps", "2", "--poll-every", "5"])
+        .args(["--batch", "20", "--slack-ms", "20"])
         .arg("--store")
         .arg(dir.join("params.bin"))
         .args(extra);
@@ -165,4 +168,9 @@ pub fn next_z(sock: &CanSocket) -> f32 {
         next_frame(sock, TELEMETRY_Z_ID, Duration::from_secs(10)).expect("displacement telemetry");
     assert_eq!(data.len(), 8, "displacement frame is 8 bytes");
     f32::from_le_bytes([data[4], data[5], data[6], data[7]])
+}
+
+/// Standard error of the simulator so far (for failure messages).
+pub fn stderr_of(sim: &Sim) -> String {
+    sim.proc.stderr_so_far()
 }
