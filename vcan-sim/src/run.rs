@@ -386,31 +386,6 @@ pub fn main(args: &RunArgs) -> Result<RunSummary, RunError> {
     Ok(summary)
 }
 
-/// The `run` subcommand's own parser (until `vcan-sim` has a subcommand enum to hold it).
-#[derive(Debug, clap::Parser)]
-#[command(
-    name = "vcan-sim run",
-    about = "Run the plant and the real controller at 10 kHz with its CAN node on SocketCAN"
-)]
-struct RunCli {
-    #[command(flatten)]
-    args: RunArgs,
-}
-
-/// Parses `run ARGS...` (the first item is the subcommand name) and runs; the exit status is
-/// 0 on a clean stop, 2 for bad arguments (clap), 1 when the run cannot start.
-pub fn cli_main(args: impl IntoIterator<Item = std::ffi::OsString>) -> std::process::ExitCode {
-    use clap::Parser;
-    let cli = RunCli::parse_from(args);
-    match main(&cli.args) {
-        Ok(_) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("vcan-sim run: error: {e}");
-            std::process::ExitCode::FAILURE
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
