@@ -58,8 +58,8 @@ fn fusion_error(path: &std::path::Path, g: f64) -> (f64, f64, usize) {
 fn set_gob_reads_back_shows_in_telemetry_and_refuses_bad_values() {
     let iface = vcan("amb-ht-gob");
     let dir = scratch("gob");
-    // A 50 Hz disturbance at the amplifier makes both observers' estimates move.
-    let sim = Sim::start(iface.name(), &dir, 30.0, &["--sine", "0.5,50"]);
+    // A 50 Hz disturbance at the amplifier (0.1 V) makes both observers' estimates move.
+    let sim = Sim::start(iface.name(), &dir, 30.0, &["--sine", "0.1,50"]);
 
     // Start from another gain than the factory 0.7, so the change to 0.7 is observable.
     host_tool_ok(iface.name(), &["set-gob", "0.2"]);
@@ -96,7 +96,7 @@ fn set_gob_reads_back_shows_in_telemetry_and_refuses_bad_values() {
     );
 
     // The telemetry shows the new gain: d_hat is the 0.7/0.3 blend after, the 0.2/0.8 before.
-    let tol = 1e-4;
+    let tol = 1e-5;
     let (err_before, spread, n) = fusion_error(&before, 0.2);
     assert!(n > 20, "only {n} samples logged before");
     assert!(

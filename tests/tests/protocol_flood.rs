@@ -5,6 +5,7 @@
 #[path = "host_tool_common/mod.rs"]
 mod common;
 
+use std::io::Write;
 use std::time::Duration;
 
 use common::{Sim, get_number, host_tool_ok, next_z, scratch, socket};
@@ -177,6 +178,18 @@ fn ten_thousand_bad_frames_change_nothing_and_the_rotor_stays_up() {
 
     let summary = sim.finish(Duration::from_secs(300));
     assert_eq!(summary["touchdowns"], 0, "{summary}");
+    // The loop's timing: no batch of steps (plant, controller, node) needed more CPU time than
+    // the wall time it stands for. Lateness from the emulated VM scheduling other processes
+    // (the flood sender, host-tool) is reported, not a loop fault.
+    let mut out = std::io::stdout().lock(); // past libtest's capture: the figures show on a pass
+    let _ = writeln!(
+        out,
+        "flood: {} late batches (max lag {} us), longest batch {} us CPU, longest node poll {} us CPU",
+        summary["pace"]["late"],
+        summary["pace"]["max_lag_us"],
+        summary["pace"]["max_batch_cpu_us"],
+        summary["max_poll_cpu_us"]
+    );
     assert_eq!(
         summary["pace"]["overruns"], 0,
         "the loop lost its timing: {summary}"

@@ -19,7 +19,7 @@ use proto::NodeId;
 use serde::Serialize;
 use socketcan::{CanSocket, Socket};
 
-use crate::can_pace::{PaceStats, Pacer};
+use crate::can_pace::{PaceStats, Pacer, thread_cpu_time};
 use crate::can_storage::FileStorage;
 use crate::cases::PlantCase;
 use crate::disturbance::{ImpactSpec, ImpactTrain, Injection, Signal};
@@ -58,7 +58,7 @@ pub struct RunArgs {
     /// Control steps per batch between sleeps (10 = 1 ms).
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub batch: u32,
-    /// Lag behind the wall clock that counts as an overrun, ms.
+    /// Lag behind the wall clock that counts a batch as late, ms.
     #[arg(long, default_value_t = 5.0)]
     pub slack_ms: f64,
     /// Poll the CAN node every N steps.
@@ -185,8 +185,8 @@ impl FromStr for ImpactArg {
 pub enum RunError {
     /// The interface could not be opened.
     #[error(
-        "cannot open CAN interface `{iface}`: {source}. For a virtual bus: \
-         sudo ip link add dev {iface} type vcan && sudo ip link set up {iface}"
+        "cannot open CAN interface `{iface}` (for a virtual bus: \
+         sudo ip link add dev {iface} type vcan && sudo ip link set up {iface})"
     )]
     Socket {
         /// Interface.
@@ -212,8 +212,11 @@ pub struct RunSummary {
     pub sim_s: f64,
     /// Wall-clock time, s.
     pub wall_s: f64,
-    /// Pacing counters (overruns are batches more than `--slack-ms` late).
+    /// Pacing counters: overruns (a batch's CPU time exceeded its period) and late batches
+    /// (more than `--slack-ms` behind the wall clock, any cause).
     pub pace: PaceStats,
+    /// CPU time of the longest `Node::poll`, µs.
+    pub max_poll_cpu_us: u64,
     /// Largest |z| over the run, m.
     pub max_abs_z_m: f64,
     /// |z| at the end, m.
@@ -316,7 +319,9 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
             "paced at 10 kHz"
         }
     );
+    let mut max_poll_cpu = Duration::ZERO;
     while !stop.load(Ordering::Relaxed) && end_steps.is_none_or(|n| k < n) {
+        let batch_cpu = thread_cpu_time();
         for _ in 0..args.batch {
             let r = sim.step();
             max_abs_z = max_abs_z.max(r.state.z.abs());
@@ -324,20 +329,23 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
             k += 1;
             if k.is_multiple_of(u64::from(args.poll_every)) {
                 let now_us = u64::try_from(start.elapsed().as_micros()).unwrap_or(u64::MAX);
+                let poll_cpu = thread_cpu_time();
                 node.poll(&mut sock, sim.law_mut(), now_us);
+                max_poll_cpu = max_poll_cpu.max(thread_cpu_time().saturating_sub(poll_cpu));
             }
         }
-        pacer.after_batch(args.batch);
+        pacer.after_batch(args.batch, thread_cpu_time().saturating_sub(batch_cpu));
         if Instant::now() >= next_status {
             next_status += status_every.unwrap_or_default();
             let s = sim.law().sample();
             eprintln!(
-                "t={:.1} s  z={:+.2} um  i={:+.3} A  mode={}  overruns={}  flags=0x{:02X}",
+                "t={:.1} s  z={:+.2} um  i={:+.3} A  mode={}  overruns={} late={}  flags=0x{:02X}",
                 sim.time(),
                 f64::from(s.z) * 1e6,
                 s.i,
                 mode_name(s.mode),
                 pacer.stats().overruns,
+                pacer.stats().late,
                 node.flags()
             );
         }
@@ -349,6 +357,7 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
         sim_s: sim.time(),
         wall_s: start.elapsed().as_secs_f64(),
         pace: pacer.stats(),
+        max_poll_cpu_us: u64::try_from(max_poll_cpu.as_micros()).unwrap_or(u64::MAX),
         max_abs_z_m: max_abs_z,
         final_z_m: sim.plant().state().z,
         touchdowns: u64::from(sim.contact().touchdowns),
@@ -371,11 +380,14 @@ pub fn main(args: &RunArgs) -> Result<RunSummary, RunError> {
         println!("{}", serde_json::to_string(&summary).unwrap_or_default());
     } else {
         println!(
-            "vcan-sim run: {} steps ({:.2} s simulated in {:.2} s), overruns {} (max lag {} us), max |z| {:.2} um, touchdowns {}, mode {}, flags 0x{:02X}",
+            "vcan-sim run: {} steps ({:.2} s simulated in {:.2} s), overruns {} (longest batch {} us CPU, longest poll {} us), late batches {} (max lag {} us), max |z| {:.2} um, touchdowns {}, mode {}, flags 0x{:02X}",
             summary.steps,
             summary.sim_s,
             summary.wall_s,
             summary.pace.overruns,
+            summary.pace.max_batch_cpu_us,
+            summary.max_poll_cpu_us,
+            summary.pace.late,
             summary.pace.max_lag_us,
             summary.max_abs_z_m * 1e6,
             summary.touchdowns,

@@ -55,7 +55,14 @@ impl Sim {
         ])
         // Under CPU emulation: 2 RK4 substeps (still accurate for the amplifier pole), the node
         // polled every 0.5 ms, 2 ms batches, 20 ms of lag before an overrun counts.
-        .args(["--status-every", "0", "--substeps", "2", "--poll-every", "5"])
+        .args([
+            "--status-every",
+            "0",
+            "--substeps",
+            "2",
+            "--poll-every",
+            "5",
+        ])
         .args(["--batch", "20", "--slack-ms", "20"])
         .arg("--store")
         .arg(dir.join("params.bin"))
