@@ -2,6 +2,8 @@
 //! controller in the loop.
 #![deny(missing_docs)]
 
+pub mod can_pace;
+pub mod can_storage;
 pub mod cases;
 pub mod demo;
 pub mod disturbance;
@@ -16,6 +18,7 @@ pub mod plant;
 pub mod plot;
 pub mod recorder;
 pub mod report;
+pub mod run;
 pub mod scenario;
 pub mod sensor;
 pub mod sim;

@@ -23,7 +23,8 @@ enum Command {
     Demo(DemoArgs),
     /// Every result of the paper, recomputed, beside the paper's figure.
     Paper(PaperArgs),
-    // `run` (the SocketCAN bridge) is added by `src/run*.rs`.
+    /// The plant and the real controller at 10 kHz with its CAN node on SocketCAN.
+    Run(vcan_sim::run::RunArgs),
 }
 
 #[derive(Args)]
@@ -57,6 +58,9 @@ struct PaperArgs {
 
 fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
+        Command::Run(a) => {
+            vcan_sim::run::main(&a)?;
+        }
         Command::Demo(a) => {
             vcan_sim::demo::run(a.injection, &a.out, &mut std::io::stdout().lock())?;
         }
