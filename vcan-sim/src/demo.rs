@@ -35,8 +35,11 @@ pub fn run(injection: Injection, dir: &Path, out: &mut impl Write) -> anyhow::Re
     let amplitude = rejection::calibrate(injection, true);
     writeln!(
         out,
-        "50 Hz disturbance at the {} ({:.4} {}, scaled so PID gives {} µm p-p); CDOB switched on at {} s\n",
-        injection.name(),
+        "50 Hz disturbance, {} ({:.4} {}, scaled so PID gives {} µm p-p); CDOB switched on at {} s\n",
+        match injection {
+            Injection::Amplifier => "a voltage at the amplifier input",
+            Injection::RotorForce => "a force on the rotor",
+        },
         amplitude,
         injection.unit(),
         rejection::PID_TARGET_PP_UM,
@@ -145,15 +148,7 @@ pub fn run(injection: Injection, dir: &Path, out: &mut impl Write) -> anyhow::Re
             Series::line(
                 "d",
                 est.iter()
-                    .map(|r| {
-                        (
-                            r.t,
-                            crate::experiments::volts_equivalent(
-                                injection,
-                                r.amplifier_v + r.rotor_force_n,
-                            ),
-                        )
-                    })
+                    .map(|r| (r.t, r.disturbance_volts(injection)))
                     .collect(),
             ),
             Series::line("d1 (DOB A)", d(|r| r.d1)),

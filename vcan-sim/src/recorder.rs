@@ -32,6 +32,19 @@ pub struct Record {
     pub faulted: bool,
 }
 
+impl Record {
+    /// The disturbance at `injection`, in volts at the amplifier input (a rotor force through
+    /// [`crate::experiments::volts_equivalent`]).
+    pub fn disturbance_volts(&self, injection: crate::disturbance::Injection) -> f64 {
+        match injection {
+            crate::disturbance::Injection::Amplifier => self.amplifier_v,
+            crate::disturbance::Injection::RotorForce => {
+                crate::experiments::volts_equivalent(injection, self.rotor_force_n)
+            }
+        }
+    }
+}
+
 /// A sequence of records.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct Recorder {

@@ -50,18 +50,21 @@ fn pp(o: &crate::scenario::Outcome) -> Option<f64> {
     o.pp_um(SETTLE_S + WINDOW_S.0, SETTLE_S + WINDOW_S.1)
 }
 
-/// Amplitude that makes PID give [`PID_TARGET_PP_UM`] at the centre (two secant iterations:
-/// the plant is mildly nonlinear).
+/// Amplitude that makes PID give [`PID_TARGET_PP_UM`] at the centre within 0.5 % (up to six
+/// secant iterations: the plant is mildly nonlinear).
 pub fn calibrate(injection: Injection, quiet: bool) -> f64 {
     let mut a = match injection {
         Injection::Amplifier => 0.05,
         Injection::RotorForce => 2.0,
     };
-    let pb = progress(2, "calibrate", quiet);
-    for _ in 0..2 {
+    let pb = progress(6, "calibrate", quiet);
+    for _ in 0..6 {
         let s = [scenario(PlantCase::Centre, Mode::Pid, injection, a)];
         let p = run_all(&s, &pb, |_, o| pp(&o))[0].unwrap_or(f64::NAN);
         if p.is_finite() && p > 0.0 {
+            if (p / PID_TARGET_PP_UM - 1.0).abs() < 0.005 {
+                break;
+            }
             a *= PID_TARGET_PP_UM / p;
         } else {
             a *= 0.5;

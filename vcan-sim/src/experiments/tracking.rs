@@ -96,10 +96,7 @@ fn measure(setting: &Setting, injection: Injection, f: f64, o: &Outcome) -> (Tra
         .recorder
         .window(SETTLE_S + FIT_WINDOW_S.0, SETTLE_S + FIT_WINDOW_S.1);
     let t: Vec<f64> = w.iter().map(|r| r.t).collect();
-    let d: Vec<f64> = w
-        .iter()
-        .map(|r| volts_equivalent(injection, r.amplifier_v + r.rotor_force_n))
-        .collect();
+    let d: Vec<f64> = w.iter().map(|r| r.disturbance_volts(injection)).collect();
     let pick = |g: fn(&crate::recorder::Record) -> f64| -> Vec<f64> { w.iter().map(g).collect() };
     let pd = fit_sine(&t, &d, f);
     let ph = fit_sine(&t, &pick(|r| r.d_hat), f);
@@ -127,13 +124,7 @@ fn measure(setting: &Setting, injection: Injection, f: f64, o: &Outcome) -> (Tra
         .recorder
         .window(end - span, end)
         .iter()
-        .map(|r| {
-            (
-                r.t,
-                volts_equivalent(injection, r.amplifier_v + r.rotor_force_n),
-                r.d_hat,
-            )
-        })
+        .map(|r| (r.t, r.disturbance_volts(injection), r.d_hat))
         .collect();
     (row, trace)
 }
