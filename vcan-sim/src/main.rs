@@ -44,6 +44,10 @@ struct PaperArgs {
     /// Print the Markdown tables of `docs/paper-results.md` instead of the table.
     #[arg(long)]
     markdown: bool,
+    /// Rewrite the generated block (between its markers) of this Markdown file, e.g.
+    /// `docs/paper-results.md`.
+    #[arg(long, value_name = "FILE")]
+    update_doc: Option<PathBuf>,
     /// Write SVG plots of Figs. 11, 12, 13, 15-20 into this folder.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -71,6 +75,22 @@ fn run() -> anyhow::Result<()> {
                 print!("{}", report.markdown());
             } else {
                 print!("{}", report.text());
+            }
+            if let Some(path) = a.update_doc {
+                let doc = std::fs::read_to_string(&path)
+                    .with_context(|| format!("reading {}", path.display()))?;
+                let new =
+                    vcan_sim::markdown::splice(&doc, &report.markdown()).with_context(|| {
+                        format!(
+                            "{} has no generated block: add the lines {} and {}",
+                            path.display(),
+                            vcan_sim::markdown::BEGIN_MARKER,
+                            vcan_sim::markdown::END_MARKER
+                        )
+                    })?;
+                std::fs::write(&path, new)
+                    .with_context(|| format!("writing {}", path.display()))?;
+                eprintln!("updated {}", path.display());
             }
             if let Some(dir) = a.out {
                 std::fs::create_dir_all(&dir)

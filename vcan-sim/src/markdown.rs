@@ -225,6 +225,60 @@ impl PaperReport {
                 pr
             );
         }
+        let _ = writeln!(
+            s,
+            "\n### Ablation: impact pulse duration (same impulse per impact), centre, mean p-p µm over 3 seeds\n"
+        );
+        let _ = writeln!(s, "| injection | pulse | median peak | PID | DOB | CDOB |");
+        let _ = writeln!(s, "| --- | --- | --- | --- | --- | --- |");
+        for r in &self.impacts_pulse_ablation {
+            let _ = writeln!(
+                s,
+                "| {} | {} ms | {:.3} {} | {} | {} | {} |",
+                r.injection.name(),
+                r.pulse_ms,
+                r.median_peak,
+                r.injection.unit(),
+                opt(r.pid_pp_um, 1),
+                opt(r.dob_pp_um, 1),
+                opt(r.cdob_pp_um, 1)
+            );
+        }
         s
+    }
+}
+
+/// Opening marker of the generated block in `docs/paper-results.md`.
+pub const BEGIN_MARKER: &str = "<!-- BEGIN GENERATED: vcan-sim paper --markdown -->";
+/// Closing marker of the generated block.
+pub const END_MARKER: &str = "<!-- END GENERATED -->";
+
+/// Replace the text between [`BEGIN_MARKER`] and [`END_MARKER`] in `doc` by `tables`; `None`
+/// if the markers are missing or out of order.
+pub fn splice(doc: &str, tables: &str) -> Option<String> {
+    let a = doc.find(BEGIN_MARKER)? + BEGIN_MARKER.len();
+    let b = doc[a..].find(END_MARKER)? + a;
+    Some(format!("{}\n{}{}", &doc[..a], tables, &doc[b..]))
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn splice_replaces_only_the_generated_block() {
+        let doc = format!(
+            "head\n{}\nold\n{}\ntail\n",
+            super::BEGIN_MARKER,
+            super::END_MARKER
+        );
+        let out = super::splice(&doc, "new\n").unwrap();
+        assert_eq!(
+            out,
+            format!(
+                "head\n{}\nnew\n{}\ntail\n",
+                super::BEGIN_MARKER,
+                super::END_MARKER
+            )
+        );
+        assert!(super::splice("no markers", "x").is_none());
     }
 }

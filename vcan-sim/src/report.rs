@@ -88,6 +88,8 @@ pub struct PaperReport {
     pub stability: Vec<StabilityRow>,
     /// Table 3 analogue.
     pub impacts: Vec<ImpactRow>,
+    /// Ablation: the impacts' pulse duration (same impulse) at the centre.
+    pub impacts_pulse_ablation: Vec<impacts::PulseRow>,
     /// Fig. 13 itself (PID, then CDOB at 1.5 s), per injection.
     pub fig13: Vec<Fig13>,
     /// The closest eq. 8/16 filter setting to the paper's 80 Hz untuned figure.
@@ -138,6 +140,7 @@ pub fn compute(opts: PaperOptions) -> PaperReport {
         rejection_50hz: rejection,
         stability,
         impacts: impact_rows,
+        impacts_pulse_ablation: impacts::pulse_ablation(opts.quiet),
         fig13,
         tracking_80hz_consistency: tracking::paper_80hz_consistency(),
         settings: Settings {
@@ -300,6 +303,19 @@ impl PaperReport {
                 ms(&r.dob_pp_um),
                 ms(&r.cdob_pp_um),
                 reduction(r.cdob_pp_um.map(|m| m.mean), r.dob_pp_um.map(|m| m.mean))
+            );
+        }
+        s += "\nAblation: same impulse per impact over 1.5 / 5 / 10 ms, centre, mean p-p over 3 seeds (the paper gives no pulse shape)\n";
+        for r in &self.impacts_pulse_ablation {
+            s += &format!(
+                "  {:<11} {:>4.1} ms (median peak {:.3} {}): PID {:>10}  DOB {:>10}  CDOB {:>10}\n",
+                r.injection.name(),
+                r.pulse_ms,
+                r.median_peak,
+                r.injection.unit(),
+                um(r.pid_pp_um),
+                um(r.dob_pp_um),
+                um(r.cdob_pp_um)
             );
         }
         s

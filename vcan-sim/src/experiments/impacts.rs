@@ -180,3 +180,78 @@ pub fn table(
     }
     (rows, traces)
 }
+
+/// Pulse durations of the ablation, s.
+pub const ABLATION_PULSES_S: [f64; 3] = [1.5e-3, 5e-3, 10e-3];
+/// Scale of the unit train in the ablation at 1.5 ms (longer pulses keep the same impulse).
+pub const ABLATION_SCALE: f64 = 4.0;
+/// Seeds of the ablation.
+pub const ABLATION_SEEDS: [u64; 3] = [1, 2, 3];
+
+/// One row of the pulse-duration ablation at the centre: mean p-p over [`ABLATION_SEEDS`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PulseRow {
+    /// Injection point.
+    pub injection: Injection,
+    /// Pulse duration, ms.
+    pub pulse_ms: f64,
+    /// Median peak (N or V); peak × duration is the same in every row.
+    pub median_peak: f64,
+    /// PID mean p-p, µm (null if a seed is unstable).
+    pub pid_pp_um: Option<f64>,
+    /// DOB mean p-p, µm.
+    pub dob_pp_um: Option<f64>,
+    /// CDOB mean p-p, µm.
+    pub cdob_pp_um: Option<f64>,
+}
+
+/// Does the ranking of the methods depend on the impacts' frequency content? The same impulse
+/// per impact delivered over 1.5, 5 and 10 ms, at the centre, both injections.
+pub fn pulse_ablation(quiet: bool) -> Vec<PulseRow> {
+    let mut jobs = Vec::new();
+    for injection in Injection::ALL {
+        for &pulse in &ABLATION_PULSES_S {
+            for mode in Mode::ALL {
+                for &seed in &ABLATION_SEEDS {
+                    jobs.push((injection, pulse, mode, seed));
+                }
+            }
+        }
+    }
+    let median =
+        |inj: Injection, pulse: f64| unit_spec(inj).median * ABLATION_SCALE * 1.5e-3 / pulse;
+    let scenarios: Vec<Scenario> = jobs
+        .iter()
+        .map(|&(inj, pulse, mode, seed)| {
+            let spec = ImpactSpec {
+                pulse_s: pulse,
+                median: median(inj, pulse),
+                ..ImpactSpec::default()
+            };
+            let train = ImpactTrain::generate(spec, SETTLE_S, SETTLE_S + IMPACT_S, seed);
+            Scenario {
+                disturbances: Disturbances::single(inj, Signal::Impacts(train)),
+                seed,
+                ..Scenario::new(PlantCase::Centre, mode, SETTLE_S + IMPACT_S)
+            }
+        })
+        .collect();
+    let pb = progress(scenarios.len(), "pulses", quiet);
+    let pps = run_all(&scenarios, &pb, |_, o| pp(&o));
+    pb.finish_and_clear();
+    let n = ABLATION_SEEDS.len();
+    let mut rows = Vec::new();
+    for (k, chunk) in pps.chunks(3 * n).enumerate() {
+        let (inj, pulse, _, _) = jobs[k * 3 * n];
+        let mean = |m: usize| stats(&chunk[m * n..(m + 1) * n]).map(|s| s.mean);
+        rows.push(PulseRow {
+            injection: inj,
+            pulse_ms: pulse * 1e3,
+            median_peak: median(inj, pulse),
+            pid_pp_um: mean(0),
+            dob_pp_um: mean(1),
+            cdob_pp_um: mean(2),
+        });
+    }
+    rows
+}
