@@ -1,11 +1,14 @@
-//! `vcan-sim paper --json` end to end: one JSON object with the agreed keys and shapes.
+//! `vcan-sim paper --json --out DIR` end to end: one JSON object with the agreed keys and
+//! shapes, and the SVG plots.
 
 use std::process::Command;
 
 #[test]
 fn paper_json_has_the_agreed_keys() {
+    let dir = std::env::temp_dir().join(format!("vcan-sim-paper-{}", std::process::id()));
     let out = Command::new(env!("CARGO_BIN_EXE_vcan-sim"))
-        .args(["paper", "--json", "--quiet"])
+        .args(["paper", "--json", "--quiet", "--out"])
+        .arg(&dir)
         .output()
         .expect("run vcan-sim");
     assert!(
@@ -14,6 +17,22 @@ fn paper_json_has_the_agreed_keys() {
         String::from_utf8_lossy(&out.stderr)
     );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    // the plots of Figs. 11, 12, 13, 15-17 and 18-20
+    let files: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    for fig in [
+        "fig11_", "fig12_", "fig13_", "fig15_", "fig16_", "fig17_", "fig18_", "fig19_", "fig20_",
+    ] {
+        assert!(
+            files
+                .iter()
+                .any(|f| f.starts_with(fig) && f.ends_with(".svg")),
+            "{fig}*.svg in {files:?}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
     let pid = &v["pid"];
     for k in ["kp", "ki", "kd", "kf", "phase_margin_deg", "crossover_hz"] {
         assert!(pid[k].is_number(), "pid.{k}");
