@@ -129,13 +129,24 @@ impl ObserverCoeffs {
         Ok(Self { a_i, a_u, b_z, b_u })
     }
 
-    /// One step of both observers: measured current `i` [A] and displacement `z` [m], and the
-    /// command the plant is applying now, `u_applied` [V]. Never fails.
+    /// One step of both observers: measured current `i` (A) and displacement `z` (m), and the
+    /// command the plant is applying now, `u_applied` (V). Never fails.
     #[inline]
     pub fn step(&self, s: &mut ObserverState, i: f32, z: f32, u_applied: f32) -> Estimates {
         let d1 = self.a_i.process(&mut s.a_i, i) - self.a_u.process(&mut s.a_u, u_applied);
         let d2 = self.b_z.process(&mut s.b_z, z) - self.b_u.process(&mut s.b_u, u_applied);
         Estimates { d1, d2 }
+    }
+
+    /// The state at rest for constant inputs: starts the observers without the filters' own
+    /// start-up transient (their output is then the steady-state estimate for these inputs).
+    pub fn steady_state(&self, i: f32, z: f32, u_applied: f32) -> ObserverState {
+        ObserverState {
+            a_i: self.a_i.steady_state(i),
+            a_u: self.a_u.steady_state(u_applied),
+            b_z: self.b_z.steady_state(z),
+            b_u: self.b_u.steady_state(u_applied),
+        }
     }
 
     /// The implemented filters as ratios of polynomials in `z`:

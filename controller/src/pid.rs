@@ -2,7 +2,7 @@
 //!
 //! `C(s) = kp (1 + 1/(ki s) + kd s / (kf s + 1))`: `ki` is the integral time, `kd` the derivative
 //! time, `kf` the derivative filter time constant (expanding this gives eq. 5's printed ratio).
-//! Error `e = z_ref - z` [m], output volts at the amplifier reference.
+//! Error `e = z_ref - z` (m), output volts at the amplifier reference.
 //!
 //! Discretisation (Tustin, not prewarped: the design in `analysis` is done on this discrete law,
 //! so the stated margins are the implemented ones):
@@ -62,6 +62,11 @@ impl PidState {
     /// The integrator, volts.
     pub fn integrator(&self) -> f32 {
         self.integ
+    }
+
+    /// Empties the integrator (keeps the derivative's history).
+    pub fn reset_integrator(&mut self) {
+        self.integ = 0.0;
     }
 
     /// Adds `delta` volts to the integrator (bumpless transfer between laws).
