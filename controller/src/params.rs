@@ -2,6 +2,7 @@
 
 use crate::filter::FilterError;
 use core::fmt;
+use proto::catalogue::defaults;
 
 /// The control law in force.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -221,17 +222,21 @@ impl Default for Params {
 impl Params {
     /// The shipped tuning (`Default`). PID gains from the design in `docs/control.md`,
     /// asserted by `analysis` tests.
+    ///
+    /// The numbers live once, in the protocol's catalogue (`proto::catalogue::defaults`), which
+    /// is what a host reads as each parameter's default; the mode is checked against
+    /// `defaults::MODE` by the node's tests.
     pub const SHIPPED: Self = Self {
         mode: Mode::Cdob,
-        g_ob: 0.7,
-        tau_a: 3e-4,
-        tau_b: 3e-4,
-        kp: 2050.0,
-        ki: 0.05,
-        kd: 1.3e-3,
-        kf: 5e-5,
-        z_ref: 0.0,
-        current_limit: 0.4,
+        g_ob: defaults::G_OB,
+        tau_a: defaults::TAU_A,
+        tau_b: defaults::TAU_B,
+        kp: defaults::KP,
+        ki: defaults::KI,
+        kd: defaults::KD,
+        kf: defaults::KF,
+        z_ref: defaults::Z_REF,
+        current_limit: defaults::CURRENT_LIMIT,
     };
 
     /// The value of a numeric field (`Mode`: its code).
