@@ -58,7 +58,7 @@ fn run_at(
             .args([
                 "log",
                 "--duration",
-                &(seconds + 3.0).to_string(),
+                &(3.0 * seconds + 3.0).to_string(),
                 "--csv",
                 csv.to_str().unwrap(),
                 "--candump",

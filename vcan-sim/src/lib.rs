@@ -2,6 +2,7 @@
 //! controller in the loop.
 #![deny(missing_docs)]
 
+pub mod can_count;
 pub mod can_pace;
 pub mod can_storage;
 pub mod cases;

@@ -19,6 +19,7 @@ use proto::NodeId;
 use serde::Serialize;
 use socketcan::{CanSocket, Socket};
 
+use crate::can_count::Counting;
 use crate::can_pace::{PaceStats, Pacer, thread_cpu_time};
 use crate::can_storage::FileStorage;
 use crate::cases::PlantCase;
@@ -217,6 +218,12 @@ pub struct RunSummary {
     pub pace: PaceStats,
     /// CPU time of the longest `Node::poll`, µs.
     pub max_poll_cpu_us: u64,
+    /// Most frames the node read in one poll (its bound is `controller::node::MAX_RX_PER_POLL`).
+    pub max_rx_per_poll: u32,
+    /// Most frames the node wrote in one poll.
+    pub max_tx_per_poll: u32,
+    /// Frames the node read from the bus in total.
+    pub rx_frames: u64,
     /// Largest |z| over the run, m.
     pub max_abs_z_m: f64,
     /// |z| at the end, m.
@@ -288,7 +295,7 @@ pub fn build_simulation(args: &RunArgs) -> Result<Simulation<Controller>, RunErr
 /// Runs until `stop` is set or `--duration` passes; returns what happened.
 pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError> {
     let node_id = NodeId::new(args.node).ok_or(RunError::NodeId(args.node))?;
-    let mut sock = CanSocket::open(&args.iface).map_err(|source| RunError::Socket {
+    let sock = CanSocket::open(&args.iface).map_err(|source| RunError::Socket {
         iface: args.iface.clone(),
         source,
     })?;
@@ -297,6 +304,7 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
             iface: args.iface.clone(),
             source,
         })?;
+    let mut sock = Counting::new(sock);
     let mut sim = build_simulation(args)?;
     let mut node = Node::new(node_id, FileStorage::new(&args.store));
 
@@ -331,6 +339,7 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
                 let now_us = u64::try_from(start.elapsed().as_micros()).unwrap_or(u64::MAX);
                 let poll_cpu = thread_cpu_time();
                 node.poll(&mut sock, sim.law_mut(), now_us);
+                sock.end_poll();
                 max_poll_cpu = max_poll_cpu.max(thread_cpu_time().saturating_sub(poll_cpu));
             }
         }
@@ -358,6 +367,9 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
         wall_s: start.elapsed().as_secs_f64(),
         pace: pacer.stats(),
         max_poll_cpu_us: u64::try_from(max_poll_cpu.as_micros()).unwrap_or(u64::MAX),
+        max_rx_per_poll: sock.max_rx_per_poll,
+        max_tx_per_poll: sock.max_tx_per_poll,
+        rx_frames: sock.rx_total,
         max_abs_z_m: max_abs_z,
         final_z_m: sim.plant().state().z,
         touchdowns: u64::from(sim.contact().touchdowns),
