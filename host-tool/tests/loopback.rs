@@ -285,3 +285,108 @@ fn dbc_decodes_the_nodes_telemetry() {
     }
     assert!(checked >= 7 * 4, "only {checked} telemetry frames in 50 ms");
 }
+
+/// A bus where a node of another protocol version answers every request with its `Info`.
+struct OtherProtocol {
+    pending: VecDeque<CanFrame>,
+}
+
+impl Bus for OtherProtocol {
+    fn iface(&self) -> &str {
+        "fake"
+    }
+    fn send(&mut self, frame: &CanFrame, _timeout: Duration) -> Result<(), TransportError> {
+        let req: proto::Request = postcard::from_bytes(&frame.data()[1..]).expect("a request");
+        let info = proto::InfoReply {
+            protocol_version: 9,
+            schema_hash: proto::U32Le(0xDEAD_BEEF),
+            firmware: [9, 9, 9],
+            node_id: NodeId::DEFAULT.get(),
+            param_count: 1,
+            uptime_s: proto::U32Le(1),
+            state: proto::NodeState(0),
+        };
+        let resp = proto::Response {
+            seq: req.seq,
+            reply: proto::Reply::Info(info),
+        };
+        let bytes = postcard::to_allocvec(&resp).unwrap();
+        // As ISO-TP: a first frame and consecutive frames (sent without waiting for flow
+        // control: the host's receiver does not require the node to wait).
+        let id = proto::ids::response_id(NodeId::DEFAULT);
+        let mut first = vec![0x10 | (bytes.len() >> 8) as u8, bytes.len() as u8];
+        first.extend(&bytes[..6]);
+        self.pending.push_back(CanFrame::new(id, &first).unwrap());
+        for (i, chunk) in bytes[6..].chunks(7).enumerate() {
+            let mut cf = vec![0x20 | ((i + 1) & 0xF) as u8];
+            cf.extend(chunk);
+            self.pending.push_back(CanFrame::new(id, &cf).unwrap());
+        }
+        Ok(())
+    }
+    fn recv_until(&mut self, _deadline: Instant) -> Result<Option<Received>, TransportError> {
+        Ok(self.pending.pop_front().map(|frame| Received {
+            frame,
+            time: SystemTime::now(),
+        }))
+    }
+}
+
+#[test]
+fn a_node_of_another_protocol_is_refused_naming_both_versions() {
+    let mut c = Client::new(
+        OtherProtocol {
+            pending: VecDeque::new(),
+        },
+        NodeId::DEFAULT,
+        Duration::from_millis(100),
+    );
+    let e = info::info(&mut c).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            Error::ProtocolMismatch {
+                node_version: 9,
+                ..
+            }
+        ),
+        "{e}"
+    );
+    let msg = e.to_string();
+    assert!(
+        msg.contains("version 9") && msg.contains(&format!("version {}", proto::PROTOCOL_VERSION)),
+        "{msg}"
+    );
+    assert_eq!(e.exit(), host_tool::Exit::Protocol);
+}
+
+/// A bus on which nobody answers.
+struct Silent;
+
+impl Bus for Silent {
+    fn iface(&self) -> &str {
+        "vcan9"
+    }
+    fn send(&mut self, _frame: &CanFrame, _timeout: Duration) -> Result<(), TransportError> {
+        Ok(())
+    }
+    fn recv_until(&mut self, deadline: Instant) -> Result<Option<Received>, TransportError> {
+        std::thread::sleep(deadline.saturating_duration_since(Instant::now()));
+        Ok(None)
+    }
+}
+
+#[test]
+fn a_silent_node_is_reported_after_the_timeout() {
+    let mut c = Client::new(Silent, NodeId::DEFAULT, Duration::from_millis(50));
+    let t0 = Instant::now();
+    let e = info::info(&mut c).unwrap_err();
+    assert!(t0.elapsed() >= Duration::from_millis(50));
+    assert!(matches!(e, Error::Silent { .. }), "{e}");
+    let msg = e.to_string();
+    assert!(
+        msg.contains("did not answer") && msg.contains("vcan9") && msg.contains("0.050 s"),
+        "{msg}"
+    );
+    assert_eq!(e.exit(), host_tool::Exit::Silent);
+}

@@ -1,7 +1,7 @@
 //! `log`: telemetry to a CSV file (SI units, one row per sample) and every frame of the node to
 //! a candump `-L` log, with lost-frame accounting from sample counters and the socket's drop
-//! counter. Both files are flushed at least every [`FLUSH_PERIOD`] and when the socket runs
-//! empty (at most every [`IDLE_FLUSH`]), so a killed logger keeps all but its last ~0.1 s.
+//! counter. Both files are flushed at least every 100 ms and when the socket runs
+//! empty (at most every 20 ms), so a killed logger keeps all but its last ~0.1 s.
 
 use std::fs::File;
 use std::io::{BufWriter, IsTerminal};
