@@ -267,13 +267,13 @@ pub mod defaults {
     /// Default DOB B time constant, s.
     pub const TAU_B: f32 = 0.0003;
     /// Default proportional gain, V/m.
-    pub const KP: f32 = 2200.0;
+    pub const KP: f32 = 2050.0;
     /// Default integral time, s.
-    pub const KI: f32 = 0.02;
+    pub const KI: f32 = 0.05;
     /// Default derivative time, s.
-    pub const KD: f32 = 2.0e-3;
+    pub const KD: f32 = 1.3e-3;
     /// Default derivative filter time constant, s.
-    pub const KF: f32 = 1.5e-4;
+    pub const KF: f32 = 5e-5;
     /// Default setpoint offset, m.
     pub const Z_REF: f32 = 0.0;
     /// Default current limit, A.
