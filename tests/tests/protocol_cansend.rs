@@ -10,7 +10,7 @@
 mod common;
 
 use std::process::Command;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use common::{Sim, scratch};
 use vcan_tests::{
@@ -55,7 +55,7 @@ fn cansend_example_gets_the_documented_response_in_candump() {
     let sim = Sim::start(iface.name(), &dir, 20.0, &[]);
 
     // candump -L of responses only (id/mask filter with the extended flag), stopped after one.
-    let mut dump = Background::spawn(Command::new(can_util("candump")).args([
+    let dump = Background::spawn(Command::new(can_util("candump")).args([
         "-L",
         "-n",
         "1",
@@ -65,17 +65,38 @@ fn cansend_example_gets_the_documented_response_in_candump() {
     wait_for_receivers(iface.name(), 2, DEFAULT_TIMEOUT);
     // A plain socket watches too, to tell a silent node from a candump problem.
     let watch = common::socket(iface.name());
-    run_ok(
-        Command::new(can_util("cansend")).args([iface.name(), request.as_str()]),
-        DEFAULT_TIMEOUT,
-    );
-    let seen = common::next_frame(&watch, 0x18EF_F980, Duration::from_secs(20));
-    assert!(
-        seen.is_some(),
-        "the node did not answer the spec's example; vcan-sim: {}",
-        common::stderr_of(&sim)
-    );
-    dump.wait_for_stdout("18EFF980", Duration::from_secs(30));
+    // The request is a read, so it may be repeated: candump occasionally misses the first
+    // answer under emulation although it listens (seen in 1 of 3 runs); the socket's copy shows
+    // the node answered every time.
+    let mut attempts = 0;
+    loop {
+        attempts += 1;
+        run_ok(
+            Command::new(can_util("cansend")).args([iface.name(), request.as_str()]),
+            DEFAULT_TIMEOUT,
+        );
+        let seen = common::next_frame(&watch, 0x18EF_F980, Duration::from_secs(20));
+        assert_eq!(
+            seen.as_deref(),
+            Some(&response.data[..]),
+            "the node did not answer the spec's example as documented; vcan-sim: {}",
+            common::stderr_of(&sim)
+        );
+        let t = Instant::now();
+        while t.elapsed() < Duration::from_secs(10) && !dump.stdout_so_far().contains("18EFF980") {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        if dump.stdout_so_far().contains("18EFF980") {
+            break;
+        }
+        assert!(
+            attempts < 3,
+            "candump printed no answer in {attempts} attempts"
+        );
+    }
+    if attempts > 1 {
+        println!("candump needed {attempts} attempts");
+    }
     let out = dump.finish(DEFAULT_TIMEOUT);
     let text = String::from_utf8_lossy(&out.stdout);
     let lines = LogLine::parse_all(&text).expect("candump -L output");
