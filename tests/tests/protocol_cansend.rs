@@ -65,22 +65,44 @@ fn cansend_example_gets_the_documented_response_in_candump() {
     wait_for_receivers(iface.name(), 2, DEFAULT_TIMEOUT);
     // A plain socket watches too, to tell a silent node from a candump problem.
     let watch = common::socket(iface.name());
-    // The request is a read, so it may be repeated: candump occasionally misses the first
-    // answer under emulation although it listens (seen in 1 of 3 runs); the socket's copy shows
-    // the node answered every time.
+    // Up to three attempts (the request is a read, repeating it changes nothing); every answer
+    // must be the documented bytes, and candump must print one. Retries are reported.
     let mut attempts = 0;
+    let mut notes = Vec::new();
     loop {
         attempts += 1;
+        assert!(
+            attempts <= 3,
+            "no documented answer in 3 attempts: {notes:?}; vcan-sim: {}",
+            common::stderr_of(&sim)
+        );
         run_ok(
             Command::new(can_util("cansend")).args([iface.name(), request.as_str()]),
             DEFAULT_TIMEOUT,
         );
-        let seen = common::next_frame(&watch, 0x18EF_F980, Duration::from_secs(20));
+        let Some(seen) = common::next_frame(&watch, 0x18EF_F980, Duration::from_secs(5)) else {
+            // Seen in 1 of 6 VM runs: the node did not answer a first raw request. Record its
+            // counters (did the request arrive? was the answer dropped?) and ask again: the
+            // request is a read, repeating it changes nothing.
+            let counters: Vec<String> = [
+                "rx_requests",
+                "rx_malformed",
+                "rx_foreign",
+                "tx_overflow",
+                "isotp_aborts",
+            ]
+            .iter()
+            .map(|n| format!("{n}={}", common::get_number(iface.name(), n)))
+            .collect();
+            notes.push(format!(
+                "attempt {attempts}: no answer within 5 s; node counters {}",
+                counters.join(" ")
+            ));
+            continue;
+        };
         assert_eq!(
-            seen.as_deref(),
-            Some(&response.data[..]),
-            "the node did not answer the spec's example as documented; vcan-sim: {}",
-            common::stderr_of(&sim)
+            seen, response.data,
+            "the node's answer differs from the spec's"
         );
         let t = Instant::now();
         while t.elapsed() < Duration::from_secs(10) && !dump.stdout_so_far().contains("18EFF980") {
@@ -89,13 +111,14 @@ fn cansend_example_gets_the_documented_response_in_candump() {
         if dump.stdout_so_far().contains("18EFF980") {
             break;
         }
-        assert!(
-            attempts < 3,
-            "candump printed no answer in {attempts} attempts"
-        );
+        notes.push(format!(
+            "attempt {attempts}: the socket saw the answer, candump did not"
+        ));
     }
-    if attempts > 1 {
-        println!("candump needed {attempts} attempts");
+    if !notes.is_empty() {
+        // Past libtest's capture, so a pass that needed a retry still says so.
+        use std::io::Write;
+        let _ = writeln!(std::io::stdout().lock(), "cansend example: {notes:?}");
     }
     let out = dump.finish(DEFAULT_TIMEOUT);
     let text = String::from_utf8_lossy(&out.stdout);
