@@ -3,6 +3,7 @@
 #![deny(missing_docs)]
 
 pub mod can_count;
+pub mod can_loop;
 pub mod can_pace;
 pub mod can_storage;
 pub mod cases;

@@ -20,6 +20,7 @@ use serde::Serialize;
 use socketcan::{CanSocket, Socket};
 
 use crate::can_count::Counting;
+use crate::can_loop::{Clock, LoopStats, step_batch};
 use crate::can_pace::{PaceStats, Pacer, thread_cpu_time};
 use crate::can_storage::FileStorage;
 use crate::cases::PlantCase;
@@ -314,7 +315,7 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
     let status_every =
         (args.status_every > 0.0).then(|| Duration::from_secs_f64(args.status_every));
     let mut next_status = start + status_every.unwrap_or(Duration::MAX / 4);
-    let (mut max_abs_z, mut k) = (0.0f64, 0u64);
+    let (mut stats, mut k, clock) = (LoopStats::default(), 0u64, Clock::Wall(start));
     let end_steps = args.duration.map(|d| (d / CONTROL_PERIOD_S).round() as u64);
     eprintln!(
         "vcan-sim run: node {} on {}, scenario {}, {}",
@@ -327,22 +328,11 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
             "paced at 10 kHz"
         }
     );
-    let mut max_poll_cpu = Duration::ZERO;
     while !stop.load(Ordering::Relaxed) && end_steps.is_none_or(|n| k < n) {
         let batch_cpu = thread_cpu_time();
-        for _ in 0..args.batch {
-            let r = sim.step();
-            max_abs_z = max_abs_z.max(r.state.z.abs());
-            node.after_step(sim.law());
-            k += 1;
-            if k.is_multiple_of(u64::from(args.poll_every)) {
-                let now_us = u64::try_from(start.elapsed().as_micros()).unwrap_or(u64::MAX);
-                let poll_cpu = thread_cpu_time();
-                node.poll(&mut sock, sim.law_mut(), now_us);
-                sock.end_poll();
-                max_poll_cpu = max_poll_cpu.max(thread_cpu_time().saturating_sub(poll_cpu));
-            }
-        }
+        let (batch, every) = (args.batch, args.poll_every);
+        step_batch(&mut sim, &mut node, &mut sock, batch, every, clock, &mut stats);
+        k += u64::from(args.batch);
         pacer.after_batch(args.batch, thread_cpu_time().saturating_sub(batch_cpu));
         if Instant::now() >= next_status {
             next_status += status_every.unwrap_or_default();
@@ -366,11 +356,11 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
         sim_s: sim.time(),
         wall_s: start.elapsed().as_secs_f64(),
         pace: pacer.stats(),
-        max_poll_cpu_us: u64::try_from(max_poll_cpu.as_micros()).unwrap_or(u64::MAX),
+        max_poll_cpu_us: u64::try_from(stats.max_poll_cpu.as_micros()).unwrap_or(u64::MAX),
         max_rx_per_poll: sock.max_rx_per_poll,
         max_tx_per_poll: sock.max_tx_per_poll,
         rx_frames: sock.rx_total,
-        max_abs_z_m: max_abs_z,
+        max_abs_z_m: stats.max_abs_z,
         final_z_m: sim.plant().state().z,
         touchdowns: u64::from(sim.contact().touchdowns),
         node: NodeCounters {
