@@ -28,6 +28,11 @@ impl<C> Counting<C> {
         }
     }
 
+    /// The driver inside.
+    pub fn inner(&self) -> &C {
+        &self.inner
+    }
+
     /// Call after each poll: closes the poll's counts.
     pub fn end_poll(&mut self) {
         self.max_rx_per_poll = self.max_rx_per_poll.max(self.rx_this_poll);

@@ -12,6 +12,7 @@ pub mod disturbance;
 pub mod experiments;
 pub mod fit;
 pub mod glue;
+pub mod inproc_bus;
 pub mod linear;
 pub mod maps;
 pub mod markdown;

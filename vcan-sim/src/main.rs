@@ -4,7 +4,6 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand};
-use vcan_sim::disturbance::Injection;
 use vcan_sim::report::{PaperOptions, compute};
 
 #[derive(Parser)]
@@ -19,22 +18,13 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// The Fig. 13 scenario in the terminal: 50 Hz disturbance, PID, then CDOB at 1.5 s.
-    Demo(DemoArgs),
+    /// The Fig. 13 scenario through the real stack: 50 Hz disturbance under PID, the host
+    /// switches to CDOB at 1.5 s over the CAN protocol (in-process bus, or --iface SocketCAN).
+    Demo(vcan_sim::demo::DemoArgs),
     /// Every result of the paper, recomputed, beside the paper's figure.
     Paper(PaperArgs),
     /// The plant and the real controller at 10 kHz with its CAN node on SocketCAN.
     Run(vcan_sim::run::RunArgs),
-}
-
-#[derive(Args)]
-struct DemoArgs {
-    /// Where the disturbance enters: the amplifier input (the paper's lumped d) or the rotor.
-    #[arg(long, value_enum, default_value = "amplifier")]
-    injection: Injection,
-    /// Folder for the plots and the CSV of the run.
-    #[arg(long, default_value = "out/demo")]
-    out: PathBuf,
 }
 
 #[derive(Args)]
@@ -66,7 +56,7 @@ fn run() -> anyhow::Result<()> {
             vcan_sim::run::main(&a)?;
         }
         Command::Demo(a) => {
-            vcan_sim::demo::run(a.injection, &a.out, &mut std::io::stdout().lock())?;
+            vcan_sim::demo::run(&a, &mut std::io::stdout().lock())?;
         }
         Command::Paper(a) => {
             let report = compute(PaperOptions {

@@ -331,7 +331,9 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
     while !stop.load(Ordering::Relaxed) && end_steps.is_none_or(|n| k < n) {
         let batch_cpu = thread_cpu_time();
         let (batch, every) = (args.batch, args.poll_every);
-        step_batch(&mut sim, &mut node, &mut sock, batch, every, clock, &mut stats);
+        step_batch(
+            &mut sim, &mut node, &mut sock, batch, every, clock, &mut stats,
+        );
         k += u64::from(args.batch);
         pacer.after_batch(args.batch, thread_cpu_time().saturating_sub(batch_cpu));
         if Instant::now() >= next_status {

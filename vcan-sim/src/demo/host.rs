@@ -1,0 +1,240 @@
+//! The host's side of the demo: host-tool's [`Client`] configures the node's telemetry, keeps
+//! the link alive, switches the mode to CDOB over the protocol when the telemetry says the
+//! simulated time reached the switch point, and reads the mode back.
+
+use std::time::{Duration, Instant};
+
+use host_tool::client::{Answer, Client};
+use host_tool::transport::Bus;
+use proto::catalogue::{by_id, id};
+use proto::messages::Op;
+use proto::telemetry::{Channel, ChannelMask};
+use proto::{ParamId, Raw, Value};
+
+use super::tap::Tap;
+
+/// How long the host waits for the next frame before it calls the node silent.
+const FRAME_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// What the host does, in sample counters (the controller's step count: the sample of step
+/// `k`, taken at `(k - 1) x 100 µs`, carries counter `k`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Plan {
+    /// Send the mode switch once a sample with this counter (or later) arrived.
+    pub switch_after: u32,
+    /// Stop once a sample with this counter (or later) arrived.
+    pub end_at: u32,
+    /// Telemetry decimation asked of the node.
+    pub decimation: u32,
+    /// Read the faults every this many counters (keeps the node's comm timeout quiet).
+    pub keepalive: u32,
+}
+
+/// Telemetry the host asks for: displacement and status (mode, faults).
+pub const CHANNELS: u32 = (1 << Channel::Displacement as u32) | (1 << Channel::Status as u32);
+
+/// One request and its answer, as printed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Exchange {
+    /// Newest sample counter the host had seen when it sent the request.
+    pub at_counter: Option<u32>,
+    /// The request.
+    pub request: String,
+    /// The answer.
+    pub answer: String,
+}
+
+/// What the host did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HostRun {
+    /// Every request with its answer, in order.
+    pub exchanges: Vec<Exchange>,
+    /// The answer to `SetMode(Cdob)`.
+    pub switch_answer: Answer,
+    /// Counter the host had seen when it sent the switch.
+    pub switch_sent_at: u32,
+    /// The mode read back after the switch.
+    pub mode_read_back: Option<Value>,
+}
+
+/// Runs the host's part of the demo on `client` (whose bus is tapped for telemetry).
+pub fn drive<B: Bus>(client: &mut Client<Tap<B>>, plan: &Plan) -> host_tool::Result<HostRun> {
+    let mut ex = Vec::new();
+    let info = client.info()?;
+    ex.push(Exchange {
+        at_counter: last(client),
+        request: "info".into(),
+        answer: format!(
+            "protocol {}, schema {:08x} (matches this build), firmware {}.{}.{}",
+            info.protocol_version,
+            info.schema_hash.0,
+            info.firmware[0],
+            info.firmware[1],
+            info.firmware[2]
+        ),
+    });
+    set(
+        client,
+        &mut ex,
+        id::TELEMETRY_DECIMATION,
+        Value::U32(plan.decimation),
+    )?;
+    set(
+        client,
+        &mut ex,
+        id::TELEMETRY_CHANNELS,
+        Value::U32(CHANNELS),
+    )?;
+    let mut next_keepalive = plan.keepalive;
+    wait_for(
+        client,
+        plan.switch_after,
+        plan,
+        &mut next_keepalive,
+        &mut ex,
+    )?;
+    let switch_sent_at = last(client).unwrap_or(0);
+    let switch_answer = client.request(Op::SetMode(proto::Mode::Cdob), "mode cdob")?;
+    ex.push(Exchange {
+        at_counter: Some(switch_sent_at),
+        request: "set_mode cdob".into(),
+        answer: describe(&switch_answer),
+    });
+    let back = request(client, &mut ex, Op::Get { id: id::MODE }, "get mode")?;
+    let mode_read_back = value_of(&back);
+    wait_for(client, plan.end_at, plan, &mut next_keepalive, &mut ex)?;
+    request(client, &mut ex, Op::ReadFaults, "read_faults")?;
+    Ok(HostRun {
+        exchanges: ex,
+        switch_answer,
+        switch_sent_at,
+        mode_read_back,
+    })
+}
+
+fn last<B: Bus>(client: &mut Client<Tap<B>>) -> Option<u32> {
+    client.bus_mut().log.last_counter
+}
+
+fn request<B: Bus>(
+    client: &mut Client<Tap<B>>,
+    ex: &mut Vec<Exchange>,
+    op: Op,
+    what: &str,
+) -> host_tool::Result<Answer> {
+    let at_counter = last(client);
+    let a = client.request(op, what)?;
+    ex.push(Exchange {
+        at_counter,
+        request: what.to_owned(),
+        answer: describe(&a),
+    });
+    Ok(a)
+}
+
+fn set<B: Bus>(
+    client: &mut Client<Tap<B>>,
+    ex: &mut Vec<Exchange>,
+    key: ParamId,
+    v: Value,
+) -> host_tool::Result<Answer> {
+    let name = by_id(key).map_or("?", |p| p.name);
+    let shown = match (key, v) {
+        (id::TELEMETRY_CHANNELS, Value::U32(m)) => format!("0x{m:02X} ({})", channels(m)),
+        _ => show(v),
+    };
+    let op = Op::Set {
+        id: key,
+        raw: v.to_raw(),
+    };
+    request(client, ex, op, &format!("set {name} {shown}"))
+}
+
+/// Pulls frames (the tap logs them) until a sample with `counter` or later arrived, reading the
+/// faults every `plan.keepalive` counters on the way.
+fn wait_for<B: Bus>(
+    client: &mut Client<Tap<B>>,
+    counter: u32,
+    plan: &Plan,
+    next_keepalive: &mut u32,
+    ex: &mut Vec<Exchange>,
+) -> host_tool::Result<()> {
+    loop {
+        let seen = last(client);
+        if seen.is_some_and(|c| c >= counter) {
+            return Ok(());
+        }
+        if seen.is_some_and(|c| c >= *next_keepalive) {
+            *next_keepalive = seen.unwrap_or(0).saturating_add(plan.keepalive.max(1));
+            request(client, ex, Op::ReadFaults, "read_faults")?;
+            continue;
+        }
+        if client
+            .bus_mut()
+            .recv_until(Instant::now() + FRAME_TIMEOUT)?
+            .is_none()
+        {
+            return Err(host_tool::Error::Silent {
+                node: client.node().get(),
+                iface: client.bus_mut().iface().to_owned(),
+                what: format!("telemetry up to sample {counter}"),
+                timeout: FRAME_TIMEOUT,
+            });
+        }
+    }
+}
+
+fn value_of(a: &Answer) -> Option<Value> {
+    match *a {
+        Answer::Value { id, raw } => {
+            by_id(ParamId(id)).and_then(|p| Value::from_raw(p.ty, Raw::from_bits(raw)))
+        }
+        _ => None,
+    }
+}
+
+fn show(v: Value) -> String {
+    match v {
+        Value::F32(x) => format!("{x}"),
+        Value::U32(x) => format!("{x}"),
+        Value::Bool(b) => format!("{b}"),
+        Value::Enum(e) => {
+            proto::Mode::from_index(u32::from(e)).map_or(format!("{e}"), |m| m.name().to_owned())
+        }
+    }
+}
+
+fn channels(mask: u32) -> String {
+    let m = ChannelMask(mask);
+    Channel::ALL
+        .iter()
+        .filter(|&&c| m.contains(c))
+        .map(|c| c.name())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// An answer as a person reads it.
+pub fn describe(a: &Answer) -> String {
+    match a {
+        Answer::Value { id, .. } => {
+            let name = by_id(ParamId(*id)).map_or("?", |p| p.name);
+            match value_of(a) {
+                Some(v) if ParamId(*id) == id::TELEMETRY_CHANNELS => {
+                    format!("{name} = 0x{:02X}", v.to_raw().bits())
+                }
+                Some(v) => format!("{name} = {}", show(v)),
+                None => format!("{name} = (undecodable)"),
+            }
+        }
+        Answer::Done => "done".into(),
+        Answer::Faults(f) => format!(
+            "faults 0x{:04X}, mode {}, node flags 0x{:02X}",
+            f.faults.0,
+            f.state.mode().map_or("?", |m| m.name()),
+            f.state.0 & 0xFC
+        ),
+        Answer::Info(_) => "info".into(),
+        Answer::Descriptor(p) => format!("descriptor {p:?}"),
+    }
+}

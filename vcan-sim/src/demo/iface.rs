@@ -1,0 +1,111 @@
+//! The demo over SocketCAN: the simulated pump runs paced to the wall clock in its own thread
+//! with the node on one `CanSocket`, as `vcan-sim run` does, while the host talks to it through
+//! host-tool's `CanBus` on another socket of the same interface.
+//!
+//! Paced, not `--fast`: unpaced, the loop would produce telemetry many times faster than real
+//! time, and the point of this path is the real stack at its real rates (kernel queues, the
+//! host's reads, a switch request landing whenever it arrives).
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread;
+use std::time::{Duration, Instant};
+
+use controller::Controller;
+use controller::node::{MemStorage, Node};
+use socketcan::{CanSocket, Socket};
+
+use crate::can_count::Counting;
+use crate::can_loop::{Clock, LoopStats, poll_node, step_batch};
+use crate::can_pace::{PaceStats, Pacer, thread_cpu_time};
+use crate::sim::{CONTROL_PERIOD_S, Simulation};
+
+/// Steps per paced batch (1 ms), as `vcan-sim run` defaults to.
+const BATCH: u32 = 10;
+/// Lag that counts a batch as late.
+const SLACK: Duration = Duration::from_millis(5);
+
+/// What the pump thread hands back.
+pub struct Pump {
+    /// The simulation (recorder included).
+    pub sim: Simulation<Controller>,
+    /// The node.
+    pub node: Node<MemStorage>,
+    /// Frames the node read from its socket.
+    pub node_rx: u64,
+    /// Pacing counters.
+    pub pace: PaceStats,
+    /// Loop measurements.
+    pub stats: LoopStats,
+}
+
+/// A running pump thread.
+pub struct PumpThread {
+    stop: Arc<AtomicBool>,
+    handle: thread::JoinHandle<Pump>,
+}
+
+/// Opens the node's socket on `iface` (non-blocking, as `vcan-sim run` does).
+pub fn node_socket(iface: &str) -> anyhow::Result<CanSocket> {
+    let open = || -> std::io::Result<CanSocket> {
+        let s = CanSocket::open(iface)?;
+        s.set_nonblocking(true)?;
+        Ok(s)
+    };
+    open().map_err(|e| anyhow::anyhow!("opening the node's CAN socket on `{iface}`: {e}"))
+}
+
+impl PumpThread {
+    /// Starts the paced loop: `end_steps` steps, then the node keeps answering (polled every
+    /// millisecond) until [`PumpThread::finish`].
+    pub fn start(
+        sim: Simulation<Controller>,
+        node: Node<MemStorage>,
+        sock: CanSocket,
+        end_steps: u64,
+    ) -> Self {
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        let handle = thread::spawn(move || pump(sim, node, sock, end_steps, &flag));
+        Self { stop, handle }
+    }
+
+    /// Stops the thread and returns what it ran.
+    pub fn finish(self) -> anyhow::Result<Pump> {
+        self.stop.store(true, Ordering::SeqCst);
+        self.handle
+            .join()
+            .map_err(|_| anyhow::anyhow!("the simulated pump's thread panicked"))
+    }
+}
+
+fn pump(
+    mut sim: Simulation<Controller>,
+    mut node: Node<MemStorage>,
+    sock: CanSocket,
+    end_steps: u64,
+    stop: &AtomicBool,
+) -> Pump {
+    let mut can = Counting::new(sock);
+    let start = Instant::now();
+    let clock = Clock::Wall(start);
+    let mut stats = LoopStats::default();
+    let mut pacer = Pacer::new(Duration::from_secs_f64(CONTROL_PERIOD_S), SLACK, true);
+    while sim.steps() < end_steps && !stop.load(Ordering::Relaxed) {
+        let batch_cpu = thread_cpu_time();
+        let n = BATCH.min(u32::try_from(end_steps - sim.steps()).unwrap_or(BATCH));
+        step_batch(&mut sim, &mut node, &mut can, n, 1, clock, &mut stats);
+        pacer.after_batch(n, thread_cpu_time().saturating_sub(batch_cpu));
+    }
+    while !stop.load(Ordering::Relaxed) {
+        poll_node(&mut sim, &mut node, &mut can, clock, &mut stats);
+        thread::sleep(Duration::from_millis(1));
+    }
+    Pump {
+        sim,
+        node,
+        node_rx: can.rx_total,
+        pace: pacer.stats(),
+        stats,
+    }
+}

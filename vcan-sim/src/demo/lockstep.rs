@@ -1,0 +1,101 @@
+//! The demo on the in-process bus, in one thread and in virtual time: the simulated pump
+//! advances while the host waits for a frame. The host's [`Bus`] is this loop itself: when its
+//! receive queue is empty, `recv_until` runs the next control step (plant, controller,
+//! `Node::after_step`, `Node::poll` on the node's endpoint) and looks again. The run is
+//! deterministic, and the host sees the node as it would at 10 kHz on an idle bus: a request
+//! sent after sample `k` is served in the poll that follows step `k + 1`.
+
+use std::time::Instant;
+
+use controller::Controller;
+use controller::node::{MemStorage, Node};
+use host_tool::transport::{Bus, Received, TransportError};
+use socketcan::CanFrame;
+
+use crate::can_count::Counting;
+use crate::can_loop::{Clock, LoopStats, poll_node, step_batch};
+use crate::inproc_bus::{Endpoint, InprocBus};
+use crate::sim::Simulation;
+
+/// Receive queue of the host's endpoint, frames (a small socket buffer).
+pub const HOST_QUEUE: usize = 1024;
+/// Receive queue of the node's endpoint, frames (a CAN controller's FIFO plus driver ring).
+pub const NODE_QUEUE: usize = 64;
+
+/// The simulated pump and its node on an in-process bus, driven by the host's reads.
+pub struct Lockstep {
+    /// The simulation (recorder included).
+    pub sim: Simulation<Controller>,
+    /// The controller's CAN node.
+    pub node: Node<MemStorage>,
+    /// The node's endpoint, counted per poll.
+    pub node_end: Counting<Endpoint>,
+    host_end: Endpoint,
+    end_steps: u64,
+    /// Loop measurements.
+    pub stats: LoopStats,
+}
+
+impl Lockstep {
+    /// Puts `node` (beside `sim`'s controller) and a host endpoint on a new in-process bus; the
+    /// simulation stops stepping after `end_steps` (the node keeps answering).
+    pub fn new(sim: Simulation<Controller>, node: Node<MemStorage>, end_steps: u64) -> Self {
+        let bus = InprocBus::new();
+        Self {
+            sim,
+            node,
+            node_end: Counting::new(bus.endpoint("node", NODE_QUEUE)),
+            host_end: bus.endpoint("inproc", HOST_QUEUE),
+            end_steps,
+            stats: LoopStats::default(),
+        }
+    }
+
+    /// The host's endpoint (its counters).
+    pub fn host_end(&self) -> &Endpoint {
+        &self.host_end
+    }
+}
+
+impl Bus for Lockstep {
+    fn iface(&self) -> &str {
+        self.host_end.iface()
+    }
+
+    fn send(
+        &mut self,
+        frame: &CanFrame,
+        _timeout: std::time::Duration,
+    ) -> Result<(), TransportError> {
+        self.host_end.send_frame(frame);
+        Ok(())
+    }
+
+    fn recv_until(&mut self, deadline: Instant) -> Result<Option<Received>, TransportError> {
+        loop {
+            if let Some(frame) = self.host_end.try_receive() {
+                return Ok(Some(Received {
+                    frame,
+                    time: std::time::SystemTime::now(),
+                }));
+            }
+            let (sim, node, can) = (&mut self.sim, &mut self.node, &mut self.node_end);
+            if sim.steps() < self.end_steps {
+                step_batch(sim, node, can, 1, 1, Clock::Simulated, &mut self.stats);
+            } else {
+                // The run is over; the node still answers (its clock stands still).
+                poll_node(sim, node, can, Clock::Simulated, &mut self.stats);
+                if self.host_end.stats().queued == 0 {
+                    if Instant::now() >= deadline {
+                        return Ok(None);
+                    }
+                    std::thread::yield_now();
+                }
+            }
+        }
+    }
+
+    fn dropped(&self) -> u32 {
+        Bus::dropped(&self.host_end)
+    }
+}

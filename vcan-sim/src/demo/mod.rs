@@ -1,0 +1,433 @@
+//! `vcan-sim demo`: the Fig. 13 scenario through the real stack. The plant and the controller
+//! run at 10 kHz with the controller's CAN node beside them ([`crate::can_loop`], as `vcan-sim
+//! run`); a host — host-tool's [`Client`] — configures the telemetry, switches PID to CDOB at
+//! 1.5 s over the protocol and reads the mode back; the peak-to-peak before and after comes
+//! from the telemetry the host received, beside the simulator's own record.
+//!
+//! By default the bus is in-process ([`crate::inproc_bus`]) and the run is one thread in
+//! virtual time ([`lockstep`]); with `--iface` it is SocketCAN, paced to the wall clock
+//! ([`iface`]).
+
+pub mod host;
+pub mod iface;
+pub mod lockstep;
+mod plots;
+pub mod tap;
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use controller::Mode;
+use controller::node::{Counters, MemStorage, Node};
+use controller::units::METRE_PER_LSB;
+use host_tool::client::{Answer, Client};
+use host_tool::transport::{Bus, CanBus};
+use proto::NodeId;
+
+use crate::disturbance::Injection;
+use crate::experiments::rejection::{self, FIG13_DURATION_S, FIG13_SWITCH_S};
+use crate::recorder::Recorder;
+use crate::sim::CONTROL_PERIOD_S;
+use host::{HostRun, Plan};
+use tap::{Tap, TelemetryLog};
+
+/// Command-line arguments of `vcan-sim demo`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct DemoArgs {
+    /// Where the disturbance enters: the amplifier input (the paper's lumped d) or the rotor.
+    #[arg(long, value_enum, default_value = "amplifier")]
+    pub injection: Injection,
+    /// Folder for the plots and the CSV of the run.
+    #[arg(long, default_value = "out/demo")]
+    pub out: PathBuf,
+    /// Run over this SocketCAN interface (paced to the wall clock) instead of the in-process bus.
+    #[arg(long)]
+    pub iface: Option<String>,
+    /// Node id (J1939 source address), 0..=247.
+    #[arg(long, default_value_t = NodeId::DEFAULT.get())]
+    pub node: u8,
+    /// Telemetry decimation the host asks for (1 = every 10 kHz sample; more than a shared
+    /// 500 kbit/s vehicle bus carries, fine in-process and on vcan).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=10_000))]
+    pub decimation: u32,
+    /// Simulated seconds of the run (the switch stays at 1.5 s; at least 2 s).
+    #[arg(long, default_value_t = FIG13_DURATION_S)]
+    pub duration: f64,
+}
+
+impl DemoArgs {
+    /// The defaults of the command line: in-process, amplifier injection, plots to `out/demo`.
+    pub fn new(out: PathBuf) -> Self {
+        Self {
+            injection: Injection::Amplifier,
+            out,
+            iface: None,
+            node: NodeId::DEFAULT.get(),
+            decimation: 1,
+            duration: FIG13_DURATION_S,
+        }
+    }
+}
+
+/// Frames on the bus, as the two ends counted them.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct FrameCounts {
+    /// Frames the host sent (requests).
+    pub host_sent: u64,
+    /// Frames the host received (telemetry, heartbeats, answers).
+    pub host_received: u64,
+    /// Frames dropped at the host's receive queue (in-process queue, or the socket's
+    /// `SO_RXQ_OVFL` counter).
+    pub host_dropped: u32,
+    /// Frames the node read.
+    pub node_received: u64,
+    /// Frames dropped at the node's receive queue (in-process only; SocketCAN does not say).
+    pub node_dropped: Option<u64>,
+    /// Frames the node dropped from its own full transmit queue.
+    pub node_tx_overflow: u32,
+}
+
+/// Result of the demo.
+#[derive(Debug, Clone)]
+pub struct DemoResult {
+    /// Disturbance amplitude (N or V).
+    pub amplitude: f64,
+    /// The bus: `in-process` or the SocketCAN interface.
+    pub bus: String,
+    /// `(end of window s, mode, p-p µm)` per 0.1 s window, from the telemetry.
+    pub windows: Vec<(f64, Mode, f64)>,
+    /// Peak-to-peak in the 0.5 s before the switch, from the telemetry, µm.
+    pub pp_before_um: f64,
+    /// Peak-to-peak in the last 0.5 s, from the telemetry, µm.
+    pub pp_after_um: f64,
+    /// The same two from the simulator's record (every sample), µm.
+    pub record_pp_um: (f64, f64),
+    /// Telemetry samples in the two windows.
+    pub samples: (usize, usize),
+    /// What the host asked and was answered.
+    pub host: HostRun,
+    /// First sample counter the status channel showed in CDOB.
+    pub cdob_from: Option<u32>,
+    /// Frame counters.
+    pub frames: FrameCounts,
+    /// The node's diagnostic counters at the end.
+    pub node: Counters,
+    /// Files written.
+    pub files: Vec<PathBuf>,
+}
+
+/// What a run on either bus leaves behind.
+struct Ran {
+    recorder: Recorder,
+    log: TelemetryLog,
+    host: HostRun,
+    frames: FrameCounts,
+    node: Counters,
+    touchdowns: u32,
+    faults: String,
+    pacing: Option<String>,
+}
+
+const SAMPLES_PER_S: f64 = 1.0 / CONTROL_PERIOD_S;
+
+/// The counter of the sample taken at `t` (the sample of step `k`, at `(k - 1) x 100 µs`,
+/// carries counter `k`).
+fn counter_at(t: f64) -> u32 {
+    (t * SAMPLES_PER_S).round() as u32 + 1
+}
+
+/// Runs the demo, printing to `out` as it goes, plots into `args.out`.
+pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> {
+    let node_id = NodeId::new(args.node)
+        .ok_or_else(|| anyhow::anyhow!("node id {} is not valid: 0..=247", args.node))?;
+    anyhow::ensure!(
+        args.duration.is_finite() && (FIG13_SWITCH_S + 0.5..=60.0).contains(&args.duration),
+        "--duration {}: must be in [{}, 60] s",
+        args.duration,
+        FIG13_SWITCH_S + 0.5
+    );
+    let bus = args.iface.clone().unwrap_or_else(|| "in-process".into());
+    // Open the sockets first: a missing interface fails before any simulating. host-tool's
+    // error names the commands that create a vcan.
+    let sockets = match &args.iface {
+        None => None,
+        Some(iface) => Some((CanBus::open(iface)?, iface::node_socket(iface)?)),
+    };
+    writeln!(
+        out,
+        "vcan-sim demo: axial AMB, 10 kHz loop with the real controller and its CAN node, plant with back-EMF"
+    )?;
+    match &args.iface {
+        None => writeln!(
+            out,
+            "bus: in-process (one thread, virtual time: the loop steps while the host waits for frames)"
+        )?,
+        Some(i) => writeln!(
+            out,
+            "bus: SocketCAN `{i}` (node and host on two sockets, loop paced to the wall clock)"
+        )?,
+    }
+    let amplitude = rejection::calibrate(args.injection, true);
+    writeln!(
+        out,
+        "50 Hz disturbance, {} ({:.4} {}, scaled so PID gives {} µm p-p); the host switches to CDOB at {} s\n",
+        match args.injection {
+            Injection::Amplifier => "a voltage at the amplifier input",
+            Injection::RotorForce => "a force on the rotor",
+        },
+        amplitude,
+        args.injection.unit(),
+        rejection::PID_TARGET_PP_UM,
+        FIG13_SWITCH_S
+    )?;
+    let mut scenario = rejection::fig13_scenario(args.injection, amplitude);
+    scenario.switches.clear(); // the host switches, over the bus
+    let sim = scenario.build()?;
+    let node = Node::new(node_id, MemStorage::default());
+    let end_steps = (args.duration * SAMPLES_PER_S).round() as u64;
+    let plan = Plan {
+        switch_after: counter_at(FIG13_SWITCH_S) - 1,
+        end_at: u32::try_from(end_steps).unwrap_or(u32::MAX),
+        decimation: args.decimation,
+        keepalive: (0.25 * SAMPLES_PER_S) as u32,
+    };
+    let timeout = Duration::from_secs(1);
+    let ran = match sockets {
+        None => {
+            let mut client = Client::new(
+                Tap::new(lockstep::Lockstep::new(sim, node, end_steps), node_id),
+                node_id,
+                timeout,
+            );
+            let host = host::drive(&mut client, &plan)?;
+            let tap = client.bus_mut();
+            let log = std::mem::take(&mut tap.log);
+            let dropped = tap.dropped();
+            let ls = tap.inner_mut();
+            let host_end = ls.host_end().stats();
+            let node_end = ls.node_end.inner().stats();
+            Ran {
+                frames: FrameCounts {
+                    host_sent: host_end.sent,
+                    host_received: host_end.received,
+                    host_dropped: dropped,
+                    node_received: ls.node_end.rx_total,
+                    node_dropped: Some(node_end.dropped),
+                    node_tx_overflow: ls.node.counters().tx_overflow,
+                },
+                node: ls.node.counters(),
+                touchdowns: ls.sim.contact().touchdowns,
+                faults: ls.sim.law().faults().to_string(),
+                recorder: ls.sim.take_recorder(),
+                log,
+                host,
+                pacing: None,
+            }
+        }
+        Some((host_bus, sock)) => {
+            let pump = iface::PumpThread::start(sim, node, sock, end_steps);
+            let mut client = Client::new(Tap::new(host_bus, node_id), node_id, timeout);
+            let host = host::drive(&mut client, &plan);
+            let mut p = pump.finish()?;
+            let host = host?;
+            let tap = client.bus_mut();
+            Ran {
+                frames: FrameCounts {
+                    host_sent: tap.log.sent,
+                    host_received: tap.log.frames,
+                    host_dropped: tap.dropped(),
+                    node_received: p.node_rx,
+                    node_dropped: None,
+                    node_tx_overflow: p.node.counters().tx_overflow,
+                },
+                node: p.node.counters(),
+                touchdowns: p.sim.contact().touchdowns,
+                faults: p.sim.law().faults().to_string(),
+                recorder: p.sim.take_recorder(),
+                log: std::mem::take(&mut tap.log),
+                host,
+                pacing: Some(format!(
+                    "paced: overruns {}, late batches {} (max lag {} µs), longest poll {} µs",
+                    p.pace.overruns,
+                    p.pace.late,
+                    p.pace.max_lag_us,
+                    p.stats.max_poll_cpu.as_micros()
+                )),
+            }
+        }
+    };
+    report(args, bus, amplitude, ran, out)
+}
+
+fn mode_of(m: proto::Mode) -> Mode {
+    match m {
+        proto::Mode::Pid => Mode::Pid,
+        proto::Mode::Dob => Mode::Dob,
+        proto::Mode::Cdob => Mode::Cdob,
+    }
+}
+
+fn report(
+    args: &DemoArgs,
+    bus: String,
+    amplitude: f64,
+    ran: Ran,
+    out: &mut impl Write,
+) -> anyhow::Result<DemoResult> {
+    let Ran {
+        recorder,
+        log,
+        host,
+        frames,
+        node,
+        touchdowns,
+        faults,
+        pacing,
+    } = ran;
+    let t_end = args.duration;
+    writeln!(
+        out,
+        "host requests (sent after the telemetry sample shown; sample k is taken at (k-1) x 100 µs):"
+    )?;
+    for e in &host.exchanges {
+        let at = e.at_counter.map_or("-".to_owned(), |c| c.to_string());
+        writeln!(out, "  {at:>6}  {:<39} -> {}", e.request, e.answer)?;
+    }
+    let cdob_from = log
+        .mode_changes
+        .iter()
+        .find(|(_, m)| *m == proto::Mode::Cdob)
+        .map(|&(c, _)| c);
+    if let Some(c) = cdob_from {
+        writeln!(
+            out,
+            "  CDOB in force from sample {c} (taken at {:.4} s): {} sample(s) after the one the host acted on",
+            f64::from(c - 1) / SAMPLES_PER_S,
+            c.saturating_sub(host.switch_sent_at)
+        )?;
+    }
+
+    writeln!(out, "\n   t [s]  law   p-p over 0.1 s (from telemetry)")?;
+    let per = (0.1 * SAMPLES_PER_S).round() as u32;
+    let mut windows = Vec::new();
+    let mut first = 1;
+    while f64::from(first - 1 + per) <= t_end * SAMPLES_PER_S + 0.5 {
+        let last = first + per - 1;
+        let (pp, n) = log.z_pp(first, last);
+        let mode = log.mode_at(last).map_or(Mode::Pid, mode_of);
+        let t = f64::from(last) / SAMPLES_PER_S;
+        if n > 0 {
+            let um = pp * 1e6;
+            let bar = "#".repeat((um / 5.0).round().clamp(0.0, 60.0) as usize);
+            writeln!(out, "  {t:6.2}  {:<5} {um:6.1} µm {bar}", mode.name())?;
+            windows.push((t, mode, um));
+        }
+        first += per;
+    }
+
+    let w_before = (FIG13_SWITCH_S - 0.5, FIG13_SWITCH_S);
+    let w_after = (t_end - 0.5, t_end);
+    let tele = |w: (f64, f64)| log.z_pp(counter_at(w.0), counter_at(w.1) - 1);
+    let (before, n_before) = tele(w_before);
+    let (after, n_after) = tele(w_after);
+    let (before, after) = (before * 1e6, after * 1e6);
+    let rec_before = recorder.z_pp(w_before.0, w_before.1) * 1e6;
+    let rec_after = recorder.z_pp(w_after.0, w_after.1) * 1e6;
+    writeln!(
+        out,
+        "\n  window       law   p-p from telemetry   simulator's record   paper (Fig. 13)"
+    )?;
+    for (w, law, tm, n, rec, paper) in [
+        (
+            w_before,
+            "PID",
+            before,
+            n_before,
+            rec_before,
+            "about 200 µm",
+        ),
+        (w_after, "CDOB", after, n_after, rec_after, "about 25 µm"),
+    ] {
+        writeln!(
+            out,
+            "  {:.1}-{:.1} s    {law:<5} {tm:6.1} µm ({n:>4} samples)  {rec:6.1} µm            {paper}",
+            w.0, w.1
+        )?;
+    }
+    let lsb_um = f64::from(METRE_PER_LSB) * 1e6;
+    let diff = (before - rec_before).abs().max((after - rec_after).abs());
+    let expected = ((w_before.1 - w_before.0) * SAMPLES_PER_S).round() as usize;
+    if args.decimation == 1 && n_before == expected && n_after == expected {
+        writeln!(
+            out,
+            "  telemetry and record agree within {diff:.3} µm (every sample arrived; 1 ADC LSB = {lsb_um:.3} µm)"
+        )?;
+    } else {
+        writeln!(
+            out,
+            "  telemetry and record differ by up to {diff:.3} µm: the telemetry holds {n_before}/{n_after} of {expected} samples per window (decimation {}, losses), so its p-p can only be smaller",
+            args.decimation
+        )?;
+    }
+
+    writeln!(
+        out,
+        "\nframes: host sent {} ({} requests, the rest ISO-TP flow control), host received {} ({} telemetry, {} heartbeats, {} fault events, {} undecodable), node read {}",
+        frames.host_sent,
+        host.exchanges.len(),
+        frames.host_received,
+        log.telemetry,
+        log.heartbeats,
+        log.fault_events,
+        log.undecodable,
+        frames.node_received
+    )?;
+    writeln!(
+        out,
+        "dropped: host receive queue {}, node receive queue {}, node transmit queue {}",
+        frames.host_dropped,
+        frames
+            .node_dropped
+            .map_or("n/a (SocketCAN)".to_owned(), |d| d.to_string()),
+        frames.node_tx_overflow
+    )?;
+    writeln!(
+        out,
+        "node counters: requests served {}, malformed {}, refused writes {}, comm timeouts {}",
+        node.rx_requests, node.rx_malformed, node.refused_writes, node.comm_timeouts
+    )?;
+    if let Some(p) = pacing {
+        writeln!(out, "{p}")?;
+    }
+    if touchdowns > 0 || faults != controller::Faults::default().to_string() {
+        writeln!(out, "note: touchdowns {touchdowns}, faults {faults}")?;
+    }
+    if !matches!(host.switch_answer, Answer::Value { .. }) {
+        writeln!(
+            out,
+            "note: unexpected answer to the switch: {:?}",
+            host.switch_answer
+        )?;
+    }
+
+    let files = plots::write(&recorder, args.injection, &args.out)?;
+    writeln!(out, "\nplots and data written to {}:", args.out.display())?;
+    for f in &files {
+        writeln!(out, "  {}", f.display())?;
+    }
+    Ok(DemoResult {
+        amplitude,
+        bus,
+        windows,
+        pp_before_um: before,
+        pp_after_um: after,
+        record_pp_um: (rec_before, rec_after),
+        samples: (n_before, n_after),
+        host,
+        cdob_from,
+        frames,
+        node,
+        files,
+    })
+}

@@ -1,0 +1,74 @@
+//! `vcan-sim demo` on the in-process bus: the host switches the mode over the protocol, and
+//! the peak-to-peak it computes from the telemetry matches the simulator's record.
+
+use controller::units::METRE_PER_LSB;
+use host_tool::client::Answer;
+use proto::Value;
+use proto::catalogue::id;
+use vcan_sim::demo::{DemoArgs, run};
+
+#[test]
+fn host_switches_to_cdob_and_telemetry_matches_the_record() {
+    let dir = std::env::temp_dir().join(format!("vcan-sim-demo-test-{}", std::process::id()));
+    let args = DemoArgs {
+        duration: 2.2, // 0.5 s windows on both sides of the 1.5 s switch, CDOB settled by 1.7 s
+        ..DemoArgs::new(dir.clone())
+    };
+    let mut text = Vec::new();
+    let r = run(&args, &mut text).expect("demo runs");
+    let text = String::from_utf8(text).unwrap();
+
+    // The switch went over the protocol and was answered with the mode now in force.
+    assert_eq!(
+        r.host.switch_answer,
+        Answer::Value {
+            id: id::MODE.0,
+            raw: proto::Mode::Cdob as u32
+        },
+        "{text}"
+    );
+    assert_eq!(
+        r.host.mode_read_back,
+        Some(Value::Enum(proto::Mode::Cdob as u8))
+    );
+    assert_eq!(r.host.switch_sent_at, 15_000);
+    // Served in the poll after the next step: CDOB from step 15002 on (virtual time, exact).
+    assert_eq!(r.cdob_from, Some(15_002), "{text}");
+
+    // Every 10 kHz sample of both windows arrived and agrees with the record.
+    assert_eq!(r.samples, (5_000, 5_000));
+    let lsb_um = f64::from(METRE_PER_LSB) * 1e6;
+    let (rec_before, rec_after) = r.record_pp_um;
+    assert!((r.pp_before_um - rec_before).abs() <= lsb_um, "{text}");
+    assert!((r.pp_after_um - rec_after).abs() <= lsb_um, "{text}");
+    assert!(text.contains("telemetry and record agree within"), "{text}");
+
+    // PID near the calibrated 200 µm, CDOB far below it.
+    assert!((180.0..220.0).contains(&r.pp_before_um), "{text}");
+    assert!(r.pp_after_um < r.pp_before_um / 5.0, "{text}");
+
+    // Nothing lost, nothing refused; every request served.
+    assert_eq!(r.frames.host_dropped, 0);
+    assert_eq!(r.frames.node_dropped, Some(0));
+    assert_eq!(r.frames.node_tx_overflow, 0);
+    assert_eq!(r.node.rx_malformed, 0);
+    assert_eq!(r.node.refused_writes, 0);
+    assert_eq!(r.node.comm_timeouts, 0);
+    assert_eq!(r.node.rx_requests as usize, r.host.exchanges.len());
+    assert!(text.contains("bus: in-process"), "{text}");
+    assert!(r.files.iter().all(|f| f.exists()));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn a_missing_interface_names_the_fix() {
+    let args = DemoArgs {
+        iface: Some("nosuchcan9".into()),
+        ..DemoArgs::new(std::env::temp_dir().join("vcan-sim-demo-unused"))
+    };
+    let err = run(&args, &mut Vec::new()).unwrap_err().to_string();
+    assert!(
+        err.contains("ip link add dev nosuchcan9 type vcan") || err.contains("modprobe"),
+        "{err}"
+    );
+}
