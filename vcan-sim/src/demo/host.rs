@@ -28,6 +28,15 @@ pub struct Plan {
     pub decimation: u32,
     /// Read the faults every this many counters (keeps the node's comm timeout quiet).
     pub keepalive: u32,
+    /// ... and at least this often in wall-clock time (a paced run that falls behind real
+    /// time; `None` in virtual time, where it would make the run depend on the machine).
+    pub keepalive_wall: Option<Duration>,
+}
+
+/// When the next keep-alive request is due.
+struct Keepalive {
+    counter: u32,
+    wall: Option<Instant>,
 }
 
 /// Telemetry the host asks for: displacement and status (mode, faults).
@@ -85,7 +94,10 @@ pub fn drive<B: Bus>(client: &mut Client<Tap<B>>, plan: &Plan) -> host_tool::Res
         id::TELEMETRY_CHANNELS,
         Value::U32(CHANNELS),
     )?;
-    let mut next_keepalive = plan.keepalive;
+    let mut next_keepalive = Keepalive {
+        counter: plan.keepalive,
+        wall: plan.keepalive_wall.map(|d| Instant::now() + d),
+    };
     wait_for(
         client,
         plan.switch_after,
@@ -156,7 +168,7 @@ fn wait_for<B: Bus>(
     client: &mut Client<Tap<B>>,
     counter: u32,
     plan: &Plan,
-    next_keepalive: &mut u32,
+    next_keepalive: &mut Keepalive,
     ex: &mut Vec<Exchange>,
 ) -> host_tool::Result<()> {
     loop {
@@ -164,8 +176,10 @@ fn wait_for<B: Bus>(
         if seen.is_some_and(|c| c >= counter) {
             return Ok(());
         }
-        if seen.is_some_and(|c| c >= *next_keepalive) {
-            *next_keepalive = seen.unwrap_or(0).saturating_add(plan.keepalive.max(1));
+        let wall_due = next_keepalive.wall.is_some_and(|t| Instant::now() >= t);
+        if wall_due || seen.is_some_and(|c| c >= next_keepalive.counter) {
+            next_keepalive.counter = seen.unwrap_or(0).saturating_add(plan.keepalive.max(1));
+            next_keepalive.wall = plan.keepalive_wall.map(|d| Instant::now() + d);
             request(client, ex, Op::ReadFaults, "read_faults")?;
             continue;
         }

@@ -191,6 +191,7 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> 
         end_at: u32::try_from(end_steps).unwrap_or(u32::MAX),
         decimation: args.decimation,
         keepalive: (0.25 * SAMPLES_PER_S) as u32,
+        keepalive_wall: args.iface.as_ref().map(|_| Duration::from_millis(250)),
     };
     let timeout = Duration::from_secs(1);
     let ran = match sockets {
