@@ -41,6 +41,7 @@ fn demo_over_vcan_switches_by_protocol_and_telemetry_matches_the_record() {
             .arg(&out_dir),
         Duration::from_secs(240),
     );
+    println!("{text}"); // shown with --nocapture
     assert!(
         text.contains(&format!("bus: SocketCAN `{}`", iface.name())),
         "{text}"
