@@ -22,7 +22,8 @@ const FRAME_TIMEOUT: Duration = Duration::from_secs(2);
 pub struct Plan {
     /// Send the mode switch once a sample with this counter (or later) arrived.
     pub switch_after: u32,
-    /// Stop once a sample with this counter (or later) arrived.
+    /// The last step of the run: the host stops at the last sample the decimation puts at or
+    /// before it (one within `decimation` counters of it).
     pub end_at: u32,
     /// Telemetry decimation asked of the node.
     pub decimation: u32,
@@ -114,7 +115,8 @@ pub fn drive<B: Bus>(client: &mut Client<Tap<B>>, plan: &Plan) -> host_tool::Res
     });
     let back = request(client, &mut ex, Op::Get { id: id::MODE }, "get mode")?;
     let mode_read_back = value_of(&back);
-    wait_for(client, plan.end_at, plan, &mut next_keepalive, &mut ex)?;
+    let last_sample = plan.end_at.saturating_sub(plan.decimation.max(1) - 1);
+    wait_for(client, last_sample, plan, &mut next_keepalive, &mut ex)?;
     request(client, &mut ex, Op::ReadFaults, "read_faults")?;
     Ok(HostRun {
         exchanges: ex,

@@ -367,8 +367,8 @@ fn report(
     } else {
         writeln!(
             out,
-            "  telemetry and record differ by up to {diff:.3} µm: the telemetry holds {n_before}/{n_after} of {expected} samples per window (decimation {}, losses), so its p-p can only be smaller",
-            args.decimation
+            "  telemetry and record differ by up to {diff:.3} µm: the telemetry holds {n_before} and {n_after} of the {expected} samples per window (decimation {}, {} frame(s) dropped at the host), and the p-p of a subset can only be smaller",
+            args.decimation, frames.host_dropped
         )?;
     }
 
