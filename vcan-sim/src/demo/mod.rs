@@ -41,7 +41,8 @@ pub struct DemoArgs {
     /// Folder for the plots and the CSV of the run.
     #[arg(long, default_value = "out/demo")]
     pub out: PathBuf,
-    /// Run over this SocketCAN interface (paced to the wall clock) instead of the in-process bus.
+    /// Run over this SocketCAN interface (paced to the wall clock) instead of the in-process bus;
+    /// no other node with the same `--node` id may be on it (e.g. a `vcan-sim run`).
     #[arg(long)]
     pub iface: Option<String>,
     /// Node id (J1939 source address), 0..=247.
