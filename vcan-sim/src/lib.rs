@@ -3,6 +3,7 @@
 #![deny(missing_docs)]
 
 pub mod can_count;
+pub mod can_loop;
 pub mod can_pace;
 pub mod can_storage;
 pub mod cases;
@@ -11,6 +12,7 @@ pub mod disturbance;
 pub mod experiments;
 pub mod fit;
 pub mod glue;
+pub mod inproc_bus;
 pub mod linear;
 pub mod maps;
 pub mod markdown;
