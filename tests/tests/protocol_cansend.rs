@@ -64,7 +64,7 @@ fn cansend_example_gets_the_documented_response_in_candump() {
     // The node's socket plus candump's.
     wait_for_receivers(iface.name(), 2, DEFAULT_TIMEOUT);
     // A plain socket watches too, to tell a silent node from a candump problem.
-    let watch = common::socket(iface.name());
+    let watch = common::socket_for(iface.name(), 0x18EF_F980);
     // Up to three attempts (the request is a read, repeating it changes nothing); every answer
     // must be the documented bytes, and candump must print one. Retries are reported.
     let mut attempts = 0;
@@ -80,7 +80,15 @@ fn cansend_example_gets_the_documented_response_in_candump() {
             Command::new(can_util("cansend")).args([iface.name(), request.as_str()]),
             DEFAULT_TIMEOUT,
         );
-        let Some(seen) = common::next_frame(&watch, 0x18EF_F980, Duration::from_secs(5)) else {
+        // The answer to this request: the same ISO-TP single-frame PCI and sequence number
+        // (a late answer to host-tool's read of the counters below is skipped).
+        let answer = || loop {
+            let f = common::next_frame(&watch, 0x18EF_F980, Duration::from_secs(5))?;
+            if f.get(..2) == response.data.get(..2) {
+                return Some(f);
+            }
+        };
+        let Some(seen) = answer() else {
             // Seen in 1 of 6 VM runs: the node did not answer a first raw request. Record its
             // counters (did the request arrive? was the answer dropped?) and ask again: the
             // request is a read, repeating it changes nothing.

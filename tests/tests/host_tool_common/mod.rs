@@ -11,7 +11,7 @@ use std::path::PathBuf;
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-use socketcan::{CanSocket, EmbeddedFrame, Id, Socket};
+use socketcan::{CanFilter, CanSocket, EmbeddedFrame, Id, Socket, SocketOptions};
 use vcan_tests::{Background, bin_path, run};
 
 /// The node id `vcan-sim run` uses by default (the factory id).
@@ -115,6 +115,19 @@ pub fn socket(iface: &str) -> CanSocket {
     let s = CanSocket::open(iface).unwrap_or_else(|e| panic!("open {iface}: {e}"));
     s.set_read_timeout(Duration::from_millis(200))
         .expect("read timeout");
+    s
+}
+
+/// A socket on `iface` that receives only frames with extended id `id`: a watcher that reads
+/// one answer must not sit behind a buffer full of telemetry (an unfiltered socket overflows
+/// while a test spawns a process under CPU emulation, and the answer is the frame it drops).
+pub fn socket_for(iface: &str, id: u32) -> CanSocket {
+    let s = socket(iface);
+    // linux/can.h: CAN_EFF_FLAG marks the extended format, CAN_EFF_MASK its 29 id bits.
+    const EFF_FLAG: u32 = 0x8000_0000;
+    const EFF_MASK: u32 = 0x1FFF_FFFF;
+    s.set_filters(&[CanFilter::new(id | EFF_FLAG, EFF_MASK | EFF_FLAG)])
+        .expect("receive filter");
     s
 }
 
