@@ -14,7 +14,8 @@ use std::time::{Duration, Instant};
 
 use common::{Sim, scratch};
 use vcan_tests::{
-    Background, DEFAULT_TIMEOUT, LogLine, PlainFrame, can_util, run_ok, vcan, wait_for_receivers,
+    Background, DEFAULT_TIMEOUT, LogLine, PlainFrame, can_util, receivers, run_ok, vcan,
+    wait_for_receivers,
 };
 
 const SPEC: &str = include_str!("../../docs/protocol.md");
@@ -55,14 +56,16 @@ fn cansend_example_gets_the_documented_response_in_candump() {
     let sim = Sim::start(iface.name(), &dir, 20.0, &[]);
 
     // candump -L of responses only (id/mask filter with the extended flag), stopped after one.
+    // Counted against the receivers already there (a socket may hold several entries).
+    let before = receivers(iface.name());
     let dump = Background::spawn(Command::new(can_util("candump")).args([
         "-L",
         "-n",
         "1",
         &format!("{},18EFF980:1FFFFFFF", iface.name()),
     ]));
-    // The node's socket plus candump's.
-    wait_for_receivers(iface.name(), 2, DEFAULT_TIMEOUT);
+    // candump's filter is registered: it is listening.
+    wait_for_receivers(iface.name(), before + 1, DEFAULT_TIMEOUT);
     // A plain socket watches too, to tell a silent node from a candump problem.
     let watch = common::socket_for(iface.name(), 0x18EF_F980);
     // Up to three attempts (the request is a read, repeating it changes nothing); every answer
