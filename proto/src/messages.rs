@@ -109,6 +109,25 @@ pub enum ErrorCode {
     IndexOutOfRange,
 }
 
+impl ErrorCode {
+    /// Every code, in wire order (the postcard variant index is the position here).
+    pub const ALL: [ErrorCode; 13] = [
+        ErrorCode::Malformed,
+        ErrorCode::UnknownRequest,
+        ErrorCode::UnknownParam,
+        ErrorCode::ReadOnly,
+        ErrorCode::OutOfRange,
+        ErrorCode::NotFinite,
+        ErrorCode::InvalidValue,
+        ErrorCode::Rejected,
+        ErrorCode::StorageFailed,
+        ErrorCode::StorageEmpty,
+        ErrorCode::StorageCorrupt,
+        ErrorCode::Busy,
+        ErrorCode::IndexOutOfRange,
+    ];
+}
+
 impl core::fmt::Display for ErrorCode {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.write_str(match self {
@@ -302,4 +321,22 @@ pub struct FaultEvent {
 impl FaultEvent {
     /// Encoded length, bytes.
     pub const LEN: usize = 5;
+}
+
+#[cfg(test)]
+mod error_code_tests {
+    use super::ErrorCode;
+
+    /// `ALL` is in wire order and complete: code `i` encodes as the single byte `i`, and the
+    /// byte after the last decodes to no code.
+    #[test]
+    fn all_lists_every_code_in_wire_order() {
+        for (i, code) in ErrorCode::ALL.iter().enumerate() {
+            let mut buf = [0u8; 2];
+            let bytes = postcard::to_slice(code, &mut buf).expect("encodes");
+            assert_eq!(bytes, &[i as u8], "{code:?}");
+        }
+        let past = [ErrorCode::ALL.len() as u8];
+        assert!(postcard::from_bytes::<ErrorCode>(&past).is_err());
+    }
 }

@@ -51,23 +51,7 @@ fn any_op() -> impl Strategy<Value = Op> {
 }
 
 fn any_error() -> impl Strategy<Value = ErrorCode> {
-    (0usize..13).prop_map(|i| {
-        [
-            ErrorCode::Malformed,
-            ErrorCode::UnknownRequest,
-            ErrorCode::UnknownParam,
-            ErrorCode::ReadOnly,
-            ErrorCode::OutOfRange,
-            ErrorCode::NotFinite,
-            ErrorCode::InvalidValue,
-            ErrorCode::Rejected,
-            ErrorCode::StorageFailed,
-            ErrorCode::StorageEmpty,
-            ErrorCode::StorageCorrupt,
-            ErrorCode::Busy,
-            ErrorCode::IndexOutOfRange,
-        ][i]
-    })
+    (0usize..13).prop_map(|i| ErrorCode::ALL[i])
 }
 
 fn any_state() -> impl Strategy<Value = NodeState> {

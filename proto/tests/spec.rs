@@ -296,21 +296,7 @@ fn gen_catalogue() -> String {
 }
 
 fn gen_errors() -> String {
-    let codes = [
-        ErrorCode::Malformed,
-        ErrorCode::UnknownRequest,
-        ErrorCode::UnknownParam,
-        ErrorCode::ReadOnly,
-        ErrorCode::OutOfRange,
-        ErrorCode::NotFinite,
-        ErrorCode::InvalidValue,
-        ErrorCode::Rejected,
-        ErrorCode::StorageFailed,
-        ErrorCode::StorageEmpty,
-        ErrorCode::StorageCorrupt,
-        ErrorCode::Busy,
-        ErrorCode::IndexOutOfRange,
-    ];
+    let codes = ErrorCode::ALL;
     let mut s = String::from("| code | name | meaning |\n| --- | --- | --- |\n");
     for c in codes {
         let mut buf = [0u8; 8];

@@ -275,21 +275,7 @@ fn every_response_fits_its_transport() {
             state: NodeState(0xFF),
         }),
     ];
-    for code in [
-        ErrorCode::Malformed,
-        ErrorCode::UnknownRequest,
-        ErrorCode::UnknownParam,
-        ErrorCode::ReadOnly,
-        ErrorCode::OutOfRange,
-        ErrorCode::NotFinite,
-        ErrorCode::InvalidValue,
-        ErrorCode::Rejected,
-        ErrorCode::StorageFailed,
-        ErrorCode::StorageEmpty,
-        ErrorCode::StorageCorrupt,
-        ErrorCode::Busy,
-        ErrorCode::IndexOutOfRange,
-    ] {
+    for code in ErrorCode::ALL {
         single.push(Reply::Error(code));
     }
     for r in single {
