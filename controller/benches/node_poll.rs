@@ -1,0 +1,95 @@
+//! Cost of one `Node::poll` (host): idle, and under a flood of bad frames, where every poll
+//! reads its maximum of `MAX_RX_PER_POLL` frames. This is the CAN work a 10 kHz step can meet
+//! at worst from the bus; compare it with the 100 µs period and with the step's own cost.
+#![allow(missing_docs)] // criterion's macros generate undocumented items
+use controller::node::{MAX_RX_PER_POLL, MemStorage, Node};
+use controller::{Controller, Params};
+use criterion::{Criterion, criterion_group, criterion_main};
+use embedded_can::{ErrorKind, Frame, nb::Can};
+use proto::RawFrame;
+use proto::ids::{self, NodeId};
+use std::hint::black_box;
+
+/// A bus that always has another frame from a fixed list, and accepts every transmit.
+struct EndlessRx {
+    frames: Vec<RawFrame>,
+    next: usize,
+    empty: bool,
+}
+
+impl Can for EndlessRx {
+    type Frame = RawFrame;
+    type Error = ErrorKind;
+
+    fn transmit(&mut self, _: &RawFrame) -> nb::Result<Option<RawFrame>, ErrorKind> {
+        Ok(None)
+    }
+
+    fn receive(&mut self) -> nb::Result<RawFrame, ErrorKind> {
+        if self.empty {
+            return Err(nb::Error::WouldBlock);
+        }
+        self.next = (self.next + 1) % self.frames.len();
+        Ok(self.frames[self.next])
+    }
+}
+
+/// 1024 seeded pseudo-random frames: malformed single frames to the node's own request id
+/// (decoded, answered with an error) and frames with random extended ids (classified, dropped).
+fn bad_frames(node: NodeId) -> Vec<RawFrame> {
+    let mut x = 0x2545_F491_u32;
+    let mut rnd = move || {
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        x
+    };
+    (0..1024)
+        .map(|k| {
+            let len = (rnd() % 9) as usize;
+            let mut data = [0u8; 8];
+            data.iter_mut().for_each(|b| *b = rnd() as u8);
+            let id = if k % 2 == 0 {
+                // A single-frame PCI with an unknown op: reaches the request decoder.
+                data[0] = len.saturating_sub(1) as u8;
+                data[2] = 0xF0;
+                ids::request_id(node)
+            } else {
+                embedded_can::ExtendedId::new(rnd() & 0x1FFF_FFFF).expect("29 bits")
+            };
+            RawFrame::new(id, &data[..len]).expect("classic frame")
+        })
+        .collect()
+}
+
+fn bench_poll(c: &mut Criterion) {
+    let node_id = NodeId::DEFAULT;
+    for (name, empty) in [("poll_idle", true), ("poll_flooded", false)] {
+        let mut ctl = Controller::new(&Params::default()).expect("shipped params are valid");
+        let mut node = Node::new(node_id, MemStorage::default());
+        let mut bus = EndlessRx {
+            frames: bad_frames(node_id),
+            next: 0,
+            empty,
+        };
+        let mut now_us = 0u64;
+        c.bench_function(name, |b| {
+            b.iter(|| {
+                now_us += 100;
+                node.after_step(&ctl);
+                node.poll(black_box(&mut bus), &mut ctl, now_us);
+            })
+        });
+        if !empty {
+            let n = node.counters();
+            assert!(
+                n.rx_malformed + n.rx_unknown + n.rx_foreign > 0,
+                "the flood reached the node: {n:?}"
+            );
+        }
+    }
+    println!("(a flooded poll reads {MAX_RX_PER_POLL} frames)");
+}
+
+criterion_group!(benches, bench_poll);
+criterion_main!(benches);
