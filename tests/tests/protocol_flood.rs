@@ -161,8 +161,10 @@ fn ten_thousand_bad_frames_change_nothing_and_the_rotor_stays_up() {
             worst_z = worst_z.max(next_z(&watch).abs());
         }
     }
+    // Levitating undisturbed, the rotor stays within a few µm of the setpoint (sensor noise
+    // is about 0.24 µm rms); 10 µm leaves room for that and would catch any real upset.
     assert!(
-        worst_z < 50e-6,
+        worst_z < 10e-6,
         "displacement reached {} um during the flood",
         worst_z * 1e6
     );
@@ -192,8 +194,10 @@ fn ten_thousand_bad_frames_change_nothing_and_the_rotor_stays_up() {
     let mut out = std::io::stdout().lock(); // past libtest's capture: the figures show on a pass
     let _ = writeln!(
         out,
-        "flood: node read {} frames, at most {max_rx} per poll; {} overruns, {} late batches (max lag {} us), longest batch {} us CPU, longest poll {} us CPU{}",
+        "flood: node read {} frames, at most {max_rx} per poll; max |z| {:.2} um (plant), {:.2} um (telemetry); {} overruns, {} late batches (max lag {} us), longest batch {} us CPU, longest poll {} us CPU{}",
         summary["rx_frames"],
+        summary["max_abs_z_m"].as_f64().unwrap_or(f64::NAN) * 1e6,
+        worst_z * 1e6,
         summary["pace"]["overruns"],
         summary["pace"]["late"],
         summary["pace"]["max_lag_us"],
@@ -212,7 +216,7 @@ fn ten_thousand_bad_frames_change_nothing_and_the_rotor_stays_up() {
         );
     }
     assert!(
-        summary["max_abs_z_m"].as_f64().unwrap() < 50e-6,
+        summary["max_abs_z_m"].as_f64().unwrap() < 10e-6,
         "{summary}"
     );
 }

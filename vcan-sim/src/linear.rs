@@ -192,7 +192,7 @@ pub fn sensitivity_eq17(g_ob: f64, tau_a: f64, tau_b: f64, s: Complex64) -> Comp
 pub const EQ17_SWEEP_MAX_HZ: f64 = 1e6;
 
 /// Supremum of `|S|` of eq. 17 over 0.1 Hz to 1 MHz and where it is reached (Hz). When it is
-/// reached at the top of the sweep, `|S|` has no resonant peak: it tends to 1 from above.
+/// reached at the top of the sweep, `|S|` has no resonant peak: it tends to 1 from below.
 pub fn sensitivity_eq17_peak(g_ob: f64, tau_a: f64, tau_b: f64) -> (f64, f64) {
     let n = 40_000;
     (0..n)

@@ -37,7 +37,8 @@ fn eq17_peak_reproduces_and_falls_with_g_ob() {
         if g <= 0.7 {
             assert!(p.value < last, "not falling at g_ob = {g}");
         }
-        // |S| -> 1 at high frequency, so the peak never drops below 1
+        // |S| -> 1 (from below) at high frequency: without a resonant peak the sup over the sweep
+        // is its top-end value, just under 1
         assert!(p.value >= 0.999);
         last = p.value;
     }

@@ -21,7 +21,7 @@ pub struct SensitivityRow {
     /// Peak of `|S|`.
     pub peak: f64,
     /// Frequency of the peak, Hz; null when `|S|` has no resonant peak (its supremum is 1,
-    /// approached from above as f → ∞).
+    /// approached from below as f → ∞).
     pub peak_hz: Option<f64>,
 }
 
