@@ -248,6 +248,22 @@ fn closed(law: &Law, plant: &DiscretePlant, inj: Injection, w: f64) -> [Complex6
     [v, y, i, c]
 }
 
+/// The disturbance `d` that an estimate is compared with, per unit of the injected one, at
+/// `w` rad/s: 1 at the amplifier; for a rotor force its amplifier-referred equivalent
+/// `P_F / P_u` (the amplifier input that moves the rotor the same way).
+fn amplifier_referred(plant: &DiscretePlant, inj: Injection, w: f64) -> Complex64 {
+    match inj {
+        Injection::Amplifier => Complex64::new(1.0, 0.0),
+        Injection::RotorForce => {
+            let zz = z_of(w);
+            plant.tf(inj, Output::Displacement).eval(zz)
+                / plant
+                    .tf(Injection::Amplifier, Output::Displacement)
+                    .eval(zz)
+        }
+    }
+}
+
 /// Tracking of the estimate that the law subtracts, at `freq_hz`, in closed loop:
 /// `(amplitude ratio, phase in degrees)` of `d̂ / d`. For a rotor force `d` is its
 /// amplifier-referred equivalent `d_eq = F · P_F / P_u` (the amplifier input that moves the
@@ -255,16 +271,7 @@ fn closed(law: &Law, plant: &DiscretePlant, inj: Injection, w: f64) -> [Complex6
 pub fn tracking(law: &Law, plant: &DiscretePlant, inj: Injection, freq_hz: f64) -> (f64, f64) {
     let w = 2.0 * core::f64::consts::PI * freq_hz;
     let [_, _, _, c] = closed(law, plant, inj, w);
-    let zz = z_of(w);
-    let d_ref = match inj {
-        Injection::Amplifier => Complex64::new(1.0, 0.0),
-        Injection::RotorForce => {
-            plant.tf(inj, Output::Displacement).eval(zz)
-                / plant
-                    .tf(Injection::Amplifier, Output::Displacement)
-                    .eval(zz)
-        }
-    };
+    let d_ref = amplifier_referred(plant, inj, w);
     let t = c / d_ref;
     (t.norm(), t.arg().to_degrees())
 }
@@ -283,16 +290,7 @@ pub fn estimate_tracking(
     let r = responses(law, plant, w);
     let d1 = r.qai * i - r.qa * v;
     let d2 = r.qbi * y - r.qb * v;
-    let zz = z_of(w);
-    let d_ref = match inj {
-        Injection::Amplifier => Complex64::new(1.0, 0.0),
-        Injection::RotorForce => {
-            plant.tf(inj, Output::Displacement).eval(zz)
-                / plant
-                    .tf(Injection::Amplifier, Output::Displacement)
-                    .eval(zz)
-        }
-    };
+    let d_ref = amplifier_referred(plant, inj, w);
     let t = (g_ob * d1 + (1.0 - g_ob) * d2) / d_ref;
     (t.norm(), t.arg().to_degrees())
 }
