@@ -19,18 +19,21 @@
 //! | variable | set by | meaning |
 //! | --- | --- | --- |
 //! | `AMB_BIN_DIR` | `tools/vcan-run` | folder with the workspace's binaries (`vcan-sim`, `host-tool`); see [`bin_path`] |
+//! | `AMB_VM_CLOCK` | `tools/vm-init` | the VM's clock, `icount` or `realtime`; see [`TestClock`] |
 //! | `VCAN_IFACES` | the user (host path) | comma-separated existing vcan interfaces to use instead of creating them (no root needed); each [`Iface::get`] takes the next one |
 //!
 //! In the VM the tests run as root, so they create their interfaces themselves (netlink);
 //! `PATH` there holds busybox, iproute2's `ip`, can-utils and the workspace's binaries.
 #![deny(missing_docs)]
 
+mod clock;
 mod frame;
 mod iface;
 mod process;
 
 use std::time::{Duration, Instant};
 
+pub use clock::TestClock;
 pub use frame::{FrameKind, LogLine, PlainFrame, TextError};
 pub use iface::{Iface, IfaceKind, receivers, vcan, vcan_fd, wait_for_receivers};
 pub use process::{Background, bin_path, can_util, is_executable, run, run_ok};

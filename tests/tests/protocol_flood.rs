@@ -12,7 +12,7 @@ use common::{Sim, get_number, host_tool_ok, next_z, scratch, socket};
 use socketcan::{
     CanDataFrame, CanFrame, CanRemoteFrame, EmbeddedFrame, ExtendedId, Socket, StandardId,
 };
-use vcan_tests::vcan;
+use vcan_tests::{TestClock, vcan};
 
 /// xorshift64*: a fixed, seedable stream so a failure can be replayed.
 struct Rng(u64);
@@ -31,6 +31,9 @@ impl Rng {
         (0..n).map(|_| self.next() as u8).collect()
     }
 }
+
+/// Control steps per paced batch of the simulator (100 µs each).
+const BATCH_STEPS: u64 = 20;
 
 const REQUEST: u32 = 0x18EF_80F9; // host -> node 0x80
 
@@ -133,7 +136,14 @@ fn writable_params(iface: &str) -> Vec<(String, serde_json::Value)> {
 fn ten_thousand_bad_frames_change_nothing_and_the_rotor_stays_up() {
     let iface = vcan("amb-p-flood");
     let dir = scratch("flood");
-    let sim = Sim::start(iface.name(), &dir, 25.0, &[]);
+    // The node is polled every control step, as on the target, not every few steps.
+    let batch = BATCH_STEPS.to_string();
+    let sim = Sim::start(
+        iface.name(),
+        &dir,
+        25.0,
+        &["--poll-every", "1", "--batch", &batch],
+    );
     let before = writable_params(iface.name());
     let ignored = |i: &str| {
         ["rx_malformed", "rx_unknown", "rx_foreign", "isotp_aborts"]
@@ -187,14 +197,15 @@ fn ten_thousand_bad_frames_change_nothing_and_the_rotor_stays_up() {
         (1..=16).contains(&max_rx),
         "the node read {max_rx} frames in one poll: {summary}"
     );
-    // Measured part: overruns are batches whose thread CPU time exceeded their period. Under
-    // CPU emulation on a shared host the guest charges host stalls to the running thread, so
-    // there the count is reported; on real hardware it must be zero.
-    let emulated = std::fs::read_to_string("/proc/cpuinfo").is_ok_and(|c| c.contains("QEMU"));
+    // Measured part: an overrun is a batch whose thread CPU time exceeded the time it stands
+    // for; a late batch ended more than the slack behind the schedule. Both hold on real
+    // hardware and in the VM's instruction-counted clock; on an emulated CPU that follows the
+    // host's clock, host stalls are charged to the loop, so there they are only reported.
+    let clock = TestClock::detect();
     let mut out = std::io::stdout().lock(); // past libtest's capture: the figures show on a pass
     let _ = writeln!(
         out,
-        "flood: node read {} frames, at most {max_rx} per poll; max |z| {:.2} um (plant), {:.2} um (telemetry); {} overruns, {} late batches (max lag {} us), longest batch {} us CPU, longest poll {} us CPU{}",
+        "flood ({clock:?} clock): node read {} frames, at most {max_rx} per poll; max |z| {:.2} um (plant), {:.2} um (telemetry); {} overruns, {} late batches (max lag {} us), longest batch {} us CPU of {} us, longest poll {} us CPU{}",
         summary["rx_frames"],
         summary["max_abs_z_m"].as_f64().unwrap_or(f64::NAN) * 1e6,
         worst_z * 1e6,
@@ -202,17 +213,22 @@ fn ten_thousand_bad_frames_change_nothing_and_the_rotor_stays_up() {
         summary["pace"]["late"],
         summary["pace"]["max_lag_us"],
         summary["pace"]["max_batch_cpu_us"],
+        BATCH_STEPS * 100,
         summary["max_poll_cpu_us"],
-        if emulated {
-            " (emulated CPU: overruns reported, not asserted)"
-        } else {
+        if clock.times_work_faithfully() {
             ""
+        } else {
+            " (host clock: timing reported, not asserted)"
         }
     );
-    if !emulated {
+    if clock.times_work_faithfully() {
         assert_eq!(
             summary["pace"]["overruns"], 0,
-            "the loop lost its timing: {summary}"
+            "the loop's work overran its period: {summary}"
+        );
+        assert_eq!(
+            summary["pace"]["late"], 0,
+            "the loop fell behind its schedule: {summary}"
         );
     }
     assert!(

@@ -54,16 +54,20 @@ impl Sim {
             "--json",
         ])
         // Under CPU emulation: 2 RK4 substeps (still accurate for the amplifier pole), the node
-        // polled every 0.5 ms, 2 ms batches, 20 ms of lag before an overrun counts.
-        .args([
-            "--status-every",
-            "0",
-            "--substeps",
-            "2",
-            "--poll-every",
-            "5",
-        ])
-        .args(["--batch", "20", "--slack-ms", "20"])
+        // polled every 0.5 ms, 2 ms batches, 20 ms of lag before a batch counts as late; a flag
+        // in `extra` replaces its default here.
+        .args(
+            [
+                ("--status-every", "0"),
+                ("--substeps", "2"),
+                ("--poll-every", "5"),
+                ("--batch", "20"),
+                ("--slack-ms", "20"),
+            ]
+            .into_iter()
+            .filter(|(flag, _)| !extra.contains(flag))
+            .flat_map(|(flag, value)| [flag, value]),
+        )
         .arg("--store")
         .arg(dir.join("params.bin"))
         .args(extra);
