@@ -202,6 +202,14 @@ impl Background {
         self.collect(status)
     }
 
+    /// Asks the program to stop (SIGTERM), then waits for it like [`Background::finish`].
+    pub fn terminate(self, timeout: Duration) -> Output {
+        let pid = nix::unistd::Pid::from_raw(i32::try_from(self.child.id()).expect("pid"));
+        // It may have ended already; `finish` then reports how.
+        let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
+        self.finish(timeout)
+    }
+
     /// Stops the program (SIGKILL) and returns what it printed.
     pub fn kill(mut self) -> Output {
         let _ = self.child.kill();

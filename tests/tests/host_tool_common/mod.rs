@@ -92,26 +92,35 @@ impl Sim {
 
     /// Waits for the run to end by itself and returns its JSON summary.
     pub fn finish(self, timeout: Duration) -> serde_json::Value {
-        let out = self.proc.finish(timeout);
-        let stdout = String::from_utf8_lossy(&out.stdout);
-        assert!(
-            out.status.success(),
-            "vcan-sim failed ({}): {}",
-            out.status,
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let line = stdout
-            .lines()
-            .rev()
-            .find(|l| l.starts_with('{'))
-            .unwrap_or_else(|| {
-                panic!(
-                    "no JSON summary from vcan-sim: {stdout} / {}",
-                    String::from_utf8_lossy(&out.stderr)
-                )
-            });
-        serde_json::from_str(line).expect("vcan-sim summary is JSON")
+        summary_of(self.proc.finish(timeout))
     }
+
+    /// Stops the run (SIGTERM, as a person's Ctrl-C would) and returns its JSON summary.
+    pub fn stop(self, timeout: Duration) -> serde_json::Value {
+        summary_of(self.proc.terminate(timeout))
+    }
+}
+
+/// The JSON summary a successful `vcan-sim run --json` printed last.
+fn summary_of(out: Output) -> serde_json::Value {
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "vcan-sim failed ({}): {}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let line = stdout
+        .lines()
+        .rev()
+        .find(|l| l.starts_with('{'))
+        .unwrap_or_else(|| {
+            panic!(
+                "no JSON summary from vcan-sim: {stdout} / {}",
+                String::from_utf8_lossy(&out.stderr)
+            )
+        });
+    serde_json::from_str(line).expect("vcan-sim summary is JSON")
 }
 
 /// A raw socket on `iface` with a short read timeout.
