@@ -4,7 +4,7 @@
 #[path = "host_tool_common/mod.rs"]
 mod common;
 
-use std::io::Read;
+use std::io::{Read, Write};
 use std::os::fd::OwnedFd;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -89,7 +89,8 @@ fn json_view(iface: &str) {
         median > expected / 1.5 && median < expected * 1.5,
         "monitor shows {median:.0} frames/s, the node is configured for {expected:.0}: {rates:?}"
     );
-    println!(
+    let _ = writeln!(
+        std::io::stdout().lock(), // past libtest's capture: the figures show on a pass
         "monitor: {} views, median {median:.0} frames/s (configured {expected:.0})",
         views.len()
     );
