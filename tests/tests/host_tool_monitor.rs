@@ -6,12 +6,12 @@ mod common;
 
 use std::io::{Read, Write};
 use std::os::fd::OwnedFd;
-use std::process::{Child, Command, ExitStatus, Stdio};
+use std::process::{Child, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{ANSWER_TIMEOUT_S, NODE, Sim, host_tool_ok, scratch};
+use common::{Sim, host_tool_command, host_tool_ok, scratch};
 use serde_json::Value;
-use vcan_tests::{bin_path, vcan};
+use vcan_tests::vcan;
 
 /// Telemetry frames per second the node is configured for, from `info --json` (its bus-load
 /// figure counts heartbeats too; the monitor's rate does not).
@@ -100,19 +100,8 @@ fn json_view(iface: &str) {
 /// cursor up over the previous drawing and clears each line it rewrites.
 fn redrawn_in_place(iface: &str) {
     let pty = nix::pty::openpty(None, None).expect("openpty");
-    let mut cmd = Command::new(bin_path("host-tool"));
-    cmd.args([
-        "--iface",
-        iface,
-        "--node",
-        &NODE.to_string(),
-        "--timeout",
-        ANSWER_TIMEOUT_S,
-        "monitor",
-        "--duration",
-        "2",
-    ])
-    .stdout(Stdio::from(pty.slave));
+    let mut cmd = host_tool_command(iface, &["monitor", "--duration", "2"]);
+    cmd.stdout(Stdio::from(pty.slave));
     // Read the terminal while the monitor writes, or a full pty buffer would block it.
     let master: OwnedFd = pty.master;
     let reader = std::thread::spawn(move || {

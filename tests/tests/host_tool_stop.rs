@@ -4,14 +4,13 @@
 #[path = "host_tool_common/mod.rs"]
 mod common;
 
-use std::process::Command;
 use std::time::{Duration, Instant};
 
 use common::{
-    ANSWER_TIMEOUT_S, FLAG_COMM_TIMEOUT, HEARTBEAT_ID, NODE, Sim, get_number, host_tool_ok,
-    next_frame, next_z, scratch, socket,
+    FLAG_COMM_TIMEOUT, HEARTBEAT_ID, Sim, get_number, host_tool_command, host_tool_ok, next_frame,
+    next_z, scratch, socket,
 };
-use vcan_tests::{Background, bin_path, vcan};
+use vcan_tests::{Background, vcan};
 
 #[test]
 fn node_keeps_levitating_and_flags_comm_timeout_when_the_host_stops() {
@@ -25,19 +24,17 @@ fn node_keeps_levitating_and_flags_comm_timeout_when_the_host_stops() {
     let timeout_ms = get_number(iface.name(), "comm_timeout_ms");
     assert!(timeout_ms > 0.0, "comm timeout is enabled by default");
     let csv = dir.join("killed.csv");
-    let mut logger = Background::spawn(
-        Command::new(bin_path("host-tool"))
-            .args([
-                "--iface",
-                iface.name(),
-                "--node",
-                &NODE.to_string(),
-                "--timeout",
-                ANSWER_TIMEOUT_S,
-            ])
-            .args(["log", "--csv", csv.to_str().unwrap(), "--candump"])
-            .arg(dir.join("killed.log")),
-    );
+    let killed_log = dir.join("killed.log");
+    let mut logger = Background::spawn(&mut host_tool_command(
+        iface.name(),
+        &[
+            "log",
+            "--csv",
+            csv.to_str().unwrap(),
+            "--candump",
+            killed_log.to_str().unwrap(),
+        ],
+    ));
     let start = Instant::now();
     let rows = || {
         std::fs::read_to_string(&csv)

@@ -158,8 +158,8 @@ pub fn next_frame(sock: &CanSocket, id: u32, timeout: Duration) -> Option<Vec<u8
     None
 }
 
-/// Runs `host-tool` against `iface` (node [`NODE`]) with `args`.
-pub fn host_tool(iface: &str, args: &[&str]) -> Output {
+/// A `host-tool` command against `iface` (node [`NODE`]) with `args`, not yet started.
+pub fn host_tool_command(iface: &str, args: &[&str]) -> Command {
     let mut cmd = Command::new(bin_path("host-tool"));
     cmd.args([
         "--iface",
@@ -170,7 +170,15 @@ pub fn host_tool(iface: &str, args: &[&str]) -> Output {
         ANSWER_TIMEOUT_S,
     ])
     .args(args);
-    run(&mut cmd, Duration::from_secs(120))
+    cmd
+}
+
+/// Runs `host-tool` against `iface` (node [`NODE`]) with `args`.
+pub fn host_tool(iface: &str, args: &[&str]) -> Output {
+    run(
+        &mut host_tool_command(iface, args),
+        Duration::from_secs(120),
+    )
 }
 
 /// Runs `host-tool` and requires success; returns stdout.
