@@ -46,23 +46,17 @@ fn fast_run_is_unpaced_levitates_and_serves_the_host() {
         summary["max_abs_z_m"].as_f64().unwrap() < 10e-6,
         "{summary}"
     );
-    // Unpaced, nothing is measured against the wall clock.
+    // Unpaced: the loop never waits for a deadline, and nothing is measured against one.
+    assert_eq!(summary["pace"]["sleeps"], 0, "{summary}");
     assert_eq!(summary["pace"]["late"], 0, "{summary}");
     assert_eq!(summary["pace"]["reanchors"], 0, "{summary}");
     assert_eq!(summary["mode"], "cdob", "{summary}");
 
-    // Never sleeping, the loop outruns real time wherever one step costs less than its
-    // 100 us period; the VM's instruction-counted clock makes that a fixed figure there.
-    let clock = TestClock::detect();
+    // How fast unpaced is depends on the machine: reported, not required.
     let _ = writeln!(
         std::io::stdout().lock(),
-        "fast ({clock:?} clock): {sim_s:.1} s simulated in {wall_s:.2} s, {:.1} x real time",
+        "fast ({:?} clock): {sim_s:.1} s simulated in {wall_s:.2} s, {:.1} x real time",
+        TestClock::detect(),
         sim_s / wall_s
     );
-    if clock.times_work_faithfully() {
-        assert!(
-            sim_s > wall_s,
-            "unpaced ran slower than real time: {summary}"
-        );
-    }
 }

@@ -39,6 +39,7 @@ pub struct Pacer {
     max_lag: Duration,
     max_batch_cpu: Duration,
     reanchors: u64,
+    sleeps: u64,
     paced: bool,
 }
 
@@ -55,6 +56,8 @@ pub struct PaceStats {
     pub max_batch_cpu_us: u64,
     /// Times the schedule was re-anchored after a stall.
     pub reanchors: u64,
+    /// Batches followed by a sleep to their deadline (none when unpaced).
+    pub sleeps: u64,
 }
 
 impl Pacer {
@@ -71,6 +74,7 @@ impl Pacer {
             max_lag: Duration::ZERO,
             max_batch_cpu: Duration::ZERO,
             reanchors: 0,
+            sleeps: 0,
             paced,
         }
     }
@@ -106,6 +110,7 @@ impl Pacer {
                 self.reanchors += 1;
             }
         } else {
+            self.sleeps += 1;
             std::thread::sleep(deadline - now);
         }
     }
@@ -119,6 +124,7 @@ impl Pacer {
             max_lag_us: us(self.max_lag),
             max_batch_cpu_us: us(self.max_batch_cpu),
             reanchors: self.reanchors,
+            sleeps: self.sleeps,
         }
     }
 }
@@ -138,6 +144,7 @@ mod tests {
         assert!(el >= Duration::from_millis(100), "{el:?}");
         assert!(el < Duration::from_millis(400), "{el:?}");
         assert_eq!(p.stats().overruns, 0);
+        assert!(p.stats().sleeps > 0, "a paced loop waits for its deadlines");
     }
 
     #[test]
@@ -159,6 +166,7 @@ mod tests {
         p.after_batch(10, Duration::from_micros(999));
         p.after_batch(10, Duration::from_micros(1001));
         assert_eq!(p.stats().overruns, 1);
+        assert_eq!(p.stats().sleeps, 0, "unpaced never sleeps");
         assert_eq!(p.stats().max_batch_cpu_us, 1001);
     }
 
