@@ -6,6 +6,7 @@ mod common;
 
 use std::io::{Read, Write};
 use std::os::fd::OwnedFd;
+use std::path::Path;
 use std::process::{Child, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
@@ -13,11 +14,15 @@ use common::{Sim, host_tool_command, host_tool_ok, scratch};
 use serde_json::Value;
 use vcan_tests::vcan;
 
-/// Telemetry frames per second the node is configured for, from `info --json` (its bus-load
-/// figure counts heartbeats too; the monitor's rate does not).
-fn expected_telemetry_frames_per_s(iface: &str) -> f64 {
-    let info: Value =
-        serde_json::from_str(host_tool_ok(iface, &["--json", "info"]).trim()).expect("info --json");
+/// The node's `info --json` report.
+fn info(iface: &str) -> Value {
+    serde_json::from_str(host_tool_ok(iface, &["--json", "info"]).trim()).expect("info --json")
+}
+
+/// Telemetry frames per second the node is configured for, from its `info` bus-load figure,
+/// which counts heartbeats too (the monitor's rate does not). The monitor counts the status
+/// channel's frames as telemetry, as the bus-load figure does when the channel is selected.
+fn expected_telemetry_frames_per_s(info: &Value) -> f64 {
     let bus = &info["bus"];
     let heartbeat_ms = bus["heartbeat_ms"].as_f64().unwrap();
     let heartbeats = if heartbeat_ms > 0.0 {
@@ -40,12 +45,9 @@ fn channel(view: &Value, name: &str) -> Option<f64> {
 }
 
 fn json_view(iface: &str) {
-    let mode = {
-        let info: Value = serde_json::from_str(host_tool_ok(iface, &["--json", "info"]).trim())
-            .expect("info --json");
-        info["mode"].as_str().unwrap().to_owned()
-    };
-    let expected = expected_telemetry_frames_per_s(iface);
+    let info = info(iface);
+    let mode = info["mode"].as_str().unwrap();
+    let expected = expected_telemetry_frames_per_s(&info);
     let text = host_tool_ok(iface, &["--json", "monitor", "--duration", "3"]);
     let views: Vec<Value> = text
         .lines()
@@ -66,7 +68,7 @@ fn json_view(iface: &str) {
         let z = channel(v, "z [m]").expect("displacement shown");
         assert!(z.abs() < 10e-6, "levitating near the setpoint: {v}");
         assert!(channel(v, "i [A]").is_some(), "coil current shown: {v}");
-        assert_eq!(v["mode"], mode.as_str(), "{v}");
+        assert_eq!(v["mode"], mode, "{v}");
         assert_eq!(v["lost"], 0, "no sample lost: {v}");
         assert_eq!(v["dropped"], 0, "no frame dropped by the socket: {v}");
     }
@@ -98,8 +100,15 @@ fn json_view(iface: &str) {
 
 /// On a terminal the view is drawn once and then redrawn in place: every refresh moves the
 /// cursor up over the previous drawing and clears each line it rewrites.
-fn redrawn_in_place(iface: &str) {
-    let pty = nix::pty::openpty(None, None).expect("openpty");
+fn redrawn_in_place(iface: &str, dir: &Path) {
+    // An 80 x 24 terminal, as a person's would be at the least.
+    let size = nix::pty::Winsize {
+        ws_row: 24,
+        ws_col: 80,
+        ws_xpixel: 0,
+        ws_ypixel: 0,
+    };
+    let pty = nix::pty::openpty(Some(&size), None).expect("openpty");
     let mut cmd = host_tool_command(iface, &["monitor", "--duration", "2"]);
     cmd.stdout(Stdio::from(pty.slave));
     // Read the terminal while the monitor writes, or a full pty buffer would block it.
@@ -117,28 +126,30 @@ fn redrawn_in_place(iface: &str) {
         }
         bytes
     });
+    // Standard error to a file: nothing to drain while it runs, all of it kept for a failure.
+    let stderr_path = dir.join("monitor-tty.stderr");
     let mut child = cmd
         .stdin(Stdio::null())
-        .stderr(Stdio::piped())
+        .stderr(std::fs::File::create(&stderr_path).expect("stderr file"))
         .spawn()
         .expect("start host-tool monitor");
     drop(cmd); // closes our copy of the terminal's slave end
     let status = wait_or_kill(&mut child, Duration::from_secs(60));
-    let mut stderr = String::new();
-    let _ = child.stderr.take().unwrap().read_to_string(&mut stderr);
     assert!(
         status.success(),
-        "monitor on a terminal failed ({status}): {stderr}"
+        "monitor on a terminal failed ({status}): {}",
+        std::fs::read_to_string(&stderr_path).unwrap_or_default()
     );
     let screen = String::from_utf8(reader.join().unwrap()).expect("UTF-8 on the terminal");
 
     let clears = screen.matches("\x1b[2K").count();
+    // Cursor-up sequences: ESC [ digits A.
     let ups: Vec<usize> = screen
         .split("\x1b[")
         .skip(1)
         .filter_map(|s| {
-            let n = s.find('A')?;
-            s[..n].parse().ok()
+            let digits = s.bytes().take_while(u8::is_ascii_digit).count();
+            (digits > 0 && s[digits..].starts_with('A')).then(|| s[..digits].parse().unwrap())
         })
         .collect();
     assert!(ups.len() >= 3, "redrawn at least 3 times: {screen:?}");
@@ -179,6 +190,6 @@ fn monitor_shows_live_telemetry_and_redraws_in_place() {
     let dir = scratch("monitor");
     let sim = Sim::start(iface.name(), &dir, 30.0, &[]);
     json_view(iface.name());
-    redrawn_in_place(iface.name());
+    redrawn_in_place(iface.name(), &dir);
     drop(sim);
 }

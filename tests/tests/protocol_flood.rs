@@ -198,9 +198,13 @@ fn ten_thousand_bad_frames_change_nothing_and_the_rotor_stays_up() {
         "the node read {max_rx} frames in one poll: {summary}"
     );
     // Measured part: an overrun is a batch whose thread CPU time exceeded the time it stands
-    // for; a late batch ended more than the slack behind the schedule. Both hold on real
-    // hardware and in the VM's instruction-counted clock; on an emulated CPU that follows the
-    // host's clock, host stalls are charged to the loop, so there they are only reported.
+    // for; a late batch ended more than the slack behind the schedule. Overruns are asserted
+    // on real hardware and in the VM's instruction-counted clock, lateness only in the VM
+    // (where nothing else runs); on an emulated CPU that follows the host's clock, host stalls
+    // are charged to the loop, so there both are only reported. On one vCPU the kernel's
+    // delivery of the flood runs mostly in the sender's context (vcan loops frames back in
+    // `sendto`); the loop pays for reading them, as the node on the target pays for draining
+    // its CAN FIFO.
     let clock = TestClock::detect();
     let mut out = std::io::stdout().lock(); // past libtest's capture: the figures show on a pass
     let _ = writeln!(
@@ -226,6 +230,8 @@ fn ten_thousand_bad_frames_change_nothing_and_the_rotor_stays_up() {
             summary["pace"]["overruns"], 0,
             "the loop's work overran its period: {summary}"
         );
+    }
+    if clock.schedule_is_isolated() {
         assert_eq!(
             summary["pace"]["late"], 0,
             "the loop fell behind its schedule: {summary}"

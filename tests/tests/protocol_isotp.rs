@@ -5,11 +5,14 @@
 //!   written, gets the documented answer;
 //! - through a kernel ISO-TP socket (`socketcan-isotp`) the node's multi-frame answers arrive
 //!   whole, with the kernel doing flow control: `Info` matches this build's protocol version
-//!   and schema hash, and `Describe` lists the catalogue entry for entry as `proto` defines it.
+//!   and schema hash, and `Describe` lists the catalogue entry for entry as `proto` defines it;
+//! - when the kernel asks for a block size and a separation time, the node keeps to both
+//!   (seen in `candump`'s kernel timestamps).
 
 #[path = "host_tool_common/mod.rs"]
 mod common;
 
+use std::io::Write;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
@@ -18,8 +21,11 @@ use proto::codec::{decode_response, encode_request};
 use proto::messages::{Op, Reply, Request};
 use proto::value::ParamId;
 use proto::{Access, CATALOGUE, PROTOCOL_VERSION, SCHEMA_HASH};
-use socketcan_isotp::{ExtendedId, IsoTpSocket};
-use vcan_tests::{Background, DEFAULT_TIMEOUT, receivers, run_ok, vcan, wait_for_receivers};
+use socketcan_isotp::{ExtendedId, FlowControlOptions, IsoTpSocket};
+use vcan_tests::{
+    Background, DEFAULT_TIMEOUT, LogLine, TestClock, can_util, receivers, run_ok, vcan,
+    wait_for_receivers,
+};
 
 const SPEC: &str = include_str!("../../docs/protocol.md");
 /// Host (0xF9) to node 0x80, and back: the identifier pair of the spec's id plan.
@@ -60,12 +66,20 @@ fn spec_example_with_isotpsend_and_isotprecv_gets_g_ob() {
     let dir = scratch("isotp-spec");
     let sim = Sim::start(iface.name(), &dir, 20.0, &[]);
 
-    let for_iface = |cmd: &str| cmd.replace(" vcan0", &format!(" {}", iface.name()));
+    // `exec`: the tool replaces the shell, so a timeout's kill reaches it.
+    let for_iface = |cmd: &str| {
+        format!(
+            "exec {}",
+            cmd.replace(" vcan0", &format!(" {}", iface.name()))
+        )
+    };
     let before = receivers(iface.name());
     let recv = Background::spawn(Command::new("sh").args(["-c", &for_iface(&recv_cmd)]));
     wait_for_receivers(iface.name(), before + 1, DEFAULT_TIMEOUT);
+    // A pipeline: `exec` would apply to its first command only, so this one keeps its shell.
+    let send_for_iface = send_cmd.replace(" vcan0", &format!(" {}", iface.name()));
     run_ok(
-        Command::new("sh").args(["-c", &for_iface(&send_cmd)]),
+        Command::new("sh").args(["-c", &send_for_iface]),
         DEFAULT_TIMEOUT,
     );
     let out = recv.finish(DEFAULT_TIMEOUT); // isotprecv ends after one message
@@ -90,11 +104,16 @@ struct KernelIsoTp {
 }
 
 impl KernelIsoTp {
-    fn open(iface: &str) -> Self {
-        let socket = IsoTpSocket::open(
+    /// A socket whose flow control asks for `flow` (the kernel's default: all frames at once,
+    /// no separation time).
+    fn open(iface: &str, flow: Option<FlowControlOptions>) -> Self {
+        let socket = IsoTpSocket::open_with_opts(
             iface,
             ExtendedId::new(RESPONSE_ID).unwrap(),
             ExtendedId::new(REQUEST_ID).unwrap(),
+            None,
+            flow,
+            None,
         )
         .unwrap_or_else(|e| panic!("kernel ISO-TP socket on {iface}: {e}"));
         socket.set_nonblocking(true).expect("non-blocking");
@@ -134,7 +153,7 @@ fn kernel_isotp_reads_info_and_the_whole_catalogue() {
     let iface = vcan("amb-p-isotp-cat");
     let dir = scratch("isotp-catalogue");
     let sim = Sim::start(iface.name(), &dir, 30.0, &[]);
-    let mut peer = KernelIsoTp::open(iface.name());
+    let mut peer = KernelIsoTp::open(iface.name(), None);
 
     let bytes = peer.ask(Op::Info);
     assert!(
@@ -151,7 +170,8 @@ fn kernel_isotp_reads_info_and_the_whole_catalogue() {
     assert_eq!(info.node_id, 0x80);
     assert_eq!(usize::from(info.param_count), CATALOGUE.len());
 
-    for (index, spec) in (0u8..).zip(CATALOGUE) {
+    for (i, spec) in CATALOGUE.iter().enumerate() {
+        let index = u8::try_from(i).expect("catalogue indices are u8 on the wire");
         let bytes = peer.ask(Op::Describe { index });
         let response = decode_response(&bytes)
             .unwrap_or_else(|e| panic!("Describe {index}: {e:?} in {bytes:02X?}"));
@@ -176,5 +196,109 @@ fn kernel_isotp_reads_info_and_the_whole_catalogue() {
         ),
         "{past:02X?}"
     );
+    drop(sim);
+}
+
+/// Block size and separation time the kernel's flow control asks the node for.
+const BLOCK_SIZE: u8 = 2;
+const ST_MIN_MS: u8 = 5;
+
+#[test]
+fn node_keeps_the_block_size_and_separation_time_the_kernel_asks_for() {
+    let iface = vcan("amb-p-isotp-fc");
+    let dir = scratch("isotp-flow");
+    let sim = Sim::start(iface.name(), &dir, 30.0, &[]);
+    // The entry with the longest description: the most consecutive frames.
+    let (index, spec) = CATALOGUE
+        .iter()
+        .enumerate()
+        .max_by_key(|(_, s)| s.doc.len())
+        .expect("a catalogue");
+    let index = u8::try_from(index).unwrap();
+
+    // candump -L (kernel timestamps) of both directions of the pair.
+    let before = receivers(iface.name());
+    let dump = Background::spawn(Command::new(can_util("candump")).args([
+        "-L",
+        &format!(
+            "{},{RESPONSE_ID:08X}:1FFFFFFF,{REQUEST_ID:08X}:1FFFFFFF",
+            iface.name()
+        ),
+    ]));
+    wait_for_receivers(iface.name(), before + 2, DEFAULT_TIMEOUT);
+    let flow = FlowControlOptions::new(BLOCK_SIZE, ST_MIN_MS, 0);
+    let mut peer = KernelIsoTp::open(iface.name(), Some(flow));
+    let bytes = peer.ask(Op::Describe { index });
+    let Reply::Descriptor(got) = decode_response(&bytes).expect("decodes").reply else {
+        panic!("expected a descriptor: {bytes:02X?}");
+    };
+    assert_eq!(got, spec.descriptor(index, got.value));
+    std::thread::sleep(Duration::from_millis(300)); // candump prints the last frames
+    let log = dump.kill();
+    let lines = LogLine::parse_all(&String::from_utf8_lossy(&log.stdout)).expect("candump -L");
+
+    // The node's frames of this answer, in bus order, with the kernel's flow control between.
+    let first = lines
+        .iter()
+        .position(|l| {
+            l.frame.id == RESPONSE_ID && l.frame.data.first().is_some_and(|b| b >> 4 == 1)
+        })
+        .expect("the answer's first frame in candump");
+    let (mut in_block, mut blocks, mut cfs, mut cf_times) = (None::<u8>, 0, 0, Vec::new());
+    let mut min_gap_ms = f64::INFINITY;
+    for l in &lines[first + 1..] {
+        let pci = l.frame.data.first().copied().unwrap_or(0xFF) >> 4;
+        match (l.frame.id, pci) {
+            (REQUEST_ID, 3) => {
+                assert_eq!(
+                    l.frame.data[..3],
+                    [0x30, BLOCK_SIZE, ST_MIN_MS],
+                    "the kernel's flow control"
+                );
+                in_block = Some(0);
+                blocks += 1;
+                cf_times.clear();
+            }
+            (RESPONSE_ID, 2) => {
+                let sent = in_block.expect("a consecutive frame before any flow control");
+                assert!(
+                    sent < BLOCK_SIZE,
+                    "more than {BLOCK_SIZE} consecutive frames without flow control"
+                );
+                in_block = Some(sent + 1);
+                cfs += 1;
+                if let Some(&prev) = cf_times.last() {
+                    min_gap_ms = min_gap_ms.min((l.timestamp - prev) * 1e3);
+                }
+                cf_times.push(l.timestamp);
+            }
+            _ => break, // the answer is complete: what follows is another exchange
+        }
+    }
+    let frames_needed = (bytes.len() - 6).div_ceil(7);
+    assert_eq!(
+        cfs,
+        frames_needed,
+        "consecutive frames of {} bytes",
+        bytes.len()
+    );
+    assert_eq!(
+        blocks,
+        frames_needed.div_ceil(usize::from(BLOCK_SIZE)),
+        "one flow control per block of {BLOCK_SIZE}"
+    );
+    // The node sends a frame only once its clock has passed the separation time; allow 1 ms
+    // between reading its clock and the frame reaching the kernel.
+    let clock = TestClock::detect();
+    let _ = writeln!(
+        std::io::stdout().lock(),
+        "isotp flow control ({clock:?} clock): {frames_needed} consecutive frames in {blocks} blocks of {BLOCK_SIZE}, shortest separation {min_gap_ms:.2} ms (asked {ST_MIN_MS} ms)"
+    );
+    if clock.times_work_faithfully() {
+        assert!(
+            min_gap_ms >= f64::from(ST_MIN_MS) - 1.0,
+            "consecutive frames {min_gap_ms:.2} ms apart, asked for {ST_MIN_MS} ms"
+        );
+    }
     drop(sim);
 }

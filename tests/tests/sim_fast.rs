@@ -19,12 +19,13 @@ fn fast_run_is_unpaced_levitates_and_serves_the_host() {
     let dir = scratch("fast");
     let sim = Sim::start(iface.name(), &dir, SIM_SECONDS_LIMIT, &["--fast"]);
 
-    // The node answers and takes a write while the loop runs unpaced.
-    let watch = socket(iface.name());
+    // The node answers and takes a write while the loop runs unpaced, and the rotor stays up
+    // after it (the watcher opens after the write, so it reads fresh telemetry).
     let g0 = get_number(iface.name(), "g_ob");
     let g1 = if (g0 - 0.5).abs() > 1e-3 { 0.5 } else { 0.6 };
     host_tool_ok(iface.name(), &["set-gob", &g1.to_string()]);
     assert!((get_number(iface.name(), "g_ob") - g1).abs() < 1e-6);
+    let watch = socket(iface.name());
     assert!(next_z(&watch).abs() < 10e-6, "levitating while unpaced");
 
     let summary = sim.stop(Duration::from_secs(60));
@@ -46,7 +47,8 @@ fn fast_run_is_unpaced_levitates_and_serves_the_host() {
         summary["max_abs_z_m"].as_f64().unwrap() < 10e-6,
         "{summary}"
     );
-    // Unpaced: the loop never waits for a deadline, and nothing is measured against one.
+    // Unpaced: the loop never waits for a deadline, and nothing is measured against one (all
+    // three follow from one thing, that `--fast` reaches the pacer as unpaced).
     assert_eq!(summary["pace"]["sleeps"], 0, "{summary}");
     assert_eq!(summary["pace"]["late"], 0, "{summary}");
     assert_eq!(summary["pace"]["reanchors"], 0, "{summary}");

@@ -95,7 +95,7 @@ impl Sim {
         summary_of(self.proc.finish(timeout))
     }
 
-    /// Stops the run (SIGTERM, as a person's Ctrl-C would) and returns its JSON summary.
+    /// Stops the run with SIGTERM (handled like Ctrl-C's SIGINT) and returns its JSON summary.
     pub fn stop(self, timeout: Duration) -> serde_json::Value {
         summary_of(self.proc.terminate(timeout))
     }
