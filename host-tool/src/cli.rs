@@ -107,6 +107,15 @@ pub enum Command {
         #[arg(long, value_parser = parse_seconds)]
         duration: Option<Duration>,
     },
+    /// Plot a `log` CSV as SVG: displacement, coil current, command and the disturbance
+    /// estimates (d1, d2 and the fused d_hat) over the node's time. Needs no bus.
+    Plot {
+        /// The CSV written by `host-tool log`.
+        csv: PathBuf,
+        /// SVG output; default: the CSV's path with `.svg`.
+        #[arg(long, short)]
+        output: Option<PathBuf>,
+    },
     /// Write the DBC database of the node's telemetry and heartbeat frames.
     Dbc {
         /// Output file; stdout when absent.

@@ -102,6 +102,14 @@ pub enum Error {
         /// Every problem found, one per line.
         message: String,
     },
+    /// A telemetry log (`log`'s CSV) that cannot be read as one; nothing was drawn.
+    #[error("{}: {message}", path.display())]
+    BadLog {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, naming the row and column where there is one.
+        message: String,
+    },
     /// A local file could not be read or written.
     #[error("{}: {source}", path.display())]
     File {
@@ -127,7 +135,7 @@ impl Error {
             | Error::Refused { .. }
             | Error::UnknownParameter { .. }
             | Error::ReadOnly { .. } => Exit::Refused,
-            Error::BadValue { .. } | Error::BadFile { .. } => Exit::Usage,
+            Error::BadValue { .. } | Error::BadFile { .. } | Error::BadLog { .. } => Exit::Usage,
             Error::File { .. } => Exit::Failure,
             Error::Lost(_) => Exit::Lost,
         }
@@ -146,6 +154,7 @@ impl Error {
             Error::ReadOnly { .. } => "read_only",
             Error::BadValue { .. } => "bad_value",
             Error::BadFile { .. } => "bad_file",
+            Error::BadLog { .. } => "bad_log",
             Error::File { .. } => "file",
             Error::Lost(_) => "lost_frames",
         }

@@ -1,8 +1,8 @@
 //! `host-tool log` for 2 s at the default telemetry rate against `vcan-sim run`: every sample
 //! is recorded (no counter gaps), the CSV and the candump log agree frame for frame, the DBC
 //! from `host-tool dbc` (read with the can-dbc crate, signals decoded by this test's own bit
-//! reader) decodes the candump log's telemetry to the CSV's values, and can-utils' `log2asc`
-//! reads the log.
+//! reader) decodes the candump log's telemetry to the CSV's values, can-utils' `log2asc`
+//! reads the log, and `host-tool plot` draws every sample of the CSV.
 
 #[path = "host_tool_common/mod.rs"]
 mod common;
@@ -13,7 +13,7 @@ use std::time::Duration;
 
 use can_dbc::{ByteOrder, Dbc, Signal, ValueType};
 use common::{Sim, host_tool, host_tool_ok, scratch};
-use vcan_tests::{DEFAULT_TIMEOUT, LogLine, can_util, run_ok, vcan};
+use vcan_tests::{DEFAULT_TIMEOUT, LogLine, TestClock, can_util, run_ok, vcan};
 
 /// Reads a little-endian signal the way a DBC says, independently of host-tool and proto.
 fn decode(sig: &Signal, data: &[u8], float: bool) -> f64 {
@@ -79,10 +79,17 @@ fn log_is_complete_and_agrees_with_candump_and_dbc() {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
-    // 2 s at 10 kHz / decimation; the emulated VM may run the plant slower than real time.
+    // 2 s at 10 kHz / decimation. In the VM nothing else runs and the simulator keeps its
+    // schedule, so every sample of the 2 s is there; elsewhere the plant may fall behind real
+    // time (an emulated CPU on the host's clock), so contiguity is what is required.
     let nominal = 2.0 * 10_000.0 / decimation as f64;
+    let least = if TestClock::detect().schedule_is_isolated() {
+        0.95 * nominal
+    } else {
+        0.3 * nominal
+    };
     assert!(
-        rows.len() as f64 > 0.3 * nominal,
+        rows.len() as f64 >= least && rows.len() as f64 <= 1.05 * nominal + 2.0,
         "{} samples in 2 s, nominal {nominal}",
         rows.len()
     );
@@ -183,6 +190,24 @@ fn log_is_complete_and_agrees_with_candump_and_dbc() {
     );
     let asc_frames = asc.lines().filter(|l| l.contains(" Rx ")).count();
     assert_eq!(asc_frames, frames.len(), "log2asc converted every frame");
+
+    // host-tool draws the log: every row is a sample of the plot.
+    let svg = dir.join("t.svg");
+    let plotted: serde_json::Value = serde_json::from_str(
+        host_tool_ok(iface.name(), &["--json", "plot", csv.to_str().unwrap()]).trim(),
+    )
+    .expect("plot --json");
+    assert_eq!(
+        plotted["samples"].as_u64(),
+        Some(rows.len() as u64),
+        "{plotted}"
+    );
+    assert_eq!(plotted["file"].as_str(), svg.to_str(), "{plotted}");
+    let drawing = std::fs::read_to_string(&svg).expect("the SVG");
+    assert!(
+        drawing.starts_with("<svg") && drawing.contains("d_hat"),
+        "an SVG with d_hat"
+    );
 
     let summary = sim.finish(Duration::from_secs(300));
     assert_eq!(summary["touchdowns"], 0, "{summary}");

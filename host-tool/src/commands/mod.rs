@@ -5,6 +5,7 @@ pub mod info;
 pub mod log;
 pub mod monitor;
 pub mod params;
+pub mod plot;
 
 use std::time::Duration;
 
@@ -88,6 +89,10 @@ pub fn run(cli: &Cli) -> Result<Exit> {
             } else {
                 Exit::Success
             })
+        }
+        Command::Plot { csv, output } => {
+            let out = output.clone().unwrap_or_else(|| plot::default_output(csv));
+            print_result(g, plot::plot(csv, &out)?)
         }
         Command::Monitor { duration } => {
             monitor::monitor(&mut connect(g)?, *duration, g.json)?;
