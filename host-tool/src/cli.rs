@@ -107,6 +107,13 @@ pub enum Command {
         #[arg(long, value_parser = parse_seconds)]
         duration: Option<Duration>,
     },
+    /// List the nodes on the bus: listens (sends nothing) for heartbeats and telemetry and
+    /// shows each node's id, protocol version, mode, flags and uptime. --node is not used.
+    Scan {
+        /// Seconds to listen.
+        #[arg(long, value_parser = parse_seconds, default_value = "2")]
+        duration: Duration,
+    },
     /// Plot a `log` CSV as SVG: displacement, coil current, command and the disturbance
     /// estimates (d1, d2 and the fused d_hat) over the node's time. Needs no bus.
     Plot {

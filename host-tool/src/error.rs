@@ -30,6 +30,17 @@ pub enum Error {
         /// How long we waited.
         timeout: Duration,
     },
+    /// `scan` heard no node at all.
+    #[error(
+        "no node heard on {iface} in {seconds:.1} s: check that the pumps are powered and on this bus \
+         (`candump {iface}` shows the bus traffic), or scan longer with --duration"
+    )]
+    NoNodes {
+        /// Interface.
+        iface: String,
+        /// How long it listened, s.
+        seconds: f64,
+    },
     /// The node runs another protocol.
     #[error(
         "node {node} speaks protocol version {node_version} (schema {node_schema:08x}), this host-tool speaks \
@@ -129,7 +140,7 @@ impl Error {
     pub fn exit(&self) -> Exit {
         match self {
             Error::Transport(_) => Exit::Transport,
-            Error::Silent { .. } => Exit::Silent,
+            Error::Silent { .. } | Error::NoNodes { .. } => Exit::Silent,
             Error::ProtocolMismatch { .. } | Error::BadAnswer { .. } => Exit::Protocol,
             Error::OutOfRange { .. }
             | Error::Refused { .. }
@@ -146,6 +157,7 @@ impl Error {
         match self {
             Error::Transport(_) => "transport",
             Error::Silent { .. } => "silent",
+            Error::NoNodes { .. } => "no_nodes",
             Error::ProtocolMismatch { .. } => "protocol_mismatch",
             Error::BadAnswer { .. } => "bad_answer",
             Error::OutOfRange(_) => "out_of_range",

@@ -6,6 +6,7 @@ pub mod log;
 pub mod monitor;
 pub mod params;
 pub mod plot;
+pub mod scan;
 
 use std::time::Duration;
 
@@ -46,6 +47,10 @@ pub fn run(cli: &Cli) -> Result<Exit> {
                 None => print!("{text}"),
             }
             Ok(Exit::Success)
+        }
+        Command::Scan { duration } => {
+            let mut bus = CanBus::open(&g.iface)?;
+            print_result(g, scan::scan(&mut bus, *duration)?)
         }
         Command::Info => print_result(g, info::info(&mut connect(g)?)?),
         Command::Params => print_result(g, params::params(&mut connect(g)?)?),

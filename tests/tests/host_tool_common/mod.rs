@@ -17,7 +17,11 @@ use vcan_tests::{Background, bin_path, run};
 /// The node id `vcan-sim run` uses by default (the factory id).
 pub const NODE: u8 = 0x80;
 /// Heartbeat id of [`NODE`].
-pub const HEARTBEAT_ID: u32 = 0x18FF_A080;
+pub const HEARTBEAT_ID: u32 = heartbeat_id(NODE);
+/// Heartbeat id of node `node`: `0x18FFA0nn`.
+pub const fn heartbeat_id(node: u8) -> u32 {
+    0x18FF_A000 | node as u32
+}
 /// Telemetry id of channel 0 (displacement) of [`NODE`].
 pub const TELEMETRY_Z_ID: u32 = 0x1CFF_B080;
 /// Comm-timeout flag in the state byte.
@@ -43,12 +47,25 @@ impl Sim {
     /// Starts `vcan-sim run` on `iface` for `duration_s` simulated seconds with `extra`
     /// arguments, storing parameters in `dir`, and waits for its first heartbeat.
     pub fn start(iface: &str, dir: &std::path::Path, duration_s: f64, extra: &[&str]) -> Sim {
+        Self::start_node(iface, NODE, dir, duration_s, extra)
+    }
+
+    /// [`Sim::start`] for node id `node`.
+    pub fn start_node(
+        iface: &str,
+        node: u8,
+        dir: &std::path::Path,
+        duration_s: f64,
+        extra: &[&str],
+    ) -> Sim {
         let sock = socket(iface);
         let mut cmd = Command::new(bin_path("vcan-sim"));
         cmd.args([
             "run",
             "--iface",
             iface,
+            "--node",
+            &node.to_string(),
             "--duration",
             &duration_s.to_string(),
             "--json",
@@ -74,7 +91,7 @@ impl Sim {
         let mut sim = Sim {
             proc: Background::spawn(&mut cmd),
         };
-        let hb = next_frame(&sock, HEARTBEAT_ID, Duration::from_secs(30));
+        let hb = next_frame(&sock, heartbeat_id(node), Duration::from_secs(30));
         if hb.is_none() {
             panic!(
                 "no heartbeat from vcan-sim within 30 s; stderr: {}",
@@ -160,12 +177,17 @@ pub fn next_frame(sock: &CanSocket, id: u32, timeout: Duration) -> Option<Vec<u8
 
 /// A `host-tool` command against `iface` (node [`NODE`]) with `args`, not yet started.
 pub fn host_tool_command(iface: &str, args: &[&str]) -> Command {
+    host_tool_command_for(iface, NODE, args)
+}
+
+/// A `host-tool` command against node `node` on `iface` with `args`, not yet started.
+pub fn host_tool_command_for(iface: &str, node: u8, args: &[&str]) -> Command {
     let mut cmd = Command::new(bin_path("host-tool"));
     cmd.args([
         "--iface",
         iface,
         "--node",
-        &NODE.to_string(),
+        &node.to_string(),
         "--timeout",
         ANSWER_TIMEOUT_S,
     ])

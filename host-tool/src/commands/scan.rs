@@ -1,0 +1,260 @@
+//! `scan`: which pumps are on the bus. Listens (sends nothing) for the nodes' heartbeats and
+//! telemetry for a while and lists every node heard, so an integrator can find the ids of
+//! several pumps sharing one bus before addressing one with `--node`.
+
+use std::collections::BTreeMap;
+use std::time::{Duration, Instant};
+
+use proto::ids::{self, Kind};
+use serde::Serialize;
+use socketcan::EmbeddedFrame;
+
+use super::info::{flag_names, mode_name};
+use crate::error::{Error, Result};
+use crate::output::Report;
+use crate::telemetry::{Broadcast, decode};
+use crate::transport::Bus;
+
+/// One node heard during the scan.
+#[derive(Debug, Clone, Serialize)]
+pub struct NodeSeen {
+    /// Node id (J1939 source address).
+    pub node: u8,
+    /// Protocol version in its last heartbeat (`None`: telemetry heard, no heartbeat yet).
+    pub protocol_version: Option<u8>,
+    /// Whether that version is this host-tool's.
+    pub compatible: Option<bool>,
+    /// Mode in its last heartbeat.
+    pub mode: Option<String>,
+    /// Node flags in its last heartbeat.
+    pub flags: Vec<&'static str>,
+    /// Controller fault bits in its last heartbeat.
+    pub faults: Option<u16>,
+    /// Uptime in its last heartbeat, s.
+    pub uptime_s: Option<u32>,
+    /// Heartbeats heard.
+    pub heartbeats: u64,
+    /// Telemetry frames heard.
+    pub telemetry_frames: u64,
+}
+
+impl NodeSeen {
+    fn new(node: u8) -> Self {
+        Self {
+            node,
+            protocol_version: None,
+            compatible: None,
+            mode: None,
+            flags: Vec::new(),
+            faults: None,
+            uptime_s: None,
+            heartbeats: 0,
+            telemetry_frames: 0,
+        }
+    }
+}
+
+/// The `scan` report.
+#[derive(Debug, Serialize)]
+pub struct ScanReport {
+    /// Interface listened on.
+    pub iface: String,
+    /// How long, s.
+    pub seconds: f64,
+    /// Nodes heard, by id.
+    pub nodes: Vec<NodeSeen>,
+}
+
+impl Report for ScanReport {
+    fn human(&self) -> String {
+        let mut s = format!(
+            "{} node(s) heard on {} in {:.1} s\n",
+            self.nodes.len(),
+            self.iface,
+            self.seconds
+        );
+        for n in &self.nodes {
+            let version = match (n.protocol_version, n.compatible) {
+                (Some(v), Some(true)) => format!("protocol {v}"),
+                (Some(v), _) => format!(
+                    "protocol {v} (this host-tool speaks {}: not compatible)",
+                    proto::PROTOCOL_VERSION
+                ),
+                (None, _) => "no heartbeat heard".to_owned(),
+            };
+            s.push_str(&format!(
+                "  node {:>3} (0x{:02X}): {version}, mode {}, flags: {}, faults 0x{:04X}, uptime {} s; {} heartbeats, {} telemetry frames\n",
+                n.node,
+                n.node,
+                n.mode.as_deref().unwrap_or("?"),
+                if n.flags.is_empty() {
+                    "none".to_owned()
+                } else {
+                    n.flags.join(",")
+                },
+                n.faults.unwrap_or(0),
+                n.uptime_s.map_or("?".to_owned(), |u| u.to_string()),
+                n.heartbeats,
+                n.telemetry_frames
+            ));
+        }
+        s
+    }
+}
+
+/// `scan`: listens on `bus` for `duration`; fails as [`Error::NoNodes`] when nothing is heard.
+pub fn scan<B: Bus>(bus: &mut B, duration: Duration) -> Result<ScanReport> {
+    let start = Instant::now();
+    let deadline = start + duration;
+    let mut nodes: BTreeMap<u8, NodeSeen> = BTreeMap::new();
+    while let Some(rx) = bus.recv_until(deadline)? {
+        let Some(addr) = ids::classify(rx.frame.id()) else {
+            continue; // other traffic on the bus
+        };
+        if matches!(addr.kind, Kind::Request | Kind::Response) {
+            continue; // another host's conversation: not a node announcing itself
+        }
+        let Ok(broadcast) = decode(addr.node, &rx.frame) else {
+            continue;
+        };
+        let seen = nodes
+            .entry(addr.node.get())
+            .or_insert_with(|| NodeSeen::new(addr.node.get()));
+        match broadcast {
+            Broadcast::Heartbeat(h) => {
+                seen.heartbeats += 1;
+                seen.protocol_version = Some(h.protocol_version);
+                seen.compatible = Some(h.protocol_version == proto::PROTOCOL_VERSION);
+                seen.mode = Some(mode_name(h.state));
+                seen.flags = flag_names(h.state);
+                seen.faults = Some(h.faults.0);
+                seen.uptime_s = Some(h.uptime_s.0);
+            }
+            Broadcast::Value(..) | Broadcast::Status(_) => seen.telemetry_frames += 1,
+            Broadcast::Fault(_) => {}
+        }
+    }
+    if nodes.is_empty() {
+        return Err(Error::NoNodes {
+            iface: bus.iface().to_owned(),
+            seconds: duration.as_secs_f64(),
+        });
+    }
+    Ok(ScanReport {
+        iface: bus.iface().to_owned(),
+        seconds: start.elapsed().as_secs_f64(),
+        nodes: nodes.into_values().collect(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::VecDeque;
+    use std::time::SystemTime;
+
+    use proto::codec::Broadcast as Wire;
+    use proto::messages::{Heartbeat, NodeState};
+    use proto::{Channel, NodeId, TelemetryValue, U16Le, U32Le};
+    use socketcan::{CanFrame, ExtendedId, StandardId};
+
+    use super::*;
+    use crate::transport::{Received, TransportError};
+
+    /// A bus that plays back frames, then stays silent.
+    struct Script(VecDeque<CanFrame>);
+
+    impl Bus for Script {
+        fn iface(&self) -> &str {
+            "script"
+        }
+        fn send(&mut self, _: &CanFrame, _: Duration) -> Result<(), TransportError> {
+            panic!("scan must not send")
+        }
+        fn recv_until(&mut self, _: Instant) -> Result<Option<Received>, TransportError> {
+            Ok(self.0.pop_front().map(|frame| Received {
+                frame,
+                time: SystemTime::now(),
+            }))
+        }
+    }
+
+    fn frame(id: ExtendedId, wire: &Wire) -> CanFrame {
+        let mut data = [0u8; 8];
+        let n = wire.encode(&mut data).unwrap();
+        CanFrame::new(id, &data[..n]).unwrap()
+    }
+
+    fn heartbeat(node: u8, version: u8, uptime: u32) -> CanFrame {
+        let node = NodeId::new(node).unwrap();
+        frame(
+            ids::heartbeat_id(node),
+            &Wire::Heartbeat(Heartbeat {
+                protocol_version: version,
+                state: NodeState(2), // cdob, no flags
+                faults: U16Le(0),
+                uptime_s: U32Le(uptime),
+            }),
+        )
+    }
+
+    fn telemetry(node: u8) -> CanFrame {
+        let node = NodeId::new(node).unwrap();
+        frame(
+            ids::telemetry_id(node, Channel::Displacement),
+            &Wire::Value {
+                channel: Channel::Displacement,
+                sample: TelemetryValue {
+                    counter: U32Le(100),
+                    value: 1e-6,
+                },
+            },
+        )
+    }
+
+    #[test]
+    fn lists_every_node_heard_and_flags_another_protocol() {
+        let v = proto::PROTOCOL_VERSION;
+        let frames = [
+            heartbeat(0x81, v, 7),
+            telemetry(0x80),
+            CanFrame::new(StandardId::new(0x123).unwrap(), &[1, 2]).unwrap(), // other traffic
+            CanFrame::new(ids::request_id(NodeId::new(0x90).unwrap()), &[2, 1, 0]).unwrap(),
+            heartbeat(0x81, v, 8),
+            heartbeat(0x82, v.wrapping_add(1), 3),
+            telemetry(0x80),
+        ];
+        let mut bus = Script(frames.into());
+        let report = scan(&mut bus, Duration::from_millis(10)).unwrap();
+        let ids: Vec<u8> = report.nodes.iter().map(|n| n.node).collect();
+        assert_eq!(
+            ids,
+            [0x80, 0x81, 0x82],
+            "a request to 0x90 is not a node heard"
+        );
+        let [a, b, c] = &report.nodes[..] else {
+            unreachable!()
+        };
+        assert_eq!(
+            (a.telemetry_frames, a.heartbeats, a.protocol_version),
+            (2, 0, None)
+        );
+        assert_eq!(
+            (b.heartbeats, b.uptime_s, b.compatible),
+            (2, Some(8), Some(true))
+        );
+        assert_eq!(b.mode.as_deref(), Some("cdob"));
+        assert_eq!(c.compatible, Some(false));
+        let text = report.human();
+        assert!(text.contains("3 node(s)"), "{text}");
+        assert!(text.contains("not compatible"), "{text}");
+        assert!(text.contains("no heartbeat heard"), "{text}");
+    }
+
+    #[test]
+    fn a_silent_bus_is_an_error_naming_the_interface() {
+        let err = scan(&mut Script(VecDeque::new()), Duration::from_millis(10)).unwrap_err();
+        assert!(matches!(err, Error::NoNodes { .. }), "{err}");
+        assert!(err.to_string().contains("no node heard on script"), "{err}");
+        assert_eq!(err.exit(), crate::exit::Exit::Silent);
+    }
+}
