@@ -10,14 +10,16 @@ pub enum Exit {
     Success = 0,
     /// 1: a local failure: a file could not be read or written, or an unexpected error.
     Failure = 1,
-    /// 2: usage error: bad command line, a value that does not parse, a malformed backup file.
+    /// 2: usage error: bad command line, a value that does not parse, a malformed backup file
+    /// or log CSV.
     Usage = 2,
     /// 3: the request was refused (by the node, or before sending by the catalogue check):
     /// out of range, not finite, read-only, unknown parameter, not allowed in this state.
     Refused = 3,
     /// 4: transport failure: the CAN interface is missing or down, or the socket failed.
     Transport = 4,
-    /// 5: the node did not answer within `--timeout` (silent, absent, or another `--node` id).
+    /// 5: the node did not answer within `--timeout` (silent, absent, or another `--node` id),
+    /// or `scan` heard no node.
     Silent = 5,
     /// 6: the node speaks another protocol version or schema, or answered with frames that do
     /// not decode.
@@ -44,10 +46,10 @@ pub const EXIT_HELP: &str = "\
 Exit status:
   0  success
   1  local failure (file I/O, unexpected error)
-  2  usage error (bad command line, unparsable value, malformed backup file)
+  2  usage error (bad command line, unparsable value, malformed backup file or log CSV)
   3  request refused (out of range, not finite, read-only, unknown parameter, refused by the node)
   4  transport failure (CAN interface missing or down, socket error)
-  5  node silent (no answer within --timeout)
+  5  node silent (no answer within --timeout; scan: no node heard)
   6  protocol mismatch (other protocol version or schema, undecodable answer)
   7  frames lost while logging (sample-counter gaps or socket drops)
 

@@ -80,8 +80,10 @@ fn log_is_complete_and_agrees_with_candump_and_dbc() {
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     // 2 s at 10 kHz / decimation. In the VM nothing else runs and the simulator keeps its
-    // schedule, so every sample of the 2 s is there; elsewhere the plant may fall behind real
-    // time (an emulated CPU on the host's clock), so contiguity is what is required.
+    // schedule, so the 2 s hold their nominal count (at least 95 %: the log's start and end
+    // fall between samples, and the node's batches run a little ahead or behind); elsewhere
+    // the plant may fall behind real time (an emulated CPU on the host's clock), so there
+    // contiguity is what is required.
     let nominal = 2.0 * 10_000.0 / decimation as f64;
     let least = if TestClock::detect().schedule_is_isolated() {
         0.95 * nominal

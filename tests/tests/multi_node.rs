@@ -49,8 +49,9 @@ fn two_nodes_share_a_bus_and_answer_only_for_themselves() {
     let (dir_a, dir_b) = (dir.join("a"), dir.join("b"));
     std::fs::create_dir_all(&dir_a).unwrap();
     std::fs::create_dir_all(&dir_b).unwrap();
-    let sim_a = Sim::start_node(iface.name(), A, &dir_a, 30.0, &[]);
-    let sim_b = Sim::start_node(iface.name(), B, &dir_b, 30.0, &[]);
+    // 60 simulated seconds: room for every command below, the 3 s silent wait included.
+    let sim_a = Sim::start_node(iface.name(), A, &dir_a, 60.0, &[]);
+    let sim_b = Sim::start_node(iface.name(), B, &dir_b, 60.0, &[]);
 
     let scan = ok(iface.name(), A, &["scan", "--duration", "1"]);
     let nodes: Vec<u64> = scan["nodes"]

@@ -34,6 +34,8 @@ const PANELS: [Panel; 4] = [
     },
 ];
 const TIME_COLUMN: &str = "node_time_s";
+const HOST_TIME_COLUMN: &str = "host_time_s";
+const TIME_DESC: &str = "time from the first sample";
 const COLORS: [RGBColor; 3] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
@@ -53,22 +55,27 @@ pub struct PlotReport {
     pub file: String,
     /// Samples (CSV rows) read.
     pub samples: usize,
-    /// Node time covered, s.
+    /// Time covered, s.
     pub seconds: f64,
-    /// Values left out because the field was empty (channel not received) or not finite.
+    /// The time axis: `node` (sample counter, exact spacing) or `host` (receive time, used when
+    /// the node's time goes back: the node restarted during the log).
+    pub time_axis: &'static str,
+    /// Values left out because the field was empty (channel not received), not finite, or too
+    /// large to be a measurement (|value| > 1e30).
     pub skipped_values: usize,
 }
 
 impl Report for PlotReport {
     fn human(&self) -> String {
         format!(
-            "wrote {}: {} samples over {:.3} s{}",
+            "wrote {}: {} samples over {:.3} s ({} time){}",
             self.file,
             self.samples,
             self.seconds,
+            self.time_axis,
             if self.skipped_values > 0 {
                 format!(
-                    " ({} empty or non-finite values left out)",
+                    "; {} empty or unplottable values left out",
                     self.skipped_values
                 )
             } else {
@@ -78,23 +85,40 @@ impl Report for PlotReport {
     }
 }
 
-/// The series of one CSV: time and, per plotted column, its points.
-struct Traces {
-    /// `(column, points (t - t0, value))` in [`PANELS`] order.
-    series: Vec<(&'static str, Vec<(f64, f64)>)>,
-    samples: usize,
-    seconds: f64,
+/// Largest magnitude drawn: beyond it a value is no measurement, and plotters' ranges overflow.
+const PLOTTABLE: f64 = 1e30;
+/// Points kept per trace: a min/max envelope per bucket of time keeps a long log's SVG small
+/// while every excursion stays visible.
+const BUCKETS: usize = 1500;
+
+/// One row's values, scaled to their panel's unit (`None`: left out).
+struct Row {
+    node_time: f64,
+    host_time: Option<f64>,
+    values: Vec<Option<f64>>,
+}
+
+/// The rows of a log CSV, checked whole.
+struct Log {
+    rows: Vec<Row>,
     skipped: usize,
 }
 
-fn bad_file(path: &Path, message: impl Into<String>) -> Error {
+fn bad_log(path: &Path, message: impl Into<String>) -> Error {
     Error::BadLog {
         path: path.to_owned(),
         message: message.into(),
     }
 }
 
-fn read_traces(path: &Path) -> Result<Traces> {
+/// The plotted columns in [`PANELS`] order, with their panel's scale.
+fn plotted_columns() -> impl Iterator<Item = (&'static str, f64)> {
+    PANELS
+        .iter()
+        .flat_map(|p| p.columns.iter().map(move |&c| (c, p.scale)))
+}
+
+fn read_log(path: &Path) -> Result<Log> {
     let file = std::fs::File::open(path).map_err(|source| Error::File {
         path: path.to_owned(),
         source,
@@ -102,19 +126,15 @@ fn read_traces(path: &Path) -> Result<Traces> {
     let mut reader = csv::Reader::from_reader(file);
     let headers = reader
         .headers()
-        .map_err(|e| bad_file(path, format!("not a CSV: {e}")))?
+        .map_err(|e| bad_log(path, format!("not a CSV: {e}")))?
         .clone();
     let index = |name: &str| headers.iter().position(|h| h == name);
-    let wanted: Vec<&'static str> = std::iter::once(TIME_COLUMN)
-        .chain(PANELS.iter().flat_map(|p| p.columns.iter().copied()))
-        .collect();
-    let missing: Vec<&str> = wanted
-        .iter()
-        .copied()
+    let missing: Vec<&str> = std::iter::once(TIME_COLUMN)
+        .chain(plotted_columns().map(|(c, _)| c))
         .filter(|c| index(c).is_none())
         .collect();
     if !missing.is_empty() {
-        return Err(bad_file(
+        return Err(bad_log(
             path,
             format!(
                 "not a `host-tool log` CSV: no column {} (it has: {})",
@@ -123,92 +143,184 @@ fn read_traces(path: &Path) -> Result<Traces> {
             ),
         ));
     }
-    let time_at = index(TIME_COLUMN).unwrap_or_default();
-    let columns: Vec<(&'static str, usize)> = wanted[1..]
-        .iter()
-        .map(|&c| (c, index(c).unwrap_or_default()))
+    let node_time_at = index(TIME_COLUMN).unwrap_or_default();
+    let host_time_at = index(HOST_TIME_COLUMN);
+    let columns: Vec<(&str, usize, f64)> = plotted_columns()
+        .map(|(c, scale)| (c, index(c).unwrap_or_default(), scale))
         .collect();
-    let mut series: Vec<(&'static str, Vec<(f64, f64)>)> =
-        columns.iter().map(|&(c, _)| (c, Vec::new())).collect();
-    let (mut t0, mut t_last, mut samples, mut skipped) = (None, 0.0, 0, 0);
-    for (k, record) in reader.records().enumerate() {
-        let row = k + 2; // 1-based, after the header line
-        let record = record.map_err(|e| bad_file(path, format!("row {row}: {e}")))?;
+    let (mut rows, mut skipped) = (Vec::new(), 0);
+    for record in reader.records() {
+        let record = record.map_err(|e| bad_log(path, format!("{e}")))?;
+        let line = record.position().map_or(0, |p| p.line());
         let number = |at: usize, name: &str| -> Result<Option<f64>> {
             let text = record.get(at).unwrap_or("").trim();
             if text.is_empty() {
                 return Ok(None);
             }
             text.parse::<f64>().map(Some).map_err(|_| {
-                bad_file(
+                bad_log(
                     path,
-                    format!("row {row}, column {name}: `{text}` is not a number"),
+                    format!("line {line}, column {name}: `{text}` is not a number"),
                 )
             })
         };
-        let t = number(time_at, TIME_COLUMN)?
+        let node_time = number(node_time_at, TIME_COLUMN)?
             .filter(|t| t.is_finite())
-            .ok_or_else(|| bad_file(path, format!("row {row}: no finite {TIME_COLUMN}")))?;
-        let t = t - *t0.get_or_insert(t);
-        t_last = t;
-        samples += 1;
-        for ((name, at), (_, points)) in columns.iter().zip(series.iter_mut()) {
-            match number(*at, name)? {
-                Some(v) if v.is_finite() => points.push((t, v)),
-                _ => skipped += 1,
-            }
+            .ok_or_else(|| {
+                bad_log(
+                    path,
+                    format!("line {line}, column {TIME_COLUMN}: no finite time"),
+                )
+            })?;
+        let host_time = match host_time_at {
+            Some(at) => number(at, HOST_TIME_COLUMN)?.filter(|t| t.is_finite()),
+            None => None,
+        };
+        let mut values = Vec::with_capacity(columns.len());
+        for &(name, at, scale) in &columns {
+            let v = number(at, name)?
+                .map(|v| v * scale)
+                .filter(|v| v.abs() <= PLOTTABLE);
+            skipped += usize::from(v.is_none());
+            values.push(v);
         }
+        rows.push(Row {
+            node_time,
+            host_time,
+            values,
+        });
     }
-    if samples == 0 {
-        return Err(bad_file(path, "no samples: the CSV has a header only"));
+    if rows.is_empty() {
+        return Err(bad_log(path, "no samples: the CSV has a header only"));
     }
-    Ok(Traces {
-        series,
-        samples,
-        seconds: t_last,
-        skipped,
-    })
+    Ok(Log { rows, skipped })
 }
 
-/// `(lo, hi)` of the points with 5 % room; a flat trace gets a visible band around it.
-fn value_range<'a>(points: impl Iterator<Item = &'a (f64, f64)>) -> (f64, f64) {
-    let (lo, hi) = points.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-        (lo.min(p.1), hi.max(p.1))
+fn non_decreasing(times: impl Iterator<Item = Option<f64>>) -> Option<Vec<f64>> {
+    let times: Vec<f64> = times.collect::<Option<_>>()?;
+    times.windows(2).all(|w| w[1] >= w[0]).then_some(times)
+}
+
+/// The time of each row from its start: the node's sample time, or the host's receive time
+/// when the node's goes back (a restart mid-log).
+fn time_axis(path: &Path, log: &Log) -> Result<(Vec<f64>, &'static str)> {
+    let (times, axis) = if let Some(t) = non_decreasing(log.rows.iter().map(|r| Some(r.node_time)))
+    {
+        (t, "node")
+    } else if let Some(t) = non_decreasing(log.rows.iter().map(|r| r.host_time)) {
+        (t, "host")
+    } else {
+        return Err(bad_log(
+            path,
+            format!("neither {TIME_COLUMN} nor {HOST_TIME_COLUMN} runs forward through the log"),
+        ));
+    };
+    let t0 = times[0];
+    Ok((times.into_iter().map(|t| t - t0).collect(), axis))
+}
+
+/// One column's points, cut into runs wherever a value is missing or the samples leave a gap
+/// (more than 3 times the typical spacing), so that a line never bridges missing data.
+fn runs(times: &[f64], values: impl Iterator<Item = Option<f64>>) -> Vec<Vec<(f64, f64)>> {
+    let mut steps: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
+    steps.sort_by(f64::total_cmp);
+    let gap = steps
+        .get(steps.len() / 2)
+        .map_or(f64::INFINITY, |s| 3.0 * s);
+    let mut out: Vec<Vec<(f64, f64)>> = vec![Vec::new()];
+    let mut last_t = f64::NEG_INFINITY;
+    for (&t, v) in times.iter().zip(values) {
+        let current = out.last_mut().expect("never empty");
+        match v {
+            Some(v) => {
+                if !current.is_empty() && t - last_t > gap {
+                    out.push(vec![(t, v)]);
+                } else {
+                    current.push((t, v));
+                }
+                last_t = t;
+            }
+            None if !current.is_empty() => out.push(Vec::new()),
+            None => {}
+        }
+    }
+    out.retain(|r| !r.is_empty());
+    out
+}
+
+/// At most four points per time bucket (first, lowest, highest, last, in time order).
+fn envelope(run: &[(f64, f64)], t_end: f64) -> Vec<(f64, f64)> {
+    if run.len() <= 2 * BUCKETS {
+        return run.to_vec();
+    }
+    let width = t_end.max(f64::MIN_POSITIVE) / BUCKETS as f64;
+    let mut out = Vec::new();
+    for bucket in run.chunk_by(|a, b| (a.0 / width).floor() == (b.0 / width).floor()) {
+        let lowest = bucket.iter().copied().min_by(|a, b| a.1.total_cmp(&b.1));
+        let highest = bucket.iter().copied().max_by(|a, b| a.1.total_cmp(&b.1));
+        let mut keep: Vec<(f64, f64)> = [
+            bucket.first().copied(),
+            lowest,
+            highest,
+            bucket.last().copied(),
+        ]
+        .into_iter()
+        .flatten()
+        .collect();
+        keep.sort_by(|a, b| a.0.total_cmp(&b.0));
+        keep.dedup();
+        out.extend(keep);
+    }
+    out
+}
+
+/// `(lo, hi)` of the values with 5 % room; a flat trace gets a visible band around it.
+fn value_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+        (lo.min(v), hi.max(v))
     });
     if !lo.is_finite() {
         return (-1.0, 1.0);
     }
-    let pad = ((hi - lo) * 0.05)
-        .max(hi.abs().max(lo.abs()) * 1e-3)
-        .max(1e-12);
+    let span = hi - lo;
+    let pad = if span > 0.0 {
+        span * 0.05
+    } else if hi != 0.0 {
+        hi.abs() * 0.1
+    } else {
+        1.0
+    };
     (lo - pad, hi + pad)
 }
 
-fn draw(traces: &Traces, title: &str, out: &Path) -> std::result::Result<(), String> {
+/// A trace: legend name and its runs of points.
+struct Trace {
+    name: &'static str,
+    runs: Vec<Vec<(f64, f64)>>,
+}
+
+fn draw(
+    panels: &[Vec<Trace>],
+    t_end: f64,
+    title: &str,
+    out: &Path,
+) -> std::result::Result<(), String> {
     let root = SVGBackend::new(out, (1000, 1000)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let root = root
         .titled(title, ("sans-serif", 20))
         .map_err(|e| e.to_string())?;
-    let x_end = if traces.seconds > 0.0 {
-        traces.seconds
-    } else {
-        1e-3
-    };
-    let mut columns = traces.series.iter();
-    for (panel, area) in PANELS.iter().zip(root.split_evenly((PANELS.len(), 1))) {
-        let series: Vec<(&str, Vec<(f64, f64)>)> = panel
-            .columns
-            .iter()
-            .filter_map(|_| columns.next())
-            .map(|(name, pts)| {
-                (
-                    name.trim_end_matches(['V', 'A', 'm']).trim_end_matches('_'),
-                    pts.iter().map(|&(t, v)| (t, v * panel.scale)).collect(),
-                )
-            })
-            .collect();
-        let (y0, y1) = value_range(series.iter().flat_map(|(_, p)| p.iter()));
+    let x_end = if t_end > 0.0 { t_end } else { 1e-3 };
+    for ((panel, traces), area) in PANELS
+        .iter()
+        .zip(panels)
+        .zip(root.split_evenly((PANELS.len(), 1)))
+    {
+        let (y0, y1) = value_range(
+            traces
+                .iter()
+                .flat_map(|t| t.runs.iter().flatten().map(|p| p.1)),
+        );
         let mut chart = ChartBuilder::on(&area)
             .margin(8)
             .x_label_area_size(30)
@@ -218,21 +330,29 @@ fn draw(traces: &Traces, title: &str, out: &Path) -> std::result::Result<(), Str
             .map_err(|e| e.to_string())?;
         chart
             .configure_mesh()
-            .x_desc("node time [s]")
+            .x_desc(format!("{} [s]", TIME_DESC))
             .draw()
             .map_err(|e| e.to_string())?;
-        for (k, (name, points)) in series.iter().enumerate() {
+        for (k, trace) in traces.iter().enumerate() {
             let color = COLORS[k % COLORS.len()];
-            chart
-                .draw_series(LineSeries::new(
-                    points.iter().copied(),
-                    color.stroke_width(1),
-                ))
-                .map_err(|e| e.to_string())?
-                .label(*name)
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+            for (n, run) in trace.runs.iter().enumerate() {
+                let drawn = if run.len() == 1 {
+                    chart
+                        .draw_series(run.iter().map(|&p| Circle::new(p, 2, color.filled())))
+                        .map_err(|e| e.to_string())?
+                } else {
+                    chart
+                        .draw_series(LineSeries::new(envelope(run, x_end), color.stroke_width(1)))
+                        .map_err(|e| e.to_string())?
+                };
+                if n == 0 {
+                    drawn
+                        .label(trace.name)
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+                }
+            }
         }
-        if series.len() > 1 {
+        if traces.len() > 1 {
             chart
                 .configure_series_labels()
                 .background_style(WHITE.mix(0.8))
@@ -250,27 +370,65 @@ pub fn default_output(csv: &Path) -> PathBuf {
 }
 
 /// `plot`: reads the `log` CSV at `csv` (checked whole before anything is drawn) and writes the
-/// SVG to `out`.
+/// SVG to `out` (through a temporary file, so a failed drawing leaves no partial SVG).
 pub fn plot(csv: &Path, out: &Path) -> Result<PlotReport> {
-    let traces = read_traces(csv)?;
+    let same_file = out == csv
+        || matches!(
+            (std::fs::canonicalize(out), std::fs::canonicalize(csv)),
+            (Ok(a), Ok(b)) if a == b
+        );
+    if same_file {
+        return Err(Error::BadValue {
+            name: "--output".into(),
+            value: out.display().to_string(),
+            expected: "a file other than the CSV being plotted".into(),
+        });
+    }
+    let log = read_log(csv)?;
+    let (times, axis) = time_axis(csv, &log)?;
+    let t_end = times.last().copied().unwrap_or_default();
+    let mut column = 0;
+    let panels: Vec<Vec<Trace>> = PANELS
+        .iter()
+        .map(|panel| {
+            panel
+                .columns
+                .iter()
+                .map(|&name| {
+                    let at = column;
+                    column += 1;
+                    Trace {
+                        name: name.rsplit_once('_').map_or(name, |(n, _)| n),
+                        runs: runs(&times, log.rows.iter().map(|r| r.values[at])),
+                    }
+                })
+                .collect()
+        })
+        .collect();
     let title = format!(
-        "{}: {} samples, {:.3} s",
+        "{}: {} samples, {t_end:.3} s",
         csv.file_name().map_or_else(
             || csv.display().to_string(),
             |n| n.to_string_lossy().into_owned()
         ),
-        traces.samples,
-        traces.seconds
+        log.rows.len(),
     );
-    draw(&traces, &title, out).map_err(|message| Error::File {
-        path: out.to_owned(),
-        source: std::io::Error::other(message),
-    })?;
+    let partial = out.with_extension("svg.partial");
+    let failed = |message: String| {
+        let _ = std::fs::remove_file(&partial);
+        Error::File {
+            path: out.to_owned(),
+            source: std::io::Error::other(message),
+        }
+    };
+    draw(&panels, t_end, &title, &partial).map_err(failed)?;
+    std::fs::rename(&partial, out).map_err(|e| failed(e.to_string()))?;
     Ok(PlotReport {
         file: out.display().to_string(),
-        samples: traces.samples,
-        seconds: traces.seconds,
-        skipped_values: traces.skipped,
+        samples: log.rows.len(),
+        seconds: t_end,
+        time_axis: axis,
+        skipped_values: log.skipped,
     })
 }
 
@@ -322,8 +480,17 @@ mod tests {
         for label in PANELS.iter().map(|p| p.title).chain(["d1", "d2", "d_hat"]) {
             assert!(svg.contains(label), "{label} in the SVG");
         }
-        // One polyline per channel: z, i, u, d1, d2, d_hat (legend marks are paths too).
-        assert!(svg.matches("<polyline").count() >= 6, "six traces");
+        // Each trace in its colour: z, i, u in the first; d1, d2, d_hat in the three.
+        let strokes = |c: RGBColor| {
+            svg.matches(&format!("stroke=\"#{:02X}{:02X}{:02X}\"", c.0, c.1, c.2))
+                .count()
+        };
+        assert!(strokes(COLORS[0]) >= 4, "z, i, u and d1 drawn");
+        assert!(
+            strokes(COLORS[1]) >= 1 && strokes(COLORS[2]) >= 1,
+            "d2 and d_hat drawn"
+        );
+        assert_eq!(report.time_axis, "node");
         let _ = std::fs::remove_dir_all(dir);
     }
 
@@ -341,7 +508,84 @@ mod tests {
         .unwrap();
         let report = plot(&csv, &dir.join("gaps.svg")).unwrap();
         assert_eq!((report.samples, report.skipped_values), (2, 2));
+        // Finite but absurd values would overflow the axis ranges: left out too.
+        std::fs::write(
+            &csv,
+            format!(
+                "{header}\n1,0,0.0000,1e303,1e308,-1e308,0.2,0.3,0.25,cdob,0x02,0x0000\n2,100,0.0100,1e-6,0.1,1,0.2,0.3,0.25,cdob,0x02,0x0000\n"
+            ),
+        )
+        .unwrap();
+        let report = plot(&csv, &dir.join("huge.svg")).unwrap();
+        assert_eq!(report.skipped_values, 3);
         let _ = std::fs::remove_dir_all(dir);
+    }
+
+    #[test]
+    fn a_node_restart_mid_log_switches_to_host_time() {
+        let dir = scratch("restart");
+        let csv = log_csv(&dir, 50);
+        // Rows after the 20th: the node's counter starts again from 0.
+        let text = std::fs::read_to_string(&csv).unwrap();
+        let restarted: Vec<String> = text
+            .lines()
+            .enumerate()
+            .map(|(k, line)| {
+                if k <= 20 {
+                    return line.to_owned();
+                }
+                let mut f: Vec<String> = line.split(',').map(str::to_owned).collect();
+                f[2] = format!("{:.4}", (k - 21) as f64 / 100.0);
+                f.join(",")
+            })
+            .collect();
+        std::fs::write(&csv, restarted.join("\n") + "\n").unwrap();
+        let report = plot(&csv, &dir.join("restart.svg")).unwrap();
+        assert_eq!(report.time_axis, "host");
+        assert!((report.seconds - 0.49).abs() < 1e-6, "{}", report.seconds);
+        let _ = std::fs::remove_dir_all(dir);
+    }
+
+    #[test]
+    fn lines_break_at_missing_values_and_gaps() {
+        let times = [0.0, 0.01, 0.02, 0.03, 0.04, 0.20, 0.21];
+        let values = [
+            Some(1.0),
+            Some(2.0),
+            None,
+            Some(3.0),
+            Some(4.0),
+            Some(5.0),
+            Some(6.0),
+        ];
+        let r = runs(&times, values.into_iter());
+        let lens: Vec<usize> = r.iter().map(Vec::len).collect();
+        assert_eq!(
+            lens,
+            [2, 2, 2],
+            "cut at the empty value and at the 160 ms gap"
+        );
+    }
+
+    #[test]
+    fn a_long_trace_is_reduced_to_its_envelope() {
+        let run: Vec<(f64, f64)> = (0..100_000)
+            .map(|k| {
+                (
+                    k as f64 * 1e-4,
+                    if k == 54_321 { 9.0 } else { (k % 7) as f64 },
+                )
+            })
+            .collect();
+        let kept = envelope(&run, 10.0);
+        assert!(kept.len() <= 4 * BUCKETS, "{} points", kept.len());
+        assert!(kept.contains(&run[54_321]), "the spike survives");
+        assert!(kept.windows(2).all(|w| w[1].0 >= w[0].0), "in time order");
+        assert_eq!(
+            envelope(&run[..100], 10.0),
+            run[..100],
+            "short traces are kept whole"
+        );
     }
 
     #[test]
@@ -361,7 +605,7 @@ mod tests {
                     "{}\n1,0,0.0,abc,0.1,1,0.2,0.3,0.25,cdob,0x02,0x0000\n",
                     csv_header().join(",")
                 ),
-                "row 2, column z_m: `abc` is not a number",
+                "line 2, column z_m: `abc` is not a number",
             ),
         ];
         for (name, text, expected) in cases {
@@ -372,6 +616,15 @@ mod tests {
             assert_eq!(err.exit(), crate::exit::Exit::Usage, "{name}");
             assert!(!out.exists(), "{name}: nothing drawn");
         }
+        let csv = log_csv(&dir, 3);
+        let onto_itself = plot(&csv, &csv).unwrap_err();
+        assert_eq!(
+            onto_itself.exit(),
+            crate::exit::Exit::Usage,
+            "{onto_itself}"
+        );
+        let kept = std::fs::read_to_string(&csv).unwrap();
+        assert!(kept.starts_with("host_time_s"), "the log is kept");
         let missing = plot(&dir.join("absent.csv"), &out).unwrap_err();
         assert_eq!(missing.exit(), crate::exit::Exit::Failure, "{missing}");
         let _ = std::fs::remove_dir_all(dir);

@@ -22,7 +22,8 @@ pub struct NodeSeen {
     pub node: u8,
     /// Protocol version in its last heartbeat (`None`: telemetry heard, no heartbeat yet).
     pub protocol_version: Option<u8>,
-    /// Whether that version is this host-tool's.
+    /// Whether that version is this host-tool's (the version only: `info` also compares the
+    /// schema hash before a conversation).
     pub compatible: Option<bool>,
     /// Mode in its last heartbeat.
     pub mode: Option<String>,
@@ -36,6 +37,12 @@ pub struct NodeSeen {
     pub heartbeats: u64,
     /// Telemetry frames heard.
     pub telemetry_frames: u64,
+    /// Fault events heard.
+    pub fault_events: u64,
+    /// Frames of its ids that did not decode (e.g. another protocol's layout).
+    pub undecodable_frames: u64,
+    /// Responses it sent to some host during the scan.
+    pub responses: u64,
 }
 
 impl NodeSeen {
@@ -50,6 +57,9 @@ impl NodeSeen {
             uptime_s: None,
             heartbeats: 0,
             telemetry_frames: 0,
+            fault_events: 0,
+            undecodable_frames: 0,
+            responses: 0,
         }
     }
 }
@@ -74,28 +84,33 @@ impl Report for ScanReport {
             self.seconds
         );
         for n in &self.nodes {
-            let version = match (n.protocol_version, n.compatible) {
-                (Some(v), Some(true)) => format!("protocol {v}"),
+            let state = match (n.protocol_version, n.compatible) {
+                (Some(v), Some(true)) => format!(
+                    "protocol {v}, mode {}, flags: {}, faults 0x{:04X}, uptime {} s",
+                    n.mode.as_deref().unwrap_or("?"),
+                    if n.flags.is_empty() {
+                        "none".to_owned()
+                    } else {
+                        n.flags.join(",")
+                    },
+                    n.faults.unwrap_or(0),
+                    n.uptime_s.unwrap_or(0)
+                ),
                 (Some(v), _) => format!(
-                    "protocol {v} (this host-tool speaks {}: not compatible)",
+                    "protocol {v}: not compatible with this host-tool (protocol {})",
                     proto::PROTOCOL_VERSION
                 ),
-                (None, _) => "no heartbeat heard".to_owned(),
+                (None, _) => "no heartbeat heard (state unknown)".to_owned(),
             };
             s.push_str(&format!(
-                "  node {:>3} (0x{:02X}): {version}, mode {}, flags: {}, faults 0x{:04X}, uptime {} s; {} heartbeats, {} telemetry frames\n",
+                "  node {:>3} (0x{:02X}): {state}; heard {} heartbeats, {} telemetry frames, {} fault events, {} responses, {} undecodable\n",
                 n.node,
                 n.node,
-                n.mode.as_deref().unwrap_or("?"),
-                if n.flags.is_empty() {
-                    "none".to_owned()
-                } else {
-                    n.flags.join(",")
-                },
-                n.faults.unwrap_or(0),
-                n.uptime_s.map_or("?".to_owned(), |u| u.to_string()),
                 n.heartbeats,
-                n.telemetry_frames
+                n.telemetry_frames,
+                n.fault_events,
+                n.responses,
+                n.undecodable_frames
             ));
         }
         s
@@ -111,17 +126,18 @@ pub fn scan<B: Bus>(bus: &mut B, duration: Duration) -> Result<ScanReport> {
         let Some(addr) = ids::classify(rx.frame.id()) else {
             continue; // other traffic on the bus
         };
-        if matches!(addr.kind, Kind::Request | Kind::Response) {
-            continue; // another host's conversation: not a node announcing itself
+        if addr.kind == Kind::Request {
+            continue; // a host's request: says nothing about whether the node is there
         }
-        let Ok(broadcast) = decode(addr.node, &rx.frame) else {
-            continue;
-        };
         let seen = nodes
             .entry(addr.node.get())
             .or_insert_with(|| NodeSeen::new(addr.node.get()));
-        match broadcast {
-            Broadcast::Heartbeat(h) => {
+        if addr.kind == Kind::Response {
+            seen.responses += 1;
+            continue;
+        }
+        match decode(addr.node, &rx.frame) {
+            Ok(Broadcast::Heartbeat(h)) => {
                 seen.heartbeats += 1;
                 seen.protocol_version = Some(h.protocol_version);
                 seen.compatible = Some(h.protocol_version == proto::PROTOCOL_VERSION);
@@ -130,8 +146,9 @@ pub fn scan<B: Bus>(bus: &mut B, duration: Duration) -> Result<ScanReport> {
                 seen.faults = Some(h.faults.0);
                 seen.uptime_s = Some(h.uptime_s.0);
             }
-            Broadcast::Value(..) | Broadcast::Status(_) => seen.telemetry_frames += 1,
-            Broadcast::Fault(_) => {}
+            Ok(Broadcast::Value(..) | Broadcast::Status(_)) => seen.telemetry_frames += 1,
+            Ok(Broadcast::Fault(_)) => seen.fault_events += 1,
+            Err(_) => seen.undecodable_frames += 1,
         }
     }
     if nodes.is_empty() {
@@ -222,18 +239,21 @@ mod tests {
             heartbeat(0x81, v, 8),
             heartbeat(0x82, v.wrapping_add(1), 3),
             telemetry(0x80),
+            // Node 0x83 speaks some other layout: heard, though nothing decodes.
+            CanFrame::new(ids::heartbeat_id(NodeId::new(0x83).unwrap()), &[1, 2, 3]).unwrap(),
         ];
         let mut bus = Script(frames.into());
         let report = scan(&mut bus, Duration::from_millis(10)).unwrap();
         let ids: Vec<u8> = report.nodes.iter().map(|n| n.node).collect();
         assert_eq!(
             ids,
-            [0x80, 0x81, 0x82],
+            [0x80, 0x81, 0x82, 0x83],
             "a request to 0x90 is not a node heard"
         );
-        let [a, b, c] = &report.nodes[..] else {
+        let [a, b, c, d] = &report.nodes[..] else {
             unreachable!()
         };
+        assert_eq!((d.undecodable_frames, d.heartbeats), (1, 0));
         assert_eq!(
             (a.telemetry_frames, a.heartbeats, a.protocol_version),
             (2, 0, None)
@@ -245,7 +265,7 @@ mod tests {
         assert_eq!(b.mode.as_deref(), Some("cdob"));
         assert_eq!(c.compatible, Some(false));
         let text = report.human();
-        assert!(text.contains("3 node(s)"), "{text}");
+        assert!(text.contains("4 node(s)"), "{text}");
         assert!(text.contains("not compatible"), "{text}");
         assert!(text.contains("no heartbeat heard"), "{text}");
     }
