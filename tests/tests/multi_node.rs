@@ -49,9 +49,10 @@ fn two_nodes_share_a_bus_and_answer_only_for_themselves() {
     let (dir_a, dir_b) = (dir.join("a"), dir.join("b"));
     std::fs::create_dir_all(&dir_a).unwrap();
     std::fs::create_dir_all(&dir_b).unwrap();
-    // 60 simulated seconds: room for every command below, the 3 s silent wait included.
-    let sim_a = Sim::start_node(iface.name(), A, &dir_a, 60.0, &[]);
-    let sim_b = Sim::start_node(iface.name(), B, &dir_b, 60.0, &[]);
+    // Run until stopped below: every command, the 3 s silent wait included, has the time it
+    // needs.
+    let sim_a = Sim::start_node(iface.name(), A, &dir_a, 600.0, &[]);
+    let sim_b = Sim::start_node(iface.name(), B, &dir_b, 600.0, &[]);
 
     let scan = ok(iface.name(), A, &["scan", "--duration", "1"]);
     let nodes: Vec<u64> = scan["nodes"]
@@ -91,7 +92,7 @@ fn two_nodes_share_a_bus_and_answer_only_for_themselves() {
     assert_eq!(json["error"], "silent", "{json}");
 
     for sim in [sim_a, sim_b] {
-        let summary = sim.finish(Duration::from_secs(300));
+        let summary = sim.stop(Duration::from_secs(60));
         assert_eq!(summary["touchdowns"], 0, "{summary}");
     }
 }
