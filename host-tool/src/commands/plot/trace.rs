@@ -11,7 +11,12 @@ pub(super) fn runs(
     times: &[f64],
     values: impl Iterator<Item = Option<f64>>,
 ) -> Vec<Vec<(f64, f64)>> {
-    let mut steps: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
+    // The typical spacing among distinct times (repeated timestamps would make it zero).
+    let mut steps: Vec<f64> = times
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|&d| d > 0.0)
+        .collect();
     steps.sort_by(f64::total_cmp);
     let gap = steps
         .get(steps.len() / 2)
