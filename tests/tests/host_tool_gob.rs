@@ -5,13 +5,33 @@
 #[path = "host_tool_common/mod.rs"]
 mod common;
 
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use common::{Sim, get_number, host_tool, host_tool_ok, scratch};
 use vcan_tests::vcan;
 
+/// `host-tool log` for 1 s into `dir/NAME.csv` (and `NAME.log`); the CSV's path.
+fn log_one_second(iface: &str, dir: &Path, name: &str) -> PathBuf {
+    let csv = dir.join(format!("{name}.csv"));
+    let dump = dir.join(format!("{name}.log"));
+    host_tool_ok(
+        iface,
+        &[
+            "log",
+            "--duration",
+            "1",
+            "--csv",
+            csv.to_str().unwrap(),
+            "--candump",
+            dump.to_str().unwrap(),
+        ],
+    );
+    csv
+}
+
 /// Rows of a host-tool CSV as (header, rows of fields).
-fn read_csv(path: &std::path::Path) -> (Vec<String>, Vec<Vec<String>>) {
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<String>>) {
     let text = std::fs::read_to_string(path).expect("CSV written");
     let mut lines = text.lines();
     let header = lines
@@ -29,7 +49,7 @@ fn read_csv(path: &std::path::Path) -> (Vec<String>, Vec<Vec<String>>) {
 }
 
 /// Largest |d_hat - (g d1 + (1 - g) d2)| over the rows, and the largest |d1 - d2|.
-fn fusion_error(path: &std::path::Path, g: f64) -> (f64, f64, usize) {
+fn fusion_error(path: &Path, g: f64) -> (f64, f64, usize) {
     let (header, rows) = read_csv(path);
     let col = |n: &str| {
         header
@@ -63,37 +83,13 @@ fn set_gob_reads_back_shows_in_telemetry_and_refuses_bad_values() {
 
     // Start from another gain than the factory 0.7, so the change to 0.7 is observable.
     host_tool_ok(iface.name(), &["set-gob", "0.2"]);
-    let before = dir.join("before.csv");
-    host_tool_ok(
-        iface.name(),
-        &[
-            "log",
-            "--duration",
-            "1",
-            "--csv",
-            before.to_str().unwrap(),
-            "--candump",
-            dir.join("b.log").to_str().unwrap(),
-        ],
-    );
+    let before = log_one_second(iface.name(), &dir, "before");
 
     let out = host_tool_ok(iface.name(), &["set-gob", "0.7"]);
     assert!(out.contains("g_ob = 0.7"), "set-gob output: {out}");
     assert!((get_number(iface.name(), "g_ob") - 0.7).abs() < 1e-6);
 
-    let after = dir.join("after.csv");
-    host_tool_ok(
-        iface.name(),
-        &[
-            "log",
-            "--duration",
-            "1",
-            "--csv",
-            after.to_str().unwrap(),
-            "--candump",
-            dir.join("a.log").to_str().unwrap(),
-        ],
-    );
+    let after = log_one_second(iface.name(), &dir, "after");
 
     // The telemetry shows the new gain: d_hat is the 0.7/0.3 blend after, the 0.2/0.8 before.
     let tol = 1e-5;
