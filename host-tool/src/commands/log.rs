@@ -214,26 +214,21 @@ pub fn log_telemetry<B: Bus>(client: &mut Client<B>, opts: &LogOptions) -> Resul
             }
         };
         if let Some(rx) = rx {
-            let b = match decode(node, &rx.frame) {
-                Ok(b) => b,
-                Err(crate::telemetry::Skip::NotOurs) => continue,
-                Err(crate::telemetry::Skip::Undecodable) => {
-                    undecodable += 1;
-                    dump.write(rx.time, &rx.frame)
-                        .map_err(|source| Error::File {
-                            path: opts.candump.clone(),
-                            source,
-                        })?;
-                    frames += 1;
-                    continue;
-                }
-            };
+            let decoded = decode(node, &rx.frame);
+            if decoded == Err(crate::telemetry::Skip::NotOurs) {
+                continue;
+            }
+            // Every frame of the node goes to the candump log, decodable or not.
             dump.write(rx.time, &rx.frame)
                 .map_err(|source| Error::File {
                     path: opts.candump.clone(),
                     source,
                 })?;
             frames += 1;
+            let Ok(b) = decoded else {
+                undecodable += 1;
+                continue;
+            };
             if let Some(counter) = b.counter() {
                 telemetry += 1;
                 let ch = match b {
