@@ -11,7 +11,7 @@ use socketcan::{CanFrame, EmbeddedFrame};
 use crate::transport::is_data;
 
 /// Number of value channels (all but status).
-pub const VALUE_CHANNELS: usize = 6;
+pub const VALUE_CHANNELS: usize = Channel::Status as usize;
 
 /// A decoded broadcast frame of one node.
 #[derive(Debug, Clone, Copy, PartialEq)]

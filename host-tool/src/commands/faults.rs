@@ -3,7 +3,7 @@
 use proto::messages::Op;
 use serde::Serialize;
 
-use super::info::{flag_names, mode_name};
+use super::info::{flag_names, flags_text, mode_name};
 use crate::client::{Answer, Client};
 use crate::error::{Error, Result};
 use crate::output::Report;
@@ -36,11 +36,7 @@ impl Report for FaultsReport {
             },
             self.faults,
             if self.faults == 0 { " (none)" } else { "" },
-            if self.flags.is_empty() {
-                "none".to_owned()
-            } else {
-                self.flags.join(", ")
-            },
+            flags_text(&self.flags, ", "),
             self.mode
         )
     }

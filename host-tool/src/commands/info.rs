@@ -116,11 +116,7 @@ impl Report for InfoReport {
             self.host_tool,
             self.uptime_s,
             self.mode,
-            if self.flags.is_empty() {
-                "none".to_owned()
-            } else {
-                self.flags.join(", ")
-            },
+            flags_text(&self.flags, ", "),
             self.param_count,
             self.bus.human()
         )
@@ -140,6 +136,15 @@ pub fn flag_names(state: NodeState) -> Vec<&'static str> {
     .filter(|&(bit, _)| state.has(bit))
     .map(|(_, name)| name)
     .collect()
+}
+
+/// Flag names joined by `sep`, or `none`.
+pub fn flags_text(flags: &[&str], sep: &str) -> String {
+    if flags.is_empty() {
+        "none".to_owned()
+    } else {
+        flags.join(sep)
+    }
 }
 
 /// Mode name of a node state.
@@ -162,14 +167,20 @@ pub fn get_raw<B: Bus>(client: &mut Client<B>, id: ParamId, what: &str) -> Resul
     }
 }
 
-/// The node's telemetry configuration as a bus-load report.
-pub fn node_bus_load<B: Bus>(client: &mut Client<B>) -> Result<BusLoadReport> {
+/// The node's telemetry settings: `(decimation, channel mask)`.
+pub fn telemetry_settings<B: Bus>(client: &mut Client<B>) -> Result<(u32, u32)> {
     let decimation = get_raw(
         client,
         pid::TELEMETRY_DECIMATION,
         "get telemetry_decimation",
     )?;
     let channels = get_raw(client, pid::TELEMETRY_CHANNELS, "get telemetry_channels")?;
+    Ok((decimation, channels))
+}
+
+/// The node's telemetry configuration as a bus-load report.
+pub fn node_bus_load<B: Bus>(client: &mut Client<B>) -> Result<BusLoadReport> {
+    let (decimation, channels) = telemetry_settings(client)?;
     let heartbeat = get_raw(client, pid::HEARTBEAT_MS, "get heartbeat_ms")?;
     Ok(bus_load_report(decimation, channels, heartbeat))
 }

@@ -8,12 +8,11 @@ use std::io::{BufWriter, IsTerminal};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use proto::catalogue::id as pid;
 use proto::telemetry::Channel;
 use serde::Serialize;
 
 use super::FLUSH_PERIOD;
-use super::info::get_raw;
+use super::info::telemetry_settings;
 use crate::candump::CandumpWriter;
 use crate::client::Client;
 use crate::error::{Error, Result};
@@ -133,13 +132,7 @@ pub(crate) fn telemetry_config<B: Bus>(client: &mut Client<B>) -> Result<Option<
         Err(Error::Silent { .. }) => return Ok(None),
         Err(e) => return Err(e),
     }
-    let d = get_raw(
-        client,
-        pid::TELEMETRY_DECIMATION,
-        "get telemetry_decimation",
-    )?;
-    let m = get_raw(client, pid::TELEMETRY_CHANNELS, "get telemetry_channels")?;
-    Ok(Some((d, m)))
+    telemetry_settings(client).map(Some)
 }
 
 /// Records telemetry as `opts` says; see the module docs.
@@ -154,15 +147,17 @@ pub fn log_telemetry<B: Bus>(client: &mut Client<B>, opts: &LogOptions) -> Resul
         })
     };
     let mut csv = csv::Writer::from_writer(file(&opts.csv)?);
-    let csv_err = |e: csv::Error| Error::File {
-        path: opts.csv.clone(),
-        source: std::io::Error::other(e),
-    };
-    csv.write_record(csv_header()).map_err(csv_err)?;
-    csv.flush().map_err(|source| Error::File {
+    let csv_io = |source: std::io::Error| Error::File {
         path: opts.csv.clone(),
         source,
-    })?;
+    };
+    let dump_io = |source: std::io::Error| Error::File {
+        path: opts.candump.clone(),
+        source,
+    };
+    let csv_err = |e: csv::Error| csv_io(std::io::Error::other(e));
+    csv.write_record(csv_header()).map_err(csv_err)?;
+    csv.flush().map_err(csv_io)?;
     let iface = client.bus_mut().iface().to_owned();
     let mut dump = CandumpWriter::new(BufWriter::new(file(&opts.candump)?), &iface);
 
@@ -184,14 +179,8 @@ pub fn log_telemetry<B: Bus>(client: &mut Client<B>, opts: &LogOptions) -> Resul
     };
     let flush =
         |csv: &mut csv::Writer<File>, dump: &mut CandumpWriter<BufWriter<File>>| -> Result<()> {
-            csv.flush().map_err(|source| Error::File {
-                path: opts.csv.clone(),
-                source,
-            })?;
-            dump.flush().map_err(|source| Error::File {
-                path: opts.candump.clone(),
-                source,
-            })
+            csv.flush().map_err(csv_io)?;
+            dump.flush().map_err(dump_io)
         };
 
     loop {
@@ -219,11 +208,7 @@ pub fn log_telemetry<B: Bus>(client: &mut Client<B>, opts: &LogOptions) -> Resul
                 continue;
             }
             // Every frame of the node goes to the candump log, decodable or not.
-            dump.write(rx.time, &rx.frame)
-                .map_err(|source| Error::File {
-                    path: opts.candump.clone(),
-                    source,
-                })?;
+            dump.write(rx.time, &rx.frame).map_err(dump_io)?;
             frames += 1;
             let Ok(b) = decoded else {
                 undecodable += 1;

@@ -3,10 +3,11 @@
 use std::io::{IsTerminal, Write};
 use std::time::{Duration, Instant, SystemTime};
 
+use proto::messages::NodeState;
 use proto::telemetry::Channel;
 use serde::Serialize;
 
-use super::info::{flag_names, mode_name};
+use super::info::{flag_names, flags_text, mode_name};
 use super::log::{install_stop_handler, stop_requested, telemetry_config};
 use crate::client::Client;
 use crate::error::{Error, Result};
@@ -47,11 +48,7 @@ fn render(v: &View) -> Vec<String> {
     lines.push(format!(
         "  mode {}   flags: {}   faults 0x{:04X}   uptime {} s   heartbeat {}",
         v.mode,
-        if v.flags.is_empty() {
-            "none".to_owned()
-        } else {
-            v.flags.join(",")
-        },
+        flags_text(&v.flags, ","),
         v.faults,
         v.uptime_s,
         v.heartbeat_age_s
@@ -85,6 +82,8 @@ pub fn monitor<B: Bus>(
     let (mut frames_window, mut window_start, mut last_draw) =
         (0u64, Instant::now(), Instant::now());
     let mut last_heartbeat: Option<SystemTime> = None;
+    // The latest mode and flags, named only when the view is drawn.
+    let mut state: Option<NodeState> = None;
     let mut drawn = 0usize;
     let mut out = std::io::stdout().lock();
     let io = |source| Error::File {
@@ -109,14 +108,12 @@ pub fn monitor<B: Bus>(
                     }
                 }
                 Ok(Broadcast::Status(s)) => {
-                    view.mode = mode_name(s.state);
-                    view.flags = flag_names(s.state);
+                    state = Some(s.state);
                     view.faults = s.faults.0;
                     frames_window += 1;
                 }
                 Ok(Broadcast::Heartbeat(h)) => {
-                    view.mode = mode_name(h.state);
-                    view.flags = flag_names(h.state);
+                    state = Some(h.state);
                     view.faults = h.faults.0;
                     view.uptime_s = h.uptime_s.0;
                     last_heartbeat = Some(rx.time);
@@ -130,6 +127,10 @@ pub fn monitor<B: Bus>(
         let window = window_start.elapsed().as_secs_f64();
         view.frames_per_s = frames_window as f64 / window.max(1e-9);
         (frames_window, window_start, last_draw) = (0, Instant::now(), Instant::now());
+        if let Some(st) = state {
+            view.mode = mode_name(st);
+            view.flags = flag_names(st);
+        }
         view.lost = tracker.as_ref().map_or(0, CounterTracker::lost);
         view.dropped = client.bus_mut().dropped();
         view.heartbeat_age_s = last_heartbeat.map(|t| {

@@ -9,7 +9,7 @@ use proto::ids::{self, Kind};
 use serde::Serialize;
 use socketcan::EmbeddedFrame;
 
-use super::info::{flag_names, mode_name};
+use super::info::{flag_names, flags_text, mode_name};
 use crate::error::{Error, Result};
 use crate::output::Report;
 use crate::telemetry::{Broadcast, decode};
@@ -88,11 +88,7 @@ impl Report for ScanReport {
                 (Some(v), Some(true)) => format!(
                     "protocol {v}, mode {}, flags: {}, faults 0x{:04X}, uptime {} s",
                     n.mode.as_deref().unwrap_or("?"),
-                    if n.flags.is_empty() {
-                        "none".to_owned()
-                    } else {
-                        n.flags.join(",")
-                    },
+                    flags_text(&n.flags, ","),
                     n.faults.unwrap_or(0),
                     n.uptime_s.unwrap_or(0)
                 ),
