@@ -158,12 +158,18 @@ impl Plant {
     ) {
         let h = dt / f64::from(substeps.max(1));
         let mut t = t0;
+        // Each disturbance value is evaluated once: the midpoint serves k2 and k3, and the end
+        // of one substep (t + h, the very float `t` becomes) is the start of the next.
+        let mut d_start = dist(t);
         for _ in 0..substeps.max(1) {
             let s = self.state;
-            let k1 = self.derivative(&s, u, dist(t));
-            let k2 = self.derivative(&add(&s, &k1, 0.5 * h), u, dist(t + 0.5 * h));
-            let k3 = self.derivative(&add(&s, &k2, 0.5 * h), u, dist(t + 0.5 * h));
-            let k4 = self.derivative(&add(&s, &k3, h), u, dist(t + h));
+            let d_mid = dist(t + 0.5 * h);
+            let d_end = dist(t + h);
+            let k1 = self.derivative(&s, u, d_start);
+            let k2 = self.derivative(&add(&s, &k1, 0.5 * h), u, d_mid);
+            let k3 = self.derivative(&add(&s, &k2, 0.5 * h), u, d_mid);
+            let k4 = self.derivative(&add(&s, &k3, h), u, d_end);
+            d_start = d_end;
             let mut n = PlantState {
                 z: s.z + h / 6.0 * (k1.z + 2.0 * k2.z + 2.0 * k3.z + k4.z),
                 v: s.v + h / 6.0 * (k1.v + 2.0 * k2.v + 2.0 * k3.v + k4.v),
