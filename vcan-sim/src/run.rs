@@ -246,14 +246,6 @@ pub struct NodeCounters {
     pub counters: String,
 }
 
-fn mode_name(m: Mode) -> &'static str {
-    match m {
-        Mode::Pid => "pid",
-        Mode::Dob => "dob",
-        Mode::Cdob => "cdob",
-    }
-}
-
 /// Builds the simulation of `args` (plant case, disturbances; nothing recorded).
 pub fn build_simulation(args: &RunArgs) -> Result<Simulation<Controller>, RunError> {
     let mut scenario = Scenario::new(args.scenario.0, Mode::Cdob, f64::INFINITY);
@@ -344,7 +336,7 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
                 sim.time(),
                 f64::from(s.z) * 1e6,
                 s.i,
-                mode_name(s.mode),
+                s.mode.name(),
                 pacer.stats().overruns,
                 pacer.stats().late,
                 node.flags()
@@ -368,7 +360,7 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
         node: NodeCounters {
             counters: format!("{counters:?}"),
         },
-        mode: mode_name(s.mode).to_owned(),
+        mode: s.mode.name().to_owned(),
         flags: node.state(sim.law()).0,
     })
 }
