@@ -285,11 +285,10 @@ impl Controller {
             self.pid.reset_integrator();
         }
 
-        let c = self.coeffs;
         if !self.primed {
             // First valid sample (start-up or after a reset): start the observers at rest for
             // it and take the law as it is; there is no earlier command to be continuous with.
-            self.obs = c.obs.steady_state(i, z, self.u_prev);
+            self.obs = self.coeffs.obs.steady_state(i, z, self.u_prev);
             self.weights = self.weights_for(self.active_mode());
             self.primed = true;
         }
@@ -299,15 +298,18 @@ impl Controller {
             let est = old.step(&mut s, i, z, self.u_prev);
             // The old filters' output histories would make the new ones ring (the displacement
             // inverse has a high-frequency gain of ~35 kV/m at 0.3 ms): restart at rest instead.
-            self.obs = c.obs.steady_state(i, z, self.u_prev);
+            self.obs = self.coeffs.obs.steady_state(i, z, self.u_prev);
             est
         });
-        let est = c.obs.step(&mut self.obs, i, z, self.u_prev);
+        let est = self.coeffs.obs.step(&mut self.obs, i, z, self.u_prev);
         let e = self.params.z_ref - z;
-        self.bumpless(&est, est_old.as_ref().unwrap_or(&est), e, z);
+        self.bumpless(&est, est_old.as_ref(), e, z);
         let (wa, wb) = self.weights;
         let comp = wa * est.d1 + wb * est.d2;
-        let out = c.pid.step(&mut self.pid, e, z, comp, c.u_max);
+        let out = self
+            .coeffs
+            .pid
+            .step(&mut self.pid, e, z, comp, self.coeffs.u_max);
 
         if !(out.u_pid.is_finite() && est.d1.is_finite() && est.d2.is_finite()) {
             self.trip(Faults::NON_FINITE);
@@ -321,13 +323,17 @@ impl Controller {
 
     /// Shifts the integrator so a change of law, weights, observers or gains does not jump the
     /// command: by the compensation the new law subtracts minus what the old one would have
-    /// (`old` = the replaced observers' estimate, or `est` if they were not replaced).
-    fn bumpless(&mut self, est: &Estimates, old: &Estimates, e: f32, z: f32) {
+    /// (`old` = the replaced observers' estimate, `None` if they were not replaced).
+    fn bumpless(&mut self, est: &Estimates, old: Option<&Estimates>, e: f32, z: f32) {
         let w = self.weights_for(self.active_mode());
-        let (oa, ob) = self.weights;
-        let delta = (w.0 * est.d1 + w.1 * est.d2) - (oa * old.d1 + ob * old.d2);
-        if (w != self.weights || est != old) && delta.is_finite() {
-            self.pid.shift_integrator(delta);
+        // Nothing changed (the every-step case): no shift to compute.
+        if w != self.weights || old.is_some_and(|o| o != est) {
+            let old = old.unwrap_or(est);
+            let (oa, ob) = self.weights;
+            let delta = (w.0 * est.d1 + w.1 * est.d2) - (oa * old.d1 + ob * old.d2);
+            if delta.is_finite() {
+                self.pid.shift_integrator(delta);
+            }
         }
         self.weights = w;
         if let Some(old) = self.retuned_from.take() {
