@@ -277,7 +277,7 @@ impl<S: Storage> Node<S> {
 
     fn broadcast(&mut self, msg: &Broadcast) {
         if let Ok(f) = codec::broadcast_frame::<RawFrame>(self.id, msg) {
-            self.tx.push(f);
+            self.tx.push(f, matches!(msg.kind(), Kind::Telemetry(_)));
         }
     }
 
@@ -352,7 +352,7 @@ impl<S: Storage> Node<S> {
                 let mut out = [0u8; 8];
                 let n = FlowControl::OVERFLOW.encode(&mut out);
                 if let Some(fc) = RawFrame::new(ids::response_id(self.id), &out[..n]) {
-                    self.tx.push(fc);
+                    self.tx.push(fc, false);
                 }
             }
             Ok(Pci::Flow(fc)) => match self.responder.on_flow_control(fc, self.now_us) {
@@ -422,7 +422,7 @@ impl<S: Storage> Node<S> {
             match self.responder.poll(self.now_us, &mut out) {
                 Ok(Some(n)) => {
                     if let Some(f) = RawFrame::new(ids::response_id(self.id), &out[..n]) {
-                        self.tx.push(f);
+                        self.tx.push(f, false);
                     }
                 }
                 Ok(None) => break,

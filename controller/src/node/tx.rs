@@ -26,12 +26,18 @@ pub struct TxQueues {
 }
 
 impl TxQueues {
-    /// Queues a frame; counts and drops it if its queue is full.
-    pub fn push(&mut self, f: RawFrame) {
-        let full = if is_telemetry(&f) {
-            self.telemetry.push_back(f).is_err()
-        } else {
-            self.control.push_back(f).is_err()
+    /// Queues a frame behind the others of its queue (telemetry or control, as the caller
+    /// knows); counts and drops it if that queue is full.
+    pub fn push(&mut self, f: RawFrame, telemetry: bool) {
+        self.enqueue(f, telemetry, false);
+    }
+
+    fn enqueue(&mut self, f: RawFrame, telemetry: bool, front: bool) {
+        let full = match (telemetry, front) {
+            (true, false) => self.telemetry.push_back(f).is_err(),
+            (true, true) => self.telemetry.push_front(f).is_err(),
+            (false, false) => self.control.push_back(f).is_err(),
+            (false, true) => self.control.push_front(f).is_err(),
         };
         if full {
             self.note_overflow();
@@ -77,27 +83,16 @@ impl TxQueues {
                 Ok(None) => {}
                 Ok(Some(displaced)) => {
                     // A lower-priority frame left the driver's mailbox: queue it again, first.
+                    // Its origin is unknown here, so its id says which queue.
                     if let Some(raw) = RawFrame::from_frame(&displaced) {
-                        let q_full = if is_telemetry(&raw) {
-                            self.telemetry.push_front(raw).is_err()
-                        } else {
-                            self.control.push_front(raw).is_err()
-                        };
-                        if q_full {
-                            self.note_overflow();
-                        }
+                        let telemetry = is_telemetry(&raw);
+                        self.enqueue(raw, telemetry, true);
                     }
                 }
                 Err(_) => {
-                    // WouldBlock (normal: mailboxes full) or a bus error: retry next poll.
-                    let back = if from_control {
-                        self.control.push_front(f)
-                    } else {
-                        self.telemetry.push_front(f)
-                    };
-                    if back.is_err() {
-                        self.note_overflow();
-                    }
+                    // WouldBlock (normal: mailboxes full) or a bus error: retry next poll, in
+                    // the slot it was just taken from.
+                    self.enqueue(f, !from_control, true);
                     return;
                 }
             }
