@@ -261,13 +261,11 @@ fn faults_read_and_clear() {
         b.node.after_step(&b.ctl);
     }
     assert!(!b.ctl.faults().is_empty());
-    let events: Vec<_> = b.sent();
     let Reply::Faults(f) = b.reply(Op::ReadFaults) else {
         panic!()
     };
     assert_eq!(f.faults.0, b.ctl.faults().bits());
     assert!(f.state.has(NodeState::FLAG_FAULT));
-    let _ = events;
     let Reply::Faults(f) = b.reply(Op::ClearFaults) else {
         panic!()
     };

@@ -76,12 +76,19 @@ fn tx_overflow_counted_never_blocks() {
     b.can.blocked = true;
     b.steps(100); // 700 frames into a 64-frame queue
     assert!(b.node.counters().tx_overflow > 500);
-    assert!(b.node.tx_pending() <= tx::CONTROL_QUEUE + tx::TELEMETRY_QUEUE);
+    assert!(
+        b.node.tx_pending() >= tx::TELEMETRY_QUEUE,
+        "the telemetry queue filled up while the driver was blocked"
+    );
     b.can.blocked = false;
     b.sent();
-    b.steps(5);
+    // Within a heartbeat period (100 ms) the heartbeat reports the overflow.
+    b.steps(1100);
     let hb = heartbeats(&b.sent());
-    let _ = hb;
+    assert!(
+        hb.iter().any(|h| h.state.has(NodeState::FLAG_TX_OVERFLOW)),
+        "a heartbeat carries the tx-overflow flag: {hb:?}"
+    );
     // The node still answers once the bus frees up.
     assert_eq!(b.get(id::G_OB), Value::F32(defaults::G_OB));
 }
