@@ -1,14 +1,23 @@
-//! `vcan-sim paper --json --out DIR` end to end: one JSON object with the agreed keys and
-//! shapes, and the SVG plots.
+//! `vcan-sim paper --json --out DIR --update-doc COPY` end to end: one JSON object with the
+//! agreed keys and shapes, the SVG plots, and the generated tables of
+//! `docs/paper-results.md` exactly as this code computes them (so the figures in the doc are
+//! the code's, not typed in).
 
 use std::process::Command;
 
 #[test]
 fn paper_json_has_the_agreed_keys() {
     let dir = std::env::temp_dir().join(format!("vcan-sim-paper-{}", std::process::id()));
+    let doc = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/paper-results.md");
+    let committed = std::fs::read_to_string(doc).expect("docs/paper-results.md");
+    std::fs::create_dir_all(&dir).unwrap();
+    let regenerated = dir.join("paper-results.md");
+    std::fs::write(&regenerated, &committed).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_vcan-sim"))
         .args(["paper", "--json", "--quiet", "--out"])
         .arg(&dir)
+        .arg("--update-doc")
+        .arg(&regenerated)
         .output()
         .expect("run vcan-sim");
     assert!(
@@ -32,6 +41,13 @@ fn paper_json_has_the_agreed_keys() {
             "{fig}*.svg in {files:?}"
         );
     }
+    let fresh = std::fs::read_to_string(&regenerated).unwrap();
+    assert!(
+        fresh == committed,
+        "docs/paper-results.md's generated tables differ from what the code computes now: run \
+         `cargo run --release -p vcan-sim -- paper --quiet --update-doc docs/paper-results.md` \
+         and review the diff"
+    );
     std::fs::remove_dir_all(&dir).ok();
     let pid = &v["pid"];
     for k in ["kp", "ki", "kd", "kf", "phase_margin_deg", "crossover_hz"] {
