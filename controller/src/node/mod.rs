@@ -27,7 +27,7 @@ use proto::{
 };
 use proto::{Channel, U16Le, U32Le};
 
-use crate::{Controller, Params};
+use crate::{Controller, Params, Sample};
 pub use settings::{NodeConfig, Settings};
 pub use storage::{MemStorage, Storage, StorageError};
 use tx::TxQueues;
@@ -227,26 +227,16 @@ impl<S: Storage> Node<S> {
         let s = ctl.sample();
         let counter = U32Le(s.counter);
         for c in mask.iter() {
-            let msg = match c {
-                Channel::Status => Broadcast::Status(TelemetryStatus {
+            let msg = match channel_value(s, c) {
+                Some(value) => Broadcast::Value {
+                    channel: c,
+                    sample: TelemetryValue { counter, value },
+                },
+                None => Broadcast::Status(TelemetryStatus {
                     counter,
                     state: self.state(ctl),
                     faults: U16Le(faults),
                 }),
-                _ => {
-                    let value = match c {
-                        Channel::Displacement => s.z,
-                        Channel::CoilCurrent => s.i,
-                        Channel::Command => s.u,
-                        Channel::D1 => s.d1,
-                        Channel::D2 => s.d2,
-                        _ => s.d_hat,
-                    };
-                    Broadcast::Value {
-                        channel: c,
-                        sample: TelemetryValue { counter, value },
-                    }
-                }
             };
             self.broadcast(&msg);
         }
@@ -432,5 +422,19 @@ impl<S: Storage> Node<S> {
                 }
             }
         }
+    }
+}
+
+/// The value a telemetry channel carries from a controller sample; `None` for the status
+/// channel, which carries state and faults instead.
+pub fn channel_value(s: &Sample, c: Channel) -> Option<f32> {
+    match c {
+        Channel::Displacement => Some(s.z),
+        Channel::CoilCurrent => Some(s.i),
+        Channel::Command => Some(s.u),
+        Channel::D1 => Some(s.d1),
+        Channel::D2 => Some(s.d2),
+        Channel::DHat => Some(s.d_hat),
+        Channel::Status => None,
     }
 }
