@@ -177,6 +177,16 @@ pub const fn id_for(kind: Kind, node: NodeId) -> ExtendedId {
     }
 }
 
+/// Whether `id` is a Proprietary A frame (data page 0) addressed to `node`, from any source:
+/// what a request to the node looks like, also when it does not come from the host.
+pub fn is_proprietary_a_to(id: Id, node: NodeId) -> bool {
+    let Id::Extended(id) = id else { return false };
+    let raw = id.as_raw();
+    raw & (0b11 << 24) == 0
+        && (raw >> 16) as u8 == PF_PROPRIETARY_A
+        && (raw >> 8) as u8 == node.get()
+}
+
 /// Classifies an identifier; `None` for anything outside this protocol's plan (standard
 /// frames, other PGNs, requests from other sources than the host).
 pub fn classify(id: Id) -> Option<Address> {

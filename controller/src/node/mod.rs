@@ -325,7 +325,7 @@ impl<S: Storage> Node<S> {
         let addr = ids::classify(frame.id());
         let ours = matches!(addr, Some(a) if a.kind == Kind::Request && a.node == self.id);
         if !ours {
-            if addr.is_some() || self.is_request_pgn_from_elsewhere(&frame) {
+            if addr.is_some() || ids::is_proprietary_a_to(frame.id(), self.id) {
                 self.counters.rx_foreign = self.counters.rx_foreign.wrapping_add(1);
             }
             return;
@@ -351,19 +351,6 @@ impl<S: Storage> Node<S> {
                 Err(_) => self.counters.isotp_aborts = self.counters.isotp_aborts.wrapping_add(1),
             },
             Ok(Pci::Consecutive { .. }) | Err(_) => self.count_malformed(),
-        }
-    }
-
-    /// A Proprietary A frame to this node from a source other than the host.
-    fn is_request_pgn_from_elsewhere(&self, f: &RawFrame) -> bool {
-        match f.id() {
-            embedded_can::Id::Extended(id) => {
-                let raw = id.as_raw();
-                (raw >> 16) as u8 == ids::PF_PROPRIETARY_A
-                    && (raw >> 8) as u8 == self.id.get()
-                    && raw & (0b11 << 24) == 0
-            }
-            embedded_can::Id::Standard(_) => false,
         }
     }
 
