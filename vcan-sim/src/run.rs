@@ -14,7 +14,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use controller::node::{Counters, Node};
-use controller::{Controller, Mode, ParamError, Params};
+use controller::{Controller, Mode, ParamError};
 use proto::NodeId;
 use serde::Serialize;
 use socketcan::{CanSocket, Socket};
@@ -26,7 +26,7 @@ use crate::can_storage::FileStorage;
 use crate::cases::PlantCase;
 use crate::disturbance::{ImpactSpec, ImpactTrain, Injection, Signal};
 use crate::scenario::Scenario;
-use crate::sim::{CONTROL_PERIOD_S, SimConfig, Simulation};
+use crate::sim::{CONTROL_PERIOD_S, Simulation};
 
 /// Command-line arguments of `vcan-sim run`.
 #[derive(Debug, Clone, clap::Args)]
@@ -267,22 +267,12 @@ pub fn build_simulation(args: &RunArgs) -> Result<Simulation<Controller>, RunErr
             Signal::Impacts(ImpactTrain::generate(spec, 0.0, horizon, 1)),
         );
     }
-    // Scenario::build with the chosen substeps.
-    let params = Params {
-        z_ref: scenario.case.offset_m() as f32,
-        ..scenario.params
-    };
-    let ctl = Controller::new(&params).map_err(RunError::Params)?;
-    let config = SimConfig {
-        plant: scenario.case.params(),
-        z0: scenario.case.offset_m(),
-        noise: scenario.noise,
-        noise_seed: scenario.seed,
-        substeps: args.substeps,
-        disturbances: scenario.disturbances,
-        record_every: 0, // a long run must not grow memory
-    };
-    Ok(Simulation::new(config, ctl))
+    // At the case's offset from the start (no setpoint ramp), with the chosen substeps, and
+    // nothing recorded: a long run must not grow memory.
+    scenario.ramp_s = 0.0;
+    scenario.substeps = args.substeps;
+    scenario.record_every = 0;
+    scenario.build().map_err(RunError::Params)
 }
 
 /// Runs until `stop` is set or `--duration` passes; returns what happened.

@@ -32,6 +32,8 @@ pub struct Scenario {
     pub record_every: u32,
     /// Model the coil's back-EMF (true: physical; false: the paper's eq. 1-4).
     pub back_emf: bool,
+    /// RK4 substeps of the plant per control step.
+    pub substeps: u32,
     /// The rotor starts at rest at the centre and the setpoint `z_ref` ramps to the case's
     /// offset over this time (s), with the law of `params.mode` in force from the start.
     ///
@@ -62,6 +64,7 @@ impl Scenario {
             seed: 0,
             record_every: 1,
             back_emf: true,
+            substeps: DEFAULT_SUBSTEPS,
             ramp_s: RAMP_S,
         }
     }
@@ -86,7 +89,7 @@ impl Scenario {
             z0: z_ref,
             noise: self.noise,
             noise_seed: self.seed,
-            substeps: DEFAULT_SUBSTEPS,
+            substeps: self.substeps,
             disturbances: self.disturbances.clone(),
             record_every: self.record_every,
         };
