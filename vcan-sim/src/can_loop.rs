@@ -10,7 +10,7 @@ use embedded_can::nb::Can;
 
 use crate::can_count::Counting;
 use crate::can_pace::thread_cpu_time;
-use crate::sim::{CONTROL_PERIOD_S, Simulation};
+use crate::sim::Simulation;
 
 /// The node's clock (`now_us`, its uptime).
 #[derive(Debug, Clone, Copy)]
@@ -21,14 +21,15 @@ pub enum Clock {
     Simulated,
 }
 
+/// One control step, µs (the loop runs at `proto::telemetry::LOOP_RATE_HZ`).
+const STEP_US: u64 = 1_000_000 / proto::telemetry::LOOP_RATE_HZ as u64;
+
 impl Clock {
     /// Microseconds since start for a simulation that has done `steps` steps.
     pub fn now_us(self, steps: u64) -> u64 {
         match self {
             Clock::Wall(start) => u64::try_from(start.elapsed().as_micros()).unwrap_or(u64::MAX),
-            Clock::Simulated => {
-                (steps as f64 * CONTROL_PERIOD_S * 1e6).round() as u64 // exact for 100 µs steps
-            }
+            Clock::Simulated => steps * STEP_US,
         }
     }
 }
@@ -77,5 +78,26 @@ pub fn step_batch<S: Storage, C: Can>(
         if sim.steps().is_multiple_of(u64::from(poll_every.max(1))) {
             poll_node(sim, node, can, clock, stats);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn simulated_clock_counts_control_periods() {
+        let period_us = crate::sim::CONTROL_PERIOD_S * 1e6;
+        assert_eq!(
+            STEP_US as f64,
+            period_us.round(),
+            "one step is the control period"
+        );
+        assert_eq!(Clock::Simulated.now_us(0), 0);
+        assert_eq!(
+            Clock::Simulated.now_us(10_000),
+            1_000_000,
+            "10 000 steps are 1 s"
+        );
     }
 }
