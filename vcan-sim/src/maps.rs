@@ -74,9 +74,7 @@ impl BearingMaps {
 
     /// Local current stiffness `∂F/∂i` at `(z, i)`, N/A. Also the back-EMF coefficient, V·s/m.
     pub fn kiz(&self, z: f64, i: f64) -> f64 {
-        let (k0, k04, floor) = self.kiz_points(z);
-        let fall = (k0 - k04) / KIZ_TABLE_CURRENT_A;
-        (k0 - fall * i.abs()).max(floor)
+        kiz_from(self.kiz_points(z), i)
     }
 
     /// Force of the magnetic field at zero current, N: `∫₀ᶻ Kxz`.
@@ -86,25 +84,22 @@ impl BearingMaps {
 
     /// Force of the control current at `z`, N: `∫₀ⁱ Kiz(z, ι) dι` (odd in `i`).
     pub fn force_i(&self, z: f64, i: f64) -> f64 {
-        let (k0, k04, floor) = self.kiz_points(z);
-        let fall = (k0 - k04) / KIZ_TABLE_CURRENT_A;
-        let a = i.abs();
-        let g = if fall <= 0.0 {
-            k0 * a
-        } else {
-            let knee = (k0 - floor) / fall;
-            if a <= knee {
-                k0 * a - 0.5 * fall * a * a
-            } else {
-                k0 * knee - 0.5 * fall * knee * knee + floor * (a - knee)
-            }
-        };
-        g.copysign(i)
+        force_i_from(self.kiz_points(z), i)
     }
 
     /// Total magnetic force `F(z, i)`, N.
     pub fn force(&self, z: f64, i: f64) -> f64 {
         self.force_z(z) + self.force_i(z, i)
+    }
+
+    /// `(F(z, i), Kiz(z, i))` with the stiffness tables read once: what the plant's derivative
+    /// needs at every RK4 stage.
+    pub fn force_and_kiz(&self, z: f64, i: f64) -> (f64, f64) {
+        let points = self.kiz_points(z);
+        (
+            self.force_z(z) + force_i_from(points, i),
+            kiz_from(points, i),
+        )
     }
 
     /// Current that holds the rotor at rest at `z` (`F(z, i) = 0`), A, by bisection.
@@ -120,6 +115,29 @@ impl BearingMaps {
         }
         0.5 * (lo + hi)
     }
+}
+
+/// `Kiz` at current `i` from the stiffness points `(K0, K04, floor)` at some `z`.
+fn kiz_from((k0, k04, floor): (f64, f64, f64), i: f64) -> f64 {
+    let fall = (k0 - k04) / KIZ_TABLE_CURRENT_A;
+    (k0 - fall * i.abs()).max(floor)
+}
+
+/// `∫₀ⁱ Kiz dι` from the stiffness points `(K0, K04, floor)` at some `z` (odd in `i`).
+fn force_i_from((k0, k04, floor): (f64, f64, f64), i: f64) -> f64 {
+    let fall = (k0 - k04) / KIZ_TABLE_CURRENT_A;
+    let a = i.abs();
+    let g = if fall <= 0.0 {
+        k0 * a
+    } else {
+        let knee = (k0 - floor) / fall;
+        if a <= knee {
+            k0 * a - 0.5 * fall * a * a
+        } else {
+            k0 * knee - 0.5 * fall * knee * knee + floor * (a - knee)
+        }
+    };
+    g.copysign(i)
 }
 
 #[cfg(test)]

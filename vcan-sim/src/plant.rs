@@ -131,9 +131,10 @@ impl Plant {
     /// Time derivative of the state.
     pub fn derivative(&self, s: &PlantState, u: f64, d: DisturbanceValue) -> PlantState {
         let p = &self.params;
-        let force = self.maps.force(s.z, s.i) + self.contact_force(s.z, s.v) + d.rotor_force_n;
+        let (magnetic, kiz) = self.maps.force_and_kiz(s.z, s.i);
+        let force = magnetic + self.contact_force(s.z, s.v) + d.rotor_force_n;
         let vcoil = self.amplifier_voltage(u, d.amplifier_v, s.i);
-        let emf = p.back_emf_scale * self.maps.kiz(s.z, s.i) * s.v;
+        let emf = p.back_emf_scale * kiz * s.v;
         let mut di = (vcoil - p.resistance_ohm * s.i - emf) / self.maps.inductance(s.z);
         // chopper current limit: the current cannot grow past the limit
         if (s.i >= p.current_limit_a && di > 0.0) || (s.i <= -p.current_limit_a && di < 0.0) {
