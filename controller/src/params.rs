@@ -2,44 +2,11 @@
 
 use crate::filter::FilterError;
 use core::fmt;
-use proto::catalogue::defaults;
+use proto::catalogue::{self, ParamSpec, defaults, id};
+use proto::{ParamId, Value};
 
-/// The control law in force.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-#[repr(u8)]
-pub enum Mode {
-    /// PID of eq. 5 alone (the observers keep running, unused).
-    Pid = 0,
-    /// Conventional DOB: PID + displacement observer (DOB B) only; CDOB with `g_ob = 0`.
-    Dob = 1,
-    /// Cascade DOB: PID + `g_ob d1 + (1 - g_ob) d2` (eq. 8).
-    #[default]
-    Cdob = 2,
-}
-
-impl Mode {
-    /// All modes, in code order.
-    pub const ALL: [Mode; 3] = [Mode::Pid, Mode::Dob, Mode::Cdob];
-
-    /// From the wire code (`Mode as u8`).
-    pub const fn from_u8(v: u8) -> Option<Self> {
-        match v {
-            0 => Some(Self::Pid),
-            1 => Some(Self::Dob),
-            2 => Some(Self::Cdob),
-            _ => None,
-        }
-    }
-
-    /// Lower-case name (`pid`, `dob`, `cdob`).
-    pub const fn name(self) -> &'static str {
-        match self {
-            Self::Pid => "pid",
-            Self::Dob => "dob",
-            Self::Cdob => "cdob",
-        }
-    }
-}
+/// The control law: one type for the loop, the node and the wire, defined in `proto`.
+pub use proto::Mode;
 
 /// Names one field of [`Params`] (for errors and catalogues).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -81,52 +48,79 @@ impl Field {
         Field::CurrentLimit,
     ];
 
-    /// Field name as in [`Params`].
+    /// The catalogue key of the parameter this field is.
+    pub const fn id(self) -> ParamId {
+        match self {
+            Self::Mode => id::MODE,
+            Self::GOb => id::G_OB,
+            Self::TauA => id::TAU_A,
+            Self::TauB => id::TAU_B,
+            Self::Kp => id::KP,
+            Self::Ki => id::KI,
+            Self::Kd => id::KD,
+            Self::Kf => id::KF,
+            Self::ZRef => id::Z_REF,
+            Self::CurrentLimit => id::CURRENT_LIMIT,
+        }
+    }
+
+    /// The field's catalogue entry: the one place its name, unit and range are written.
+    pub const fn spec(self) -> &'static ParamSpec {
+        match catalogue::spec(self.id()) {
+            Some(spec) => spec,
+            // Unreachable: `EVERY_FIELD_IS_IN_THE_CATALOGUE` checks every field at compile time.
+            None => panic!("field without a catalogue entry"),
+        }
+    }
+
+    /// Field name as in [`Params`] and the catalogue.
     pub const fn name(self) -> &'static str {
-        match self {
-            Self::Mode => "mode",
-            Self::GOb => "g_ob",
-            Self::TauA => "tau_a",
-            Self::TauB => "tau_b",
-            Self::Kp => "kp",
-            Self::Ki => "ki",
-            Self::Kd => "kd",
-            Self::Kf => "kf",
-            Self::ZRef => "z_ref",
-            Self::CurrentLimit => "current_limit",
-        }
+        self.spec().name
     }
 
-    /// SI unit.
+    /// SI unit from the catalogue (empty for a dimensionless field).
     pub const fn unit(self) -> &'static str {
-        match self {
-            Self::Mode | Self::GOb => "1",
-            Self::TauA | Self::TauB | Self::Ki | Self::Kd | Self::Kf => "s",
-            Self::Kp => "V/m",
-            Self::ZRef => "m",
-            Self::CurrentLimit => "A",
-        }
+        self.spec().unit
     }
 
-    /// Inclusive allowed range `(min, max)` of a numeric field (`Mode`: its codes).
+    /// Inclusive allowed range `(min, max)` of a numeric field (`Mode`: its codes), from the
+    /// catalogue.
     ///
     /// `kf >= T/2`: a derivative filter faster than that puts the Tustin pole near `z = -1`
     /// (ringing at Nyquist). `tau >= 1e-4 s` keeps the observer bandwidth below Nyquist.
     /// `z_ref` stays 0.1 mm inside the ±0.3 mm protective clearance.
     pub const fn range(self) -> (f32, f32) {
-        match self {
-            Self::Mode => (0.0, 2.0),
-            Self::GOb => (0.0, 1.0),
-            Self::TauA | Self::TauB => (1e-4, 1e-2),
-            Self::Kp => (1.0, 1e5),
-            Self::Ki => (1e-3, 10.0),
-            Self::Kd => (0.0, 0.1),
-            Self::Kf => (5e-5, 0.1),
-            Self::ZRef => (-0.2e-3, 0.2e-3),
-            Self::CurrentLimit => (0.05, 1.5),
+        let spec = self.spec();
+        match (spec.min, spec.max) {
+            (Value::F32(lo), Value::F32(hi)) => (lo, hi),
+            (Value::Enum(lo), Value::Enum(hi)) => (lo as f32, hi as f32),
+            // Unreachable: the compile-time check below admits only f32 and enum entries.
+            _ => (f32::NAN, f32::NAN),
         }
     }
 }
+
+/// Every field has a catalogue entry of a numeric (f32) or enum type, so [`Field::spec`] and
+/// [`Field::range`] never take their unreachable arms.
+const EVERY_FIELD_IS_IN_THE_CATALOGUE: () = {
+    let mut i = 0;
+    while i < Field::NUMERIC.len() + 1 {
+        let field = if i == 0 {
+            Field::Mode
+        } else {
+            Field::NUMERIC[i - 1]
+        };
+        match catalogue::spec(field.id()) {
+            Some(spec) => assert!(matches!(
+                (spec.min, spec.max),
+                (Value::F32(_), Value::F32(_)) | (Value::Enum(_), Value::Enum(_))
+            )),
+            None => panic!("a Field without a catalogue entry"),
+        }
+        i += 1;
+    }
+};
+const _: () = EVERY_FIELD_IS_IN_THE_CATALOGUE;
 
 /// Why a parameter set was refused. A refused set changes nothing.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -162,11 +156,12 @@ impl fmt::Display for ParamError {
             Self::NonFinite { field } => write!(f, "{} is not finite", field.name()),
             Self::OutOfRange { field, value } => {
                 let (lo, hi) = field.range();
+                let unit = field.unit();
+                let sep = if unit.is_empty() { "" } else { " " };
                 write!(
                     f,
-                    "{} = {value} {} is outside {lo}..={hi}",
-                    field.name(),
-                    field.unit()
+                    "{} = {value}{sep}{unit} is outside {lo}..={hi}",
+                    field.name()
                 )
             }
             Self::InvalidModel => {
@@ -306,13 +301,5 @@ mod tests {
             ..Params::default()
         };
         assert!(p.validate().is_err());
-    }
-
-    #[test]
-    fn mode_codes_round_trip() {
-        for m in Mode::ALL {
-            assert_eq!(Mode::from_u8(m as u8), Some(m));
-        }
-        assert_eq!(Mode::from_u8(3), None);
     }
 }

@@ -3,7 +3,9 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+use clap::{Parser, Subcommand};
+use proto::Mode;
 
 use crate::exit::EXIT_HELP;
 
@@ -65,7 +67,8 @@ pub enum Command {
     /// Switch the control mode (bumpless on the node).
     Mode {
         /// The control law.
-        mode: ModeArg,
+        #[arg(value_parser = mode_parser())]
+        mode: Mode,
     },
     /// Store the node's current parameters in its non-volatile memory.
     Save,
@@ -131,15 +134,19 @@ pub enum Command {
     },
 }
 
-/// The control laws, as typed on the command line.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum ModeArg {
-    /// PID only (eq. 5).
-    Pid,
-    /// Conventional disturbance observer (CDOB with g_ob = 0).
-    Dob,
-    /// Cascade-structured disturbance observer.
-    Cdob,
+/// The control laws as typed on the command line: `proto`'s names, parsed into `proto`'s
+/// [`Mode`] (no mode enum of the host's own).
+fn mode_parser() -> impl TypedValueParser<Value = Mode> {
+    let help = |m: Mode| match m {
+        Mode::Pid => "PID only (eq. 5)",
+        Mode::Dob => "Conventional disturbance observer (CDOB with g_ob = 0)",
+        Mode::Cdob => "Cascade-structured disturbance observer",
+    };
+    let values = Mode::ALL.map(|m| PossibleValue::new(m.name()).help(help(m)));
+    PossibleValuesParser::new(values).map(|name| {
+        // Only the possible values above get here, and each names a mode.
+        Mode::from_name(&name).unwrap_or_default()
+    })
 }
 
 /// Parses a non-negative, finite number of seconds.
@@ -184,6 +191,18 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
+    }
+
+    #[test]
+    fn mode_names_are_protos() {
+        for m in Mode::ALL {
+            let cli = Cli::try_parse_from(["host-tool", "mode", m.name()]).unwrap();
+            assert!(
+                matches!(cli.command, Command::Mode { mode } if mode == m),
+                "{m:?}"
+            );
+        }
+        assert!(Cli::try_parse_from(["host-tool", "mode", "lqr"]).is_err());
     }
 
     #[test]

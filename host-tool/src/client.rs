@@ -2,6 +2,7 @@
 
 use std::time::{Duration, Instant};
 
+use proto::codec::{self, Broadcast, DecodeError};
 use proto::ids::{self, NodeId};
 use proto::messages::{ErrorCode, FaultsReply, Heartbeat, InfoReply, Op, Reply, Request, Response};
 use socketcan::{CanFrame, EmbeddedFrame, Id};
@@ -79,7 +80,7 @@ impl<B: Bus> Client<B> {
         self.seq = self.seq.wrapping_add(1);
         let seq = self.seq;
         let mut buf = [0u8; REQUEST_MAX];
-        let payload = postcard::to_slice(&Request { seq, op }, &mut buf).map_err(|e| {
+        let payload = codec::encode_request(&Request { seq, op }, &mut buf).map_err(|e| {
             self.bad(
                 what,
                 format!("request does not encode in {REQUEST_MAX} bytes: {e}"),
@@ -101,7 +102,10 @@ impl<B: Bus> Client<B> {
                 self.timeout,
                 &mut |f: &CanFrame| {
                     if f.id() == hb_id {
-                        heartbeat = postcard::from_bytes::<Heartbeat>(f.data()).ok();
+                        heartbeat = match codec::decode_broadcast(f) {
+                            Ok((_, Broadcast::Heartbeat(hb))) => Some(hb),
+                            _ => None,
+                        };
                     }
                 },
             );
@@ -109,7 +113,7 @@ impl<B: Bus> Client<B> {
                 self.last_heartbeat = heartbeat;
             }
             let bytes = bytes.map_err(|e| self.isotp_error(e, what))?;
-            let response: Response<'_> = match postcard::from_bytes(&bytes) {
+            let response: Response<'_> = match codec::decode_response(&bytes) {
                 Ok(r) => r,
                 Err(e) => {
                     return Err(self.undecodable(what, &bytes, e));
@@ -181,7 +185,7 @@ impl<B: Bus> Client<B> {
 
     /// An answer that does not decode: if it looks like an `Info` answer of another protocol
     /// version, say so; otherwise it is a bad answer.
-    fn undecodable(&self, what: &str, bytes: &[u8], e: postcard::Error) -> Error {
+    fn undecodable(&self, what: &str, bytes: &[u8], e: DecodeError) -> Error {
         if let Some(hb) = self.last_heartbeat
             && hb.protocol_version != proto::PROTOCOL_VERSION
         {

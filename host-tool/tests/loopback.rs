@@ -187,7 +187,7 @@ fn set_get_and_refusals_change_nothing() {
 #[test]
 fn mode_save_load_defaults_and_faults() {
     let mut c = client();
-    params::mode(&mut c, host_tool::cli::ModeArg::Pid).unwrap();
+    params::mode(&mut c, proto::Mode::Pid).unwrap();
     assert_eq!(c.bus_mut().ctl.params().mode, controller::Mode::Pid);
     params::set(&mut c, "g_ob", "0.25").unwrap();
     assert_eq!(c.request(Op::Save, "save").unwrap(), Answer::Done);

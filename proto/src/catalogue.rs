@@ -521,7 +521,19 @@ const _: () = {
 
 /// The entry with key `id`.
 pub fn by_id(id: ParamId) -> Option<&'static ParamSpec> {
-    CATALOGUE.iter().find(|p| p.id == id)
+    spec(id)
+}
+
+/// The entry with key `id`, usable in constants (what [`by_id`] does, as a `const fn`).
+pub const fn spec(id: ParamId) -> Option<&'static ParamSpec> {
+    let mut i = 0;
+    while i < CATALOGUE.len() {
+        if CATALOGUE[i].id.0 == id.0 {
+            return Some(&CATALOGUE[i]);
+        }
+        i += 1;
+    }
+    None
 }
 
 /// The entry named `name`.

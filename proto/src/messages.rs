@@ -11,16 +11,22 @@ use serde::{Deserialize, Serialize};
 use crate::value::{Access, ParamId, ParamType, Raw};
 use crate::wire::{U16Le, U32Le};
 
-/// Control mode of the bearing.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Schema)]
+/// The control law of the bearing: the one `Mode` of the workspace (the controller, the
+/// host tool and the wire all use this type). `Default` is the factory mode
+/// ([`crate::catalogue::defaults::MODE`], checked at compile time).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize, Schema)]
+#[repr(u8)]
 pub enum Mode {
-    /// PID only (eq. 5).
+    /// PID of eq. 5 alone (the observers keep running, unused).
     Pid = 0,
-    /// Conventional DOB: CDOB with `g_ob = 0`.
+    /// Conventional DOB: PID + displacement observer (DOB B) only; CDOB with `g_ob = 0`.
     Dob = 1,
-    /// Cascade DOB (eq. 8).
+    /// Cascade DOB: PID + `g_ob d1 + (1 - g_ob) d2` (eq. 8).
+    #[default]
     Cdob = 2,
 }
+
+const _: () = assert!(Mode::Cdob as u8 == crate::catalogue::defaults::MODE);
 
 impl Mode {
     /// Every mode, in wire order.
@@ -41,6 +47,13 @@ impl Mode {
     /// Lower-case name.
     pub const fn name(self) -> &'static str {
         Self::NAMES[self as usize]
+    }
+
+    /// The mode named `name` (as in [`Mode::NAMES`], any case).
+    pub fn from_name(name: &str) -> Option<Mode> {
+        Self::ALL
+            .into_iter()
+            .find(|m| m.name().eq_ignore_ascii_case(name))
     }
 }
 
@@ -188,6 +201,15 @@ pub enum Op {
     ClearFaults,
 }
 
+impl Op {
+    /// Number of request kinds this build knows (the variants of `Op`, counted from its
+    /// postcard schema): a request whose op tag is at or above it is an unknown request.
+    pub const COUNT: u8 = match <Op as Schema>::SCHEMA.ty {
+        postcard_schema::schema::DataModelType::Enum(variants) => variants.len() as u8,
+        _ => panic!("Op is an enum"),
+    };
+}
+
 /// A request from the host.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Schema)]
 pub struct Request {
@@ -325,7 +347,17 @@ impl FaultEvent {
 
 #[cfg(test)]
 mod error_code_tests {
-    use super::ErrorCode;
+    use super::{ErrorCode, Op, Request};
+
+    /// `Op::COUNT` is the first tag that is no request kind: the tag below it starts a
+    /// request (followed by enough bytes for any op's fields), the tag itself does not.
+    #[test]
+    fn op_count_is_the_first_unknown_tag() {
+        let known = [1, Op::COUNT - 1, 0, 0, 0, 0, 0];
+        assert!(postcard::take_from_bytes::<Request>(&known).is_ok());
+        let unknown = [1, Op::COUNT, 0, 0, 0, 0, 0];
+        assert!(postcard::take_from_bytes::<Request>(&unknown).is_err());
+    }
 
     /// `ALL` is in wire order and complete: code `i` encodes as the single byte `i`, and the
     /// byte after the last decodes to no code.

@@ -195,7 +195,7 @@ impl<S: Storage> Node<S> {
         if !ctl.faults().is_empty() {
             flags |= NodeState::FLAG_FAULT;
         }
-        NodeState::new(settings::mode_to_wire(ctl.sample().mode), flags)
+        NodeState::new(ctl.sample().mode, flags)
     }
 
     /// Call after every control step: queues this step's telemetry (at the configured
@@ -366,7 +366,7 @@ impl<S: Storage> Node<S> {
                 self.last_request_us = Some(self.now_us);
                 self.serve(req.op, ctl)
             }
-            Err(_) if payload.len() >= 2 && payload[1] >= serve::OP_COUNT => {
+            Err(_) if payload.len() >= 2 && payload[1] >= proto::Op::COUNT => {
                 self.counters.rx_unknown = self.counters.rx_unknown.wrapping_add(1);
                 Reply::Error(proto::ErrorCode::UnknownRequest)
             }

@@ -12,9 +12,6 @@ use super::storage::{self, RecordError, Storage};
 use super::{FIRMWARE_VERSION, Node};
 use crate::{Controller, Params};
 
-/// Number of request kinds ([`Op`] variants): a tag at or above it is an unknown request.
-pub(super) const OP_COUNT: u8 = 10;
-
 impl<S: Storage> Node<S> {
     pub(super) fn serve(&mut self, op: Op, ctl: &mut Controller) -> Reply<'static> {
         let result = match op {

@@ -42,22 +42,6 @@ pub struct Settings {
     pub config: NodeConfig,
 }
 
-pub(crate) fn mode_to_wire(m: Mode) -> proto::Mode {
-    match m {
-        Mode::Pid => proto::Mode::Pid,
-        Mode::Dob => proto::Mode::Dob,
-        Mode::Cdob => proto::Mode::Cdob,
-    }
-}
-
-pub(crate) fn mode_from_wire(m: proto::Mode) -> Mode {
-    match m {
-        proto::Mode::Pid => Mode::Pid,
-        proto::Mode::Dob => Mode::Dob,
-        proto::Mode::Cdob => Mode::Cdob,
-    }
-}
-
 /// Whether `id` addresses the controller's [`Params`] (a write goes through `Controller::apply`).
 pub(crate) fn is_control(id: ParamId) -> bool {
     (id::MODE.0..=id::CURRENT_LIMIT.0).contains(&id.0)
@@ -69,7 +53,7 @@ impl Settings {
         let p = &self.params;
         let c = &self.config;
         Some(match key {
-            id::MODE => Value::Enum(mode_to_wire(p.mode) as u8),
+            id::MODE => Value::Enum(p.mode as u8),
             id::G_OB => Value::F32(p.g_ob),
             id::TAU_A => Value::F32(p.tau_a),
             id::TAU_B => Value::F32(p.tau_b),
@@ -94,8 +78,8 @@ impl Settings {
         let p = &mut self.params;
         let c = &mut self.config;
         match (key, v) {
-            (id::MODE, Value::Enum(m)) => match proto::Mode::from_index(m as u32) {
-                Some(m) => p.mode = mode_from_wire(m),
+            (id::MODE, Value::Enum(m)) => match Mode::from_index(m as u32) {
+                Some(m) => p.mode = m,
                 None => return false,
             },
             (id::G_OB, Value::F32(x)) => p.g_ob = x,

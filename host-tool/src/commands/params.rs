@@ -10,7 +10,6 @@ use serde::{Deserialize, Serialize};
 
 use super::info::{BusLoadReport, node_bus_load};
 use crate::catalogue::{Catalogue, Param};
-use crate::cli::ModeArg;
 use crate::client::{Answer, Client};
 use crate::error::{Error, Result};
 use crate::output::Report;
@@ -180,13 +179,8 @@ pub fn set<B: Bus>(client: &mut Client<B>, name: &str, text: &str) -> Result<Val
 }
 
 /// `mode pid|dob|cdob`.
-pub fn mode<B: Bus>(client: &mut Client<B>, mode: ModeArg) -> Result<ValueReport> {
+pub fn mode<B: Bus>(client: &mut Client<B>, m: Mode) -> Result<ValueReport> {
     client.info()?;
-    let m = match mode {
-        ModeArg::Pid => Mode::Pid,
-        ModeArg::Dob => Mode::Dob,
-        ModeArg::Cdob => Mode::Cdob,
-    };
     match client.request(Op::SetMode(m), &format!("mode {}", m.name()))? {
         Answer::Value { raw, .. } => Ok(ValueReport {
             name: "mode".into(),

@@ -10,14 +10,6 @@ use host_tool::client::Answer;
 use super::{DemoArgs, DemoResult, Ran, SAMPLES_PER_S, counter_at, plots};
 use crate::experiments::rejection::FIG13_SWITCH_S;
 
-fn mode_of(m: proto::Mode) -> Mode {
-    match m {
-        proto::Mode::Pid => Mode::Pid,
-        proto::Mode::Dob => Mode::Dob,
-        proto::Mode::Cdob => Mode::Cdob,
-    }
-}
-
 pub(super) fn report(
     args: &DemoArgs,
     bus: String,
@@ -65,7 +57,7 @@ pub(super) fn report(
     while f64::from(first - 1 + per) <= t_end * SAMPLES_PER_S + 0.5 {
         let last = first + per - 1;
         let (pp, n) = log.z_pp(first, last);
-        let mode = log.mode_at(last).map_or(Mode::Pid, mode_of);
+        let mode = log.mode_at(last).unwrap_or(Mode::Pid);
         let t = f64::from(last) / SAMPLES_PER_S;
         if n > 0 {
             let um = pp * 1e6;

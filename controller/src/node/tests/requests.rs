@@ -23,18 +23,43 @@ fn catalogue_defaults_match_controller_defaults() {
     }
     assert_eq!(p.mode, CtlMode::Cdob);
     assert_eq!(defaults::MODE, proto::Mode::Cdob as u8);
-    // The catalogue's ranges are the controller's ranges.
-    for field in crate::Field::NUMERIC {
-        let spec = catalogue::by_name(field.name()).unwrap();
+    // `Field` names the catalogue entry whose value the node reads from that very field: with
+    // every field set to a value of its own, the node's key map and `Field::id` agree.
+    let mut p = Params::default();
+    for (k, field) in crate::Field::NUMERIC.into_iter().enumerate() {
         let (lo, hi) = field.range();
-        assert_eq!(
-            (spec.min, spec.max),
-            (Value::F32(lo), Value::F32(hi)),
-            "{}",
-            spec.name
-        );
-        assert_eq!(spec.unit.is_empty(), field.unit() == "1", "{}", spec.name);
+        let v = lo + (hi - lo) * (k as f32 + 1.0) / 16.0;
+        match field {
+            crate::Field::GOb => p.g_ob = v,
+            crate::Field::TauA => p.tau_a = v,
+            crate::Field::TauB => p.tau_b = v,
+            crate::Field::Kp => p.kp = v,
+            crate::Field::Ki => p.ki = v,
+            crate::Field::Kd => p.kd = v,
+            crate::Field::Kf => p.kf = v,
+            crate::Field::ZRef => p.z_ref = v,
+            crate::Field::CurrentLimit => p.current_limit = v,
+            other => panic!("{other:?} is not numeric"),
+        }
     }
+    p.mode = CtlMode::Dob;
+    let s = Settings {
+        params: p,
+        config: NodeConfig::default(),
+    };
+    for field in crate::Field::NUMERIC {
+        assert_eq!(
+            s.get(field.id()).map(Value::as_f32),
+            Some(p.get(field)),
+            "{}",
+            field.name()
+        );
+        assert_eq!(catalogue::by_id(field.id()).unwrap().name, field.name());
+    }
+    assert_eq!(
+        s.get(crate::Field::Mode.id()),
+        Some(Value::Enum(CtlMode::Dob as u8))
+    );
 }
 
 #[test]
