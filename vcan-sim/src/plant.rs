@@ -336,8 +336,9 @@ mod tests {
         assert!((p.state().i - 1.5).abs() < 1e-12);
     }
 
-    /// RK4 at the default 10 substeps agrees with 80 substeps on a hard case (large motion,
-    /// saturating amplifier, back-EMF): the error falls like h^4.
+    /// RK4 at the default 10 substeps agrees with 80 substeps on a large-motion case with
+    /// back-EMF inside both amplifier limits (the amplifier stays linear: its peaks are asserted
+    /// below the supply and the current limit): the error falls like h^4.
     #[test]
     fn rk4_converges_against_a_finer_step() {
         let run = |n: u32| {
@@ -351,20 +352,96 @@ mod tests {
                 rotor_force_n: 3.0 * (300.0 * t).sin(),
                 amplifier_v: 0.0,
             };
+            let (mut v_peak, mut i_peak) = (0.0f64, 0.0f64);
             for k in 0..40 {
-                // a crude stabilising PD on the true state, so the run stays in range
+                // a crude PD on the true state, so the run stays in range
                 let s = p.state();
                 let u = -(1.2e4 * s.z + 15.0 * s.v) / 232.0 * 236.0 / 73.46;
                 p.advance(k as f64 * T, T, n, u, &dist);
+                let s = p.state();
+                v_peak = v_peak.max(p.amplifier_voltage(u, 0.0, s.i).abs());
+                i_peak = i_peak.max(s.i.abs());
             }
-            p.state()
+            (p.state(), v_peak, i_peak)
         };
-        let fine = run(80);
-        let e10 = (run(10).z - fine.z).abs();
-        let e20 = (run(20).z - fine.z).abs();
+        let (fine, v_peak, i_peak) = run(80);
+        let p = PlantParams::paper();
+        assert!(
+            v_peak < 0.5 * p.supply_v && i_peak < 0.5 * p.current_limit_a,
+            "the linear case stays inside the limits: {v_peak} V, {i_peak} A"
+        );
+        let e10 = (run(10).0.z - fine.z).abs();
+        let e20 = (run(20).0.z - fine.z).abs();
         assert!(fine.z.abs() > 50e-6, "the case must move the rotor far");
         assert!(e10 < 1e-9 * fine.z.abs(), "e10 = {e10}, z = {}", fine.z);
         // fourth order: halving h divides the error by about 16
         assert!(e20 < e10 / 8.0, "e10 {e10} e20 {e20}");
+    }
+
+    /// The saturating case: the rotor rests against the protective bearing at +0.3 mm and a
+    /// +2 V open-loop command drives the coil voltage into the +24 V supply and the current into
+    /// the 1.5 A limit, pressing it into the bearing; then −2 V drives the voltage to −24 V and
+    /// the current down through zero (stopped before the rotor lifts off). The supply clamp, the
+    /// current clamp and the contact are kinks in the right-hand side, so RK4 is no longer
+    /// fourth order across them; it must still converge: the error against 160 substeps falls
+    /// as the step halves, and at 10 substeps it is below 1e-6 of the clearance, of the run's
+    /// peak speed and of its peak current.
+    #[test]
+    fn rk4_converges_where_both_amplifier_limits_saturate() {
+        let params = PlantParams::paper();
+        let run = |n: u32| {
+            let mut p = Plant::new(params.clone(), 0.0);
+            p.set_state(PlantState {
+                z: params.clearance_m,
+                v: 0.0,
+                i: 0.0,
+            });
+            let (mut at_supply, mut at_limit) = ([0u32; 2], 0u32);
+            let mut peak = PlantState::default();
+            for k in 0..128 {
+                let u = if k < 100 { 2.0 } else { -2.0 };
+                p.advance(k as f64 * T, T, n, u, &no_dist);
+                let s = p.state();
+                if p.amplifier_voltage(u, 0.0, s.i).abs() >= params.supply_v {
+                    at_supply[usize::from(u < 0.0)] += 1;
+                }
+                if s.i >= params.current_limit_a {
+                    at_limit += 1;
+                }
+                peak.v = peak.v.max(s.v.abs());
+                peak.i = peak.i.max(s.i.abs());
+            }
+            (
+                p.state(),
+                at_supply,
+                at_limit,
+                p.contact(),
+                p.in_contact(),
+                peak,
+            )
+        };
+        let (fine, at_supply, at_limit, contact, pressed, peak) = run(160);
+        assert!(
+            at_supply.iter().all(|&n| n > 20) && at_limit > 20,
+            "both limits: periods at the supply (+, −) {at_supply:?}, at the current limit {at_limit}"
+        );
+        assert!(pressed && contact.touchdowns == 1, "{contact:?}");
+        let err = |n: u32| {
+            let s = run(n).0;
+            // relative to the clearance and to the run's peak speed and current
+            [
+                (s.z - fine.z).abs() / params.clearance_m,
+                (s.v - fine.v).abs() / peak.v,
+                (s.i - fine.i).abs() / peak.i,
+            ]
+        };
+        let (e10, e20, e40) = (err(10), err(20), err(40));
+        for k in 0..3 {
+            assert!(e10[k] < 1e-6, "e10 {e10:?}");
+            assert!(
+                e20[k] < e10[k] && e40[k] < e20[k],
+                "e10 {e10:?} e20 {e20:?} e40 {e40:?}"
+            );
+        }
     }
 }
