@@ -7,6 +7,7 @@ pub mod can_loop;
 pub mod can_pace;
 pub mod can_storage;
 pub mod cases;
+pub mod control_doc;
 pub mod demo;
 pub mod disturbance;
 pub mod experiments;

@@ -25,6 +25,17 @@ enum Command {
     Paper(PaperArgs),
     /// The plant and the real controller at 10 kHz with its CAN node on SocketCAN.
     Run(vcan_sim::run::RunArgs),
+    /// The design tables of `docs/control.md` (margins, eq. 17, eq. 13-14, tracking,
+    /// rejection), from `controller::analysis`.
+    ControlTables(ControlTablesArgs),
+}
+
+#[derive(Args)]
+struct ControlTablesArgs {
+    /// Rewrite the generated blocks of this Markdown file (e.g. `docs/control.md`) instead of
+    /// printing the tables.
+    #[arg(long, value_name = "FILE")]
+    update_doc: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -55,6 +66,24 @@ fn run() -> anyhow::Result<()> {
         Command::Run(a) => {
             vcan_sim::run::main(&a)?;
         }
+        Command::ControlTables(a) => match a.update_doc {
+            Some(path) => {
+                let doc = std::fs::read_to_string(&path)
+                    .with_context(|| format!("reading {}", path.display()))?;
+                let new = vcan_sim::control_doc::update(&doc)
+                    .map_err(anyhow::Error::msg)
+                    .with_context(|| path.display().to_string())?;
+                std::fs::write(&path, new)
+                    .with_context(|| format!("writing {}", path.display()))?;
+                eprintln!("updated {}", path.display());
+            }
+            None => {
+                for name in vcan_sim::control_doc::BLOCKS {
+                    let tables = vcan_sim::control_doc::block(name).unwrap_or_default();
+                    println!("{}\n{tables}", vcan_sim::control_doc::begin_marker(name));
+                }
+            }
+        },
         Command::Demo(a) => {
             vcan_sim::demo::run(&a, &mut std::io::stdout().lock())?;
         }

@@ -116,17 +116,7 @@ impl PaperReport {
                 if r.stable { "" } else { " unstable" }
             );
         }
-        let c = &self.tracking_80hz_consistency;
-        let _ = writeln!(
-            s,
-            "\nThe closest that eq. 8 with the filters of eq. 16 (one τ, any g_ob, ideal nominal plant) comes to the paper's 80 Hz untuned {:.3} at {:.0}° is g_ob = {:.2}, τ = {:.2} ms: {:.3} at {:.1}°.",
-            c.paper.0,
-            c.paper.1,
-            c.g_ob,
-            c.tau * 1e3,
-            c.ratio,
-            c.phase_deg
-        );
+        self.fig12_comparison(&mut s);
         let _ = writeln!(
             s,
             "\n### Fig. 13: 50 Hz, PID then CDOB at 1.5 s (paper: about 200 µm → about 25 µm)\n"
@@ -248,6 +238,58 @@ impl PaperReport {
     }
 }
 
+impl PaperReport {
+    /// The Fig. 12 comparison at 80 Hz: the paper's figure, the setting found, eq. 8/16 there,
+    /// and the closed loop there.
+    fn fig12_comparison(&self, s: &mut String) {
+        let _ = writeln!(
+            s,
+            "\nAt 80 Hz, the settings closest to the paper's figures (eq. 8 with eq. 16, ideal nominal plant; tau_a, tau_b searched over the controller's 0.1-10 ms; hit: within {} of the figure as a complex ratio), and the closed loop run at each (the rows above):\n",
+            crate::experiments::fig12_fit::HIT_TOLERANCE
+        );
+        let _ = writeln!(
+            s,
+            "| paper | figure | search | g_ob | tau_a | tau_b | eq. 8/16 | hit | closed loop, amplifier | closed loop, rotor_force |"
+        );
+        let _ = writeln!(
+            s,
+            "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |"
+        );
+        for r in &self.fig12_80hz {
+            let f = &r.fit;
+            let cl = |inj| {
+                r.closed_loop
+                    .iter()
+                    .find(|c| c.injection == inj)
+                    .map_or("not run".into(), |c| {
+                        format!(
+                            "{:.3} at {:+.1}°{}",
+                            c.ratio,
+                            c.phase_deg,
+                            if c.stable { "" } else { " unstable" }
+                        )
+                    })
+            };
+            let _ = writeln!(
+                s,
+                "| {} | {:.3} at {:+.0}° | {} | {} | {:.3} ms | {:.3} ms | {:.3} at {:+.1}° | {} | {} | {} |",
+                f.figure.name,
+                f.figure.ratio,
+                f.figure.phase_deg,
+                f.constraint.label(),
+                f.g_ob,
+                f.tau_a * 1e3,
+                f.tau_b * 1e3,
+                f.ratio,
+                f.phase_deg,
+                if f.hits { "yes" } else { "no" },
+                cl(crate::disturbance::Injection::Amplifier),
+                cl(crate::disturbance::Injection::RotorForce)
+            );
+        }
+    }
+}
+
 /// Opening marker of the generated block in `docs/paper-results.md`.
 pub const BEGIN_MARKER: &str = "<!-- BEGIN GENERATED: vcan-sim paper --markdown -->";
 /// Closing marker of the generated block.
@@ -256,7 +298,13 @@ pub const END_MARKER: &str = "<!-- END GENERATED -->";
 /// Replace the text between [`BEGIN_MARKER`] and [`END_MARKER`] in `doc` by `tables`; `None`
 /// if the markers are missing or out of order.
 pub fn splice(doc: &str, tables: &str) -> Option<String> {
-    let a = doc.find(BEGIN_MARKER)? + BEGIN_MARKER.len();
+    splice_block(doc, BEGIN_MARKER, tables)
+}
+
+/// Replace the text between `begin` and the next [`END_MARKER`] in `doc` by `tables`; `None`
+/// if the markers are missing or out of order.
+pub fn splice_block(doc: &str, begin: &str, tables: &str) -> Option<String> {
+    let a = doc.find(begin)? + begin.len();
     let b = doc[a..].find(END_MARKER)? + a;
     Some(format!("{}\n{}{}", &doc[..a], tables, &doc[b..]))
 }

@@ -92,8 +92,9 @@ pub struct PaperReport {
     pub impacts_pulse_ablation: Vec<impacts::PulseRow>,
     /// Fig. 13 itself (PID, then CDOB at 1.5 s), per injection.
     pub fig13: Vec<Fig13>,
-    /// The closest eq. 8/16 filter setting to the paper's 80 Hz untuned figure.
-    pub tracking_80hz_consistency: tracking::Consistency,
+    /// Fig. 12 at 80 Hz: the settings that produce the paper's untuned and tuned figures
+    /// (eq. 8/16) and the closed loop at them.
+    pub fig12_80hz: Vec<tracking::Fig12Row>,
     /// Assumptions.
     pub settings: Settings,
     #[serde(skip)]
@@ -112,7 +113,9 @@ pub fn compute(opts: PaperOptions) -> PaperReport {
     let shipped = Params::default();
     let pid = pid_check::check(pid_check::gains(&shipped));
     let sens = sensitivity::table();
-    let tracking_all = tracking::table(opts.quiet);
+    let fits = crate::experiments::fig12_fit::fits();
+    let tracking_all = tracking::table(&tracking::settings(&fits), opts.quiet);
+    let tracking_rows: Vec<TrackingRow> = tracking_all.iter().map(|(r, _)| r.clone()).collect();
     let rejection = rejection::table(opts.quiet);
     let fig13 = Injection::ALL
         .iter()
@@ -136,13 +139,13 @@ pub fn compute(opts: PaperOptions) -> PaperReport {
         pid,
         pid_alternative: pid_check::check(pid_check::ALTERNATIVE),
         sensitivity_eq17: sens,
-        tracking: tracking_all.iter().map(|(r, _)| r.clone()).collect(),
+        fig12_80hz: tracking::compare(&fits, &tracking_rows),
+        tracking: tracking_rows,
         rejection_50hz: rejection,
         stability,
         impacts: impact_rows,
         impacts_pulse_ablation: impacts::pulse_ablation(opts.quiet),
         fig13,
-        tracking_80hz_consistency: tracking::paper_80hz_consistency(),
         settings: Settings {
             sensor_noise: SensorNoise::default(),
             impact_spec: ImpactSpec::default(),
@@ -229,16 +232,34 @@ impl PaperReport {
                 if r.stable { "" } else { "  UNSTABLE" }
             );
         }
-        let c = &self.tracking_80hz_consistency;
-        s += &format!(
-            "  consistency: the closest eq. 8/16 setting to the paper's 80 Hz untuned {:.3} / {:.0}° is g_ob {:.2}, tau {:.2} ms: {:.3} / {:.1}°\n",
-            c.paper.0,
-            c.paper.1,
-            c.g_ob,
-            c.tau * 1e3,
-            c.ratio,
-            c.phase_deg
-        );
+        s += "  80 Hz: the settings of eq. 8/16 closest to the paper's figures, and the closed loop there\n";
+        for r in &self.fig12_80hz {
+            let f = &r.fit;
+            s += &format!(
+                "  {:<7} {:.3} / {:+.0}°  {:<48} g_ob {:.2} tau {:.3}/{:.3} ms: eq. 8/16 {:.3} / {:+.1}° (miss {:.4}){}",
+                f.figure.name,
+                f.figure.ratio,
+                f.figure.phase_deg,
+                f.constraint.label(),
+                f.g_ob,
+                f.tau_a * 1e3,
+                f.tau_b * 1e3,
+                f.ratio,
+                f.phase_deg,
+                f.miss,
+                if f.hits { ", hits" } else { "" }
+            );
+            for c in &r.closed_loop {
+                s += &format!(
+                    "; closed loop {} {:.3} / {:+.1}°{}",
+                    c.injection.name(),
+                    c.ratio,
+                    c.phase_deg,
+                    if c.stable { "" } else { " UNSTABLE" }
+                );
+            }
+            s += "\n";
+        }
         s += "\nFig. 13: 50 Hz disturbance, PID then CDOB at 1.5 s   (paper: about 200 µm p-p -> about 25 µm)\n";
         for f in &self.fig13 {
             s += &format!(

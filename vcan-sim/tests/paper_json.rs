@@ -61,7 +61,27 @@ fn paper_json_has_the_agreed_keys() {
         assert!(r["peak"].is_number() && r.get("peak_hz").is_some());
     }
     let tracking = v["tracking"].as_array().unwrap();
-    assert_eq!(tracking.len(), 8, "2 freqs x 2 settings x 2 injections");
+    let settings: std::collections::BTreeSet<&str> = tracking
+        .iter()
+        .map(|r| r["setting"].as_str().unwrap())
+        .collect();
+    assert!(settings.contains("shipped"), "{settings:?}");
+    assert_eq!(
+        tracking.len(),
+        2 * 2 * settings.len(),
+        "2 freqs x 2 injections per setting"
+    );
+    let fig12 = v["fig12_80hz"].as_array().unwrap();
+    assert_eq!(fig12.len(), 6, "2 figures x 3 searches");
+    for r in fig12 {
+        let f = &r["fit"];
+        for k in ["g_ob", "tau_a", "tau_b", "ratio", "phase_deg", "miss"] {
+            assert!(f[k].is_number(), "fig12_80hz.fit.{k}");
+        }
+        // every fit's setting ran in closed loop, on both injections
+        assert!(settings.contains(r["setting"].as_str().unwrap()), "{r}");
+        assert_eq!(r["closed_loop"].as_array().unwrap().len(), 2, "{r}");
+    }
     for r in tracking {
         for k in [
             "freq_hz",

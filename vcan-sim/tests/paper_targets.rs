@@ -36,13 +36,14 @@ fn pid_phase_margin_at_least_25_degrees_on_the_centre_plant() {
 
 #[test]
 fn tracking_at_5_hz_amplifier_injection_is_within_2_percent_and_2_degrees() {
-    let rows = tracking::table(true);
+    let settings = tracking::settings(&[]);
+    let rows = tracking::table(&settings, true);
     let at5: Vec<_> = rows
         .iter()
         .map(|(r, _)| r)
         .filter(|r| r.freq_hz == 5.0 && r.injection == Injection::Amplifier)
         .collect();
-    assert_eq!(at5.len(), 2, "untuned and shipped");
+    assert_eq!(at5.len(), 1, "the shipped setting");
     for r in at5 {
         assert!(r.stable, "{r:?}");
         assert!((r.amplitude_ratio - 1.0).abs() <= 0.02, "{r:?}");
@@ -88,7 +89,7 @@ fn cdob_is_stable_on_all_six_plants() {
     for case in PlantCase::ALL {
         let o = stability::scenario(case, Mode::Cdob).run().unwrap();
         assert!(
-            stability::settled(&o),
+            stability::settled(&o, case.offset_m()),
             "{}: contact {:?}, faults {:?}",
             case.name(),
             o.contact,
@@ -97,20 +98,73 @@ fn cdob_is_stable_on_all_six_plants() {
     }
 }
 
+/// The closed loop at a fit's setting must give the paper's figure within this much gain
+/// ratio and phase: the estimate there differs from eq. 8/16's ideal by the observers'
+/// discretisation, the half sample of the zero-order hold and the back-EMF the nominal model
+/// leaves out.
+const CLOSED_LOOP_RATIO_TOL: f64 = 0.03;
+const CLOSED_LOOP_PHASE_TOL_DEG: f64 = 3.0;
+
 #[test]
-fn the_papers_80_hz_untuned_figure_is_out_of_reach_of_eq_16() {
-    // documented in docs/paper-results.md: no tau, g_ob gives 0.582 at -36 deg
-    let c = tracking::paper_80hz_consistency();
-    let miss = (num_complex::Complex64::from_polar(c.ratio, c.phase_deg.to_radians())
-        - num_complex::Complex64::from_polar(0.582, (-36.0f64).to_radians()))
-    .norm();
-    assert!(miss > 0.1, "{c:?}");
+fn the_papers_80_hz_figures_are_reached_by_eq_8_16_and_in_closed_loop() {
+    use vcan_sim::experiments::fig12_fit::{self, Constraint, HIT_TOLERANCE};
+    let fits = fig12_fit::fits();
+    let find = |name: &str, c: Constraint| {
+        *fits
+            .iter()
+            .find(|f| f.figure.name == name && f.constraint == c)
+            .unwrap()
+    };
+    let untuned = find("untuned", Constraint::PaperGob);
+    let tuned = find("tuned", Constraint::FreeGob);
+    // the paper's figures are reachable: untuned at Table 2's g_ob = 0.7, tuned with g_ob moved
+    for f in [untuned, tuned] {
+        assert!(f.hits && f.miss <= HIT_TOLERANCE, "{f:?}");
+    }
+    assert_eq!(untuned.g_ob, 0.7);
+    assert!(
+        (tuned.g_ob - 0.7).abs() <= 0.1,
+        "tuned g_ob near 0.7: {tuned:?}"
+    );
+    // what the docs say does not reach: the tuned figure at g_ob = 0.7, and either figure with
+    // one tau for both filters
+    for f in [
+        find("tuned", Constraint::PaperGob),
+        find("untuned", Constraint::EqualTaus),
+        find("tuned", Constraint::EqualTaus),
+    ] {
+        assert!(f.miss > 0.05, "{f:?}");
+    }
+    // the closed loop with the real controller at the settings found
+    let settings: Vec<_> = [untuned, tuned].iter().map(tracking::setting_of).collect();
+    let rows: Vec<_> = tracking::table(&settings, true)
+        .into_iter()
+        .map(|(r, _)| r)
+        .collect();
+    for (f, s) in [untuned, tuned].iter().zip(&settings) {
+        let r = rows
+            .iter()
+            .find(|r| {
+                r.setting == s.name && r.freq_hz == 80.0 && r.injection == Injection::Amplifier
+            })
+            .unwrap();
+        assert!(r.stable, "{r:?}");
+        assert!(
+            (r.amplitude_ratio - f.figure.ratio).abs() <= CLOSED_LOOP_RATIO_TOL
+                && (r.phase_deg - f.figure.phase_deg).abs() <= CLOSED_LOOP_PHASE_TOL_DEG,
+            "closed loop {:.3} at {:+.1}° vs the paper's {:.3} at {:+.0}° ({f:?})",
+            r.amplitude_ratio,
+            r.phase_deg,
+            f.figure.ratio,
+            f.figure.phase_deg
+        );
+    }
 }
 
 #[test]
-fn pid_margins_agree_with_the_controllers_own_analysis() {
-    // two independent implementations: vcan-sim's (continuous plant, ZOH and delay as factors)
-    // and controller::analysis (exact ZOH discretisation)
+fn pid_margins_agree_with_the_controllers_own_analysis_on_all_six_plants() {
+    // two independent implementations: vcan-sim's (continuous plant, ZOH and delay as factors,
+    // a dense grid) and controller::analysis (exact ZOH discretisation, crossings bisected)
     use controller::analysis::{DiscretePlant, pid_margins};
     let p = controller::Params::default();
     let pid = controller::pid::PidCoeffs::new(
@@ -128,16 +182,43 @@ fn pid_margins_agree_with_the_controllers_own_analysis() {
             &DiscretePlant::new(&lin.physical(), true, controller::filter::SAMPLE_PERIOD),
         );
         let ours = vcan_sim::linear::margins(&pid_check::gains(&p), &lin);
-        if theirs.phase_margin_deg.abs() < 90.0 && ours.crossover_hz > 50.0 {
+        let name = case.name();
+        assert!(
+            (theirs.phase_margin_deg - ours.phase_margin_deg).abs() < 0.1,
+            "{name}: {theirs:?} vs {ours:?}"
+        );
+        assert!(
+            (theirs.crossover_hz / ours.crossover_hz - 1.0).abs() < 0.005,
+            "{name}: {theirs:?} vs {ours:?}"
+        );
+        assert!(
+            ours.gain_margin_up_db
+                .is_some_and(|up| (theirs.gain_margin_db - up).abs() < 0.05),
+            "{name}: {theirs:?} vs {ours:?}"
+        );
+        assert!(
+            (theirs.sensitivity_peak / ours.sensitivity_peak - 1.0).abs() < 0.001,
+            "{name}: {theirs:?} vs {ours:?}"
+        );
+        // the 0.4 A plants at ±0.1 mm: both find the PID loop unstable (negative phase margin
+        // at a crossover below the 139 Hz pole, no lower gain margin), as the docs print
+        let low_gain = matches!(case, PlantCase::Minus100um04A | PlantCase::Plus100um04A);
+        if low_gain {
             assert!(
-                (theirs.phase_margin_deg - ours.phase_margin_deg).abs() < 1.5,
-                "{}: {theirs:?} vs {ours:?}",
-                case.name()
+                ours.phase_margin_deg < 0.0 && ours.crossover_hz < 50.0,
+                "{name}: {ours:?}"
             );
             assert!(
-                (theirs.crossover_hz / ours.crossover_hz - 1.0).abs() < 0.03,
-                "{}: {theirs:?} vs {ours:?}",
-                case.name()
+                ours.gain_margin_down_db.is_none()
+                    && theirs.lower_gain_margin_db == f64::NEG_INFINITY,
+                "{name}: {theirs:?} vs {ours:?}"
+            );
+        } else {
+            assert!(ours.phase_margin_deg >= 25.0, "{name}: {ours:?}");
+            assert!(
+                ours.gain_margin_down_db
+                    .is_some_and(|down| (theirs.lower_gain_margin_db - down).abs() < 0.05),
+                "{name}: {theirs:?} vs {ours:?}"
             );
         }
     }

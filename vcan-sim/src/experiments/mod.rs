@@ -3,6 +3,7 @@
 //! Each submodule computes one result; [`crate::report`] assembles them for `vcan-sim paper`.
 //! Windows and amplitudes are named constants here so the tests and the docs can quote them.
 
+pub mod fig12_fit;
 pub mod impacts;
 pub mod pid_check;
 pub mod rejection;

@@ -15,7 +15,8 @@ use crate::scenario::{Outcome, Scenario};
 pub const STEP_V: f64 = 0.02;
 /// Run length, s.
 pub const DURATION_S: f64 = SETTLE_S + 0.4;
-/// Settled: the rms of the displacement over the last 0.1 s is below this, m.
+/// Settled: the rms of the displacement's error from the setpoint over the last 0.1 s is below
+/// this, m (it counts both a residual oscillation and an offset from the setpoint).
 pub const SETTLED_RMS_M: f64 = 3e-6;
 
 /// Linear closed-loop stability of the three laws (poles of the discrete loop, from
@@ -113,12 +114,17 @@ pub fn scenario(case: PlantCase, mode: Mode) -> Scenario {
     }
 }
 
-/// Stable and settled.
-pub fn settled(o: &Outcome) -> bool {
+/// Stable, and settled at `setpoint_m` (the case's offset): the rms of `z − setpoint` over
+/// the last 0.1 s is below [`SETTLED_RMS_M`]. A rotor that never reached its setpoint, or
+/// oscillates about it, is not settled.
+pub fn settled(o: &Outcome, setpoint_m: f64) -> bool {
     let w = o.recorder.window(DURATION_S - 0.1, DURATION_S);
-    let z: Vec<f64> = w.iter().map(|r| r.z).collect();
-    let (_, std) = crate::fit::mean_std(&z);
-    o.stable() && std < SETTLED_RMS_M
+    o.stable() && !w.is_empty() && rms_error(w, setpoint_m) < SETTLED_RMS_M
+}
+
+fn rms_error(w: &[crate::recorder::Record], setpoint_m: f64) -> f64 {
+    let sq: f64 = w.iter().map(|r| (r.z - setpoint_m).powi(2)).sum();
+    (sq / w.len() as f64).sqrt()
 }
 
 /// The table.
@@ -140,7 +146,7 @@ pub fn table(quiet: bool) -> Vec<StabilityRow> {
         scenarios.push(s);
     }
     let pb = progress(scenarios.len(), "stability", quiet);
-    let ok = run_all(&scenarios, &pb, |_, o| settled(&o));
+    let ok = run_all(&scenarios, &pb, |sc, o| settled(&o, sc.case.offset_m()));
     pb.finish_and_clear();
     PlantCase::ALL
         .iter()
@@ -156,4 +162,47 @@ pub fn table(quiet: bool) -> Vec<StabilityRow> {
             eq13_14: eq13_14(&crate::linear::LinearPlant::of_case(*c).physical()),
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plant::ContactReport;
+    use crate::recorder::{Record, Recorder};
+
+    fn still_at(z: f64) -> Outcome {
+        let mut recorder = Recorder::default();
+        for k in 0..=7000 {
+            recorder.push(Record {
+                t: k as f64 * 1e-4,
+                z,
+                z_meas: z,
+                i: 0.0,
+                u_applied: 0.0,
+                u_cmd: 0.0,
+                amplifier_v: 0.0,
+                rotor_force_n: 0.0,
+                d1: 0.0,
+                d2: 0.0,
+                d_hat: 0.0,
+                faulted: false,
+            });
+        }
+        Outcome {
+            recorder,
+            contact: ContactReport::default(),
+            faulted_at: None,
+            faults: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn a_rotor_still_at_the_centre_has_not_settled_at_an_offset() {
+        let o = still_at(0.0);
+        assert!(settled(&o, 0.0));
+        assert!(!settled(&o, 100e-6));
+        assert!(!settled(&o, -100e-6));
+        // an error just inside the bound still counts as settled
+        assert!(settled(&still_at(-100e-6 + 0.9 * SETTLED_RMS_M), -100e-6));
+    }
 }

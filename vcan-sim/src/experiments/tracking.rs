@@ -4,8 +4,9 @@
 use controller::{Mode, Params};
 use serde::Serialize;
 
+use super::fig12_fit::{self, Constraint, Fit};
 use super::runner::{progress, run_all};
-use super::{SETTLE_S, volts_equivalent};
+use super::{SETTLE_S, dec, volts_equivalent};
 use crate::cases::PlantCase;
 use crate::disturbance::{Disturbances, Injection, Signal};
 use crate::fit::fit_sine;
@@ -28,28 +29,45 @@ pub struct Setting {
     pub params: Params,
 }
 
-/// The paper's untuned setting (Table 2's `g_ob = 0.7`, section 4.1's `tau = 0.3 ms`) and the
-/// shipped default.
-pub fn settings() -> [Setting; 2] {
-    let shipped = Params {
-        mode: Mode::Cdob,
-        ..Params::default()
+/// The shipped setting (Table 2's `g_ob = 0.7`, section 4.1's `tau = 0.3 ms`), then one per
+/// distinct setting of `fits` (`fig12_fit::fits()`), named after its figure and search.
+pub fn settings(fits: &[Fit]) -> Vec<Setting> {
+    let mut out = vec![Setting {
+        name: "shipped",
+        params: Params {
+            mode: Mode::Cdob,
+            ..Params::default()
+        },
+    }];
+    for f in fits {
+        let s = setting_of(f);
+        if !out.iter().any(|o| o.params == s.params) {
+            out.push(s);
+        }
+    }
+    out
+}
+
+/// The controller setting of a fit (mode CDOB, everything else shipped).
+pub fn setting_of(fit: &Fit) -> Setting {
+    let name = match (fit.figure.name, fit.constraint) {
+        ("untuned", Constraint::PaperGob) => "untuned_fit_g0.7",
+        ("untuned", Constraint::FreeGob) => "untuned_fit",
+        ("untuned", Constraint::EqualTaus) => "untuned_fit_equal_tau",
+        (_, Constraint::PaperGob) => "tuned_fit_g0.7",
+        (_, Constraint::FreeGob) => "tuned_fit",
+        (_, Constraint::EqualTaus) => "tuned_fit_equal_tau",
     };
-    [
-        Setting {
-            name: "paper_untuned",
-            params: Params {
-                g_ob: 0.7,
-                tau_a: 3e-4,
-                tau_b: 3e-4,
-                ..shipped
-            },
+    Setting {
+        name,
+        params: Params {
+            mode: Mode::Cdob,
+            g_ob: fit.g_ob as f32,
+            tau_a: fit.tau_a as f32,
+            tau_b: fit.tau_b as f32,
+            ..Params::default()
         },
-        Setting {
-            name: "shipped",
-            params: shipped,
-        },
-    ]
+    }
 }
 
 /// One row of the tracking table.
@@ -65,7 +83,7 @@ pub struct TrackingRow {
     pub tau_b: f64,
     /// Injection point.
     pub injection: Injection,
-    /// Setting name (`paper_untuned` or `shipped`).
+    /// Setting name (see [`settings`]).
     pub setting: &'static str,
     /// `|d_hat| / |d|` (d as volts at the amplifier input).
     pub amplitude_ratio: f64,
@@ -106,9 +124,9 @@ fn measure(setting: &Setting, injection: Injection, f: f64, o: &Outcome) -> (Tra
     let p = &setting.params;
     let row = TrackingRow {
         freq_hz: f,
-        g_ob: crate::experiments::dec(p.g_ob),
-        tau_a: crate::experiments::dec(p.tau_a),
-        tau_b: crate::experiments::dec(p.tau_b),
+        g_ob: dec(p.g_ob),
+        tau_a: dec(p.tau_a),
+        tau_b: dec(p.tau_b),
         injection,
         setting: setting.name,
         amplitude_ratio: rel.norm(),
@@ -129,13 +147,13 @@ fn measure(setting: &Setting, injection: Injection, f: f64, o: &Outcome) -> (Tra
     (row, trace)
 }
 
-/// The table (both settings, both frequencies, both injections) and the traces.
-pub fn table(quiet: bool) -> Vec<(TrackingRow, Trace)> {
+/// The table (every setting, both frequencies, both injections) and the traces.
+pub fn table(settings: &[Setting], quiet: bool) -> Vec<(TrackingRow, Trace)> {
     let mut jobs = Vec::new();
     for injection in Injection::ALL {
         for f in FREQS_HZ {
-            for s in settings() {
-                jobs.push((s, injection, f));
+            for s in settings {
+                jobs.push((*s, injection, f));
             }
         }
     }
@@ -149,53 +167,58 @@ pub fn table(quiet: bool) -> Vec<(TrackingRow, Trace)> {
         .collect()
 }
 
-/// The paper's 80 Hz untuned figure: amplitude 0.582 (41.8 % attenuation), phase −36°.
-pub const PAPER_80HZ_UNTUNED: (f64, f64) = (0.582, -36.0);
-
-/// Can eq. 8 with the filters of eq. 16 produce the paper's 80 Hz untuned figure at all?
-/// The closest `g_ob G_LA(τ) + (1 − g_ob) G_LB(τ)` (one τ for both, 0.1-10 ms, any g_ob) at
-/// 80 Hz, with the ideal estimate `d_hat/d = g G_LA + (1 − g) G_LB` of eq. 7 (nominal plant).
+/// Closed-loop tracking at one fit's setting, 80 Hz, one injection.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Consistency {
-    /// Target `(ratio, phase deg)`.
-    pub paper: (f64, f64),
-    /// Best `g_ob`.
-    pub g_ob: f64,
-    /// Best τ, s.
-    pub tau: f64,
-    /// Its ratio.
+pub struct ClosedLoop {
+    /// Injection point.
+    pub injection: Injection,
+    /// `|d_hat/d|`.
     pub ratio: f64,
-    /// Its phase, degrees.
+    /// Phase, degrees.
     pub phase_deg: f64,
+    /// Closed loop stayed stable.
+    pub stable: bool,
 }
 
-/// Search the closest filter setting to [`PAPER_80HZ_UNTUNED`].
-pub fn paper_80hz_consistency() -> Consistency {
-    let target =
-        num_complex::Complex64::from_polar(PAPER_80HZ_UNTUNED.0, PAPER_80HZ_UNTUNED.1.to_radians());
-    let s = num_complex::Complex64::new(0.0, 2.0 * std::f64::consts::PI * 80.0);
-    let mut best = (
-        f64::INFINITY,
-        0.0,
-        0.0,
-        num_complex::Complex64::new(0.0, 0.0),
-    );
-    for kt in 0..=400 {
-        let tau = 1e-4 * 100f64.powf(f64::from(kt) / 400.0);
-        for kg in 0..=100 {
-            let g = f64::from(kg) / 100.0;
-            let h = g * crate::linear::g_la(tau, s) + (1.0 - g) * crate::linear::g_lb(tau, s);
-            let e = (h - target).norm();
-            if e < best.0 {
-                best = (e, g, tau, h);
+/// One row of the Fig. 12 comparison: the paper's figure, the setting a search found, what
+/// eq. 8/16 gives there, and what the closed loop measures there.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Fig12Row {
+    /// The search and its result.
+    pub fit: Fit,
+    /// Setting name in the tracking table.
+    pub setting: &'static str,
+    /// Closed loop at 80 Hz, per injection ([`Injection::ALL`] order).
+    pub closed_loop: Vec<ClosedLoop>,
+}
+
+/// Pair each fit with the closed-loop rows at its setting (80 Hz).
+pub fn compare(fits: &[Fit], rows: &[TrackingRow]) -> Vec<Fig12Row> {
+    fits.iter()
+        .map(|fit| {
+            let p = setting_of(fit).params;
+            let at_setting: Vec<&TrackingRow> = rows
+                .iter()
+                .filter(|r| {
+                    r.freq_hz == fig12_fit::FREQ_HZ
+                        && r.g_ob == dec(p.g_ob)
+                        && r.tau_a == dec(p.tau_a)
+                        && r.tau_b == dec(p.tau_b)
+                })
+                .collect();
+            Fig12Row {
+                fit: *fit,
+                setting: at_setting.first().map_or("", |r| r.setting),
+                closed_loop: at_setting
+                    .iter()
+                    .map(|r| ClosedLoop {
+                        injection: r.injection,
+                        ratio: r.amplitude_ratio,
+                        phase_deg: r.phase_deg,
+                        stable: r.stable,
+                    })
+                    .collect(),
             }
-        }
-    }
-    Consistency {
-        paper: PAPER_80HZ_UNTUNED,
-        g_ob: best.1,
-        tau: best.2,
-        ratio: best.3.norm(),
-        phase_deg: best.3.arg().to_degrees(),
-    }
+        })
+        .collect()
 }
