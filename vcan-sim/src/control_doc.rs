@@ -18,7 +18,8 @@ use controller::{Mode, Params};
 pub use crate::markdown::END_MARKER;
 
 /// The tables, by block name, in the order of the doc.
-pub const BLOCKS: [&str; 6] = [
+pub const BLOCKS: [&str; 7] = [
+    "shipped",
     "centre_margins",
     "six_plants",
     "eq17",
@@ -52,6 +53,7 @@ fn model_name(emf: bool) -> &'static str {
 /// The markdown of block `name` (`None` for an unknown name).
 pub fn block(name: &str) -> Option<String> {
     Some(match name {
+        "shipped" => shipped(),
         "centre_margins" => centre_margins(),
         "six_plants" => six_plants(),
         "eq17" => eq17(),
@@ -60,6 +62,42 @@ pub fn block(name: &str) -> Option<String> {
         "rejection_50hz" => rejection(),
         _ => return None,
     })
+}
+
+/// `x` (an `f32` setting scaled to a display unit) without float noise: at most 4 decimals.
+fn num(x: f64) -> String {
+    let s = format!("{x:.4}");
+    s.trim_end_matches('0').trim_end_matches('.').to_owned()
+}
+
+fn shipped() -> String {
+    let p = Params::default();
+    let k_wz = PhysicalParams::CENTRE.k_wz();
+    let mut s = String::from("| | value |\n| --- | --- |\n");
+    let _ = writeln!(s, "| mode | {} |", p.mode.name().to_uppercase());
+    let _ = writeln!(s, "| `g_ob` | {} |", num(p.g_ob.into()));
+    let _ = writeln!(s, "| `tau_a` | {} ms |", num(f64::from(p.tau_a) * 1e3));
+    let _ = writeln!(s, "| `tau_b` | {} ms |", num(f64::from(p.tau_b) * 1e3));
+    let _ = writeln!(s, "| `kp` | {} V/m |", num(p.kp.into()));
+    let _ = writeln!(s, "| `ki` (integral time) | {} s |", num(p.ki.into()));
+    let _ = writeln!(
+        s,
+        "| `kd` (derivative time) | {} ms |",
+        num(f64::from(p.kd) * 1e3)
+    );
+    let _ = writeln!(
+        s,
+        "| `kf` (derivative filter) | {} µs (T/2 = {} µs) |",
+        num(f64::from(p.kf) * 1e6),
+        num(T / 2.0 * 1e6)
+    );
+    let _ = writeln!(
+        s,
+        "| `current_limit` | {} A ({:.3} V of command) |",
+        num(p.current_limit.into()),
+        f64::from(p.current_limit) / k_wz
+    );
+    s
 }
 
 fn centre_margins() -> String {
@@ -139,7 +177,20 @@ fn eq17() -> String {
             let _ = write!(s, " {:.4} ({:.0} Hz) |", p.value, p.hz);
         }
     }
-    s + "\n"
+    // the implemented (Tustin, prewarped) filters of DOB B alone, up to Nyquist
+    let obs = law(Mode::Dob, 0.0).obs;
+    let d = controller::analysis::peak(|w| {
+        if w * T >= std::f64::consts::PI {
+            return 0.0;
+        }
+        (1.0 - obs.responses(w, T)[3]).norm()
+    });
+    let _ = writeln!(
+        s,
+        "\n\nThe implemented discrete filters at `g_ob` = 0: peak {:.4} at {:.0} Hz.",
+        d.value, d.hz
+    );
+    s
 }
 
 fn eq13_14() -> String {
@@ -202,6 +253,24 @@ fn rejection() -> String {
             );
         }
     }
+    // DOB A alone (g_ob = 1 while PID runs) against a rotor force, back-EMF plant
+    let plant = DiscretePlant::new(&PhysicalParams::CENTRE, true, T);
+    let seen = |hz| {
+        controller::analysis::estimate_tracking(
+            &law(Mode::Pid, 0.0),
+            &plant,
+            Injection::RotorForce,
+            hz,
+            1.0,
+        )
+        .0
+    };
+    let _ = writeln!(
+        s,
+        "\nDOB A's estimate of a rotor force (back-EMF plant, relative to the equivalent disturbance): {:.1} % at 5 Hz, {:.1} % at 80 Hz.",
+        100.0 * seen(5.0),
+        100.0 * seen(80.0)
+    );
     s
 }
 
