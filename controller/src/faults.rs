@@ -9,6 +9,10 @@
 //! | [`Faults::NON_FINITE`] | a non-finite PID output or estimate | all states reset, the last (finite) command is repeated for this step, drop to PID. |
 //! | [`Faults::SATURATION`] | command at the limit for [`SATURATION_TRIP_SAMPLES`] consecutive samples | drop to PID and reset the observers (if a diverging estimate drives the saturation, removing it is the recovery). |
 //! | [`Faults::CURRENT_SENSOR`] | current code at a rail or `|i| >` [`CURRENT_TRIP_A`] | DOB A is ignored: CDOB runs as DOB (`g_ob` treated as 0). |
+//! | [`Faults::LIFTOFF`] | the rotor does not break away or does not follow the lift-off or landing reference ([`crate::supervisor`]) | coil off: landed. |
+//!
+//! While landed, lifting or landing, contact on the resting (landing) side is expected and does
+//! not trip [`Faults::CLEARANCE`]; any fault during lift-off or landing switches the coil off.
 //!
 //! Faults latch until [`crate::Controller::clear_faults`]; so does the drop to PID. After a
 //! clear the requested mode resumes bumplessly; a condition still present trips again at once.
@@ -42,14 +46,17 @@ impl Faults {
     pub const SATURATION: Self = Self(1 << 3);
     /// Current sensor output invalid.
     pub const CURRENT_SENSOR: Self = Self(1 << 4);
+    /// Lift-off or landing failed: no break-away, or the rotor did not follow the reference.
+    pub const LIFTOFF: Self = Self(1 << 5);
 
     /// Every flag with its name.
-    pub const ALL: [(Self, &'static str); 5] = [
+    pub const ALL: [(Self, &'static str); 6] = [
         (Self::SENSOR_RANGE, "sensor_range"),
         (Self::CLEARANCE, "clearance"),
         (Self::NON_FINITE, "non_finite"),
         (Self::SATURATION, "saturation"),
         (Self::CURRENT_SENSOR, "current_sensor"),
+        (Self::LIFTOFF, "liftoff"),
     ];
 
     /// No fault.
@@ -64,7 +71,7 @@ impl Faults {
 
     /// From raw bits, dropping unknown ones.
     pub const fn from_bits_truncate(bits: u16) -> Self {
-        Self(bits & 0x1f)
+        Self(bits & 0x3f)
     }
 
     /// True if no flag is set.
@@ -153,7 +160,7 @@ mod tests {
         assert!(f.contains(Faults::CLEARANCE) && !f.contains(Faults::NON_FINITE));
         f.remove(Faults::CLEARANCE);
         assert_eq!(f, Faults::SATURATION);
-        assert_eq!(Faults::from_bits_truncate(0xffff).bits(), 0x1f);
+        assert_eq!(Faults::from_bits_truncate(0xffff).bits(), 0x3f);
         extern crate std;
         assert_eq!(
             std::format!("{}", Faults::SENSOR_RANGE | Faults::NON_FINITE),

@@ -9,6 +9,7 @@
 //! - [`filter`]: Tustin second-order sections, coefficients apart from state.
 //! - [`pid`], [`dob`]: eq. 5; DOB A, DOB B and eq. 8.
 //! - [`Controller`]: modes, bumpless switching, atomic parameter swaps, supervision ([`Faults`]).
+//! - [`supervisor`]: landed, lift-off, levitating, landing; the "levitating and stable" interlock.
 //! - [`analysis`]: frequency responses, eq. 17, eq. 13-14, margins, estimate tracking (f64).
 //!
 //! ```
@@ -29,6 +30,7 @@ pub mod node;
 pub mod nominal;
 pub mod params;
 pub mod pid;
+pub mod supervisor;
 pub mod tf;
 pub mod units;
 
@@ -36,6 +38,7 @@ pub use controller::{Command, Controller, Measurement, Sample};
 pub use faults::Faults;
 pub use nominal::NominalModel;
 pub use params::{Field, Mode, ParamError, Params};
+pub use supervisor::BearingState;
 
 /// Control sampling rate of the loop, Hz.
 pub const SAMPLE_RATE_HZ: f32 = 10_000.0;

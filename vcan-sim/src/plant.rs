@@ -13,6 +13,11 @@
 use crate::maps::BearingMaps;
 use crate::params::PlantParams;
 
+/// Separation from the protective bearing after which a new contact counts as a new
+/// touchdown, m: a rotor leaving the bearing slowly (a lift-off) chatters on the contact
+/// spring's last fraction of a micrometre without an impact.
+pub const CONTACT_SEPARATION_M: f64 = 1e-6;
+
 /// Plant state.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PlantState {
@@ -73,6 +78,26 @@ impl Plant {
         }
     }
 
+    /// A plant at rest on the protective bearing on the side of `side` (its sign), coil
+    /// current zero: where the bearing's negative stiffness holds an unpowered rotor. The
+    /// resting contact is not counted as a touchdown.
+    pub fn landed(params: PlantParams, side: f64) -> Self {
+        let maps = BearingMaps::new(&params);
+        let c = params.clearance_m.copysign(side);
+        // the contact spring balances the magnetic pull: penetration F_z(z) / k_contact
+        let mut z = c;
+        for _ in 0..3 {
+            z = c + maps.force_z(z) / params.contact_stiffness;
+        }
+        Self {
+            params,
+            maps,
+            state: PlantState { z, v: 0.0, i: 0.0 },
+            in_contact: true,
+            contact: ContactReport::default(),
+        }
+    }
+
     /// The parameters.
     pub fn params(&self) -> &PlantParams {
         &self.params
@@ -93,7 +118,8 @@ impl Plant {
         self.state = s;
     }
 
-    /// True while the rotor touches the protective bearing.
+    /// True while the rotor touches the protective bearing (until it has separated by
+    /// [`CONTACT_SEPARATION_M`]).
     pub fn in_contact(&self) -> bool {
         self.in_contact
     }
@@ -192,7 +218,7 @@ impl Plant {
             }
             self.in_contact = true;
             self.contact.max_penetration_m = self.contact.max_penetration_m.max(pen);
-        } else {
+        } else if pen < -CONTACT_SEPARATION_M {
             self.in_contact = false;
         }
     }
@@ -317,6 +343,20 @@ mod tests {
         );
         assert!(peak < 0.35e-3);
         assert_eq!(p.take_contact().touchdowns, 0, "tally resets");
+    }
+
+    #[test]
+    fn a_landed_rotor_rests_on_the_bearing() {
+        for side in [-1.0, 1.0] {
+            let mut p = Plant::landed(PlantParams::paper(), side);
+            let z0 = p.state().z;
+            assert!(z0 * side > 0.3e-3 && z0 * side < 0.302e-3, "{z0}");
+            for k in 0..100 {
+                p.advance(k as f64 * T, T, 10, 0.0, &no_dist);
+            }
+            assert!((p.state().z - z0).abs() < 1e-9, "{:?}", p.state());
+            assert_eq!(p.take_contact().touchdowns, 0, "resting is not a touchdown");
+        }
     }
 
     #[test]

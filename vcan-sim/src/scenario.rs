@@ -9,7 +9,7 @@ use crate::params::PlantParams;
 use crate::plant::ContactReport;
 use crate::recorder::Recorder;
 use crate::sensor::SensorNoise;
-use crate::sim::{DEFAULT_SUBSTEPS, SimConfig, Simulation};
+use crate::sim::{DEFAULT_SUBSTEPS, SimConfig, Simulation, Start};
 
 /// A closed-loop run to make.
 #[derive(Debug, Clone)]
@@ -43,6 +43,10 @@ pub struct Scenario {
     /// onto the protective bearing. So, as in the paper's tests, the rotor is levitated at the
     /// centre and moved to the offset in closed loop.
     pub ramp_s: f64,
+    /// How the rotor starts. Levitated (the paper's scenarios, so their figures stay as
+    /// published) or landed: then the controller starts landed and is enabled at once, and the
+    /// lift-off of `controller::supervisor` brings the rotor to `z_ref` (no `ramp_s` ramp).
+    pub start: Start,
 }
 
 /// Default setpoint ramp time of [`Scenario::ramp_s`], s.
@@ -66,12 +70,13 @@ impl Scenario {
             back_emf: true,
             substeps: DEFAULT_SUBSTEPS,
             ramp_s: RAMP_S,
+            start: Start::Levitated,
         }
     }
 
     /// The simulation of this scenario, at t = 0.
     pub fn build(&self) -> Result<Simulation<Controller>, ParamError> {
-        let z_ref = if self.ramp_s > 0.0 {
+        let z_ref = if self.ramp_s > 0.0 && !self.start.is_landed() {
             0.0
         } else {
             self.case.offset_m()
@@ -80,8 +85,14 @@ impl Scenario {
             z_ref: z_ref as f32,
             ..self.params
         };
-        let ctl = Controller::new(&params)?;
+        let mut ctl = Controller::new(&params)?;
+        if self.start.is_landed() {
+            ctl = ctl.landed();
+            ctl.enable()
+                .expect("a fresh controller has no fault latched");
+        }
         let config = SimConfig {
+            start: self.start,
             plant: PlantParams {
                 back_emf_scale: if self.back_emf { 1.0 } else { 0.0 },
                 ..self.case.params()
@@ -116,6 +127,7 @@ impl Scenario {
             }
             if offset != 0.0
                 && self.ramp_s > 0.0
+                && !self.start.is_landed()
                 && sim.time() <= self.ramp_s + 0.5 * crate::sim::CONTROL_PERIOD_S
             {
                 let z_ref = (offset * (sim.time() / self.ramp_s).min(1.0)) as f32;

@@ -46,12 +46,35 @@ pub trait ControlLaw {
     fn report(&self) -> LawReport;
 }
 
+/// How the rotor starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Start {
+    /// At rest at `z0`, holding its equilibrium current (the paper's scenarios).
+    #[default]
+    Levitated,
+    /// Resting on the protective bearing at -0.3 mm, coil current zero (a power-up).
+    LandedMinus,
+    /// Resting on the protective bearing at +0.3 mm.
+    LandedPlus,
+}
+
+impl Start {
+    /// Whether the rotor starts on the protective bearing.
+    pub fn is_landed(self) -> bool {
+        self != Start::Levitated
+    }
+}
+
 /// How to build a [`Simulation`].
 #[derive(Debug, Clone)]
 pub struct SimConfig {
     /// Plant parameters.
     pub plant: PlantParams,
-    /// Initial position, m (the rotor starts at rest there with its equilibrium current).
+    /// How the rotor starts.
+    pub start: Start,
+    /// Initial position when levitated, m (the rotor starts at rest there with its
+    /// equilibrium current).
     pub z0: f64,
     /// Sensor noise.
     pub noise: SensorNoise,
@@ -69,6 +92,7 @@ impl Default for SimConfig {
     fn default() -> Self {
         Self {
             plant: PlantParams::paper(),
+            start: Start::Levitated,
             z0: 0.0,
             noise: SensorNoise::default(),
             noise_seed: 0,
@@ -112,7 +136,11 @@ impl<C: ControlLaw> Simulation<C> {
     /// A loop of `law` on the plant of `config`.
     pub fn new(config: SimConfig, law: C) -> Self {
         Self {
-            plant: Plant::new(config.plant, config.z0),
+            plant: match config.start {
+                Start::Levitated => Plant::new(config.plant, config.z0),
+                Start::LandedMinus => Plant::landed(config.plant, -1.0),
+                Start::LandedPlus => Plant::landed(config.plant, 1.0),
+            },
             sensors: Sensors::new(config.noise, config.noise_seed),
             law,
             disturbances: config.disturbances,

@@ -32,6 +32,7 @@ use crate::filter::SAMPLE_PERIOD;
 use crate::nominal::NominalModel;
 use crate::params::{Field, Mode, ParamError, Params};
 use crate::pid::{PidCoeffs, PidState};
+use crate::supervisor::{self, BearingState, Drive, Refusal, Supervisor, Transition};
 use crate::units::{self, AdcCode};
 
 #[cfg(test)]
@@ -96,6 +97,10 @@ struct Coefficients {
     pid: PidCoeffs,
     obs: ObserverCoeffs,
     u_max: f32,
+    /// Command limit during lift-off and landing, V.
+    u_lift: f32,
+    /// Nominal holding command per metre of reference, V/m (lift-off feed-forward).
+    ff_per_m: f32,
 }
 
 impl Coefficients {
@@ -122,6 +127,8 @@ impl Coefficients {
             pid,
             obs,
             u_max: (f64::from(p.current_limit) / model.k_wz) as f32,
+            u_lift: (f64::from(supervisor::LIFTOFF_CURRENT_A) / model.k_wz) as f32,
+            ff_per_m: (-model.kxz / (model.kiz * model.k_wz)) as f32,
         })
     }
 }
@@ -150,10 +157,14 @@ pub struct Controller {
     invalid_run: u32,
     saturated_run: u32,
     sample: Sample,
+    /// Landed, lift-off, levitating, landing (`crate::supervisor`).
+    supervisor: Supervisor,
 }
 
 impl Controller {
-    /// A controller for the centre nominal model ([`NominalModel::centre`]), at rest.
+    /// A controller for the centre nominal model ([`NominalModel::centre`]), levitating: the
+    /// rotor is taken as held at the setpoint from the first step (simulations that start
+    /// levitated, tests, benches). A power-up starts [`Controller::landed`].
     pub fn new(params: &Params) -> Result<Self, ParamError> {
         Self::with_model(params, &NominalModel::centre())
     }
@@ -180,7 +191,43 @@ impl Controller {
                 mode: params.mode,
                 ..Sample::default()
             },
+            supervisor: Supervisor::levitating(),
         })
+    }
+
+    /// This controller at power-up: coil off, the rotor resting on the protective bearing,
+    /// waiting for [`Controller::enable`].
+    pub fn landed(mut self) -> Self {
+        self.supervisor = Supervisor::landed();
+        self
+    }
+
+    /// Starts a lift-off when landed (a no-op while lifting or levitating). Refused, changing
+    /// nothing, while a fault is latched or while landing.
+    pub fn enable(&mut self) -> Result<(), Refusal> {
+        self.supervisor.enable(self.faults)
+    }
+
+    /// Starts a controlled landing on the protective bearing (a no-op when landed or landing).
+    pub fn land(&mut self) {
+        let was = self.supervisor.state();
+        self.supervisor.land(self.params.z_ref, self.sample.z);
+        if was == BearingState::Levitating && self.supervisor.state() == BearingState::Landing {
+            // the landing ramp's feed-forward appears: the integrator gives it up so the
+            // command does not jump
+            self.pid
+                .shift_integrator(-self.coeffs.ff_per_m * self.params.z_ref);
+        }
+    }
+
+    /// Landed, lift-off, levitating or landing.
+    pub fn bearing_state(&self) -> BearingState {
+        self.supervisor.state()
+    }
+
+    /// Levitating and stable (`crate::supervisor`): the interlock a motor drive waits for.
+    pub fn levitating_stable(&self) -> bool {
+        self.supervisor.stable()
     }
 
     /// Validates `params`, builds every coefficient, then swaps them in for the next step.
@@ -230,9 +277,10 @@ impl Controller {
         self.coeffs.u_max
     }
 
-    /// The law in force: the requested mode, or PID during a fault fallback.
+    /// The law in force: the requested mode, or PID during a fault fallback and while not
+    /// levitating (lift-off and landing run PID).
     pub fn active_mode(&self) -> Mode {
-        if self.fallback {
+        if self.fallback || self.supervisor.state() != BearingState::Levitating {
             Mode::Pid
         } else {
             self.params.mode
@@ -275,7 +323,26 @@ impl Controller {
             return self.invalid_displacement(z, i);
         }
         self.invalid_run = 0;
-        if libm::fabsf(z) >= faults::CLEARANCE_TRIP_M {
+        let drive = self.supervisor.begin(z, self.params.z_ref);
+        let (z_ref, boost, hold_integrator, u_max) = match drive {
+            Drive::CoilOff => {
+                // landed, or arming a lift-off: the supervisor counts the step
+                let _ = self.supervisor.end(z, z, self.params.z_ref, self.faults);
+                return self.coil_off(z, i);
+            }
+            Drive::Law => (self.params.z_ref, 0.0, false, self.coeffs.u_max),
+            Drive::Ramp {
+                z_ref,
+                boost,
+                hold_integrator,
+            } => (
+                z_ref,
+                boost + self.coeffs.ff_per_m * z_ref,
+                hold_integrator,
+                self.coeffs.u_max.max(self.coeffs.u_lift),
+            ),
+        };
+        if libm::fabsf(z) >= faults::CLEARANCE_TRIP_M && !self.supervisor.contact_expected(z) {
             self.trip(Faults::CLEARANCE);
             // contact forces wind up the integrator and fool the observers; the derivative's
             // history is still true and keeps damping the lift-off
@@ -302,14 +369,18 @@ impl Controller {
             est
         });
         let est = self.coeffs.obs.step(&mut self.obs, i, z, self.u_prev);
-        let e = self.params.z_ref - z;
+        let e = z_ref - z;
         self.bumpless(&est, est_old.as_ref(), e, z);
         let (wa, wb) = self.weights;
         let comp = wa * est.d1 + wb * est.d2;
+        // the lift-off feed-forward and boost add to the command like a negative compensation
         let out = self
             .coeffs
             .pid
-            .step(&mut self.pid, e, z, comp, self.coeffs.u_max);
+            .step(&mut self.pid, e, z, comp - boost, u_max);
+        if hold_integrator {
+            self.pid.reset_integrator();
+        }
 
         if !(out.u_pid.is_finite() && est.d1.is_finite() && est.d2.is_finite()) {
             self.trip(Faults::NON_FINITE);
@@ -317,8 +388,39 @@ impl Controller {
             let u = self.u_prev;
             return self.finish(z, i, u, 0.0, Estimates::default(), 0.0);
         }
-        self.supervise_saturation(out.saturated);
-        self.finish(z, i, out.u, out.u_pid, est, comp)
+        if drive == Drive::Law {
+            self.supervise_saturation(out.saturated);
+        }
+        match self
+            .supervisor
+            .end(z, z_ref, self.params.z_ref, self.faults)
+        {
+            Transition::None => {}
+            // the law takes over: the integrator absorbs the feed-forward it replaces
+            Transition::Levitating => self.pid.shift_integrator(boost),
+            Transition::CoilOff(f) => {
+                if !f.is_empty() {
+                    self.trip(f);
+                }
+                return self.coil_off(z, i);
+            }
+        }
+        self.finish(z, i, out.u, out.u_pid, est, comp - boost)
+    }
+
+    /// Coil off (landed): command 0 V, every state at rest, except the PID's derivative, which
+    /// follows the measurement so a lift-off starts without a derivative kick.
+    fn coil_off(&mut self, z: f32, i: f32) -> Command {
+        let pid = self.pid;
+        self.reset_states();
+        self.pid = pid;
+        let _ = self
+            .coeffs
+            .pid
+            .step(&mut self.pid, 0.0, z, 0.0, self.coeffs.u_max);
+        self.pid.reset_integrator();
+        self.saturated_run = 0;
+        self.finish(z, i, 0.0, 0.0, Estimates::default(), 0.0)
     }
 
     /// Shifts the integrator so a change of law, weights, observers or gains does not jump the
@@ -365,7 +467,9 @@ impl Controller {
         let u = if self.invalid_run <= faults::SENSOR_HOLD_SAMPLES {
             self.u_prev
         } else {
+            // no position, no levitation: the rotor falls onto the protective bearing
             self.reset_states();
+            self.supervisor.drop_to_landed();
             0.0
         };
         self.finish(z, i, u, 0.0, Estimates::default(), 0.0)

@@ -337,11 +337,14 @@ fn any_code_sequence_is_survived() {
         let u = ctl.step(m).u_volts;
         assert!(u.is_finite() && u.abs() <= ctl.command_limit());
     }
-    // and afterwards it levitates again once faults are cleared
+    // and afterwards it levitates once faults are cleared (lifting off first if a sensor
+    // outage had set it down)
     let mut plant = Plant::new(PhysicalParams::CENTRE);
     ctl.clear_faults();
+    ctl.enable().unwrap();
     run(&mut ctl, &mut plant, 10_000, 0.0);
     assert!(plant.x[0].abs() < 1e-6, "{} {:?}", plant.x[0], ctl.sample());
+    assert_eq!(ctl.bearing_state(), BearingState::Levitating);
 }
 
 #[test]
