@@ -227,6 +227,30 @@ fn tracking_table() -> String {
         let (r80, p80) = at(80.0);
         let _ = writeln!(s, "| {label} | {r5:.4} / {p5:.2}° | {r80:.4} / {p80:.2}° |");
     }
+    // the settings that reach the paper's Fig. 12 figures (docs/paper-results.md)
+    use crate::experiments::fig12_fit::{Constraint, TUNED, UNTUNED, fit};
+    for (figure, constraint) in [
+        (UNTUNED, Constraint::PaperGob),
+        (TUNED, Constraint::FreeGob),
+    ] {
+        let f = fit(&figure, constraint);
+        let law = Law::new(
+            &crate::experiments::tracking::setting_of(&f).params,
+            &NominalModel::centre(),
+        )
+        .expect("the fit is inside the controller's ranges");
+        let at = |hz| tracking(&law, &plant, Injection::Amplifier, hz);
+        let (r5, p5) = at(5.0);
+        let (r80, p80) = at(80.0);
+        let _ = writeln!(
+            s,
+            "| CDOB {}, Fig. 12 {} fit ({} / {} ms) | {r5:.4} / {p5:.2}° | {r80:.4} / {p80:.2}° |",
+            f.g_ob,
+            figure.name,
+            num(f.tau_a * 1e3),
+            num(f.tau_b * 1e3)
+        );
+    }
     s
 }
 

@@ -104,6 +104,11 @@ fn cdob_is_stable_on_all_six_plants() {
 /// leaves out.
 const CLOSED_LOOP_RATIO_TOL: f64 = 0.03;
 const CLOSED_LOOP_PHASE_TOL_DEG: f64 = 3.0;
+/// The simulated closed loop must agree with the linear analysis of the same loop within this
+/// much (the simulation adds the ADC, sensor noise and the position- and current-dependent
+/// stiffness of the maps).
+const LINEAR_RATIO_TOL: f64 = 0.01;
+const LINEAR_PHASE_TOL_DEG: f64 = 0.5;
 
 #[test]
 fn the_papers_80_hz_figures_are_reached_by_eq_8_16_and_in_closed_loop() {
@@ -149,6 +154,31 @@ fn the_papers_80_hz_figures_are_reached_by_eq_8_16_and_in_closed_loop() {
             })
             .unwrap();
         assert!(r.stable, "{r:?}");
+        // an independent check of the simulated loop: the linear discrete loop of
+        // controller::analysis (back-EMF plant, as simulated) at the same setting
+        let law =
+            controller::analysis::Law::new(&s.params, &controller::NominalModel::centre()).unwrap();
+        let plant = controller::analysis::DiscretePlant::new(
+            &controller::nominal::PhysicalParams::CENTRE,
+            true,
+            controller::filter::SAMPLE_PERIOD,
+        );
+        let (ratio, phase) = controller::analysis::tracking(
+            &law,
+            &plant,
+            controller::analysis::Injection::Amplifier,
+            80.0,
+        );
+        // the analysis holds d over each sample (ZOH) where the simulated d is continuous and
+        // acts half a sample earlier on average: ωT/2 of phase (1.44° at 80 Hz)
+        let phase = phase + (80.0 * 360.0 * controller::filter::SAMPLE_PERIOD) / 2.0;
+        assert!(
+            (r.amplitude_ratio - ratio).abs() <= LINEAR_RATIO_TOL
+                && (r.phase_deg - phase).abs() <= LINEAR_PHASE_TOL_DEG,
+            "simulated {:.4} at {:+.2}° vs linear {ratio:.4} at {phase:+.2}°",
+            r.amplitude_ratio,
+            r.phase_deg
+        );
         assert!(
             (r.amplitude_ratio - f.figure.ratio).abs() <= CLOSED_LOOP_RATIO_TOL
                 && (r.phase_deg - f.figure.phase_deg).abs() <= CLOSED_LOOP_PHASE_TOL_DEG,
