@@ -140,6 +140,9 @@ impl ObserverCoeffs {
 
     /// The state at rest for constant inputs: starts the observers without the filters' own
     /// start-up transient (their output is then the steady-state estimate for these inputs).
+    /// The step calls it after a reset and a retune: f32 multiplies by DC gains computed when
+    /// the coefficients were built, no f64 and no division.
+    #[inline]
     pub fn steady_state(&self, i: f32, z: f32, u_applied: f32) -> ObserverState {
         ObserverState {
             a_i: self.a_i.steady_state(i),

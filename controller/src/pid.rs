@@ -113,7 +113,7 @@ impl PidCoeffs {
         s.e_prev = e;
         let pd = self.kp * e + d;
         let bound = 2.0 * u_max;
-        let integ = (s.integ + inc).clamp(-bound, bound);
+        let integ = saturate(s.integ + inc, bound);
         let mut u_pid = pd + integ;
         let raw = u_pid - c;
         let saturated = raw > u_max || raw < -u_max;
@@ -125,7 +125,7 @@ impl PidCoeffs {
         }
         PidOut {
             u_pid,
-            u: raw.clamp(-u_max, u_max),
+            u: saturate(raw, u_max),
             saturated,
         }
     }
@@ -145,6 +145,19 @@ impl PidCoeffs {
         Complex64::new(f64::from(self.kp), 0.0)
             + f64::from(self.ki_t) * (one + zi) / (one - zi)
             + self.deriv.response(w, t)
+    }
+}
+
+/// `x` limited to `±lim`. Unlike `f32::clamp` it has no panic path (clamp checks its bounds at
+/// run time), so the step has none; NaN passes through for the step's non-finite check.
+#[inline]
+fn saturate(x: f32, lim: f32) -> f32 {
+    if x > lim {
+        lim
+    } else if x < -lim {
+        -lim
+    } else {
+        x
     }
 }
 

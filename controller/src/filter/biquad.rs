@@ -9,6 +9,9 @@ use num_complex::Complex64;
 pub struct Biquad {
     /// `[b0, b1, b2, a1, a2]`.
     ba: [f32; 5],
+    /// DC gain `H(1)`, computed (in f64) when the section is built, so starting the section at
+    /// rest in the loop is one f32 multiply, not f64 arithmetic with a division.
+    dc: f32,
 }
 
 /// Direct-form-I state of one section: the last two inputs and outputs.
@@ -61,6 +64,7 @@ impl Biquad {
     /// The identity section.
     pub const IDENTITY: Self = Self {
         ba: [1.0, 0.0, 0.0, 0.0, 0.0],
+        dc: 1.0,
     };
 
     /// A pure gain.
@@ -68,9 +72,7 @@ impl Biquad {
         if !k.is_finite() {
             return Err(FilterError::NonFinite);
         }
-        Ok(Self {
-            ba: [k, 0.0, 0.0, 0.0, 0.0],
-        })
+        Ok(Self::from_normalised([k, 0.0, 0.0, 0.0, 0.0]))
     }
 
     /// From discrete coefficients `b = [b0, b1, b2]`, `a = [a0, a1, a2]` (normalised by `a0`).
@@ -91,7 +93,15 @@ impl Biquad {
         if ba.iter().any(|v| !v.is_finite()) {
             return Err(FilterError::NonFinite);
         }
-        Ok(Self { ba })
+        Ok(Self::from_normalised(ba))
+    }
+
+    /// The section for normalised f32 coefficients (already checked), with its DC gain.
+    fn from_normalised(ba: [f32; 5]) -> Self {
+        let [b0, b1, b2, a1, a2] = ba.map(f64::from);
+        // Stable sections (Jury) have 1 + a1 + a2 > 0, so the gain is finite.
+        let dc = ((b0 + b1 + b2) / (1.0 + a1 + a2)) as f32;
+        Self { ba, dc }
     }
 
     /// Tustin (bilinear) discretisation of the continuous section
@@ -169,16 +179,22 @@ impl Biquad {
         }
     }
 
-    /// DC gain `H(1)`.
+    /// DC gain `H(1)` in f64, from the coefficients (analysis; the loop uses [`Biquad::dc`]).
     pub fn dc_gain(&self) -> f64 {
         let [b0, b1, b2, a1, a2] = self.ba.map(f64::from);
         (b0 + b1 + b2) / (1.0 + a1 + a2)
     }
 
-    /// A state at rest with constant input `x` (output `dc_gain · x`): initialises the section
-    /// consistently instead of from zero.
+    /// DC gain `H(1)` as the loop uses it: f32, computed when the section was built.
+    pub fn dc(&self) -> f32 {
+        self.dc
+    }
+
+    /// A state at rest with constant input `x` (output `dc · x`): initialises the section
+    /// consistently instead of from zero. One f32 multiply: the loop calls it.
+    #[inline]
     pub fn steady_state(&self, x: f32) -> Df1 {
-        let y = (self.dc_gain() * f64::from(x)) as f32;
+        let y = self.dc * x;
         Df1 {
             x: [x, x],
             y: [y, y],
@@ -280,6 +296,30 @@ mod tests {
         let ss = q.steady_state(1.5);
         let mut s2 = ss;
         assert!((q.process(&mut s2, 1.5) - 3.0).abs() < 1e-5);
+    }
+
+    #[test]
+    fn every_constructor_starts_at_rest() {
+        // The DC gain the loop uses is built with the coefficients: a section started at rest
+        // must stay there, whichever constructor made it.
+        let sections = [
+            Biquad::IDENTITY,
+            Biquad::gain(-2.5).unwrap(),
+            Biquad::from_coefficients([0.2, 0.1, 0.05], [1.0, -1.2, 0.5]).unwrap(),
+            Biquad::tustin([1.0, 6e-4, 0.0], [1.0, 6e-4, 9e-8], T, Some(3333.0)).unwrap(),
+            Biquad::tustin([-892.0, 0.0, 0.08], [1.0, 6e-4, 9e-8], T, None).unwrap(),
+        ];
+        for q in sections {
+            assert_eq!(q.dc(), q.dc_gain() as f32, "{q:?}");
+            let x = 0.37;
+            let mut s = q.steady_state(x);
+            let y = q.process(&mut s, x);
+            let want = q.dc() * x;
+            // the DF1 sum's own rounding (large, cancelling coefficients in the second case)
+            let [b0, b1, b2, a1, a2] = q.ba().map(f32::abs);
+            let tol = 8.0 * f32::EPSILON * ((b0 + b1 + b2) * x + (1.0 + a1 + a2) * want.abs());
+            assert!((y - want).abs() <= tol, "{q:?}: {y} vs {want}");
+        }
     }
 
     #[test]

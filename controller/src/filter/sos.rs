@@ -66,13 +66,16 @@ impl<const N: usize> Sos<N> {
         self.stages.iter().map(Biquad::dc_gain).product()
     }
 
-    /// State at rest for constant input `x`.
+    /// State at rest for constant input `x`: each section at rest for its input, the previous
+    /// section's output. f32 multiplies only (the gains were computed when the sections were
+    /// built): the loop calls it.
+    #[inline]
     pub fn steady_state(&self, x: f32) -> SosState<N> {
         let mut s = SosState::ZERO;
         let mut v = x;
         for (q, st) in self.stages.iter().zip(s.stages.iter_mut()) {
             *st = q.steady_state(v);
-            v = (q.dc_gain() * f64::from(v)) as f32;
+            v *= q.dc();
         }
         s
     }
