@@ -30,7 +30,7 @@ use proto::{Channel, U16Le, U32Le};
 use crate::{Controller, Params, Sample};
 pub use settings::{NodeConfig, Settings};
 pub use storage::{MemStorage, Storage, StorageError};
-use tx::TxQueues;
+use tx::{Lane, TxQueues};
 
 /// Frames read from the driver per poll at most.
 pub const MAX_RX_PER_POLL: usize = 16;
@@ -261,14 +261,29 @@ impl<S: Storage> Node<S> {
         }
         self.check_comm_timeout(ctl);
         self.heartbeat(ctl);
-        self.pump_responder();
-        self.tx.drain(can);
+        self.drain(can);
     }
 
     fn broadcast(&mut self, msg: &Broadcast) {
+        let lane = match msg.kind() {
+            Kind::Telemetry(_) => Lane::Telemetry,
+            Kind::Heartbeat => Lane::Heartbeat,
+            _ => Lane::Event,
+        };
         if let Ok(f) = codec::broadcast_frame::<RawFrame>(self.id, msg) {
-            self.tx.push(f, matches!(msg.kind(), Kind::Telemetry(_)));
+            self.tx.push(f, lane);
         }
+    }
+
+    /// Hands queued frames to the driver; the response in flight gives its consecutive frames
+    /// only when the transmit scheduler asks (see [`tx`]).
+    fn drain<C: Can>(&mut self, can: &mut C) {
+        let (id, now_us) = (self.id, self.now_us);
+        let responder = &mut self.responder;
+        let aborts = &mut self.counters.isotp_aborts;
+        self.tx.drain(can, now_us, || {
+            response_frame(responder, id, now_us, aborts)
+        });
     }
 
     fn heartbeat(&mut self, ctl: &Controller) {
@@ -342,11 +357,11 @@ impl<S: Storage> Node<S> {
                 let mut out = [0u8; 8];
                 let n = FlowControl::OVERFLOW.encode(&mut out);
                 if let Some(fc) = RawFrame::new(ids::response_id(self.id), &out[..n]) {
-                    self.tx.push(fc, false);
+                    self.tx.push(fc, Lane::Response);
                 }
             }
             Ok(Pci::Flow(fc)) => match self.responder.on_flow_control(fc, self.now_us) {
-                Ok(()) => self.pump_responder(),
+                Ok(()) => {} // the consecutive frames follow as the scheduler asks for them
                 Err(isotp::IsoTpError::Unexpected) => self.count_malformed(),
                 Err(_) => self.counters.isotp_aborts = self.counters.isotp_aborts.wrapping_add(1),
             },
@@ -389,25 +404,30 @@ impl<S: Storage> Node<S> {
             self.counters.isotp_aborts = self.counters.isotp_aborts.wrapping_add(1);
         }
         if self.responder.start(bytes).is_ok() {
-            self.pump_responder();
+            // The single or first frame is queued now; consecutive frames follow on demand.
+            let aborts = &mut self.counters.isotp_aborts;
+            if let Some(f) = response_frame(&mut self.responder, self.id, self.now_us, aborts) {
+                self.tx.push(f, Lane::Response);
+            }
         }
     }
+}
 
-    fn pump_responder(&mut self) {
-        let mut out = [0u8; 8];
-        while self.tx.control_free() > 0 {
-            match self.responder.poll(self.now_us, &mut out) {
-                Ok(Some(n)) => {
-                    if let Some(f) = RawFrame::new(ids::response_id(self.id), &out[..n]) {
-                        self.tx.push(f, false);
-                    }
-                }
-                Ok(None) => break,
-                Err(_) => {
-                    self.counters.isotp_aborts = self.counters.isotp_aborts.wrapping_add(1);
-                    break;
-                }
-            }
+/// The next frame of the response in flight, if one is due now; counts an abort when the
+/// host's flow control did not come in time.
+fn response_frame<const N: usize>(
+    responder: &mut isotp::Sender<N>,
+    node: NodeId,
+    now_us: u64,
+    aborts: &mut u32,
+) -> Option<RawFrame> {
+    let mut out = [0u8; 8];
+    match responder.poll(now_us, &mut out) {
+        Ok(Some(n)) => RawFrame::new(ids::response_id(node), &out[..n]),
+        Ok(None) => None,
+        Err(_) => {
+            *aborts = aborts.wrapping_add(1);
+            None
         }
     }
 }
