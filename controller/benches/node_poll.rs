@@ -1,13 +1,17 @@
-//! Cost of one `Node::poll` (host): idle, and under a flood of bad frames, where every poll
-//! reads its maximum of `MAX_RX_PER_POLL` frames. This is the CAN work a 10 kHz step can meet
-//! at worst from the bus; compare it with the 100 µs period and with the step's own cost.
+//! Cost of one `Node::poll` (host): idle; under a flood of bad frames, where every poll reads
+//! its maximum of `MAX_RX_PER_POLL` frames; and under a flood of valid control writes (`Set`,
+//! `SetMode`, `Defaults`), each of which would rebuild every coefficient: every poll reads
+//! sixteen of them, rebuilds once and queues or refuses the rest. This is the CAN work a 10 kHz
+//! step can meet at worst from the bus; compare it with the 100 µs period and with the step's
+//! own cost.
 #![allow(missing_docs)] // criterion's macros generate undocumented items
 use controller::node::{MAX_RX_PER_POLL, MemStorage, Node};
 use controller::{Controller, Params};
 use criterion::{Criterion, criterion_group, criterion_main};
 use embedded_can::{ErrorKind, Frame, nb::Can};
-use proto::RawFrame;
+use proto::catalogue::id;
 use proto::ids::{self, NodeId};
+use proto::{Mode, Op, RawFrame, Request, Value, codec};
 use std::hint::black_box;
 
 /// A bus that always has another frame from a fixed list, and accepts every transmit.
@@ -62,13 +66,42 @@ fn bad_frames(node: NodeId) -> Vec<RawFrame> {
         .collect()
 }
 
+/// 1024 valid control writes, each different from the one before (distinct gains and time
+/// constants, alternating modes, defaults between them), so every one served rebuilds.
+fn write_frames(node: NodeId) -> Vec<RawFrame> {
+    (0..1024u32)
+        .map(|k| {
+            let op = match k % 4 {
+                0 => Op::Set {
+                    id: id::KP,
+                    raw: Value::F32(1000.0 + k as f32).to_raw(),
+                },
+                1 => Op::Set {
+                    id: id::TAU_B,
+                    raw: Value::F32(3e-4 + k as f32 * 1e-7).to_raw(),
+                },
+                2 => Op::SetMode(if k % 8 == 2 { Mode::Dob } else { Mode::Pid }),
+                _ => Op::Defaults,
+            };
+            let req = Request { seq: k as u8, op };
+            codec::request_frame(node, &req).expect("a request fits one frame")
+        })
+        .collect()
+}
+
 fn bench_poll(c: &mut Criterion) {
     let node_id = NodeId::DEFAULT;
-    for (name, empty) in [("poll_idle", true), ("poll_flooded", false)] {
+    let cases = [
+        ("poll_idle", Vec::new()),
+        ("poll_flooded", bad_frames(node_id)),
+        ("poll_sixteen_writes", write_frames(node_id)),
+    ];
+    for (name, frames) in cases {
         let mut ctl = Controller::new(&Params::default()).expect("shipped params are valid");
         let mut node = Node::new(node_id, MemStorage::default());
+        let empty = frames.is_empty();
         let mut bus = EndlessRx {
-            frames: bad_frames(node_id),
+            frames,
             next: 0,
             empty,
         };
@@ -80,12 +113,14 @@ fn bench_poll(c: &mut Criterion) {
                 node.poll(black_box(&mut bus), &mut ctl, now_us);
             })
         });
-        if !empty {
-            let n = node.counters();
-            assert!(
+        let n = node.counters();
+        match name {
+            "poll_flooded" => assert!(
                 n.rx_malformed + n.rx_unknown + n.rx_foreign > 0,
                 "the flood reached the node: {n:?}"
-            );
+            ),
+            "poll_sixteen_writes" => assert!(n.rx_requests > 0, "the writes were served: {n:?}"),
+            _ => {}
         }
     }
     println!("(a flooded poll reads {MAX_RX_PER_POLL} frames)");

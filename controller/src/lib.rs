@@ -34,7 +34,7 @@ pub mod supervisor;
 pub mod tf;
 pub mod units;
 
-pub use controller::{Command, Controller, Measurement, Sample};
+pub use controller::{Command, Controller, Measurement, Sample, Tuning};
 pub use faults::Faults;
 pub use nominal::NominalModel;
 pub use params::{Field, Mode, ParamError, Params};

@@ -115,8 +115,9 @@ pub enum ErrorCode {
     StorageEmpty,
     /// The store's record failed its checksum or version check.
     StorageCorrupt,
-    /// Reserved: the node cannot take the request now. This firmware never sends it (a new
-    /// request supersedes a multi-frame response still in flight).
+    /// The node's queue of requests waiting to be served is full (a poll rebuilds the
+    /// coefficients at most once, so control writes faster than that queue up); nothing
+    /// changed: retry. A new request still supersedes a multi-frame response in flight.
     Busy,
     /// Catalogue index past the last entry.
     IndexOutOfRange,
@@ -155,7 +156,7 @@ impl core::fmt::Display for ErrorCode {
             ErrorCode::StorageFailed => "non-volatile storage failed",
             ErrorCode::StorageEmpty => "non-volatile storage is empty",
             ErrorCode::StorageCorrupt => "non-volatile storage is corrupt",
-            ErrorCode::Busy => "node busy with a multi-frame response",
+            ErrorCode::Busy => "request queue full, nothing changed: retry",
             ErrorCode::IndexOutOfRange => "catalogue index out of range",
         })
     }

@@ -19,24 +19,33 @@
 //! 1.5 µm p-p after a `tau_b` change 0.3 -> 1 ms, against 0.6 µm with the restart.)
 //!
 //! **Start-up.** The first valid sample (and the first after a state reset) starts the observers
-//! at rest for that sample (`ObserverCoeffs::steady_state`), so their start-up transient never
-//! reaches the command or the integrator.
+//! at rest for that sample (`ObserverCoeffs::steady_state`: an f32 multiply by each section's
+//! DC gain, built with the coefficients), so their start-up transient never reaches the
+//! command or the integrator.
 //!
 //! **Atomic parameter changes.** [`Controller::apply`] validates and builds every coefficient
 //! first and only then swaps them in; with `&mut self` no step can observe a half-applied set.
-//! On an interrupt-driven target wrap the controller in a critical-section mutex.
+//! The two halves are separate for a target that splits the work by context:
+//! [`Controller::prepare`] (`&self`: validation, f64, `tan` prewarps) makes a [`Tuning`] in the
+//! background, [`Controller::install`] swaps it in at a period boundary under a short lock
+//! (copies and two comparisons). No path of [`Controller::step`] does f64 arithmetic or a
+//! division: what the step needs (the DC gains of its restart at rest included) is computed
+//! when the coefficients are built.
 
 use crate::dob::{Estimates, ObserverCoeffs, ObserverState};
 use crate::faults::{self, Faults};
-use crate::filter::SAMPLE_PERIOD;
 use crate::nominal::NominalModel;
-use crate::params::{Field, Mode, ParamError, Params};
+use crate::params::{Mode, ParamError, Params};
 use crate::pid::{PidCoeffs, PidState};
-use crate::supervisor::{self, BearingState, Drive, Refusal, Supervisor, Transition};
+use crate::supervisor::{BearingState, Drive, Refusal, Supervisor, Transition};
 use crate::units::{self, AdcCode};
 
 #[cfg(test)]
 mod tests;
+mod tuning;
+
+use tuning::Coefficients;
+pub use tuning::Tuning;
 
 /// One synchronous sample of the two ADC channels (step 1 of the paper's procedure).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -91,48 +100,6 @@ pub struct Sample {
     pub faults: Faults,
 }
 
-/// Everything built from a [`Params`]: swapped as one value.
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct Coefficients {
-    pid: PidCoeffs,
-    obs: ObserverCoeffs,
-    u_max: f32,
-    /// Command limit during lift-off and landing, V.
-    u_lift: f32,
-    /// Nominal holding command per metre of reference, V/m (lift-off feed-forward).
-    ff_per_m: f32,
-}
-
-impl Coefficients {
-    fn build(p: &Params, model: &NominalModel) -> Result<Self, ParamError> {
-        p.validate()?;
-        if !model.is_valid() {
-            return Err(ParamError::InvalidModel);
-        }
-        let t = SAMPLE_PERIOD;
-        let pid = PidCoeffs::new(p.kp.into(), p.ki.into(), p.kd.into(), p.kf.into(), t).map_err(
-            |source| ParamError::Unrealisable {
-                field: Field::Kf,
-                source,
-            },
-        )?;
-        let obs =
-            ObserverCoeffs::new(model, p.tau_a.into(), p.tau_b.into(), t).map_err(|source| {
-                ParamError::Unrealisable {
-                    field: Field::TauA,
-                    source,
-                }
-            })?;
-        Ok(Self {
-            pid,
-            obs,
-            u_max: (f64::from(p.current_limit) / model.k_wz) as f32,
-            u_lift: (f64::from(supervisor::LIFTOFF_CURRENT_A) / model.k_wz) as f32,
-            ff_per_m: (-model.kxz / (model.kiz * model.k_wz)) as f32,
-        })
-    }
-}
-
 /// The axial bearing controller: coefficients, state, parameters and supervision.
 #[derive(Clone, Debug)]
 pub struct Controller {
@@ -171,10 +138,14 @@ impl Controller {
 
     /// A controller whose observers invert `model` (robustness studies).
     pub fn with_model(params: &Params, model: &NominalModel) -> Result<Self, ParamError> {
-        let coeffs = Coefficients::build(params, model)?;
+        let Tuning {
+            params,
+            model,
+            coeffs,
+        } = Tuning::build(params, model)?;
         Ok(Self {
-            params: *params,
-            model: *model,
+            params,
+            model,
             coeffs,
             retuned_from: None,
             obs_retuned_from: None,
@@ -230,10 +201,29 @@ impl Controller {
         self.supervisor.stable()
     }
 
-    /// Validates `params`, builds every coefficient, then swaps them in for the next step.
-    /// On `Err` nothing changes.
+    /// Validates `params`, builds every coefficient, then swaps them in for the next step
+    /// ([`Controller::prepare`] then [`Controller::install`]). On `Err` nothing changes.
     pub fn apply(&mut self, params: &Params) -> Result<(), ParamError> {
-        let coeffs = Coefficients::build(params, &self.model)?;
+        let tuning = self.prepare(params)?;
+        self.install(tuning);
+        Ok(())
+    }
+
+    /// Validates `params` and builds every coefficient for this controller's nominal model,
+    /// changing nothing: the expensive half of [`Controller::apply`] (f64, `tan` prewarps,
+    /// divisions), for a context other than the 10 kHz one.
+    pub fn prepare(&self, params: &Params) -> Result<Tuning, ParamError> {
+        Tuning::build(params, &self.model)
+    }
+
+    /// Swaps in a finished [`Tuning`] for the next step: copies and two comparisons, no
+    /// build. The step after it is bumpless as after [`Controller::apply`].
+    pub fn install(&mut self, tuning: Tuning) {
+        let Tuning {
+            params,
+            model,
+            coeffs,
+        } = tuning;
         if coeffs.pid != self.coeffs.pid {
             self.retuned_from = Some(self.retuned_from.unwrap_or(self.coeffs.pid));
         }
@@ -241,8 +231,8 @@ impl Controller {
             self.obs_retuned_from = Some(self.obs_retuned_from.unwrap_or(self.coeffs.obs));
         }
         self.coeffs = coeffs;
-        self.params = *params;
-        Ok(())
+        self.model = model;
+        self.params = params;
     }
 
     /// The parameters in force.

@@ -1,7 +1,9 @@
 //! Closed-loop tests against a simulated nominal plant (eq. 1-4, RK4, one-sample delay).
 
 use super::*;
+use crate::filter::SAMPLE_PERIOD;
 use crate::nominal::PhysicalParams;
+use crate::params::Field;
 
 /// The continuous plant of eq. 1-4 with a disturbance at the amplifier input, integrated by RK4
 /// over each 100 µs sample; the command computed at step k is applied from k+1; inelastic
@@ -434,4 +436,38 @@ fn observer_retune_is_bumpless() {
     let (lo, hi) = run(&mut ctl, &mut plant, 5000, 0.05);
     assert!(hi - lo < 1e-6, "{}", hi - lo);
     assert!((ctl.sample().comp - 0.05).abs() < 2e-3);
+}
+
+#[test]
+fn prepare_changes_nothing_and_install_equals_apply() {
+    let p = Params::default();
+    let q = Params {
+        tau_b: p.tau_b * 2.0,
+        kp: p.kp * 1.2,
+        g_ob: 0.3,
+        ..p
+    };
+    let m = |k: u32| Measurement::from_si(1e-6 * (k % 5) as f32, 0.01 * (k % 3) as f32);
+    let mut a = Controller::new(&p).unwrap();
+    for k in 0..200 {
+        a.step(m(k));
+    }
+    let mut b = a.clone();
+    let tuning = b.prepare(&q).unwrap();
+    assert_eq!(tuning.params(), &q);
+    assert!(b.prepare(&Params { kp: f32::NAN, ..q }).is_err());
+    // Prepared, not installed: b runs exactly as a.
+    for k in 0..50 {
+        assert_eq!(a.step(m(k)), b.step(m(k)));
+        assert_eq!(a.sample(), b.sample());
+    }
+    assert_eq!(b.params(), &p);
+    // Installed: exactly what apply does, from the retune step on.
+    a.apply(&q).unwrap();
+    b.install(tuning);
+    assert_eq!(b.params(), &q);
+    for k in 0..500 {
+        assert_eq!(a.step(m(k)), b.step(m(k)), "step {k}");
+        assert_eq!(a.sample(), b.sample(), "step {k}");
+    }
 }

@@ -8,6 +8,7 @@
 //! the work for this poll). Nothing received can panic the node or change state unless it is
 //! a valid request from the host to this node; everything else is counted.
 
+pub mod inbox;
 mod serve;
 pub mod settings;
 pub mod storage;
@@ -28,6 +29,7 @@ use proto::{
 use proto::{Channel, U16Le, U32Le};
 
 use crate::{Controller, Params, Sample};
+use inbox::Inbox;
 pub use settings::{NodeConfig, Settings};
 pub use storage::{MemStorage, Storage, StorageError};
 use tx::{Lane, TxQueues};
@@ -95,6 +97,7 @@ pub struct Node<S: Storage> {
     next_heartbeat_us: Option<u64>,
     now_us: u64,
     last_request_us: Option<u64>,
+    inbox: Inbox,
 }
 
 impl<S: Storage> Node<S> {
@@ -145,6 +148,7 @@ impl<S: Storage> Node<S> {
             next_heartbeat_us: None,
             now_us: 0,
             last_request_us: None,
+            inbox: Inbox::default(),
         }
     }
 
@@ -247,19 +251,22 @@ impl<S: Storage> Node<S> {
     /// clock since start (the uptime).
     pub fn poll<C: Can>(&mut self, can: &mut C, ctl: &mut Controller, now_us: u64) {
         self.now_us = now_us;
+        self.inbox.start_poll();
         if let Some(p) = self.boot.take()
             && ctl.params() != &p
+            && self.inbox.take_rebuild()
             && ctl.apply(&p).is_err()
         {
             self.flags |= NodeState::FLAG_STORE_DEFAULTED;
         }
         for _ in 0..MAX_RX_PER_POLL {
             match can.receive() {
-                Ok(f) => self.on_frame(&f, ctl),
+                Ok(f) => self.on_frame(&f),
                 Err(_) => break, // WouldBlock: nothing more now; a bus error: try next poll
             }
         }
         self.check_comm_timeout(ctl);
+        self.serve_inbox(ctl);
         self.heartbeat(ctl);
         self.drain(can);
     }
@@ -322,6 +329,9 @@ impl<S: Storage> Node<S> {
         if timeout == 0 || self.now_us.saturating_sub(last) <= timeout {
             return;
         }
+        if self.config.comm_fallback && !self.inbox.take_rebuild() {
+            return; // the fallback rebuilds: next poll
+        }
         self.last_request_us = None; // raised once per silence; the next request re-arms it
         self.flags |= NodeState::FLAG_COMM_TIMEOUT;
         self.counters.comm_timeouts = self.counters.comm_timeouts.wrapping_add(1);
@@ -333,7 +343,7 @@ impl<S: Storage> Node<S> {
         }
     }
 
-    fn on_frame<F: Frame>(&mut self, f: &F, ctl: &mut Controller) {
+    fn on_frame<F: Frame>(&mut self, f: &F) {
         let Some(frame) = RawFrame::from_frame(f) else {
             return; // longer than classic CAN: not this protocol
         };
@@ -350,7 +360,7 @@ impl<S: Storage> Node<S> {
             return;
         }
         match isotp::parse(frame.data()) {
-            Ok(Pci::Single(payload)) => self.on_request(payload, ctl),
+            Ok(Pci::Single(payload)) => self.on_request(payload),
             Ok(Pci::First { .. }) => {
                 // Every request fits a single frame: refuse multi-frame ones outright.
                 self.count_malformed();
@@ -373,13 +383,21 @@ impl<S: Storage> Node<S> {
         self.counters.rx_malformed = self.counters.rx_malformed.wrapping_add(1);
     }
 
-    fn on_request(&mut self, payload: &[u8], ctl: &mut Controller) {
+    fn on_request(&mut self, payload: &[u8]) {
         let seq = payload.first().copied().unwrap_or(0);
         let reply = match codec::decode_request(payload) {
             Ok(req) => {
-                self.counters.rx_requests = self.counters.rx_requests.wrapping_add(1);
                 self.last_request_us = Some(self.now_us);
-                self.serve(req.op, ctl)
+                match self.inbox.push(req) {
+                    Ok(()) => return, // served in turn (`serve_inbox`)
+                    Err(req) => {
+                        if inbox::is_write(&req.op) {
+                            self.counters.refused_writes =
+                                self.counters.refused_writes.wrapping_add(1);
+                        }
+                        Reply::Error(proto::ErrorCode::Busy)
+                    }
+                }
             }
             Err(_) if payload.len() >= 2 && payload[1] >= proto::Op::COUNT => {
                 self.counters.rx_unknown = self.counters.rx_unknown.wrapping_add(1);
@@ -391,6 +409,15 @@ impl<S: Storage> Node<S> {
             }
         };
         self.respond(seq, reply);
+    }
+
+    /// Serves waiting requests in order, at most one coefficient rebuild per poll ([`inbox`]).
+    fn serve_inbox(&mut self, ctl: &mut Controller) {
+        while let Some(req) = self.inbox.next_to_serve() {
+            self.counters.rx_requests = self.counters.rx_requests.wrapping_add(1);
+            let reply = self.serve(req.op, ctl);
+            self.respond(req.seq, reply);
+        }
     }
 
     fn respond(&mut self, seq: u8, reply: Reply<'_>) {
