@@ -107,23 +107,65 @@ impl Rng {
     }
 }
 
-/// Whether `f` is a well-formed write request from the host to this node (the random
-/// generator may hit one; those are the only frames allowed to change anything).
+/// Whether `f` is, by the spec (docs/protocol.md, "Encoding"), a well-formed write from the
+/// host to this node with a value the catalogue allows: the frames a random generator may hit
+/// that are allowed to change something. Read from the bytes, not with proto's decoder, so a
+/// decoder that took a malformed frame for a write would change a parameter and fail the test.
 fn is_valid_write(f: &RawFrame) -> bool {
-    match codec::decode_request_frame(f, NODE) {
-        Ok(r) => match r.op {
-            Op::Set { id, raw } => catalogue::by_id(id)
-                .is_some_and(|s| s.access == Access::ReadWrite && s.validate(raw).is_ok()),
-            Op::SetMode(_) | Op::Load | Op::Defaults | Op::ClearFaults => true,
-            _ => false,
-        },
-        Err(_) => false,
+    const REQUEST_TO_0X80: u32 = 0x18EF_80F9;
+    if f.is_remote_frame() || f.id() != ext(REQUEST_TO_0X80) {
+        return false;
+    }
+    let d = f.data();
+    // ISO-TP single frame: PCI 0x0L, L = 1..=7 payload bytes (padding after them allowed).
+    let Some(&pci) = d.first() else {
+        return false;
+    };
+    let len = usize::from(pci & 0x0F);
+    if pci >> 4 != 0 || len == 0 || d.len() < 1 + len {
+        return false;
+    }
+    // Payload: seq, op, arguments, and nothing more.
+    match &d[1..=len] {
+        [_, 2, key, v @ ..] if v.len() == 4 => {
+            set_is_valid(*key, u32::from_le_bytes([v[0], v[1], v[2], v[3]]))
+        }
+        [_, 7, mode] => *mode <= 2, // SetMode(pid | dob | cdob)
+        [_, 5 | 6 | 9] => true,     // Load, Defaults, ClearFaults
+        _ => false,
+    }
+}
+
+/// Whether `Set { key, bits }` names a read-write entry and a value its type and range allow.
+fn set_is_valid(key: u8, bits: u32) -> bool {
+    let Some(spec) = catalogue::CATALOGUE.iter().find(|s| s.id.0 == key) else {
+        return false;
+    };
+    if spec.access != Access::ReadWrite {
+        return false;
+    }
+    match (spec.ty, spec.min, spec.max) {
+        (ParamType::F32, Value::F32(lo), Value::F32(hi)) => {
+            let x = f32::from_bits(bits);
+            x.is_finite() && lo <= x && x <= hi
+        }
+        (ParamType::U32, Value::U32(lo), Value::U32(hi)) => lo <= bits && bits <= hi,
+        (ParamType::Bool, ..) => bits <= 1,
+        (ParamType::Enum, ..) => (bits as usize) < spec.choices.len(),
+        _ => false,
     }
 }
 
 #[test]
 fn ten_thousand_random_frames_change_no_parameter() {
     let mut b = Bench::new();
+    // Saved, in-force and default settings all differ, so a spurious `Load`, `Defaults` or
+    // `SetMode` would show as a change.
+    b.set(id::KP, Value::F32(2500.0));
+    assert_eq!(b.reply(Op::Save), Reply::Done);
+    b.set(id::KP, Value::F32(2600.0));
+    b.set(id::MODE, Value::Enum(1));
+    b.set(id::TELEMETRY_DECIMATION, Value::U32(7));
     b.steps(10);
     let before = (*b.ctl.params(), *b.node.config());
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
