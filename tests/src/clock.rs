@@ -7,6 +7,18 @@
 //! measured there is an instruction count, a budget check, not the speed of any real CPU.
 //! With the real-time clock, guest time follows the host's, and every moment the host does
 //! not run the emulator is charged to whatever guest thread was running.
+//!
+//! A test asks [`TestClock::asserts_work`] or [`TestClock::asserts_schedule`] before a timing
+//! assertion. Where the clock cannot support it, the check is skipped *visibly*: a line
+//! [`SKIP_MARKER`]` <what> (<clock> clock)` goes to standard output, past libtest's capture.
+//! `tools/vcan-run` counts these lines into its closing line (`..., K timing checks skipped`)
+//! and fails the run when one appears in the VM on its instruction-counted clock, where every
+//! timing check must run: a clock detection that went wrong cannot switch them off unseen.
+
+use std::io::Write;
+
+/// The start of the line a skipped timing check prints (what `tools/vcan-run` counts).
+pub const SKIP_MARKER: &str = "@@vcan-timing skipped:";
 
 /// The kind of clock the tests run under.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -50,5 +62,28 @@ impl TestClock {
     /// (a native machine may be busy with other work).
     pub fn schedule_is_isolated(self) -> bool {
         self == Self::InstructionCounted
+    }
+
+    /// Whether to assert the timing check `what`, a limit on the loop's work (CPU time per
+    /// period): true where [`TestClock::times_work_faithfully`]; otherwise the skip is
+    /// reported (see the module docs) and false returned.
+    pub fn asserts_work(self, what: &str) -> bool {
+        self.runs(self.times_work_faithfully(), what)
+    }
+
+    /// Whether to assert the timing check `what`, a limit on lateness against the wall-clock
+    /// schedule: true where [`TestClock::schedule_is_isolated`]; otherwise the skip is
+    /// reported (see the module docs) and false returned.
+    pub fn asserts_schedule(self, what: &str) -> bool {
+        self.runs(self.schedule_is_isolated(), what)
+    }
+
+    fn runs(self, trusted: bool, what: &str) -> bool {
+        if !trusted {
+            let mut out = std::io::stdout().lock();
+            let _ = writeln!(out, "{SKIP_MARKER} {what} ({self:?} clock)");
+            let _ = out.flush();
+        }
+        trusted
     }
 }

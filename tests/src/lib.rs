@@ -33,7 +33,7 @@ mod process;
 
 use std::time::{Duration, Instant};
 
-pub use clock::TestClock;
+pub use clock::{SKIP_MARKER, TestClock};
 pub use frame::{FrameKind, LogLine, PlainFrame, TextError};
 pub use iface::{Iface, IfaceKind, receivers, vcan, vcan_fd, wait_for_receivers};
 pub use process::{Background, bin_path, can_util, is_executable, run, run_ok};

@@ -85,11 +85,12 @@ fn log_is_complete_and_agrees_with_candump_and_dbc() {
     // the plant may fall behind real time (an emulated CPU on the host's clock), so there
     // contiguity is what is required.
     let nominal = 2.0 * 10_000.0 / decimation as f64;
-    let least = if TestClock::detect().schedule_is_isolated() {
-        0.95 * nominal
-    } else {
-        0.3 * nominal
-    };
+    let least =
+        if TestClock::detect().asserts_schedule("log: 2 s hold at least 95 % of their samples") {
+            0.95 * nominal
+        } else {
+            0.3 * nominal
+        };
     assert!(
         rows.len() as f64 >= least && rows.len() as f64 <= 1.05 * nominal + 2.0,
         "{} samples in 2 s, nominal {nominal}",

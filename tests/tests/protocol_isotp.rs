@@ -294,7 +294,7 @@ fn node_keeps_the_block_size_and_separation_time_the_kernel_asks_for() {
         std::io::stdout().lock(),
         "isotp flow control ({clock:?} clock): {frames_needed} consecutive frames in {blocks} blocks of {BLOCK_SIZE}, shortest separation {min_gap_ms:.2} ms (asked {ST_MIN_MS} ms)"
     );
-    if clock.times_work_faithfully() {
+    if clock.asserts_work("isotp: consecutive frames at least STmin apart") {
         assert!(
             min_gap_ms >= f64::from(ST_MIN_MS) - 1.0,
             "consecutive frames {min_gap_ms:.2} ms apart, asked for {ST_MIN_MS} ms"
