@@ -1,6 +1,7 @@
 //! The simulated pump's 10 kHz loop with its CAN node beside the controller, as `vcan-sim run`
 //! and `vcan-sim demo` both drive it: plant and controller step, [`Node::after_step`] after
-//! every step, [`Node::poll`] on the driver every few steps. Pacing is the caller's business.
+//! every step, [`Node::poll`] on the driver every few steps, each step timed on the thread's
+//! CPU clock ([`crate::can_pace`]). Pacing is the caller's business.
 
 use std::time::{Duration, Instant};
 
@@ -9,7 +10,7 @@ use controller::node::{Node, Storage};
 use embedded_can::nb::Can;
 
 use crate::can_count::Counting;
-use crate::can_pace::thread_cpu_time;
+use crate::can_pace::{BatchTiming, CpuClockError, thread_cpu_time};
 use crate::sim::Simulation;
 
 /// The node's clock (`now_us`, its uptime).
@@ -50,18 +51,31 @@ pub fn poll_node<S: Storage, C: Can>(
     can: &mut Counting<C>,
     clock: Clock,
     stats: &mut LoopStats,
-) {
+) -> Result<(), CpuClockError> {
+    let before = thread_cpu_time()?;
+    timed_poll(sim, node, can, clock, stats, before).map(|_| ())
+}
+
+/// Polls the node; `before` is the CPU time read just before. Returns the CPU time after.
+fn timed_poll<S: Storage, C: Can>(
+    sim: &mut Simulation<Controller>,
+    node: &mut Node<S>,
+    can: &mut Counting<C>,
+    clock: Clock,
+    stats: &mut LoopStats,
+    before: Duration,
+) -> Result<Duration, CpuClockError> {
     let now_us = clock.now_us(sim.steps());
-    let poll_cpu = thread_cpu_time();
     node.poll(can, sim.law_mut(), now_us);
     can.end_poll();
-    stats.max_poll_cpu = stats
-        .max_poll_cpu
-        .max(thread_cpu_time().saturating_sub(poll_cpu));
+    let after = thread_cpu_time()?;
+    stats.max_poll_cpu = stats.max_poll_cpu.max(after.saturating_sub(before));
+    Ok(after)
 }
 
 /// Runs `n` control steps, polling the node every `poll_every` steps (counted from the start
-/// of the simulation, so batches of any size poll at the same steps).
+/// of the simulation, so batches of any size poll at the same steps), and times each step
+/// (plant, controller, `after_step`) and each poll on the thread's CPU clock.
 pub fn step_batch<S: Storage, C: Can>(
     sim: &mut Simulation<Controller>,
     node: &mut Node<S>,
@@ -70,15 +84,28 @@ pub fn step_batch<S: Storage, C: Can>(
     poll_every: u32,
     clock: Clock,
     stats: &mut LoopStats,
-) {
+) -> Result<BatchTiming, CpuClockError> {
+    let period = Duration::from_micros(STEP_US);
+    let mut timing = BatchTiming::default();
+    let mut step_start = thread_cpu_time()?;
     for _ in 0..n {
         let r = sim.step();
         stats.max_abs_z = stats.max_abs_z.max(r.state.z.abs());
         node.after_step(sim.law());
-        if sim.steps().is_multiple_of(u64::from(poll_every.max(1))) {
-            poll_node(sim, node, can, clock, stats);
-        }
+        let before_poll = thread_cpu_time()?;
+        let step_end = if sim.steps().is_multiple_of(u64::from(poll_every.max(1))) {
+            timed_poll(sim, node, can, clock, stats, before_poll)?
+        } else {
+            before_poll
+        };
+        timing.record_step(
+            before_poll.saturating_sub(step_start),
+            step_end.saturating_sub(before_poll),
+            period,
+        );
+        step_start = step_end;
     }
+    Ok(timing)
 }
 
 #[cfg(test)]
@@ -98,6 +125,47 @@ mod tests {
             Clock::Simulated.now_us(10_000),
             1_000_000,
             "10 000 steps are 1 s"
+        );
+    }
+
+    #[test]
+    fn a_batch_times_every_step_and_its_polls() {
+        let mut sim = crate::scenario::Scenario::new(
+            crate::cases::PlantCase::Centre,
+            controller::Mode::Cdob,
+            1.0,
+        )
+        .build()
+        .expect("shipped settings");
+        let mut node = Node::new(
+            proto::NodeId::DEFAULT,
+            controller::node::MemStorage::default(),
+        );
+        let bus = crate::inproc_bus::InprocBus::new();
+        let mut can = Counting::new(bus.endpoint("node", 64));
+        let mut stats = LoopStats::default();
+        let t = step_batch(
+            &mut sim,
+            &mut node,
+            &mut can,
+            20,
+            1,
+            Clock::Simulated,
+            &mut stats,
+        )
+        .expect("the thread CPU clock");
+        assert_eq!(t.steps, 20);
+        assert_eq!(sim.steps(), 20);
+        // Real work was measured: the batch and its longest step took CPU time, the longest
+        // step at most the batch, and the polls (one per step) were timed too.
+        assert!(t.cpu > Duration::ZERO, "{t:?}");
+        assert!(
+            t.longest_step > Duration::ZERO && t.longest_step <= t.cpu,
+            "{t:?}"
+        );
+        assert!(
+            stats.max_poll_cpu > Duration::ZERO && stats.max_poll_cpu <= t.longest_step,
+            "{stats:?} {t:?}"
         );
     }
 }

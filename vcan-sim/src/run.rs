@@ -21,7 +21,7 @@ use socketcan::{CanSocket, Socket};
 
 use crate::can_count::Counting;
 use crate::can_loop::{Clock, LoopStats, step_batch};
-use crate::can_pace::{PaceStats, Pacer, thread_cpu_time};
+use crate::can_pace::{CpuClockError, PaceStats, Pacer};
 use crate::can_storage::FileStorage;
 use crate::cases::PlantCase;
 use crate::disturbance::{ImpactSpec, ImpactTrain, Injection, Signal};
@@ -203,6 +203,9 @@ pub enum RunError {
     /// The controller refused the scenario's parameters.
     #[error("controller parameters refused: {0:?}")]
     Params(ParamError),
+    /// The loop could not time its steps (it stops rather than report no overrun).
+    #[error(transparent)]
+    Clock(#[from] CpuClockError),
 }
 
 /// What a run did.
@@ -214,8 +217,9 @@ pub struct RunSummary {
     pub sim_s: f64,
     /// Wall-clock time, s.
     pub wall_s: f64,
-    /// Pacing counters: overruns (a batch's CPU time exceeded its period) and late batches
-    /// (more than `--slack-ms` behind the wall clock, any cause).
+    /// Pacing counters: overruns (steps whose CPU time exceeded the 100 µs period), long polls,
+    /// batch overruns (a batch's steps and polls did not fit its periods) and late batches
+    /// (more than `--slack-ms` behind the wall clock, any cause); see [`crate::can_pace`].
     pub pace: PaceStats,
     /// CPU time of the longest `Node::poll`, µs.
     pub max_poll_cpu_us: u64,
@@ -311,13 +315,12 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
         }
     );
     while !stop.load(Ordering::Relaxed) && end_steps.is_none_or(|n| k < n) {
-        let batch_cpu = thread_cpu_time();
         let (batch, every) = (args.batch, args.poll_every);
-        step_batch(
+        let timing = step_batch(
             &mut sim, &mut node, &mut sock, batch, every, clock, &mut stats,
-        );
+        )?;
         k += u64::from(args.batch);
-        pacer.after_batch(args.batch, thread_cpu_time().saturating_sub(batch_cpu));
+        pacer.after_batch(&timing);
         if Instant::now() >= next_status {
             next_status += status_every.unwrap_or_default();
             let s = sim.law().sample();
@@ -366,13 +369,16 @@ pub fn main(args: &RunArgs) -> Result<RunSummary, RunError> {
         println!("{}", serde_json::to_string(&summary).unwrap_or_default());
     } else {
         println!(
-            "vcan-sim run: {} steps ({:.2} s simulated in {:.2} s), overruns {} (longest batch {} us CPU, longest poll {} us), late batches {} (max lag {} us), max |z| {:.2} um, touchdowns {}, mode {}, flags 0x{:02X}",
+            "vcan-sim run: {} steps ({:.2} s simulated in {:.2} s), overruns {} (steps over 100 us; longest step {} us CPU), polls over 100 us {} (longest {} us), batch overruns {} (longest batch {} us), late batches {} (max lag {} us), max |z| {:.2} um, touchdowns {}, mode {}, flags 0x{:02X}",
             summary.steps,
             summary.sim_s,
             summary.wall_s,
             summary.pace.overruns,
-            summary.pace.max_batch_cpu_us,
+            summary.pace.max_step_cpu_us,
+            summary.pace.long_polls,
             summary.max_poll_cpu_us,
+            summary.pace.batch_overruns,
+            summary.pace.max_batch_cpu_us,
             summary.pace.late,
             summary.pace.max_lag_us,
             summary.max_abs_z_m * 1e6,

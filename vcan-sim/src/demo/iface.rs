@@ -17,7 +17,7 @@ use socketcan::{CanSocket, Socket};
 
 use crate::can_count::Counting;
 use crate::can_loop::{Clock, LoopStats, poll_node, step_batch};
-use crate::can_pace::{PaceStats, Pacer, thread_cpu_time};
+use crate::can_pace::{CpuClockError, PaceStats, Pacer};
 use crate::sim::{CONTROL_PERIOD_S, Simulation};
 
 /// Steps per paced batch (1 ms), as `vcan-sim run` defaults to.
@@ -42,7 +42,7 @@ pub struct Pump {
 /// A running pump thread.
 pub struct PumpThread {
     stop: Arc<AtomicBool>,
-    handle: thread::JoinHandle<Pump>,
+    handle: thread::JoinHandle<Result<Pump, CpuClockError>>,
 }
 
 /// Opens the node's socket on `iface` (non-blocking, as `vcan-sim run` does).
@@ -73,9 +73,11 @@ impl PumpThread {
     /// Stops the thread and returns what it ran.
     pub fn finish(self) -> anyhow::Result<Pump> {
         self.stop.store(true, Ordering::SeqCst);
-        self.handle
+        let pump = self
+            .handle
             .join()
-            .map_err(|_| anyhow::anyhow!("the simulated pump's thread panicked"))
+            .map_err(|_| anyhow::anyhow!("the simulated pump's thread panicked"))?;
+        Ok(pump?)
     }
 }
 
@@ -85,27 +87,26 @@ fn pump(
     sock: CanSocket,
     end_steps: u64,
     stop: &AtomicBool,
-) -> Pump {
+) -> Result<Pump, CpuClockError> {
     let mut can = Counting::new(sock);
     let start = Instant::now();
     let clock = Clock::Wall(start);
     let mut stats = LoopStats::default();
     let mut pacer = Pacer::new(Duration::from_secs_f64(CONTROL_PERIOD_S), SLACK, true);
     while sim.steps() < end_steps && !stop.load(Ordering::Relaxed) {
-        let batch_cpu = thread_cpu_time();
         let n = BATCH.min(u32::try_from(end_steps - sim.steps()).unwrap_or(BATCH));
-        step_batch(&mut sim, &mut node, &mut can, n, 1, clock, &mut stats);
-        pacer.after_batch(n, thread_cpu_time().saturating_sub(batch_cpu));
+        let timing = step_batch(&mut sim, &mut node, &mut can, n, 1, clock, &mut stats)?;
+        pacer.after_batch(&timing);
     }
     while !stop.load(Ordering::Relaxed) {
-        poll_node(&mut sim, &mut node, &mut can, clock, &mut stats);
+        poll_node(&mut sim, &mut node, &mut can, clock, &mut stats)?;
         thread::sleep(Duration::from_millis(1));
     }
-    Pump {
+    Ok(Pump {
         sim,
         node,
         node_rx: can.rx_total,
         pace: pacer.stats(),
         stats,
-    }
+    })
 }

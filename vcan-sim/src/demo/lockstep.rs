@@ -14,6 +14,7 @@ use socketcan::CanFrame;
 
 use crate::can_count::Counting;
 use crate::can_loop::{Clock, LoopStats, poll_node, step_batch};
+use crate::can_pace::CpuClockError;
 use crate::inproc_bus::{Endpoint, InprocBus};
 use crate::sim::Simulation;
 
@@ -80,11 +81,19 @@ impl Bus for Lockstep {
                 }));
             }
             let (sim, node, can) = (&mut self.sim, &mut self.node, &mut self.node_end);
+            let iface = self.host_end.iface();
+            let clock_failed = |e: CpuClockError| TransportError::Io {
+                iface: iface.to_owned(),
+                action: "timing the simulated pump's step",
+                source: std::io::Error::from(e.0),
+            };
             if sim.steps() < self.end_steps {
-                step_batch(sim, node, can, 1, 1, Clock::Simulated, &mut self.stats);
+                step_batch(sim, node, can, 1, 1, Clock::Simulated, &mut self.stats)
+                    .map_err(clock_failed)?;
             } else {
                 // The run is over; the node still answers (its clock stands still).
-                poll_node(sim, node, can, Clock::Simulated, &mut self.stats);
+                poll_node(sim, node, can, Clock::Simulated, &mut self.stats)
+                    .map_err(clock_failed)?;
                 if self.host_end.stats().queued == 0 {
                     if Instant::now() >= deadline {
                         return Ok(None);

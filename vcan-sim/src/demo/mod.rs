@@ -250,8 +250,10 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> 
                 log: std::mem::take(&mut tap.log),
                 host,
                 pacing: Some(format!(
-                    "paced: overruns {}, late batches {} (max lag {} µs), longest poll {} µs",
+                    "paced: overruns {} (steps over 100 µs; longest step {} µs CPU), batch overruns {}, late batches {} (max lag {} µs), longest poll {} µs",
                     p.pace.overruns,
+                    p.pace.max_step_cpu_us,
+                    p.pace.batch_overruns,
                     p.pace.late,
                     p.pace.max_lag_us,
                     p.stats.max_poll_cpu.as_micros()
