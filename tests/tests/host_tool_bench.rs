@@ -1,8 +1,9 @@
 //! Bench: host-tool's log path keeps up, with no loss, with telemetry at the highest rate the
 //! protocol allows on a 1 Mbit/s bus (all channels, the smallest decimation whose worst-case
 //! load fits, from proto's calculator), measured over vcan. A generator stands in for the node
-//! so the rate is exact; host-tool logs listen-only. Prints frames/s and loss; also tries
-//! 2x and 4x that rate to show the headroom (reported, not required).
+//! so the rate is exact (required: the generator must reach it); host-tool logs listen-only.
+//! Prints frames/s and loss; also tries 2x and 4x that rate to show the headroom (reported,
+//! not required).
 
 #[path = "host_tool_common/mod.rs"]
 mod common;
@@ -14,7 +15,7 @@ use std::time::{Duration, Instant};
 use common::{NODE, scratch};
 use proto::telemetry::{ChannelMask, LOOP_RATE_HZ, bus_load, min_decimation};
 use socketcan::{CanDataFrame, CanFrame, EmbeddedFrame, ExtendedId, Socket};
-use vcan_tests::{Background, bin_path, vcan, wait_for_receivers};
+use vcan_tests::{Background, TestClock, bin_path, vcan, wait_for_receivers};
 
 /// Prints past libtest's output capture, so the figures show for a passing test too.
 fn report(line: String) {
@@ -135,6 +136,16 @@ fn log_keeps_up_with_the_fastest_telemetry_on_1_mbit() {
         (r.sent, 0, 0),
         "host-tool lost frames at the 1 Mbit/s maximum"
     );
+    // The bench is only what it is named for if the generator kept the rate: within 1 % (its
+    // pacing sleeps only when 0.5 ms ahead, so on time it overshoots the 3 s by far less).
+    let asked_fps = 7.0 * rate;
+    if TestClock::detect().asserts_work("bench: the generator keeps the 1 Mbit/s maximum rate") {
+        assert!(
+            r.fps >= 0.99 * asked_fps,
+            "the generator reached only {:.0} frames/s of the {asked_fps:.0} frames/s (1 Mbit/s maximum) this bench is named for",
+            r.fps
+        );
+    }
     for factor in [2.0, 4.0] {
         let r = run_at(iface.name(), &dir, d, rate * factor, 2.0);
         report(format!(

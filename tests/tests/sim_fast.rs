@@ -47,18 +47,24 @@ fn fast_run_is_unpaced_levitates_and_serves_the_host() {
         summary["max_abs_z_m"].as_f64().unwrap() < 10e-6,
         "{summary}"
     );
-    // Unpaced: the loop never waits for a deadline, and nothing is measured against one (all
-    // three follow from one thing, that `--fast` reaches the pacer as unpaced).
+    // Unpaced: the loop never waits for a deadline (lateness is not measured unpaced, so
+    // `late` and `reanchors` are zero by construction and say nothing)...
     assert_eq!(summary["pace"]["sleeps"], 0, "{summary}");
-    assert_eq!(summary["pace"]["late"], 0, "{summary}");
-    assert_eq!(summary["pace"]["reanchors"], 0, "{summary}");
     assert_eq!(summary["mode"], "cdob", "{summary}");
 
-    // How fast unpaced is depends on the machine: reported, not required.
+    // ... and so it runs ahead of real time where the CPU allows: by how much depends on the
+    // machine (reported), that it does is required where the clock times work faithfully (a
+    // loop that slept to the wall clock would simulate at most its wall time).
+    let clock = TestClock::detect();
     let _ = writeln!(
         std::io::stdout().lock(),
-        "fast ({:?} clock): {sim_s:.1} s simulated in {wall_s:.2} s, {:.1} x real time",
-        TestClock::detect(),
+        "fast ({clock:?} clock): {sim_s:.1} s simulated in {wall_s:.2} s, {:.1} x real time",
         sim_s / wall_s
     );
+    if clock.asserts_work("fast: an unpaced run is faster than real time") {
+        assert!(
+            sim_s > wall_s,
+            "unpaced, {sim_s:.2} s simulated took {wall_s:.2} s: {summary}"
+        );
+    }
 }
