@@ -84,6 +84,10 @@ fn node_keeps_levitating_and_flags_comm_timeout_when_the_host_stops() {
         );
         std::thread::sleep(Duration::from_millis(50));
     }
+    // Kill at a moment that has nothing to do with the logger's flushes (right after rows
+    // appear is right after a flush, when a logger that flushed far too rarely would still
+    // look complete).
+    std::thread::sleep(Duration::from_millis(550));
     let killed_at = SystemTime::now();
     let out = logger.kill();
     assert!(!out.status.success(), "the logger was killed");
