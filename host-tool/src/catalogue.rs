@@ -1,13 +1,15 @@
-//! The node's parameter catalogue as the host sees it: read over the bus (never hard-coded),
-//! with parsing, range checks and formatting of values in SI units.
+//! A parameter catalogue as the host sees it: this build's own ([`Catalogue::built_in`], from
+//! `proto`) or one read from a node whose schema differs (see [`crate::node_catalogue`]), with
+//! parsing, range checks and formatting of values in SI units. Entries are definitions only:
+//! current values are read with `Get` when a command needs them.
 
 use proto::messages::Descriptor;
-use proto::value::{Access, ParamType, Raw, Value};
+use proto::value::{Access, ParamId, ParamType, Raw, Value};
 use serde::Serialize;
 
 use crate::error::{Error, Result};
 
-/// One catalogue entry with its current value.
+/// One catalogue entry.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Param {
     /// Catalogue index.
@@ -31,8 +33,6 @@ pub struct Param {
     pub max: String,
     /// Factory default, as text.
     pub default: String,
-    /// Value when read, as text.
-    pub value: String,
     /// Enum choices.
     pub choices: Vec<String>,
     /// Description.
@@ -41,6 +41,9 @@ pub struct Param {
     kind: ParamType,
     #[serde(skip)]
     raw: Raws,
+    /// The choices as the descriptor carries them, `|`-joined.
+    #[serde(skip)]
+    joined: String,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -48,7 +51,6 @@ struct Raws {
     min: u32,
     max: u32,
     default: u32,
-    value: u32,
 }
 
 fn type_name(t: ParamType) -> &'static str {
@@ -61,7 +63,7 @@ fn type_name(t: ParamType) -> &'static str {
 }
 
 impl Param {
-    /// From the wire descriptor.
+    /// From the wire descriptor (its current value is not kept).
     pub fn from_descriptor(d: &Descriptor<'_>) -> Self {
         let choices: Vec<String> = if d.choices.is_empty() {
             Vec::new()
@@ -72,7 +74,6 @@ impl Param {
             min: d.min.bits(),
             max: d.max.bits(),
             default: d.default.bits(),
-            value: d.value.bits(),
         };
         let mut p = Param {
             index: d.index,
@@ -85,17 +86,44 @@ impl Param {
             min: String::new(),
             max: String::new(),
             default: String::new(),
-            value: String::new(),
             choices,
             doc: d.doc.to_owned(),
             kind: d.ty,
             raw,
+            joined: d.choices.to_owned(),
         };
         p.min = p.format_raw(raw.min);
         p.max = p.format_raw(raw.max);
         p.default = p.format_raw(raw.default);
-        p.value = p.format_raw(raw.value);
         p
+    }
+
+    /// The entry as a wire descriptor with `value` as its current value (what the node's
+    /// `Describe` answers; the form the schema hash and the catalogue cache are built from).
+    pub fn descriptor(&self, value: u32) -> Descriptor<'_> {
+        Descriptor {
+            index: self.index,
+            id: ParamId(self.id),
+            name: &self.name,
+            ty: self.kind,
+            unit: &self.unit,
+            access: if self.writable {
+                Access::ReadWrite
+            } else {
+                Access::ReadOnly
+            },
+            persisted: self.persisted,
+            min: Raw::from_bits(self.raw.min),
+            max: Raw::from_bits(self.raw.max),
+            default: Raw::from_bits(self.raw.default),
+            value: Raw::from_bits(value),
+            choices: self.choices_joined(),
+            doc: &self.doc,
+        }
+    }
+
+    fn choices_joined(&self) -> &str {
+        &self.joined
     }
 
     /// The parameter's type.
@@ -103,15 +131,9 @@ impl Param {
         self.kind
     }
 
-    /// Raw bits of the value read with the catalogue.
-    pub fn raw_value(&self) -> u32 {
-        self.raw.value
-    }
-
-    /// Records a freshly read value.
-    pub fn set_raw_value(&mut self, raw: u32) {
-        self.raw.value = raw;
-        self.value = self.format_raw(raw);
+    /// The wire key.
+    pub fn key(&self) -> ParamId {
+        ParamId(self.id)
     }
 
     /// Text of raw bits of this parameter's type (enum choices by name).
@@ -244,14 +266,33 @@ impl Param {
     }
 }
 
-/// The whole catalogue of a node, in catalogue order.
-#[derive(Debug, Clone, Default, Serialize)]
+/// A whole catalogue, in `Describe` index order.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct Catalogue {
     /// Entries.
     pub params: Vec<Param>,
 }
 
 impl Catalogue {
+    /// The catalogue this host-tool was built with (`proto::CATALOGUE`): the one a node whose
+    /// schema hash equals [`proto::SCHEMA_HASH`] serves.
+    pub fn built_in() -> Self {
+        let params = proto::CATALOGUE
+            .iter()
+            .enumerate()
+            .map(|(i, spec)| {
+                let index = u8::try_from(i).expect("the catalogue has fewer than 256 entries");
+                Param::from_descriptor(&spec.descriptor(index, spec.default.to_raw()))
+            })
+            .collect();
+        Self { params }
+    }
+
+    /// The schema hash of a node with this build's messages serving this catalogue.
+    pub fn schema_hash(&self) -> u32 {
+        proto::schema::schema_hash_of(self.params.iter().map(|p| p.descriptor(0)))
+    }
+
     /// The entry called `name`.
     pub fn find(&self, name: &str) -> Result<&Param> {
         self.params
@@ -272,26 +313,11 @@ impl Catalogue {
     pub fn by_id(&self, id: u8) -> Option<&Param> {
         self.params.iter().find(|p| p.id == id)
     }
-
-    /// The current value of `name` as f64, if it exists.
-    pub fn number(&self, name: &str) -> Option<f64> {
-        let p = self.params.iter().find(|p| p.name == name)?;
-        Value::from_raw(p.kind, Raw::from_bits(p.raw.value)).map(|v| f64::from(v.as_f32()))
-    }
-
-    /// The raw current value of `name`.
-    pub fn raw(&self, name: &str) -> Option<u32> {
-        self.params
-            .iter()
-            .find(|p| p.name == name)
-            .map(|p| p.raw.value)
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use proto::value::ParamId;
 
     fn gob() -> Param {
         Param::from_descriptor(&Descriptor {
@@ -347,7 +373,7 @@ mod tests {
             choices: "pid|dob|cdob",
             doc: "",
         });
-        assert_eq!(p.value, "pid");
+        assert_eq!(p.default, "cdob");
         assert_eq!(p.parse("CDOB").unwrap(), 2);
         assert_eq!(p.parse("1").unwrap(), 1);
         assert!(matches!(p.parse("3").unwrap_err(), Error::OutOfRange(_)));
@@ -355,5 +381,24 @@ mod tests {
             p.parse("lqr").unwrap_err(),
             Error::BadValue { .. }
         ));
+    }
+
+    #[test]
+    fn built_in_catalogue_is_protos_and_hashes_to_its_schema() {
+        let cat = Catalogue::built_in();
+        let names: Vec<&str> = cat.params.iter().map(|p| p.name.as_str()).collect();
+        let expected: Vec<&str> = proto::CATALOGUE.iter().map(|s| s.name).collect();
+        assert_eq!(names, expected);
+        assert_eq!(cat.schema_hash(), proto::SCHEMA_HASH);
+        // Each entry round-trips through its descriptor.
+        for p in &cat.params {
+            assert_eq!(&Param::from_descriptor(&p.descriptor(0)), p);
+        }
+        let mut changed = cat.clone();
+        changed.params[1] = Param::from_descriptor(&Descriptor {
+            max: Value::F32(0.9).to_raw(),
+            ..cat.params[1].descriptor(0)
+        });
+        assert_ne!(changed.schema_hash(), proto::SCHEMA_HASH);
     }
 }

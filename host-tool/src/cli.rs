@@ -5,7 +5,7 @@ use std::time::Duration;
 
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use clap::{Parser, Subcommand};
-use proto::Mode;
+use proto::{Mode, NodeId};
 
 use crate::exit::EXIT_HELP;
 
@@ -27,12 +27,33 @@ pub struct Global {
     /// SocketCAN interface, e.g. can0 or vcan0.
     #[arg(long, global = true, env = "AMB_CAN_IFACE", default_value = "can0")]
     pub iface: String,
-    /// Node id (J1939 source address) of the pump controller on the bus, 0..=247.
-    #[arg(long, global = true, env = "AMB_NODE", default_value_t = proto::NodeId::DEFAULT.get())]
-    pub node: u8,
-    /// Seconds to wait for each answer before declaring the node silent.
+    /// Node id (J1939 source address) of the pump controller on the bus, 0..=247, decimal or
+    /// hex (128 or 0x80).
+    #[arg(long, global = true, env = "AMB_NODE", default_value = "0x80", value_parser = parse_node)]
+    pub node: NodeId,
+    /// Seconds to wait for each answer (each attempt) before sending the request again.
     #[arg(long, global = true, default_value = "0.5", value_parser = parse_seconds)]
     pub timeout: Duration,
+    /// Times a request whose answer was lost is sent again before the node counts as silent
+    /// (exit 5); safe, as every request is idempotent (docs/host-tool.md).
+    #[arg(long, global = true, default_value_t = crate::client::DEFAULT_RETRIES,
+          value_parser = clap::value_parser!(u8).range(0..=10))]
+    pub retries: u8,
+    /// ISO-TP block size host-tool asks of the node for multi-frame answers: consecutive
+    /// frames between two flow controls, 1..=255; 0 = no limit. For gateways with small buffers.
+    #[arg(long, global = true, default_value_t = 0)]
+    pub block_size: u8,
+    /// ISO-TP STmin host-tool asks of the node: the gap between consecutive frames, 0..=127 ms
+    /// (`5` or `5ms`) or 100..=900 µs (`300us`).
+    #[arg(long, global = true, default_value = "0", value_parser = crate::isotp::FlowControl::parse_st_min)]
+    pub stmin: u8,
+    /// Folder of cached catalogues of nodes whose schema differs from this host-tool's
+    /// [default: $XDG_CACHE_HOME/amb-host-tool, else ~/.cache/amb-host-tool].
+    #[arg(long, global = true, env = "AMB_CATALOGUE_CACHE", value_name = "DIR")]
+    pub catalogue_cache: Option<PathBuf>,
+    /// Cache no catalogue: read it from such a node every time.
+    #[arg(long, global = true, conflicts_with = "catalogue_cache")]
+    pub no_catalogue_cache: bool,
     /// Machine-readable JSON on stdout instead of text (errors too).
     #[arg(long, global = true)]
     pub json: bool,
@@ -45,18 +66,19 @@ pub enum Command {
     Info,
     /// The node's parameter catalogue, read over the bus, with current values, units and ranges.
     Params,
-    /// Read one parameter.
+    /// Read parameters (one `Get` request each; --json: one JSON object per line).
     Get {
-        /// Parameter name, as listed by `params` (e.g. g_ob).
-        name: String,
+        /// Parameter names, as listed by `params` (e.g. `get kp ki kd`).
+        #[arg(required = true, num_args = 1..)]
+        names: Vec<String>,
     },
-    /// Write one parameter (validated against the node's catalogue first; a refused write changes nothing).
+    /// Write parameters in the order given: `set kp=2000 kd=0.0012` (or `set NAME VALUE`).
+    /// Every value is checked against the catalogue before the first is sent; the node applies
+    /// each atomically; if one is refused, the error names those already in force.
     Set {
-        /// Parameter name, as listed by `params`.
-        name: String,
-        /// New value in the parameter's unit (SI); modes by name (pid, dob, cdob).
-        #[arg(allow_hyphen_values = true)]
-        value: String,
+        /// `NAME=VALUE` pairs, values in the parameter's unit (SI), modes by name (pid, dob, cdob).
+        #[arg(required = true, num_args = 1.., allow_negative_numbers = true, value_name = "NAME=VALUE")]
+        assignments: Vec<String>,
     },
     /// Set the fusion gain g_ob of the cascade observer (0..=1, dimensionless).
     SetGob {
@@ -103,6 +125,9 @@ pub enum Command {
         /// candump -L format output of every frame from the node (canplayer/log2asc read it).
         #[arg(long, default_value = "telemetry.log")]
         candump: PathBuf,
+        /// Overwrite the CSV and candump files if they exist (else `log` refuses, sending nothing).
+        #[arg(long)]
+        force: bool,
     },
     /// Live view of the node's telemetry, updated in place until Ctrl-C (or --duration).
     Monitor {
@@ -149,6 +174,21 @@ fn mode_parser() -> impl TypedValueParser<Value = Mode> {
     })
 }
 
+/// Parses a node id, decimal (`128`) or hex (`0x80`), 0..=247.
+pub fn parse_node(s: &str) -> Result<NodeId, String> {
+    let t = s.trim();
+    let parsed = match t.strip_prefix("0x").or_else(|| t.strip_prefix("0X")) {
+        Some(hex) => u32::from_str_radix(hex, 16),
+        None => t.parse::<u32>(),
+    };
+    let range = format!("0..={0} (0x00..=0x{0:02X})", NodeId::MAX);
+    let raw =
+        parsed.map_err(|_| format!("`{s}` is not a node id: give {range}, decimal or 0x-hex"))?;
+    u8::try_from(raw).ok().and_then(NodeId::new).ok_or_else(|| {
+        format!("node id {s} is out of range: J1939 source addresses of nodes are {range}")
+    })
+}
+
 /// Parses a non-negative, finite number of seconds.
 pub fn parse_seconds(s: &str) -> Result<Duration, String> {
     let v: f64 = s
@@ -173,23 +213,20 @@ mod tests {
 
     #[test]
     fn globals_after_the_command_and_negative_values() {
-        let cli = Cli::try_parse_from([
-            "host-tool",
-            "set",
-            "z_ref",
-            "-1e-4",
-            "--iface",
-            "vcan9",
-            "--json",
-        ])
-        .unwrap();
-        assert_eq!(cli.global.iface, "vcan9");
-        assert!(cli.global.json);
-        match cli.command {
-            Command::Set { name, value } => {
-                assert_eq!((name.as_str(), value.as_str()), ("z_ref", "-1e-4"))
+        for (value, args) in [
+            ("-1e-4", ["z_ref=-1e-4", "kp=2000"].as_slice()),
+            ("-0.0001", ["z_ref", "-0.0001"].as_slice()),
+        ] {
+            let cli = Cli::try_parse_from(
+                [&["host-tool", "set"], args, &["--iface", "vcan9", "--json"]].concat(),
+            )
+            .unwrap();
+            assert_eq!(cli.global.iface, "vcan9", "{value}");
+            assert!(cli.global.json);
+            match cli.command {
+                Command::Set { assignments } => assert_eq!(assignments, args),
+                other => panic!("{other:?}"),
             }
-            other => panic!("{other:?}"),
         }
     }
 
@@ -203,6 +240,59 @@ mod tests {
             );
         }
         assert!(Cli::try_parse_from(["host-tool", "mode", "lqr"]).is_err());
+    }
+
+    #[test]
+    fn node_ids_in_hex_or_decimal_range_checked() {
+        let node = |args: &[&str]| {
+            Cli::try_parse_from([&["host-tool"], args, &["info"]].concat())
+                .map(|c| c.global.node.get())
+                .map_err(|e| e.to_string())
+        };
+        assert_eq!(node(&[]), Ok(0x80));
+        assert_eq!(node(&["--node", "0x80"]), Ok(128));
+        assert_eq!(node(&["--node", "0X2a"]), Ok(42));
+        assert_eq!(node(&["--node", "247"]), Ok(247));
+        assert_eq!(node(&["--node", "0"]), Ok(0));
+        for (bad, says) in [
+            ("248", "out of range"),
+            ("0xF8", "out of range"),
+            ("300", "out of range"),
+            ("0x", "not a node id"),
+            ("-1", "not a node id"),
+            ("eighty", "not a node id"),
+        ] {
+            let e = node(&[&format!("--node={bad}")]).unwrap_err();
+            assert!(e.contains(says) && e.contains("0..=247"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn several_names_and_values_per_command() {
+        let cli = Cli::try_parse_from(["host-tool", "get", "kp", "ki", "kd"]).unwrap();
+        assert!(matches!(cli.command, Command::Get { names } if names == ["kp", "ki", "kd"]));
+        let cli = Cli::try_parse_from(["host-tool", "set", "kp=2000", "z_ref=-1e-4"]).unwrap();
+        assert!(
+            matches!(cli.command, Command::Set { assignments } if assignments == ["kp=2000", "z_ref=-1e-4"])
+        );
+        assert!(Cli::try_parse_from(["host-tool", "get"]).is_err());
+    }
+
+    #[test]
+    fn iso_tp_flow_control_options() {
+        let cli =
+            Cli::try_parse_from(["host-tool", "--block-size", "4", "--stmin", "300us", "info"])
+                .unwrap();
+        assert_eq!((cli.global.block_size, cli.global.stmin), (4, 0xF3));
+        let cli = Cli::try_parse_from(["host-tool", "--stmin", "20ms", "info"]).unwrap();
+        assert_eq!(cli.global.stmin, 20);
+        for bad in ["128", "150us", "1000us", "fast", "-1"] {
+            let e =
+                Cli::try_parse_from(["host-tool", &format!("--stmin={bad}"), "info"]).unwrap_err();
+            assert!(e.to_string().contains("STmin"), "{bad}: {e}");
+        }
+        assert!(Cli::try_parse_from(["host-tool", "--block-size", "256", "info"]).is_err());
+        assert!(Cli::try_parse_from(["host-tool", "--retries", "11", "info"]).is_err());
     }
 
     #[test]

@@ -1,5 +1,17 @@
 //! Request/response client: one request at a time, matched to its answer by sequence number.
+//!
+//! # Retries
+//! A request whose answer does not arrive whole within the timeout — the request, the answer,
+//! the host's flow control or one consecutive frame lost — is sent again, up to
+//! [`Client::with_retries`] more times ([`DEFAULT_RETRIES`]), with the same sequence number, so
+//! an answer to any attempt completes it. The node keeps no record of sequence numbers: it
+//! serves every request it receives, a repeated one again, and echoes its number. That is safe
+//! because every request of this protocol is idempotent: reads change nothing, and every write
+//! (`Set`, `SetMode`, `Save`, `Load`, `Defaults`, `ClearFaults`) sets an absolute state, so
+//! serving it twice leaves the node as serving it once. Answers with another number belong to
+//! an earlier request and are skipped.
 
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use proto::codec::{self, Broadcast, DecodeError};
@@ -7,13 +19,18 @@ use proto::ids::{self, NodeId};
 use proto::messages::{ErrorCode, FaultsReply, Heartbeat, InfoReply, Op, Reply, Request, Response};
 use socketcan::{CanFrame, EmbeddedFrame, Id};
 
-use crate::catalogue::Param;
+use crate::catalogue::{Catalogue, Param};
+use crate::catalogue_cache::CatalogueCache;
 use crate::error::{Error, Result};
-use crate::isotp::{self, IsoTpError};
+use crate::isotp::{self, FlowControl, IsoTpError};
+use crate::node_catalogue::{self, NodeCatalogue};
 use crate::transport::Bus;
 
 /// The largest encoded request (it must fit an ISO-TP single frame).
 const REQUEST_MAX: usize = isotp::SINGLE_FRAME_MAX;
+
+/// Retries of a request whose answer was lost, unless [`Client::with_retries`] says otherwise.
+pub const DEFAULT_RETRIES: u8 = 2;
 
 /// An owned answer (the wire form borrows strings from the receive buffer).
 #[derive(Debug, Clone, PartialEq)]
@@ -42,10 +59,17 @@ pub struct Client<B: Bus> {
     timeout: Duration,
     seq: u8,
     last_heartbeat: Option<Heartbeat>,
+    retries: u8,
+    resent: u32,
+    flow: FlowControl,
+    catalogue_cache: CatalogueCache,
+    catalogue: Option<NodeCatalogue>,
 }
 
 impl<B: Bus> Client<B> {
-    /// A client for `node` on `bus`, waiting up to `timeout` for each answer.
+    /// A client for `node` on `bus`, waiting up to `timeout` for each answer, retrying
+    /// [`DEFAULT_RETRIES`] times, asking for whole messages without gaps (flow control 0, 0),
+    /// and caching no catalogue.
     pub fn new(bus: B, node: NodeId, timeout: Duration) -> Self {
         // Start from a varying sequence number so a stale answer of an earlier run is not taken
         // for this run's first answer.
@@ -56,7 +80,35 @@ impl<B: Bus> Client<B> {
             timeout,
             seq,
             last_heartbeat: None,
+            retries: DEFAULT_RETRIES,
+            resent: 0,
+            flow: FlowControl::default(),
+            catalogue_cache: CatalogueCache::disabled(),
+            catalogue: None,
         }
+    }
+
+    /// Sends a request whose answer was lost up to `retries` more times (see the module docs).
+    pub fn with_retries(mut self, retries: u8) -> Self {
+        self.retries = retries;
+        self
+    }
+
+    /// Sends `flow` after a first frame of an answer (block size and STmin for gateways).
+    pub fn with_flow_control(mut self, flow: FlowControl) -> Self {
+        self.flow = flow;
+        self
+    }
+
+    /// Caches the catalogues of nodes with another schema in `cache`.
+    pub fn with_catalogue_cache(mut self, cache: CatalogueCache) -> Self {
+        self.catalogue_cache = cache;
+        self
+    }
+
+    /// Requests sent again because their answer was lost, since the client was made.
+    pub fn resent(&self) -> u32 {
+        self.resent
     }
 
     /// The node addressed.
@@ -74,8 +126,9 @@ impl<B: Bus> Client<B> {
         self.last_heartbeat
     }
 
-    /// Sends `op` and waits for its answer. A refusal by the node is `Error::Refused` naming
-    /// `what`.
+    /// Sends `op` and waits for its answer, retrying a lost one (see the module docs). A
+    /// refusal by the node is `Error::Refused` naming `what`; no answer after every attempt is
+    /// `Error::Silent`.
     pub fn request(&mut self, op: Op, what: &str) -> Result<Answer> {
         self.seq = self.seq.wrapping_add(1);
         let seq = self.seq;
@@ -87,9 +140,25 @@ impl<B: Bus> Client<B> {
             )
         })?;
         let payload = payload.to_vec();
+        let mut attempts = 1u32;
+        loop {
+            match self.attempt(seq, &payload, what) {
+                Err(Attempt::Lost(_)) if attempts <= u32::from(self.retries) => {
+                    attempts += 1;
+                    self.resent += 1;
+                }
+                Err(Attempt::Lost(e)) => return Err(self.silent(e, what, attempts)),
+                Err(Attempt::Failed(e)) => return Err(e),
+                Ok(answer) => return Ok(answer),
+            }
+        }
+    }
+
+    /// One sending of the request `seq` and the wait for its answer.
+    fn attempt(&mut self, seq: u8, payload: &[u8], what: &str) -> Result<Answer, Attempt> {
         let (tx, rx) = (ids::request_id(self.node), ids::response_id(self.node));
-        isotp::send_single(&mut self.bus, tx, &payload, self.timeout)
-            .map_err(|e| self.isotp_error(e, what))?;
+        isotp::send_single(&mut self.bus, tx, payload, self.timeout)
+            .map_err(|e| self.attempt_error(e, what))?;
         let deadline = Instant::now() + self.timeout;
         loop {
             let hb_id = Id::Extended(ids::heartbeat_id(self.node));
@@ -100,6 +169,7 @@ impl<B: Bus> Client<B> {
                 tx,
                 deadline,
                 self.timeout,
+                self.flow,
                 &mut |f: &CanFrame| {
                     if f.id() == hb_id {
                         heartbeat = match codec::decode_broadcast(f) {
@@ -112,17 +182,36 @@ impl<B: Bus> Client<B> {
             if heartbeat.is_some() {
                 self.last_heartbeat = heartbeat;
             }
-            let bytes = bytes.map_err(|e| self.isotp_error(e, what))?;
+            let bytes = bytes.map_err(|e| self.attempt_error(e, what))?;
             let response: Response<'_> = match codec::decode_response(&bytes) {
                 Ok(r) => r,
                 Err(e) => {
-                    return Err(self.undecodable(what, &bytes, e));
+                    return Err(Attempt::Failed(self.undecodable(what, &bytes, e)));
                 }
             };
             if response.seq != seq {
                 continue; // an answer to an earlier, timed-out request
             }
-            return self.answer(response.reply, what);
+            return self.answer(response.reply, what).map_err(Attempt::Failed);
+        }
+    }
+
+    fn attempt_error(&self, e: IsoTpError, what: &str) -> Attempt {
+        if e.is_loss() {
+            Attempt::Lost(e)
+        } else {
+            Attempt::Failed(self.isotp_error(e, what))
+        }
+    }
+
+    fn silent(&self, last: IsoTpError, what: &str, attempts: u32) -> Error {
+        Error::Silent {
+            node: self.node.get(),
+            iface: self.bus.iface().to_owned(),
+            what: what.to_owned(),
+            timeout: self.timeout,
+            attempts,
+            last: last.to_string(),
         }
     }
 
@@ -142,20 +231,43 @@ impl<B: Bus> Client<B> {
         })
     }
 
-    /// The node's answer to `info`, checked for protocol version and schema.
+    /// The node's answer to `info`, checked for protocol version, with the node's catalogue
+    /// resolved for its schema hash ([`crate::node_catalogue`]: this build's, cached, or read
+    /// and checked against the hash; a node whose catalogue does not explain its hash is a
+    /// protocol mismatch).
     pub fn info(&mut self) -> Result<InfoReply> {
-        match self.request(Op::Info, "info")? {
-            Answer::Info(info) => {
-                self.check_protocol(info.protocol_version, info.schema_hash.0)?;
-                Ok(info)
-            }
-            other => Err(self.bad("info", format!("unexpected answer {other:?}"))),
+        let info = match self.request(Op::Info, "info")? {
+            Answer::Info(info) => info,
+            other => return Err(self.bad("info", format!("unexpected answer {other:?}"))),
+        };
+        self.check_protocol(info.protocol_version, info.schema_hash.0)?;
+        if self.catalogue.as_ref().map(|c| c.schema_hash) != Some(info.schema_hash.0) {
+            let cache = self.catalogue_cache.clone();
+            self.catalogue = Some(node_catalogue::resolve(self, &info, &cache)?);
         }
+        Ok(info)
     }
 
-    /// Refuses a node whose protocol version or schema hash differs from this build's.
+    /// The catalogue of the node (after [`Client::info`], which this calls the first time).
+    pub fn catalogue(&mut self) -> Result<Arc<Catalogue>> {
+        Ok(self.node_catalogue()?.catalogue.clone())
+    }
+
+    /// The node's catalogue with where it came from (calls [`Client::info`] the first time).
+    pub fn node_catalogue(&mut self) -> Result<&NodeCatalogue> {
+        if self.catalogue.is_none() {
+            self.info()?;
+        }
+        Ok(self
+            .catalogue
+            .as_ref()
+            .expect("info resolved the catalogue"))
+    }
+
+    /// Refuses a node whose protocol version differs from this build's. (A schema hash that
+    /// differs is resolved by [`Client::info`].)
     pub fn check_protocol(&self, version: u8, schema: u32) -> Result<()> {
-        if version != proto::PROTOCOL_VERSION || schema != proto::SCHEMA_HASH {
+        if version != proto::PROTOCOL_VERSION {
             return Err(Error::ProtocolMismatch {
                 node: self.node.get(),
                 host_version: proto::PROTOCOL_VERSION,
@@ -203,13 +315,15 @@ impl<B: Bus> Client<B> {
     fn isotp_error(&self, e: IsoTpError, what: &str) -> Error {
         match e {
             IsoTpError::Transport(t) => Error::Transport(t),
-            IsoTpError::Timeout(_) => Error::Silent {
-                node: self.node.get(),
-                iface: self.bus.iface().to_owned(),
-                what: what.to_owned(),
-                timeout: self.timeout,
-            },
             other => self.bad(what, other.to_string()),
         }
     }
+}
+
+/// How one attempt at a request ended, when it did not end with the answer.
+enum Attempt {
+    /// The answer did not arrive whole: worth another attempt.
+    Lost(IsoTpError),
+    /// Anything else: final.
+    Failed(Error),
 }

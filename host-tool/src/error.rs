@@ -14,10 +14,11 @@ pub enum Error {
     /// The CAN transport failed.
     #[error(transparent)]
     Transport(#[from] TransportError),
-    /// No answer within the timeout.
+    /// No (whole) answer within the timeout, on every attempt.
     #[error(
-        "node {node} on {iface} did not answer {what} within {:.3} s: check that it is powered and on this bus, \
-         that --node is its id, and try a longer --timeout (`candump {iface}` shows the bus traffic)",
+        "node {node} on {iface} did not answer {what} within {:.3} s, {attempts} time(s) asked (last: {last}): \
+         check that it is powered and on this bus, that --node is its id, and try a longer --timeout \
+         or more --retries (`candump {iface}` shows the bus traffic)",
         timeout.as_secs_f64()
     )]
     Silent {
@@ -27,8 +28,12 @@ pub enum Error {
         iface: String,
         /// What was asked.
         what: String,
-        /// How long we waited.
+        /// How long each attempt waited.
         timeout: Duration,
+        /// How many times the request was sent.
+        attempts: u32,
+        /// How the last attempt ended (nothing arrived, or a frame of the answer was lost).
+        last: String,
     },
     /// `scan` heard no node at all.
     #[error(
@@ -133,6 +138,26 @@ pub enum Error {
     /// Frames were lost while logging (the log itself was written).
     #[error("{0}")]
     Lost(String),
+    /// Of several writes, one failed: those before it are in force, it and the rest are not.
+    #[error(
+        "{source}\n  in force before it failed: {}\n  not applied: {}",
+        if applied.is_empty() { "none".to_owned() } else { applied.join(", ") },
+        not_applied.join(", ")
+    )]
+    PartlyApplied {
+        /// The writes in force, as `name = value unit`.
+        applied: Vec<String>,
+        /// The parameters not written (the failed one first).
+        not_applied: Vec<String>,
+        /// Why the first of `not_applied` failed.
+        source: Box<Error>,
+    },
+    /// An output file exists and `--force` was not given; nothing was sent.
+    #[error("{} exists: pass --force to overwrite it, or choose another file", path.display())]
+    WouldOverwrite {
+        /// The file.
+        path: PathBuf,
+    },
 }
 
 impl Error {
@@ -149,6 +174,8 @@ impl Error {
             Error::BadValue { .. } | Error::BadFile { .. } | Error::BadLog { .. } => Exit::Usage,
             Error::File { .. } => Exit::Failure,
             Error::Lost(_) => Exit::Lost,
+            Error::PartlyApplied { source, .. } => source.exit(),
+            Error::WouldOverwrite { .. } => Exit::Usage,
         }
     }
 
@@ -169,6 +196,8 @@ impl Error {
             Error::BadLog { .. } => "bad_log",
             Error::File { .. } => "file",
             Error::Lost(_) => "lost_frames",
+            Error::PartlyApplied { source, .. } => source.kind(),
+            Error::WouldOverwrite { .. } => "would_overwrite",
         }
     }
 }

@@ -26,12 +26,84 @@ pub enum IsoTpError {
     /// Nothing (or not the whole message) arrived in time.
     #[error("timed out {0}")]
     Timeout(&'static str),
+    /// A consecutive frame out of sequence: one was lost on the way (a request worth retrying).
+    #[error("consecutive frame {got} arrived where {expected} was due: a frame was lost")]
+    Sequence {
+        /// Sequence number received.
+        got: u8,
+        /// Sequence number due.
+        expected: u8,
+    },
     /// The peer broke the protocol.
     #[error("ISO-TP protocol error: {0}")]
     Protocol(String),
     /// A request longer than a single frame (requests of this protocol never are).
     #[error("request of {0} bytes does not fit an ISO-TP single frame")]
     TooLong(usize),
+}
+
+impl IsoTpError {
+    /// Whether the message was lost on the way (nothing, or not all of it, arrived), so that
+    /// asking again may succeed.
+    pub fn is_loss(&self) -> bool {
+        matches!(self, IsoTpError::Timeout(_) | IsoTpError::Sequence { .. })
+    }
+}
+
+/// The flow control the host sends after a first frame (ISO 15765-2 `FC.CTS`): how many
+/// consecutive frames the sender may send before waiting for the next flow control, and the
+/// gap it must leave between them. Gateways with small buffers need a block size or a gap.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct FlowControl {
+    /// Consecutive frames per block, 1..=255; 0 = the whole message in one block.
+    pub block_size: u8,
+    /// Separation time, the STmin byte as sent: 0x00..=0x7F ms, 0xF1..=0xF9 100..=900 µs.
+    pub st_min: u8,
+}
+
+impl FlowControl {
+    /// The flow-control frame: clear to send, block size, STmin.
+    pub fn frame(self) -> [u8; 3] {
+        [0x30, self.block_size, self.st_min]
+    }
+
+    /// The separation time as a duration.
+    pub fn separation(self) -> Duration {
+        match self.st_min {
+            ms @ 0x00..=0x7F => Duration::from_millis(u64::from(ms)),
+            us @ 0xF1..=0xF9 => Duration::from_micros(100 * u64::from(us - 0xF0)),
+            // Reserved values mean the longest time, 127 ms (ISO 15765-2).
+            _ => Duration::from_millis(127),
+        }
+    }
+
+    /// Parses an STmin as typed: `5` or `5ms` (0..=127 ms), `300us` (100..=900 µs in steps of
+    /// 100 µs).
+    pub fn parse_st_min(text: &str) -> Result<u8, String> {
+        let t = text.trim();
+        let err = || {
+            format!(
+                "`{text}` is not an ISO-TP STmin: give 0..=127 ms (`5` or `5ms`) or 100..=900 µs in steps of 100 (`300us`)"
+            )
+        };
+        if let Some(us) = t.strip_suffix("us").or_else(|| t.strip_suffix("µs")) {
+            let us: u16 = us.trim().parse().map_err(|_| err())?;
+            if !us.is_multiple_of(100) || !(100..=900).contains(&us) {
+                return Err(err());
+            }
+            return Ok(0xF0 + (us / 100) as u8);
+        }
+        let ms: u8 = t
+            .strip_suffix("ms")
+            .unwrap_or(t)
+            .trim()
+            .parse()
+            .map_err(|_| err())?;
+        if ms > 0x7F {
+            return Err(err());
+        }
+        Ok(ms)
+    }
 }
 
 /// Sends `payload` as one ISO-TP single frame (PCI `0x0L`, no padding, like can-isotp's default).
@@ -61,22 +133,26 @@ fn send<B: Bus + ?Sized>(
     Ok(bus.send(&CanFrame::Data(frame), timeout)?)
 }
 
-/// Receives one ISO-TP message on `rx_id`, answering a first frame with flow control on `tx_id`
-/// (clear to send, no block limit, no separation time). Frames with other ids are passed to
-/// `other` (so a caller can watch heartbeats meanwhile). Waits until `deadline` for the start and
-/// allows `frame_timeout` between consecutive frames (ISO-TP's N_Cr).
+/// Receives one ISO-TP message on `rx_id`, answering a first frame with `flow` on `tx_id`, and
+/// again after every `flow.block_size` consecutive frames while more are due. Frames with other
+/// ids are passed to `other` (so a caller can watch heartbeats meanwhile). Waits until
+/// `deadline` for the start and allows `frame_timeout` between consecutive frames (ISO-TP's
+/// N_Cr).
 pub fn receive<B: Bus + ?Sized>(
     bus: &mut B,
     rx_id: ExtendedId,
     tx_id: ExtendedId,
     deadline: Instant,
     frame_timeout: Duration,
+    flow: FlowControl,
     other: &mut dyn FnMut(&CanFrame),
 ) -> Result<Vec<u8>, IsoTpError> {
     let mut message: Vec<u8> = Vec::new();
     let mut expected_len = 0usize;
     let mut next_sn = 0u8;
     let mut multi = false;
+    // Consecutive frames received in the current block.
+    let mut in_block = 0u8;
     let mut until = deadline;
     loop {
         let Some(rx) = bus.recv_until(until)? else {
@@ -124,21 +200,29 @@ pub fn receive<B: Bus + ?Sized>(
                 message.extend_from_slice(&data[2..8]);
                 next_sn = 1;
                 multi = true;
-                send(bus, tx_id, &[0x30, 0x00, 0x00], frame_timeout)?;
+                in_block = 0;
+                send(bus, tx_id, &flow.frame(), frame_timeout)?;
                 until = Instant::now() + frame_timeout;
             }
             2 if multi => {
                 let sn = pci & 0x0F;
                 if sn != next_sn {
-                    return Err(IsoTpError::Protocol(format!(
-                        "consecutive frame {sn}, expected {next_sn}"
-                    )));
+                    return Err(IsoTpError::Sequence {
+                        got: sn,
+                        expected: next_sn,
+                    });
                 }
                 next_sn = (next_sn + 1) & 0x0F;
                 let take = (expected_len - message.len()).min(data.len() - 1);
                 message.extend_from_slice(&data[1..=take]);
                 if message.len() == expected_len {
                     return Ok(message);
+                }
+                in_block = in_block.wrapping_add(1);
+                if flow.block_size != 0 && in_block == flow.block_size {
+                    // The block is complete: the sender waits for leave to send the next one.
+                    in_block = 0;
+                    send(bus, tx_id, &flow.frame(), frame_timeout)?;
                 }
                 until = Instant::now() + frame_timeout;
             }

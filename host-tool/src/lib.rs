@@ -6,8 +6,10 @@
 //!
 //! Layers, bottom up: [`transport`] (a SocketCAN socket with deadlines, kernel timestamps and
 //! the `SO_RXQ_OVFL` drop counter, behind the [`transport::Bus`] trait), [`isotp`] (the host's
-//! own ISO 15765-2), [`client`] (requests matched to responses by sequence number, protocol
-//! check), [`catalogue`] (the node's parameters as read over the bus), [`telemetry`],
+//! own ISO 15765-2), [`client`] (requests matched to responses by sequence number, retries,
+//! protocol check), [`catalogue`] (parameters, parsing and range checks),
+//! [`node_catalogue`]/[`catalogue_cache`] (which catalogue a node serves: this build's when the
+//! schema hash matches, else cached by hash or read once), [`telemetry`],
 //! [`candump`], [`schema`]/[`dbc`] (the DBC generated from `proto`), and [`commands`].
 //!
 //! # Exit status
@@ -25,6 +27,7 @@
 
 pub mod candump;
 pub mod catalogue;
+pub mod catalogue_cache;
 pub mod cli;
 pub mod client;
 pub mod commands;
@@ -33,6 +36,7 @@ pub mod error;
 pub mod exit;
 pub mod gaps;
 pub mod isotp;
+pub mod node_catalogue;
 pub mod output;
 pub mod schema;
 pub mod telemetry;

@@ -37,15 +37,31 @@ pub struct ErrorReport {
     pub message: String,
     /// The process exit status.
     pub exit: u8,
+    /// Of several writes, those in force when one failed (`name = value unit`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub applied: Option<Vec<String>>,
+    /// ... and those not applied (the failed one first).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub not_applied: Option<Vec<String>>,
 }
 
 impl ErrorReport {
     /// The report of `e`.
     pub fn of(e: &Error) -> Self {
+        let (applied, not_applied) = match e {
+            Error::PartlyApplied {
+                applied,
+                not_applied,
+                ..
+            } => (Some(applied.clone()), Some(not_applied.clone())),
+            _ => (None, None),
+        };
         Self {
             error: e.kind(),
             message: e.to_string(),
             exit: e.exit().code(),
+            applied,
+            not_applied,
         }
     }
 }

@@ -6,11 +6,8 @@
 use std::collections::VecDeque;
 use std::time::{Duration, Instant, SystemTime};
 
-use controller::node::{MemStorage, Node};
-use controller::units::AdcCode;
-use controller::{Controller, Measurement, Params};
-use embedded_can::ErrorKind;
 use host_tool::client::{Answer, Client};
+use host_tool::commands::params::{Reads, Writes};
 use host_tool::commands::{faults, info, params};
 use host_tool::dbc::decode_signal;
 use host_tool::error::Error;
@@ -19,102 +16,19 @@ use proto::ids::{Kind, classify};
 use proto::{Channel, NodeId, Op, ParamId, Raw};
 use socketcan::{CanFrame, EmbeddedFrame};
 
-/// The node's side of the in-memory bus.
-struct NodeSide<'a> {
-    rx: &'a mut VecDeque<CanFrame>,
-    tx: &'a mut VecDeque<CanFrame>,
-}
+mod support;
 
-impl embedded_can::nb::Can for NodeSide<'_> {
-    type Frame = CanFrame;
-    type Error = ErrorKind;
-    fn transmit(&mut self, f: &CanFrame) -> nb::Result<Option<CanFrame>, ErrorKind> {
-        self.tx.push_back(*f);
-        Ok(None)
-    }
-    fn receive(&mut self) -> nb::Result<CanFrame, ErrorKind> {
-        self.rx.pop_front().ok_or(nb::Error::WouldBlock)
-    }
-}
-
-/// A node and its controller, stepped whenever the host waits for a frame.
-struct Loopback {
-    ctl: Controller,
-    node: Node<MemStorage>,
-    to_node: VecDeque<CanFrame>,
-    to_host: VecDeque<CanFrame>,
-    now_us: u64,
-    /// Every frame the node sent, for inspection.
-    sent_by_node: Vec<CanFrame>,
-}
-
-impl Loopback {
-    fn new() -> Self {
-        Self {
-            ctl: Controller::new(&Params::default()).expect("default params build"),
-            node: Node::new(NodeId::DEFAULT, MemStorage::default()),
-            to_node: VecDeque::new(),
-            to_host: VecDeque::new(),
-            now_us: 0,
-            sent_by_node: Vec::new(),
-        }
-    }
-
-    /// One millisecond: ten control steps with the rotor held at the centre.
-    fn advance(&mut self) {
-        let m = Measurement {
-            z_code: AdcCode::MID,
-            i_code: AdcCode::MID,
-        };
-        for _ in 0..10 {
-            self.ctl.step(m);
-            self.node.after_step(&self.ctl);
-            self.now_us += 100;
-            let before = self.to_host.len();
-            self.node.poll(
-                &mut NodeSide {
-                    rx: &mut self.to_node,
-                    tx: &mut self.to_host,
-                },
-                &mut self.ctl,
-                self.now_us,
-            );
-            self.sent_by_node
-                .extend(self.to_host.iter().skip(before).copied());
-        }
-    }
-}
-
-impl Bus for Loopback {
-    fn iface(&self) -> &str {
-        "loopback"
-    }
-    fn send(&mut self, frame: &CanFrame, _timeout: Duration) -> Result<(), TransportError> {
-        self.to_node.push_back(*frame);
-        Ok(())
-    }
-    fn recv_until(&mut self, deadline: Instant) -> Result<Option<Received>, TransportError> {
-        loop {
-            if let Some(frame) = self.to_host.pop_front() {
-                return Ok(Some(Received {
-                    frame,
-                    time: SystemTime::now(),
-                }));
-            }
-            if Instant::now() >= deadline {
-                return Ok(None);
-            }
-            self.advance();
-        }
-    }
-}
-
-fn client() -> Client<Loopback> {
-    Client::new(Loopback::new(), NodeId::DEFAULT, Duration::from_secs(2))
-}
+use support::{Loopback, client};
 
 fn g_ob(c: &mut Client<Loopback>) -> f64 {
-    params::get(c, "g_ob").unwrap().value.as_f64().unwrap()
+    let reads = Reads::new(&["g_ob".into()]).unwrap();
+    params::get(c, &reads).unwrap()[0].value.as_f64().unwrap()
+}
+
+/// `set NAME VALUE` through the library: checked against this build's catalogue, then the
+/// node's, then written.
+fn set(c: &mut Client<Loopback>, name: &str, value: &str) -> host_tool::Result<()> {
+    params::set(c, &Writes::one(name, value)?).map(drop)
 }
 
 #[test]
@@ -126,7 +40,7 @@ fn info_lists_the_whole_catalogue_and_bus_load() {
     assert_eq!(usize::from(r.param_count), proto::CATALOGUE.len());
     assert!(r.bus.frames_per_s > 0.0 && r.bus.load.len() == 2);
     let p = params::params(&mut c).unwrap();
-    let names: Vec<&str> = p.params.iter().map(|p| p.name.as_str()).collect();
+    let names: Vec<&str> = p.params.iter().map(|r| r.param.name.as_str()).collect();
     let expected: Vec<&str> = proto::CATALOGUE.iter().map(|s| s.name).collect();
     assert_eq!(
         names, expected,
@@ -137,19 +51,19 @@ fn info_lists_the_whole_catalogue_and_bus_load() {
 #[test]
 fn set_get_and_refusals_change_nothing() {
     let mut c = client();
-    params::set(&mut c, "g_ob", "0.3").unwrap();
+    set(&mut c, "g_ob", "0.3").unwrap();
     assert!((g_ob(&mut c) - 0.3).abs() < 1e-6);
     for bad in ["1.5", "nan", "-inf"] {
-        let e = params::set(&mut c, "g_ob", bad).unwrap_err();
+        let e = set(&mut c, "g_ob", bad).unwrap_err();
         assert!(matches!(e, Error::OutOfRange(_)), "{bad}: {e}");
         assert!(e.to_string().contains("0 ..= 1"), "{e}");
     }
     assert!(matches!(
-        params::set(&mut c, "uptime_s", "1").unwrap_err(),
+        set(&mut c, "uptime_s", "1").unwrap_err(),
         Error::ReadOnly { .. }
     ));
     assert!(matches!(
-        params::set(&mut c, "no_such", "1").unwrap_err(),
+        set(&mut c, "no_such", "1").unwrap_err(),
         Error::UnknownParameter { .. }
     ));
     // The node's own check, bypassing host-tool's: an out-of-range raw value is refused.
@@ -189,9 +103,9 @@ fn mode_save_load_defaults_and_faults() {
     let mut c = client();
     params::mode(&mut c, proto::Mode::Pid).unwrap();
     assert_eq!(c.bus_mut().ctl.params().mode, controller::Mode::Pid);
-    params::set(&mut c, "g_ob", "0.25").unwrap();
+    set(&mut c, "g_ob", "0.25").unwrap();
     assert_eq!(c.request(Op::Save, "save").unwrap(), Answer::Done);
-    params::set(&mut c, "g_ob", "0.9").unwrap();
+    set(&mut c, "g_ob", "0.9").unwrap();
     assert_eq!(c.request(Op::Load, "load").unwrap(), Answer::Done);
     assert!(
         (g_ob(&mut c) - 0.25).abs() < 1e-6,
@@ -209,7 +123,7 @@ fn restore_validates_everything_before_writing() {
     let dir = std::env::temp_dir().join(format!("host-tool-loopback-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("backup.toml");
-    params::set(&mut c, "g_ob", "0.4").unwrap();
+    set(&mut c, "g_ob", "0.4").unwrap();
     let b = params::backup(&mut c, &file).unwrap();
     assert!(b.parameters.contains_key("g_ob") && !b.parameters.contains_key("uptime_s"));
 
@@ -224,7 +138,7 @@ fn restore_validates_everything_before_writing() {
         .replace("tau_a = 0.0003", "tau_a = 5.0");
     let bad_file = dir.join("bad.toml");
     std::fs::write(&bad_file, bad).unwrap();
-    let e = params::restore(&mut c, &bad_file).unwrap_err();
+    let e = params::Restore::read(&bad_file).unwrap_err();
     let msg = e.to_string();
     assert!(matches!(e, Error::BadFile { .. }), "{msg}");
     assert!(
@@ -237,11 +151,11 @@ fn restore_validates_everything_before_writing() {
     );
 
     // The same file as JSON, valid: applied.
-    params::set(&mut c, "g_ob", "0.1").unwrap();
+    set(&mut c, "g_ob", "0.1").unwrap();
     let doc = params::read_backup(&file).unwrap();
     let json = dir.join("backup.json");
     std::fs::write(&json, serde_json::to_string(&doc).unwrap()).unwrap();
-    params::restore(&mut c, &json).unwrap();
+    params::restore(&mut c, &params::Restore::read(&json).unwrap()).unwrap();
     assert!((g_ob(&mut c) - 0.4).abs() < 1e-6);
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -35,6 +35,49 @@ pub struct LogOptions {
     pub candump: PathBuf,
     /// Show progress on stderr (only when it is a terminal).
     pub progress: bool,
+    /// Overwrite existing output files (else refuse before anything is sent).
+    pub force: bool,
+}
+
+impl LogOptions {
+    /// Refuses, before the bus is opened, outputs that exist (without `force`) or that are
+    /// the same file twice.
+    pub fn check_outputs(&self) -> Result<()> {
+        if self.csv == self.candump {
+            return Err(Error::BadValue {
+                name: "--csv/--candump".into(),
+                value: self.csv.display().to_string(),
+                expected: "two different files".into(),
+            });
+        }
+        if !self.force {
+            for path in [&self.csv, &self.candump] {
+                if path.exists() {
+                    return Err(Error::WouldOverwrite { path: path.clone() });
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Creates an output file: without `force` only a new one (so a file that appeared since
+    /// [`LogOptions::check_outputs`] is not overwritten either).
+    fn create(&self, path: &PathBuf) -> Result<File> {
+        let mut open = std::fs::OpenOptions::new();
+        open.write(true);
+        if self.force {
+            open.create(true).truncate(true);
+        } else {
+            open.create_new(true);
+        }
+        open.open(path).map_err(|source| match source.kind() {
+            std::io::ErrorKind::AlreadyExists => Error::WouldOverwrite { path: path.clone() },
+            _ => Error::File {
+                path: path.clone(),
+                source,
+            },
+        })
+    }
 }
 
 /// Per-channel counts.
@@ -137,15 +180,11 @@ pub(crate) fn telemetry_config<B: Bus>(client: &mut Client<B>) -> Result<Option<
 
 /// Records telemetry as `opts` says; see the module docs.
 pub fn log_telemetry<B: Bus>(client: &mut Client<B>, opts: &LogOptions) -> Result<LogSummary> {
+    opts.check_outputs()?;
     install_stop_handler();
     let node = client.node();
     let config = telemetry_config(client)?;
-    let file = |path: &PathBuf| {
-        File::create(path).map_err(|source| Error::File {
-            path: path.clone(),
-            source,
-        })
-    };
+    let file = |path: &PathBuf| opts.create(path);
     let mut csv = csv::Writer::from_writer(file(&opts.csv)?);
     let csv_io = |source: std::io::Error| Error::File {
         path: opts.csv.clone(),

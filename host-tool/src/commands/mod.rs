@@ -10,26 +10,28 @@ pub mod scan;
 
 use std::time::Duration;
 
-use proto::ids::NodeId;
 use serde::Serialize;
 
+use crate::catalogue_cache::CatalogueCache;
 use crate::cli::{Cli, Command, Global};
 use crate::client::{Answer, Client};
 use crate::error::{Error, Result};
 use crate::exit::Exit;
+use crate::isotp::FlowControl;
 use crate::output::{Report, emit};
 use crate::transport::{Bus, CanBus};
 
 pub use info::{BusLoadReport, bus_load_report};
 pub use log::{LogOptions, LogSummary, log_telemetry};
-pub use params::fetch_catalogue;
 
-/// Runs the parsed command line; the result's [`Exit`] is the process status.
+/// Runs the parsed command line; the result's [`Exit`] is the process status. Whatever can be
+/// checked without the bus (values against this build's catalogue, input files, output files)
+/// is checked before the interface is opened.
 pub fn run(cli: &Cli) -> Result<Exit> {
     let g = &cli.global;
     match &cli.command {
         Command::Dbc { output } => {
-            let text = crate::schema::dbc_text(node_id(g)?);
+            let text = crate::schema::dbc_text(g.node);
             match output {
                 Some(path) => {
                     std::fs::write(path, &text).map_err(|source| Error::File {
@@ -54,11 +56,18 @@ pub fn run(cli: &Cli) -> Result<Exit> {
         }
         Command::Info => print_result(g, info::info(&mut connect(g)?)?),
         Command::Params => print_result(g, params::params(&mut connect(g)?)?),
-        Command::Get { name } => print_result(g, params::get(&mut connect(g)?, name)?),
-        Command::Set { name, value } => {
-            print_result(g, params::set(&mut connect(g)?, name, value)?)
+        Command::Get { names } => {
+            let reads = params::Reads::new(names)?;
+            print_all(g, params::get(&mut connect(g)?, &reads)?)
         }
-        Command::SetGob { value } => print_result(g, params::set(&mut connect(g)?, "g_ob", value)?),
+        Command::Set { assignments } => {
+            let writes = params::Writes::parse(assignments)?;
+            print_all(g, params::set(&mut connect(g)?, &writes)?)
+        }
+        Command::SetGob { value } => {
+            let writes = params::Writes::one("g_ob", value)?;
+            print_all(g, params::set(&mut connect(g)?, &writes)?)
+        }
         Command::Mode { mode } => print_result(g, params::mode(&mut connect(g)?, *mode)?),
         Command::Save => print_result(
             g,
@@ -72,21 +81,30 @@ pub fn run(cli: &Cli) -> Result<Exit> {
             g,
             simple(&mut connect(g)?, proto::messages::Op::Defaults, "defaults")?,
         ),
-        Command::Backup { file } => print_result(g, params::backup(&mut connect(g)?, file)?),
-        Command::Restore { file } => print_result(g, params::restore(&mut connect(g)?, file)?),
+        Command::Backup { file } => {
+            params::check_backup_target(file)?;
+            print_result(g, params::backup(&mut connect(g)?, file)?)
+        }
+        Command::Restore { file } => {
+            let restore = params::Restore::read(file)?;
+            print_result(g, params::restore(&mut connect(g)?, &restore)?)
+        }
         Command::Faults { clear } => print_result(g, faults::faults(&mut connect(g)?, *clear)?),
         Command::Log {
             duration,
             csv,
             candump,
+            force,
         } => {
-            let mut client = connect(g)?;
             let opts = LogOptions {
                 duration: *duration,
                 csv: csv.clone(),
                 candump: candump.clone(),
                 progress: !g.json,
+                force: *force,
             };
+            opts.check_outputs()?;
+            let mut client = connect(g)?;
             let summary = log_telemetry(&mut client, &opts)?;
             print(g, &summary)?;
             Ok(if summary.lost_total() > 0 {
@@ -106,19 +124,22 @@ pub fn run(cli: &Cli) -> Result<Exit> {
     }
 }
 
-fn node_id(g: &Global) -> Result<NodeId> {
-    NodeId::new(g.node).ok_or_else(|| Error::BadValue {
-        name: "--node".into(),
-        value: g.node.to_string(),
-        expected: format!("a node id 0..={}", NodeId::MAX),
-    })
-}
-
-/// Opens the interface and a client for `--node`.
+/// Opens the interface and a client for `--node` with the retries, flow control and
+/// catalogue cache the options ask for.
 pub fn connect(g: &Global) -> Result<Client<CanBus>> {
-    let node = node_id(g)?;
     let bus = CanBus::open(&g.iface)?;
-    Ok(Client::new(bus, node, g.timeout))
+    let cache = match (&g.catalogue_cache, g.no_catalogue_cache) {
+        (_, true) => CatalogueCache::disabled(),
+        (Some(dir), false) => CatalogueCache::at(dir),
+        (None, false) => CatalogueCache::user_default(),
+    };
+    Ok(Client::new(bus, g.node, g.timeout)
+        .with_retries(g.retries)
+        .with_flow_control(FlowControl {
+            block_size: g.block_size,
+            st_min: g.stmin,
+        })
+        .with_catalogue_cache(cache))
 }
 
 fn print<R: Report>(g: &Global, r: &R) -> Result<()> {
@@ -130,6 +151,14 @@ fn print<R: Report>(g: &Global, r: &R) -> Result<()> {
 
 fn print_result<R: Report>(g: &Global, r: R) -> Result<Exit> {
     print(g, &r)?;
+    Ok(Exit::Success)
+}
+
+/// Prints each report in turn (under `--json`, one JSON object per line).
+fn print_all<R: Report>(g: &Global, reports: Vec<R>) -> Result<Exit> {
+    for r in &reports {
+        print(g, r)?;
+    }
     Ok(Exit::Success)
 }
 

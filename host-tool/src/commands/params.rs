@@ -8,38 +8,119 @@ use proto::messages::{ErrorCode, Mode, Op};
 use proto::value::{ParamId, Raw};
 use serde::{Deserialize, Serialize};
 
-use super::info::{BusLoadReport, node_bus_load};
+use super::info::{BusLoadReport, get_raw, node_bus_load};
 use crate::catalogue::{Catalogue, Param};
 use crate::client::{Answer, Client};
 use crate::error::{Error, Result};
 use crate::output::Report;
 use crate::transport::Bus;
 
-/// Reads the node's whole catalogue with current values (`Describe` 0..count), after checking
-/// its protocol.
-pub fn fetch_catalogue<B: Bus>(client: &mut Client<B>) -> Result<Catalogue> {
-    let info = client.info()?;
-    let mut params = Vec::with_capacity(usize::from(info.param_count));
-    for index in 0..info.param_count {
-        match client.request(Op::Describe { index }, "describe")? {
-            Answer::Descriptor(p) if p.index == index => params.push(*p),
-            other => {
-                return Err(Error::BadAnswer {
-                    node: client.node().get(),
-                    what: format!("describe {index}"),
-                    detail: format!("unexpected answer {other:?}"),
-                });
+/// Parameters named for `get`, checked against this build's catalogue before the bus is
+/// opened (and against the node's when it reports another schema).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Reads {
+    names: Vec<String>,
+}
+
+impl Reads {
+    /// `names`, each of which this build's catalogue must have.
+    pub fn new(names: &[String]) -> Result<Self> {
+        let built_in = Catalogue::built_in();
+        for name in names {
+            built_in.find(name)?;
+        }
+        Ok(Self {
+            names: names.to_vec(),
+        })
+    }
+}
+
+/// Values to write, in the order given, each parsed and checked (type, finiteness, range,
+/// access) against this build's catalogue before the bus is opened.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Writes {
+    items: Vec<(String, String)>,
+}
+
+impl Writes {
+    /// From the command line: `NAME=VALUE ...`, or one `NAME VALUE`.
+    pub fn parse(args: &[String]) -> Result<Self> {
+        let usage = |value: String| Error::BadValue {
+            name: "set".into(),
+            value,
+            expected: "NAME=VALUE pairs (e.g. `set kp=2000 kd=0.0012`) or one `NAME VALUE`".into(),
+        };
+        let items: Vec<(String, String)> = match args {
+            [name, value] if !name.contains('=') && !value.contains('=') => {
+                vec![(name.clone(), value.clone())]
+            }
+            _ => args
+                .iter()
+                .map(|a| match a.split_once('=') {
+                    Some((name, value)) if !name.trim().is_empty() => {
+                        Ok((name.trim().to_owned(), value.to_owned()))
+                    }
+                    _ => Err(usage(a.clone())),
+                })
+                .collect::<Result<_>>()?,
+        };
+        if items.is_empty() {
+            return Err(usage(String::new()));
+        }
+        for (i, (name, _)) in items.iter().enumerate() {
+            if items[..i].iter().any(|(n, _)| n == name) {
+                return Err(usage(format!("{name} given twice")));
             }
         }
+        Self::checked(items)
     }
-    Ok(Catalogue { params })
+
+    /// One value (`set-gob`).
+    pub fn one(name: &str, value: &str) -> Result<Self> {
+        Self::checked(vec![(name.to_owned(), value.to_owned())])
+    }
+
+    fn checked(items: Vec<(String, String)>) -> Result<Self> {
+        let built_in = Catalogue::built_in();
+        for (name, text) in &items {
+            built_in.find(name)?.parse(text)?;
+        }
+        Ok(Self { items })
+    }
+
+    /// Each value parsed for `cat` (the node's catalogue): every one is checked before the
+    /// first is sent.
+    fn against(&self, cat: &Catalogue) -> Result<Vec<(Param, u32, String)>> {
+        self.items
+            .iter()
+            .map(|(name, text)| {
+                let p = cat.find(name)?;
+                Ok((p.clone(), p.parse(text)?, text.clone()))
+            })
+            .collect()
+    }
+}
+
+/// Reads the current value of `p`.
+fn read_value<B: Bus>(client: &mut Client<B>, p: &Param) -> Result<u32> {
+    get_raw(client, p.key(), &format!("get {}", p.name))
+}
+
+/// One catalogue row of `params`: the entry and its value.
+#[derive(Debug, Serialize)]
+pub struct ParamRow {
+    /// The entry.
+    #[serde(flatten)]
+    pub param: Param,
+    /// Its value when read, as text.
+    pub value: String,
 }
 
 /// The `params` report.
 #[derive(Debug, Serialize)]
 pub struct ParamsReport {
-    /// The catalogue.
-    pub params: Vec<Param>,
+    /// The catalogue with values.
+    pub params: Vec<ParamRow>,
     /// Expected bus traffic of the telemetry configuration.
     pub bus: BusLoadReport,
 }
@@ -50,7 +131,8 @@ impl Report for ParamsReport {
             "{:<22} {:>12} {:<6} {:>12} {:>12} {:>12}  {:<4} {}\n",
             "name", "value", "unit", "min", "max", "default", "rw", "description"
         );
-        for p in &self.params {
+        for row in &self.params {
+            let p = &row.param;
             let (min, max) = if p.choices.is_empty() {
                 (p.min.clone(), p.max.clone())
             } else {
@@ -62,7 +144,7 @@ impl Report for ParamsReport {
             s.push_str(&format!(
                 "{:<22} {:>12} {:<6} {:>12} {:>12} {:>12}  {:<4} {}\n",
                 p.name,
-                p.value,
+                row.value,
                 p.unit,
                 min,
                 max,
@@ -81,14 +163,19 @@ impl Report for ParamsReport {
     }
 }
 
-/// `params`: the catalogue with current values and the bus load.
+/// `params`: the catalogue with current values (one `Get` each) and the bus load.
 pub fn params<B: Bus>(client: &mut Client<B>) -> Result<ParamsReport> {
-    let cat = fetch_catalogue(client)?;
+    let cat = client.catalogue()?;
+    let mut params = Vec::with_capacity(cat.params.len());
+    for p in &cat.params {
+        let raw = read_value(client, p)?;
+        params.push(ParamRow {
+            param: p.clone(),
+            value: p.format_raw(raw),
+        });
+    }
     let bus = node_bus_load(client)?;
-    Ok(ParamsReport {
-        params: cat.params,
-        bus,
-    })
+    Ok(ParamsReport { params, bus })
 }
 
 /// One parameter's value.
@@ -118,16 +205,29 @@ impl Report for ValueReport {
     }
 }
 
-/// `get NAME`.
-pub fn get<B: Bus>(client: &mut Client<B>, name: &str) -> Result<ValueReport> {
-    let cat = fetch_catalogue(client)?;
-    let p = cat.find(name)?;
-    Ok(ValueReport {
-        name: p.name.clone(),
-        value: p.json_value(p.raw_value()),
-        unit: p.unit.clone(),
-        action: "read",
-    })
+impl ValueReport {
+    fn of(p: &Param, raw: u32, action: &'static str) -> Self {
+        Self {
+            name: p.name.clone(),
+            value: p.json_value(raw),
+            unit: p.unit.clone(),
+            action,
+        }
+    }
+}
+
+/// `get NAME...`: one `Get` per name, in the order given.
+pub fn get<B: Bus>(client: &mut Client<B>, reads: &Reads) -> Result<Vec<ValueReport>> {
+    let cat = client.catalogue()?;
+    let params = reads
+        .names
+        .iter()
+        .map(|name| cat.find(name).cloned())
+        .collect::<Result<Vec<_>>>()?;
+    params
+        .iter()
+        .map(|p| Ok(ValueReport::of(p, read_value(client, p)?, "read")))
+        .collect()
 }
 
 /// Writes `raw` to `p`; a refusal names the catalogue's range where that is the reason.
@@ -163,19 +263,38 @@ fn write<B: Bus>(client: &mut Client<B>, p: &Param, raw: u32, text: &str) -> Res
     }
 }
 
-/// `set NAME VALUE` (and `set-gob`): parsed and range-checked against the node's catalogue
-/// first; a refusal by the node names the range too.
-pub fn set<B: Bus>(client: &mut Client<B>, name: &str, text: &str) -> Result<ValueReport> {
-    let cat = fetch_catalogue(client)?;
-    let p = cat.find(name)?;
-    let raw = p.parse(text)?;
-    let now = write(client, p, raw, text)?;
-    Ok(ValueReport {
-        name: p.name.clone(),
-        value: p.json_value(now),
-        unit: p.unit.clone(),
-        action: "written",
-    })
+/// Writes `writes` in order, one `Set` each; the node applies each atomically. The first
+/// refusal stops the rest: with several values it is [`Error::PartlyApplied`], naming those
+/// already in force and those not sent.
+fn apply<B: Bus>(
+    client: &mut Client<B>,
+    writes: &[(Param, u32, String)],
+) -> Result<Vec<ValueReport>> {
+    let mut applied = Vec::with_capacity(writes.len());
+    for (i, (p, raw, text)) in writes.iter().enumerate() {
+        match write(client, p, *raw, text) {
+            Ok(now) => applied.push(ValueReport::of(p, now, "written")),
+            Err(e) if writes.len() == 1 => return Err(e),
+            Err(e) => {
+                return Err(Error::PartlyApplied {
+                    applied: applied.iter().map(Report::human).collect(),
+                    not_applied: writes[i..].iter().map(|(p, _, _)| p.name.clone()).collect(),
+                    source: Box::new(e),
+                });
+            }
+        }
+    }
+    Ok(applied)
+}
+
+/// `set NAME=VALUE...` (and `set-gob`): every value checked against the node's catalogue
+/// before the first is sent, then written in the order given, each applied atomically by the
+/// node; the first refusal stops the rest ([`Error::PartlyApplied`] with several values). A
+/// refusal by the node names the range too.
+pub fn set<B: Bus>(client: &mut Client<B>, writes: &Writes) -> Result<Vec<ValueReport>> {
+    let cat = client.catalogue()?;
+    let planned = writes.against(&cat)?;
+    apply(client, &planned)
 }
 
 /// `mode pid|dob|cdob`.
@@ -255,16 +374,35 @@ fn is_json(path: &Path) -> bool {
         .is_some_and(|e| e.eq_ignore_ascii_case("json"))
 }
 
-/// `backup FILE`: every writable parameter, TOML (or JSON for `.json`).
+/// Checks, before the bus is opened, that `file` can be written: its folder exists.
+pub fn check_backup_target(file: &Path) -> Result<()> {
+    let dir = match file.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if dir.is_dir() {
+        Ok(())
+    } else {
+        Err(Error::File {
+            path: file.into(),
+            source: std::io::Error::new(
+                std::io::ErrorKind::NotFound,
+                format!("folder {} does not exist: create it first", dir.display()),
+            ),
+        })
+    }
+}
+
+/// `backup FILE`: every writable parameter (one `Get` each), TOML (or JSON for `.json`).
 pub fn backup<B: Bus>(client: &mut Client<B>, file: &Path) -> Result<FileReport> {
+    check_backup_target(file)?;
     let info = client.info()?;
-    let cat = fetch_catalogue(client)?;
-    let parameters: BTreeMap<String, serde_json::Value> = cat
-        .params
-        .iter()
-        .filter(|p| p.writable)
-        .map(|p| (p.name.clone(), p.json_value(p.raw_value())))
-        .collect();
+    let cat = client.catalogue()?;
+    let mut parameters = BTreeMap::new();
+    for p in cat.params.iter().filter(|p| p.writable) {
+        let raw = read_value(client, p)?;
+        parameters.insert(p.name.clone(), p.json_value(raw));
+    }
     let [a, b, c] = info.firmware;
     let doc = BackupFile {
         source: BackupSource {
@@ -298,6 +436,25 @@ pub fn backup<B: Bus>(client: &mut Client<B>, file: &Path) -> Result<FileReport>
         file: file.display().to_string(),
         parameters,
     })
+}
+
+/// A backup file read and checked against this build's catalogue, before the bus is opened.
+#[derive(Debug)]
+pub struct Restore {
+    file: PathBuf,
+    doc: BackupFile,
+}
+
+impl Restore {
+    /// Reads `file` and checks every entry against this build's catalogue.
+    pub fn read(file: &Path) -> Result<Self> {
+        let doc = read_backup(file)?;
+        validate_backup(&Catalogue::built_in(), &doc, file)?;
+        Ok(Self {
+            file: file.to_owned(),
+            doc,
+        })
+    }
 }
 
 /// Reads and parses a backup file (TOML, or JSON by extension).
@@ -354,23 +511,25 @@ pub fn validate_backup(
 }
 
 /// `restore FILE`: validated completely against the node's catalogue before the first write;
-/// values already in force are not rewritten.
-pub fn restore<B: Bus>(client: &mut Client<B>, file: &Path) -> Result<FileReport> {
-    let doc = read_backup(file)?;
-    let cat = fetch_catalogue(client)?;
-    let writes = validate_backup(&cat, &doc, file)?;
+/// values already in force (read with `Get`) are not rewritten.
+pub fn restore<B: Bus>(client: &mut Client<B>, restore: &Restore) -> Result<FileReport> {
+    let cat = client.catalogue()?;
+    let writes = validate_backup(&cat, &restore.doc, &restore.file)?;
     let mut parameters = BTreeMap::new();
-    for (p, raw, text) in &writes {
-        if p.raw_value() == *raw {
-            parameters.insert(p.name.clone(), p.json_value(*raw));
+    let mut changed = Vec::new();
+    for (p, raw, text) in writes {
+        if read_value(client, &p)? == raw {
+            parameters.insert(p.name.clone(), p.json_value(raw));
             continue; // already in force: no write, no bump
         }
-        let now = write(client, p, *raw, text)?;
-        parameters.insert(p.name.clone(), p.json_value(now));
+        changed.push((p, raw, text));
+    }
+    for v in apply(client, &changed)? {
+        parameters.insert(v.name, v.value);
     }
     Ok(FileReport {
         action: "restore",
-        file: file.display().to_string(),
+        file: restore.file.display().to_string(),
         parameters,
     })
 }

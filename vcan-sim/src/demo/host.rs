@@ -195,6 +195,8 @@ fn wait_for<B: Bus>(
                 iface: client.bus_mut().iface().to_owned(),
                 what: format!("telemetry up to sample {counter}"),
                 timeout: FRAME_TIMEOUT,
+                attempts: 1,
+                last: "no telemetry frame arrived".into(),
             });
         }
     }

@@ -1,0 +1,114 @@
+//! What can be checked without the bus is checked before the interface is opened: every test
+//! here names an interface that does not exist, so a check done after opening it would report
+//! the missing interface (exit 4) instead.
+
+mod support;
+
+use clap::Parser;
+use host_tool::Exit;
+use host_tool::cli::Cli;
+use host_tool::error::Error;
+
+const NO_IFACE: &str = "nosuchcan7";
+
+fn run(args: &[&str]) -> Error {
+    let cli = Cli::try_parse_from([&["host-tool", "--iface", NO_IFACE][..], args].concat())
+        .unwrap_or_else(|e| panic!("{args:?}: {e}"));
+    match host_tool::commands::run(&cli) {
+        Ok(exit) => panic!("{args:?} succeeded ({exit:?}) without a bus"),
+        Err(e) => e,
+    }
+}
+
+#[test]
+fn bad_values_are_refused_before_the_bus() {
+    for (args, exit, says) in [
+        (&["set-gob", "2"][..], Exit::Refused, "0 ..= 1"),
+        (&["set-gob", "nan"], Exit::Refused, "NaN"),
+        (&["set", "kp=2000", "kd=1"], Exit::Refused, "kd = 1 refused"),
+        (
+            &["set", "kp", "abc"],
+            Exit::Usage,
+            "not a valid value for kp",
+        ),
+        (&["set", "uptime_s=1"], Exit::Refused, "read-only"),
+        (&["set", "warp=9"], Exit::Refused, "no parameter `warp`"),
+        (&["set", "kp=1", "kp=2"], Exit::Usage, "kp given twice"),
+        (&["set", "kp=1", "kd"], Exit::Usage, "NAME=VALUE"),
+        (&["get", "kp", "kpp"], Exit::Refused, "no parameter `kpp`"),
+    ] {
+        let e = run(args);
+        assert_eq!(e.exit(), exit, "{args:?}: {e}");
+        assert!(e.to_string().contains(says), "{args:?}: {e}");
+    }
+}
+
+#[test]
+fn files_are_checked_before_the_bus() {
+    let dir = support::scratch("offline");
+    let e = run(&["restore", "/nonexistent/backup.toml"]);
+    assert!(matches!(e, Error::File { .. }), "{e}");
+    assert!(e.to_string().contains("/nonexistent/backup.toml"), "{e}");
+
+    let bad = dir.join("bad.toml");
+    std::fs::write(&bad, "[parameters]\ng_ob = 3\n").unwrap();
+    let e = run(&["restore", bad.to_str().unwrap()]);
+    assert_eq!(e.exit(), Exit::Usage, "{e}");
+
+    let e = run(&["backup", "/nonexistent/dir/backup.toml"]);
+    assert!(e.to_string().contains("does not exist"), "{e}");
+
+    // log refuses to overwrite without --force, and only then opens the bus.
+    let csv = dir.join("t.csv");
+    let dump = dir.join("t.log");
+    std::fs::write(&csv, "precious").unwrap();
+    let args = [
+        "log",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--candump",
+        dump.to_str().unwrap(),
+    ];
+    let e = run(&args);
+    assert!(matches!(e, Error::WouldOverwrite { .. }), "{e}");
+    assert!(e.to_string().contains("--force"), "{e}");
+    assert_eq!(e.exit(), Exit::Usage);
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), "precious");
+    assert!(!dump.exists(), "log created a file before refusing");
+    let e = run(&[&args[..], &["--force"]].concat());
+    assert_eq!(
+        e.exit(),
+        Exit::Transport,
+        "with --force the bus is next: {e}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(&csv).unwrap(),
+        "precious",
+        "nothing written before the bus"
+    );
+    let e = run(&[
+        "log",
+        "--csv",
+        csv.to_str().unwrap(),
+        "--candump",
+        csv.to_str().unwrap(),
+        "--force",
+    ]);
+    assert!(e.to_string().contains("two different files"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn good_values_get_as_far_as_the_bus() {
+    // The same commands with valid input fail only for the missing interface.
+    for args in [
+        &["set-gob", "0.5"][..],
+        &["set", "kp=2000", "kd=0.0012"],
+        &["set", "z_ref", "-0.0001"],
+        &["get", "kp", "ki", "kd"],
+        &["--node", "0x81", "info"],
+    ] {
+        let e = run(args);
+        assert_eq!(e.exit(), Exit::Transport, "{args:?}: {e}");
+    }
+}
