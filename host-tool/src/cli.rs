@@ -51,8 +51,8 @@ pub struct Global {
     /// [default: $XDG_CACHE_HOME/amb-host-tool, else ~/.cache/amb-host-tool].
     #[arg(long, global = true, env = "AMB_CATALOGUE_CACHE", value_name = "DIR")]
     pub catalogue_cache: Option<PathBuf>,
-    /// Cache no catalogue: read it from such a node every time.
-    #[arg(long, global = true, conflicts_with = "catalogue_cache")]
+    /// Cache no catalogue: read it from such a node every time (overrides --catalogue-cache).
+    #[arg(long, global = true)]
     pub no_catalogue_cache: bool,
     /// Machine-readable JSON on stdout instead of text (errors too).
     #[arg(long, global = true)]

@@ -18,8 +18,8 @@ pub enum Exit {
     Refused = 3,
     /// 4: transport failure: the CAN interface is missing or down, or the socket failed.
     Transport = 4,
-    /// 5: the node did not answer within `--timeout` (silent, absent, or another `--node` id),
-    /// or `scan` heard no node.
+    /// 5: the node did not answer within `--timeout`, each of `--retries` + 1 times (silent,
+    /// absent, or another `--node` id), or `scan` heard no node.
     Silent = 5,
     /// 6: the node speaks another protocol version or schema, or answered with frames that do
     /// not decode.
@@ -49,13 +49,14 @@ Exit status:
   2  usage error (bad command line, unparsable value, malformed backup file or log CSV)
   3  request refused (out of range, not finite, read-only, unknown parameter, refused by the node)
   4  transport failure (CAN interface missing or down, socket error)
-  5  node silent (no answer within --timeout; scan: no node heard)
+  5  node silent (no answer within --timeout, after --retries more attempts; scan: no node heard)
   6  protocol mismatch (other protocol version or schema, undecodable answer)
   7  frames lost while logging (sample-counter gaps or socket drops)
 
 Environment:
   AMB_CAN_IFACE  default for --iface (else can0)
-  AMB_NODE       default for --node (else 128, the factory node id)";
+  AMB_NODE       default for --node (else 0x80 = 128, the factory node id)
+  AMB_CATALOGUE_CACHE  default for --catalogue-cache (else $XDG_CACHE_HOME/amb-host-tool)";
 
 #[cfg(test)]
 mod tests {

@@ -20,7 +20,7 @@
 //! | 2 | usage error (bad command line, unparsable value, malformed backup file or log CSV) |
 //! | 3 | request refused (out of range, not finite, read-only, unknown parameter, refused by the node) |
 //! | 4 | transport failure (CAN interface missing or down, socket error) |
-//! | 5 | node silent (no answer within `--timeout`; `scan`: no node heard) |
+//! | 5 | node silent (no answer within `--timeout`, after `--retries` more attempts; `scan`: no node heard) |
 //! | 6 | protocol mismatch (other protocol version or schema, undecodable answer) |
 //! | 7 | frames lost while logging (sample-counter gaps or socket drops) |
 #![deny(missing_docs)]
