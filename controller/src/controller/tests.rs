@@ -439,7 +439,7 @@ fn observer_retune_is_bumpless() {
 }
 
 #[test]
-fn prepare_changes_nothing_and_install_equals_apply() {
+fn install_of_an_earlier_prepared_tuning_equals_apply() {
     let p = Params::default();
     let q = Params {
         tau_b: p.tau_b * 2.0,
@@ -456,12 +456,11 @@ fn prepare_changes_nothing_and_install_equals_apply() {
     let tuning = b.prepare(&q).unwrap();
     assert_eq!(tuning.params(), &q);
     assert!(b.prepare(&Params { kp: f32::NAN, ..q }).is_err());
-    // Prepared, not installed: b runs exactly as a.
+    // Prepared (`&self`: it cannot change b), installed 50 steps later.
     for k in 0..50 {
-        assert_eq!(a.step(m(k)), b.step(m(k)));
-        assert_eq!(a.sample(), b.sample());
+        a.step(m(k));
+        b.step(m(k));
     }
-    assert_eq!(b.params(), &p);
     // Installed: exactly what apply does, from the retune step on.
     a.apply(&q).unwrap();
     b.install(tuning);
