@@ -64,7 +64,8 @@ fn run_at(
                 csv.to_str().unwrap(),
                 "--candump",
             ])
-            .arg(dir.join("bench.log")),
+            // One candump file per rate: `log` will not overwrite one without --force.
+            .arg(dir.join(format!("bench-{samples_per_s:.0}.log"))),
     );
     // host-tool asks the (absent) node first, then listens: wait for its socket and timeout.
     wait_for_receivers(iface, 1, Duration::from_secs(20));
