@@ -30,6 +30,8 @@ struct Result {
     lost: u64,
     dropped: u64,
     fps: f64,
+    /// The frame rate the generator was asked for.
+    asked_fps: f64,
 }
 
 /// Sends `samples_per_s` samples of all 7 channels for `seconds`, paced in 1 ms slots, while
@@ -111,6 +113,7 @@ fn run_at(
         lost: v["lost_by_counter"].as_u64().unwrap(),
         dropped: v["dropped_by_socket"].as_u64().unwrap(),
         fps: sent as f64 / gen_s,
+        asked_fps: samples_per_s * ids.len() as f64,
     }
 }
 
@@ -139,7 +142,7 @@ fn log_keeps_up_with_the_fastest_telemetry_on_1_mbit() {
     );
     // The bench is only what it is named for if the generator kept the rate: within 1 % (its
     // pacing sleeps only when 0.5 ms ahead, so on time it overshoots the 3 s by far less).
-    let asked_fps = 7.0 * rate;
+    let asked_fps = r.asked_fps;
     if TestClock::detect().asserts_work("bench: the generator keeps the 1 Mbit/s maximum rate") {
         assert!(
             r.fps >= 0.99 * asked_fps,

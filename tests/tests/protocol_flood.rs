@@ -21,6 +21,9 @@ const BATCH_STEPS: u64 = 20;
 const NODE: u8 = 0x80;
 const HOST: u8 = 0xF9;
 const REQUEST: u32 = 0x18EF_80F9; // host -> node 0x80
+/// Group extensions of the telemetry frames (docs/protocol.md, "Identifier plan": `0xB0 + c`
+/// for channel `c` of protocol 1's seven).
+const TELEMETRY_GE: std::ops::RangeInclusive<u8> = 0xB0..=0xB6;
 
 /// The node counter a frame must land in, by docs/protocol.md ("Requests and responses",
 /// "Identifier plan"): written out here from the generator's side, not asked of the node's
@@ -166,7 +169,7 @@ fn malformed_request(rng: &mut Rng) -> (CanFrame, &'static str, Counted) {
 /// docs/protocol.md (`priority:3 | EDP:1 | DP:1 | PF:8 | PS:8 | SA:8`, priority ignored, node
 /// ids 0..=247): Proprietary A (PF 0xEF) from the host to any node, from any node to the host,
 /// or to this node from any other source; Proprietary B (PF 0xFF) heartbeat (GE 0xA0), fault
-/// event (0xA1) or telemetry (0xB0..=0xB6) of any node. All else is not this protocol's.
+/// event (0xA1) or telemetry ([`TELEMETRY_GE`]) of any node. All else is not this protocol's.
 fn counter_of_extended(id: u32) -> Counted {
     const MAX_NODE: u8 = 247;
     let (pf, ps, sa) = ((id >> 16) as u8, (id >> 8) as u8, id as u8);
@@ -178,7 +181,7 @@ fn counter_of_extended(id: u32) -> Counted {
     let ours = page_0
         && match pf {
             0xEF => (sa == HOST && ps <= MAX_NODE) || (ps == HOST && sa <= MAX_NODE) || ps == NODE,
-            0xFF => sa <= MAX_NODE && matches!(ps, 0xA0 | 0xA1 | 0xB0..=0xB6),
+            0xFF => sa <= MAX_NODE && (matches!(ps, 0xA0 | 0xA1) || TELEMETRY_GE.contains(&ps)),
             _ => false,
         };
     if ours {
@@ -213,10 +216,13 @@ fn foreign(rng: &mut Rng) -> (CanFrame, &'static str, Counted) {
             "request to another node",
         ),
         3 => extended(0x18EF_F980, "spoofed response from node 0x80"),
-        4 => extended(
-            0x1CFF_B000 | (rng.below(7) as u32) << 8 | rng.below(0x80) as u32,
-            "another node's telemetry",
-        ),
+        4 => {
+            let ge = u64::from(*TELEMETRY_GE.start()) + rng.below(TELEMETRY_GE.len() as u64);
+            extended(
+                0x1CFF_0000 | (ge as u32) << 8 | rng.below(0x80) as u32,
+                "another node's telemetry",
+            )
+        }
         // A remote frame on the request id is not a request.
         _ => (
             CanFrame::Remote(
