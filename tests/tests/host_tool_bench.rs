@@ -56,6 +56,9 @@ fn run_at(
                 &NODE.to_string(),
                 "--timeout",
                 "0.2",
+                // The node is absent on purpose: one 0.2 s attempt, then listen-only.
+                "--retries",
+                "0",
                 "--json",
             ])
             .args([
