@@ -50,6 +50,11 @@ pub enum Answer {
     Done,
     /// Faults and state.
     Faults(FaultsReply),
+    /// The open session's terms.
+    Session {
+        /// The session ends this long after the last keep-alive, ms.
+        timeout_ms: u32,
+    },
 }
 
 /// A client talking to one node.
@@ -124,6 +129,41 @@ impl<B: Bus> Client<B> {
     /// The last heartbeat of the node seen while waiting for answers.
     pub fn last_heartbeat(&self) -> Option<Heartbeat> {
         self.last_heartbeat
+    }
+
+    /// Sends `op` once, without waiting for its answer or retrying; returns its sequence
+    /// number. The answer (a single frame for every request but `Info` and `Describe`) is
+    /// among the frames the caller receives next: [`Client::single_frame_response`] picks it
+    /// out. For requests a receive loop repeats anyway (the session's keep-alive).
+    pub fn send(&mut self, op: Op, what: &str) -> Result<u8> {
+        self.seq = self.seq.wrapping_add(1);
+        let seq = self.seq;
+        let mut buf = [0u8; REQUEST_MAX];
+        let payload = codec::encode_request(&Request { seq, op }, &mut buf).map_err(|e| {
+            self.bad(
+                what,
+                format!("request does not encode in {REQUEST_MAX} bytes: {e}"),
+            )
+        })?;
+        let payload = payload.to_vec();
+        let tx = ids::request_id(self.node);
+        isotp::send_single(&mut self.bus, tx, &payload, self.timeout).map_err(|e| {
+            match self.attempt_error(e, what) {
+                Attempt::Lost(e) => self.silent(e, what, 1),
+                Attempt::Failed(e) => e,
+            }
+        })?;
+        Ok(seq)
+    }
+
+    /// If `frame` is a single-frame response of this node, the response (its `seq` tells
+    /// which request it answers).
+    pub fn single_frame_response<'f>(&self, frame: &'f CanFrame) -> Option<Response<'f>> {
+        if frame.id() != Id::Extended(ids::response_id(self.node)) {
+            return None;
+        }
+        let payload = isotp::single_frame_payload(frame.data())?;
+        codec::decode_response(payload).ok()
     }
 
     /// Sends `op` and waits for its answer, retrying a lost one (see the module docs). A
@@ -226,6 +266,9 @@ impl<B: Bus> Client<B> {
             Reply::Descriptor(d) => Answer::Descriptor(Box::new(Param::from_descriptor(&d))),
             Reply::Done => Answer::Done,
             Reply::Faults(f) => Answer::Faults(f),
+            Reply::Session(s) => Answer::Session {
+                timeout_ms: s.timeout_ms.0,
+            },
             #[allow(unreachable_patterns)]
             _ => return Err(self.bad(what, "an answer kind this host-tool does not know".into())),
         })

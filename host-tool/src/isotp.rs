@@ -122,6 +122,14 @@ pub fn send_single<B: Bus + ?Sized>(
     send(bus, id, &data[..=payload.len()], timeout)
 }
 
+/// The payload of an ISO-TP single frame (PCI `0x0L`, padding after it ignored); `None` for
+/// any other frame.
+pub fn single_frame_payload(data: &[u8]) -> Option<&[u8]> {
+    let (&pci, rest) = data.split_first()?;
+    let len = usize::from(pci & 0x0F);
+    (pci >> 4 == 0 && len > 0 && len <= rest.len()).then(|| &rest[..len])
+}
+
 fn send<B: Bus + ?Sized>(
     bus: &mut B,
     id: ExtendedId,

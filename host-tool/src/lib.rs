@@ -7,7 +7,7 @@
 //! Layers, bottom up: [`transport`] (a SocketCAN socket with deadlines, kernel timestamps and
 //! the `SO_RXQ_OVFL` drop counter, behind the [`transport::Bus`] trait), [`isotp`] (the host's
 //! own ISO 15765-2), [`client`] (requests matched to responses by sequence number, retries,
-//! protocol check), [`catalogue`] (parameters, parsing and range checks),
+//! protocol check), [`session`] (the host session of `monitor` and `log`), [`catalogue`] (parameters, parsing and range checks),
 //! [`node_catalogue`]/[`catalogue_cache`] (which catalogue a node serves: this build's when the
 //! schema hash matches, else cached by hash or read once), [`telemetry`],
 //! [`candump`], [`schema`]/[`dbc`] (the DBC generated from `proto`), and [`commands`].
@@ -39,6 +39,7 @@ pub mod isotp;
 pub mod node_catalogue;
 pub mod output;
 pub mod schema;
+pub mod session;
 pub mod telemetry;
 pub mod transport;
 

@@ -11,6 +11,7 @@ use host_tool::commands::params::{Reads, Writes};
 use host_tool::commands::{faults, info, params};
 use host_tool::dbc::decode_signal;
 use host_tool::error::Error;
+use host_tool::session::{HostSession, Stream};
 use host_tool::transport::{Bus, Received, TransportError};
 use proto::ids::{Kind, classify};
 use proto::{Channel, NodeId, Op, ParamId, Raw};
@@ -163,6 +164,12 @@ fn restore_validates_everything_before_writing() {
 #[test]
 fn dbc_decodes_the_nodes_telemetry() {
     let mut c = client();
+    // The node streams only inside a host session: every channel at 100 Hz.
+    let stream = Stream {
+        decimation: 100,
+        channels: proto::ChannelMask::ALL.0,
+    };
+    let _session = HostSession::open(&mut c, Some(stream)).expect("session opens");
     for _ in 0..50 {
         c.bus_mut().advance();
     }
@@ -303,4 +310,24 @@ fn a_silent_node_is_reported_after_the_timeout() {
         "{msg}"
     );
     assert_eq!(e.exit(), host_tool::Exit::Silent);
+}
+
+#[test]
+fn a_second_session_is_refused_until_the_first_closes() {
+    let mut c = client();
+    let first = HostSession::open(&mut c, None).expect("session opens");
+    assert_eq!(
+        first.period(),
+        Duration::from_millis(250),
+        "at the 1 s default"
+    );
+    match HostSession::open(&mut c, None) {
+        Err(Error::Refused { reason, .. }) => {
+            assert_eq!(reason, proto::ErrorCode::SessionBusy.to_string())
+        }
+        other => panic!("a second session: {other:?}"),
+    }
+    first.close(&mut c).expect("closes");
+    let second = HostSession::open(&mut c, None).expect("free again after the close");
+    second.close(&mut c).unwrap();
 }

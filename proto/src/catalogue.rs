@@ -149,6 +149,8 @@ pub mod id {
     pub const COMM_TIMEOUT_MS: ParamId = ParamId(0x13);
     /// Fall back to the safe baseline on comm timeout.
     pub const COMM_FALLBACK: ParamId = ParamId(0x14);
+    /// Stream the stored telemetry settings from power-up, without a host session.
+    pub const TELEMETRY_AT_POWER_UP: ParamId = ParamId(0x15);
     /// Protocol version.
     pub const PROTOCOL_VERSION: ParamId = ParamId(0x20);
     /// Schema hash.
@@ -180,7 +182,7 @@ pub mod id {
 }
 
 /// Protocol revision, also a read-only parameter.
-pub const PROTOCOL_VERSION: u8 = 1;
+pub const PROTOCOL_VERSION: u8 = 2;
 
 const RW: Access = Access::ReadWrite;
 const RO: Access = Access::ReadOnly;
@@ -288,6 +290,8 @@ pub mod defaults {
     pub const COMM_TIMEOUT_MS: u32 = 1000;
     /// Default: keep the last valid parameters on comm timeout.
     pub const COMM_FALLBACK: bool = false;
+    /// Default: a quiet power-up, only the heartbeat until a host opens a session.
+    pub const TELEMETRY_AT_POWER_UP: bool = false;
 }
 
 /// The catalogue, in `Describe` index order.
@@ -393,7 +397,7 @@ pub const CATALOGUE: &[ParamSpec] = &[
         1,
         10_000,
         defaults::TELEMETRY_DECIMATION,
-        "One telemetry sample every N control steps (10 kHz / N). Check the bus load before lowering it.",
+        "One telemetry sample every N control steps (10 kHz / N). In a host session the session's own (ends with it); outside, the stored setting. Check the bus load before lowering it.",
     ),
     u32_rw(
         id::TELEMETRY_CHANNELS,
@@ -402,7 +406,7 @@ pub const CATALOGUE: &[ParamSpec] = &[
         0,
         0x7F,
         defaults::TELEMETRY_CHANNELS,
-        "Channel mask: bit0 z, bit1 i, bit2 u, bit3 d1, bit4 d2, bit5 d_hat, bit6 status; 0 stops telemetry.",
+        "Channel mask: bit0 z, bit1 i, bit2 u, bit3 d1, bit4 d2, bit5 d_hat, bit6 status; 0 stops telemetry. In a host session the session's own (ends with it); outside, the stored setting.",
     ),
     u32_rw(
         id::HEARTBEAT_MS,
@@ -417,10 +421,10 @@ pub const CATALOGUE: &[ParamSpec] = &[
         id::COMM_TIMEOUT_MS,
         "comm_timeout_ms",
         "ms",
-        0,
+        100,
         600_000,
         defaults::COMM_TIMEOUT_MS,
-        "Raise the comm-timeout flag when no valid request arrived for this long after a host had talked; 0 disables.",
+        "A host session ends this long after its last keep-alive, raising the comm-timeout flag (and the fallback, when on). Outside a session nothing times out.",
     ),
     ParamSpec {
         id: id::COMM_FALLBACK,
@@ -434,6 +438,19 @@ pub const CATALOGUE: &[ParamSpec] = &[
         persisted: true,
         choices: NONE,
         doc: "On comm timeout, switch to the safe baseline (PID with default gains) instead of keeping the last valid parameters. Never switches the current off.",
+    },
+    ParamSpec {
+        id: id::TELEMETRY_AT_POWER_UP,
+        name: "telemetry_at_power_up",
+        ty: ParamType::Bool,
+        unit: "",
+        min: Value::Bool(false),
+        max: Value::Bool(true),
+        default: Value::Bool(defaults::TELEMETRY_AT_POWER_UP),
+        access: RW,
+        persisted: true,
+        choices: NONE,
+        doc: "Stream the stored telemetry settings from power-up and whenever no host session is open. Off (default): only the heartbeat until a host opens a session.",
     },
     u32_ro(
         id::PROTOCOL_VERSION,
@@ -590,6 +607,7 @@ mod tests {
             "telemetry_channels",
             "heartbeat_ms",
             "comm_timeout_ms",
+            "telemetry_at_power_up",
             "protocol_version",
             "uptime_s",
         ] {

@@ -9,6 +9,7 @@
 //! - [`telemetry`]: channel frames (fixed layouts) and the bus-load calculator.
 //! - [`catalogue`]: the parameter table; [`value`]: keys, types, values.
 //! - [`codec`]: messages to and from `embedded_can::Frame`s; [`isotp`]: ISO 15765-2.
+//! - [`session`]: the host session's timing (keep-alive period);
 //! - [`schema`]: the compile-time schema hash; [`frame`]: [`RawFrame`], a plain frame value.
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
@@ -20,6 +21,7 @@ pub mod ids;
 pub mod isotp;
 pub mod messages;
 pub mod schema;
+pub mod session;
 pub mod telemetry;
 pub mod value;
 pub mod wire;
@@ -30,7 +32,7 @@ pub use frame::RawFrame;
 pub use ids::NodeId;
 pub use messages::{
     Descriptor, ErrorCode, FaultEvent, FaultsReply, Heartbeat, InfoReply, Mode, NodeState, Op,
-    Reply, Request, Response,
+    Reply, Request, Response, SessionReply,
 };
 pub use schema::SCHEMA_HASH;
 pub use telemetry::{Channel, ChannelMask, TelemetryStatus, TelemetryValue};

@@ -62,7 +62,7 @@ impl Mode {
 pub struct NodeState(pub u8);
 
 impl NodeState {
-    /// No valid request for the comm-timeout while a host had been talking.
+    /// A host session expired: no keep-alive for `comm_timeout_ms` while it was open.
     pub const FLAG_COMM_TIMEOUT: u8 = 1 << 2;
     /// The safe baseline (PID, default gains) replaced the parameters after a comm-timeout.
     pub const FLAG_FALLBACK: u8 = 1 << 3;
@@ -72,6 +72,8 @@ impl NodeState {
     pub const FLAG_TX_OVERFLOW: u8 = 1 << 5;
     /// The controller reports at least one active fault.
     pub const FLAG_FAULT: u8 = 1 << 6;
+    /// A host session is open (`OpenSession` … `CloseSession`): the comm timeout is armed.
+    pub const FLAG_SESSION: u8 = 1 << 7;
 
     /// Packs a mode and flags (mode bits of `flags` are ignored).
     pub const fn new(mode: Mode, flags: u8) -> NodeState {
@@ -121,11 +123,17 @@ pub enum ErrorCode {
     Busy,
     /// Catalogue index past the last entry.
     IndexOutOfRange,
+    /// `OpenSession` while another host's session is open: one session per node. It ends
+    /// with that host's `CloseSession` or `comm_timeout_ms` after its last keep-alive.
+    SessionBusy,
+    /// `KeepAlive` or `CloseSession` with a token of no open session: it expired, was
+    /// closed, the node restarted, or it is another host's.
+    NoSession,
 }
 
 impl ErrorCode {
     /// Every code, in wire order (the postcard variant index is the position here).
-    pub const ALL: [ErrorCode; 13] = [
+    pub const ALL: [ErrorCode; 15] = [
         ErrorCode::Malformed,
         ErrorCode::UnknownRequest,
         ErrorCode::UnknownParam,
@@ -139,6 +147,8 @@ impl ErrorCode {
         ErrorCode::StorageCorrupt,
         ErrorCode::Busy,
         ErrorCode::IndexOutOfRange,
+        ErrorCode::SessionBusy,
+        ErrorCode::NoSession,
     ];
 }
 
@@ -158,6 +168,8 @@ impl core::fmt::Display for ErrorCode {
             ErrorCode::StorageCorrupt => "non-volatile storage is corrupt",
             ErrorCode::Busy => "request queue full, nothing changed: retry",
             ErrorCode::IndexOutOfRange => "catalogue index out of range",
+            ErrorCode::SessionBusy => "another host holds the node's session",
+            ErrorCode::NoSession => "no open session with this token",
         })
     }
 }
@@ -200,6 +212,29 @@ pub enum Op {
     ReadFaults,
     /// Clear latched faults and the comm-timeout flag. Reply: [`Reply::Faults`] after clearing.
     ClearFaults,
+    /// Open the host session (like UDS DiagnosticSessionControl): arms the comm timeout and
+    /// gives the host its own telemetry settings. `token` is the host's random name for the
+    /// session; the same token again refreshes it. Refused with
+    /// [`ErrorCode::SessionBusy`] while another token's session is open.
+    /// Reply: [`Reply::Session`].
+    OpenSession {
+        /// The session's token, chosen by the host at random.
+        token: U32Le,
+    },
+    /// Keep the session alive (like UDS TesterPresent), every
+    /// [`crate::session::keepalive_period_ms`]. Refused with [`ErrorCode::NoSession`] when
+    /// no session with `token` is open. Reply: [`Reply::Session`].
+    KeepAlive {
+        /// The session's token.
+        token: U32Le,
+    },
+    /// Close the session: disarms the comm timeout and ends the session's telemetry.
+    /// Refused with [`ErrorCode::NoSession`] when no session with `token` is open.
+    /// Reply: [`Reply::Done`].
+    CloseSession {
+        /// The session's token.
+        token: U32Le,
+    },
 }
 
 impl Op {
@@ -279,6 +314,15 @@ pub struct FaultsReply {
     pub state: NodeState,
 }
 
+/// The open session's terms (answer to `OpenSession` and `KeepAlive`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Schema)]
+pub struct SessionReply {
+    /// The session ends (and the comm timeout fires) this long after the last keep-alive,
+    /// ms: the node's `comm_timeout_ms` now. The host keeps it alive every
+    /// [`crate::session::keepalive_period_ms`] of it.
+    pub timeout_ms: U32Le,
+}
+
 /// The answer to a request.
 #[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Schema)]
@@ -296,10 +340,12 @@ pub enum Reply<'a> {
     },
     /// Answer to `Describe`.
     Descriptor(#[serde(borrow)] Descriptor<'a>),
-    /// Success without data (`Save`, `Load`, `Defaults`).
+    /// Success without data (`Save`, `Load`, `Defaults`, `CloseSession`).
     Done,
     /// Answer to `ReadFaults` and `ClearFaults`.
     Faults(FaultsReply),
+    /// Answer to `OpenSession` and `KeepAlive`: the session is open.
+    Session(SessionReply),
 }
 
 /// A response from a node.

@@ -189,6 +189,39 @@ fn gen_examples() -> String {
         request(6, Op::Info),
         &response_frames(6, Reply::Info(info)),
     );
+    let token = U32Le(0x1234_5678);
+    let terms = Reply::Session(SessionReply {
+        timeout_ms: U32Le(proto::catalogue::defaults::COMM_TIMEOUT_MS),
+    });
+    example(
+        &mut s,
+        "Open a session (seq 7) with the token 0x12345678; the reply carries its timeout, 1000 ms",
+        request(7, Op::OpenSession { token }),
+        &response_frames(7, terms),
+    );
+    example(
+        &mut s,
+        "Keep it alive (seq 8), every 250 ms at that timeout",
+        request(8, Op::KeepAlive { token }),
+        &response_frames(8, terms),
+    );
+    example(
+        &mut s,
+        "A second host opens a session (seq 9, token 0xCAFEF00D): refused with `SessionBusy`",
+        request(
+            9,
+            Op::OpenSession {
+                token: U32Le(0xCAFE_F00D),
+            },
+        ),
+        &response_frames(9, Reply::Error(ErrorCode::SessionBusy)),
+    );
+    example(
+        &mut s,
+        "Close the session (seq 10)",
+        request(10, Op::CloseSession { token }),
+        &response_frames(10, Reply::Done),
+    );
     s
 }
 

@@ -51,6 +51,20 @@ fn request_bytes() {
     assert_eq!(req(7, Op::SetMode(Mode::Cdob)), [0x07, 0x07, 0x02]);
     assert_eq!(req(8, Op::ReadFaults), [0x08, 0x08]);
     assert_eq!(req(0xFF, Op::ClearFaults), [0xFF, 0x09]);
+    // Session ops: the token is a fixed-width little-endian u32.
+    let token = U32Le(0x1234_5678);
+    assert_eq!(
+        req(9, Op::OpenSession { token }),
+        [0x09, 0x0A, 0x78, 0x56, 0x34, 0x12]
+    );
+    assert_eq!(
+        req(10, Op::KeepAlive { token }),
+        [0x0A, 0x0B, 0x78, 0x56, 0x34, 0x12]
+    );
+    assert_eq!(
+        req(11, Op::CloseSession { token }),
+        [0x0B, 0x0C, 0x78, 0x56, 0x34, 0x12]
+    );
 }
 
 #[test]
@@ -78,6 +92,23 @@ fn response_bytes() {
         [0x01, 0x02, 0x02, 0x00, 0x00, 0x00, 0x3F]
     );
     assert_eq!(resp(4, Reply::Done), [0x04, 0x04]);
+    assert_eq!(
+        resp(
+            5,
+            Reply::Session(SessionReply {
+                timeout_ms: U32Le(1000)
+            })
+        ),
+        [0x05, 0x06, 0xE8, 0x03, 0x00, 0x00]
+    );
+    assert_eq!(
+        resp(6, Reply::Error(ErrorCode::SessionBusy)),
+        [0x06, 0x00, 0x0D]
+    );
+    assert_eq!(
+        resp(6, Reply::Error(ErrorCode::NoSession)),
+        [0x06, 0x00, 0x0E]
+    );
     let faults = FaultsReply {
         faults: U16Le(0x0103),
         state: NodeState::new(Mode::Dob, NodeState::FLAG_COMM_TIMEOUT),
@@ -242,6 +273,15 @@ fn all_ops() -> Vec<Op> {
         Op::Defaults,
         Op::ReadFaults,
         Op::ClearFaults,
+        Op::OpenSession {
+            token: U32Le(u32::MAX),
+        },
+        Op::KeepAlive {
+            token: U32Le(u32::MAX),
+        },
+        Op::CloseSession {
+            token: U32Le(u32::MAX),
+        },
     ];
     v.extend(Mode::ALL.map(Op::SetMode));
     v
@@ -273,6 +313,9 @@ fn every_response_fits_its_transport() {
         Reply::Faults(FaultsReply {
             faults: U16Le(0xFFFF),
             state: NodeState(0xFF),
+        }),
+        Reply::Session(SessionReply {
+            timeout_ms: U32Le(u32::MAX),
         }),
     ];
     for code in ErrorCode::ALL {

@@ -1,6 +1,6 @@
 //! Stopping the host mid-session: a logger killed with SIGKILL keeps what it wrote (every
 //! sample but those of its last ~0.1 s), and the node keeps levitating on the last parameters
-//! with the comm-timeout flag in its heartbeat.
+//! with the comm-timeout flag in its heartbeat once the logger's session expired.
 
 #[path = "host_tool_common/mod.rs"]
 mod common;
@@ -11,7 +11,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use common::{
     FLAG_COMM_TIMEOUT, HEARTBEAT_ID, Sim, get_number, host_tool_command, host_tool_ok, next_frame,
-    next_z, scratch, socket,
+    next_z, scratch, socket, stream_without_session,
 };
 use proto::telemetry::LOOP_RATE_HZ;
 use vcan_tests::{Background, TestClock, vcan};
@@ -54,7 +54,9 @@ fn node_keeps_levitating_and_flags_comm_timeout_when_the_host_stops() {
     let sim = Sim::start(iface.name(), &dir, 25.0, &[]);
     let sock = socket(iface.name());
 
-    // A session: a write, then a logger that is killed mid-run.
+    // A write, then a logger (it holds a host session) that is killed mid-run. The node
+    // streams without a session too, so the rotor can be watched once the logger is gone.
+    stream_without_session(iface.name());
     host_tool_ok(iface.name(), &["set-gob", "0.6"]);
     let timeout_ms = get_number(iface.name(), "comm_timeout_ms");
     assert!(timeout_ms > 0.0, "comm timeout is enabled by default");
@@ -155,7 +157,7 @@ fn node_keeps_levitating_and_flags_comm_timeout_when_the_host_stops() {
             "no comm-timeout flag {timeout_ms} ms after the host stopped"
         );
     };
-    assert_eq!(flagged[0], 1, "protocol version 1 in the heartbeat");
+    assert_eq!(flagged[0], 2, "protocol version 2 in the heartbeat");
     // Still levitating, in the mode it had (cdob: 2 in the state's low bits).
     assert_eq!(flagged[1] & 0b11, 2, "mode unchanged after the host left");
     for _ in 0..20 {

@@ -65,7 +65,8 @@ fn two_nodes_share_a_bus_and_answer_only_for_themselves() {
     for n in scan["nodes"].as_array().unwrap() {
         assert_eq!(n["compatible"], true, "{n}");
         assert!(n["heartbeats"].as_u64().unwrap() > 0, "{n}");
-        assert!(n["telemetry_frames"].as_u64().unwrap() > 0, "{n}");
+        // A quiet power-up: the nodes send heartbeats, no telemetry until a host asks.
+        assert_eq!(n["telemetry_frames"].as_u64().unwrap(), 0, "{n}");
     }
 
     let (a0, b0) = (g_ob(iface.name(), A), g_ob(iface.name(), B));

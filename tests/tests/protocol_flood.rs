@@ -8,7 +8,9 @@ mod common;
 use std::io::Write;
 use std::time::Duration;
 
-use common::{Sim, get_number, host_tool_ok, next_z, scratch, socket, socket_for};
+use common::{
+    Sim, get_number, host_tool_ok, next_z, scratch, socket, socket_for, stream_without_session,
+};
 use socketcan::{
     CanDataFrame, CanFrame, CanRemoteFrame, EmbeddedFrame, ExtendedId, Socket, SocketOptions,
     StandardId,
@@ -320,6 +322,7 @@ fn ten_thousand_bad_frames_change_nothing_and_the_rotor_stays_up() {
         25.0,
         &["--poll-every", "1", "--batch", &batch],
     );
+    stream_without_session(iface.name()); // the watcher below reads z from the telemetry
     let before = writable_params(iface.name());
     let counters = |i: &str| COUNTERS.map(|n| get_number(i, n) as u64);
     let counted_before = counters(iface.name());

@@ -7,7 +7,7 @@ mod common;
 use std::io::Write;
 use std::time::Duration;
 
-use common::{Sim, get_number, host_tool_ok, next_z, scratch, socket};
+use common::{Sim, get_number, host_tool_ok, next_z, scratch, socket, stream_without_session};
 use vcan_tests::{TestClock, vcan};
 
 /// A limit on simulated time that the test never reaches: it stops the run itself.
@@ -18,6 +18,7 @@ fn fast_run_is_unpaced_levitates_and_serves_the_host() {
     let iface = vcan("amb-sim-fast");
     let dir = scratch("fast");
     let sim = Sim::start(iface.name(), &dir, SIM_SECONDS_LIMIT, &["--fast"]);
+    stream_without_session(iface.name());
 
     // The node answers and takes a write while the loop runs unpaced, and the rotor stays up
     // after it (the watcher opens after the write, so it reads fresh telemetry).

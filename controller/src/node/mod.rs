@@ -1,5 +1,5 @@
 //! The controller's CAN node: serves the protocol of [`proto`], streams telemetry, sends the
-//! heartbeat and watches the host.
+//! heartbeat and watches the host session.
 //!
 //! Generic over `embedded_can::nb::Can`; `no_std`, fixed-capacity queues, no heap. The loop
 //! calls [`Node::after_step`] after every control step (O(1): at most one telemetry sample
@@ -10,6 +10,7 @@
 
 pub mod inbox;
 mod serve;
+pub mod session;
 pub mod settings;
 pub mod storage;
 pub mod tx;
@@ -30,6 +31,7 @@ use proto::{Channel, U16Le, U32Le};
 
 use crate::{Controller, Params, Sample};
 use inbox::Inbox;
+pub use session::{Session, Telemetry};
 pub use settings::{NodeConfig, Settings};
 pub use storage::{MemStorage, Storage, StorageError};
 use tx::{Lane, TxQueues};
@@ -96,8 +98,8 @@ pub struct Node<S: Storage> {
     last_flags: u8,
     next_heartbeat_us: Option<u64>,
     now_us: u64,
-    last_request_us: Option<u64>,
     inbox: Inbox,
+    session: Session,
 }
 
 impl<S: Storage> Node<S> {
@@ -147,8 +149,8 @@ impl<S: Storage> Node<S> {
             last_flags: 0,
             next_heartbeat_us: None,
             now_us: 0,
-            last_request_us: None,
             inbox: Inbox::default(),
+            session: Session::default(),
         }
     }
 
@@ -180,6 +182,28 @@ impl<S: Storage> Node<S> {
         self.flags
     }
 
+    /// Whether a host session is open.
+    pub fn session_open(&self) -> bool {
+        self.session.is_open()
+    }
+
+    /// What streams now: the session's telemetry settings while one is open, else the
+    /// stored ones if `telemetry_at_power_up` is set, else nothing.
+    pub fn telemetry(&self) -> Telemetry {
+        self.session
+            .telemetry()
+            .unwrap_or_else(|| self.config.sessionless_telemetry())
+    }
+
+    /// After a change of what streams (`before`): the next sample comes a full new
+    /// decimation from now.
+    fn restream(&mut self, before: Telemetry) {
+        let now = self.telemetry();
+        if now.decimation != before.decimation {
+            self.decim_left = now.decimation;
+        }
+    }
+
     /// Frames waiting to be sent.
     pub fn tx_pending(&self) -> usize {
         self.tx.len()
@@ -199,11 +223,14 @@ impl<S: Storage> Node<S> {
         if !ctl.faults().is_empty() {
             flags |= NodeState::FLAG_FAULT;
         }
+        if self.session.is_open() {
+            flags |= NodeState::FLAG_SESSION;
+        }
         NodeState::new(ctl.sample().mode, flags)
     }
 
-    /// Call after every control step: queues this step's telemetry (at the configured
-    /// decimation and channels) and a fault event when a fault or node flag rises. O(1).
+    /// Call after every control step: queues this step's telemetry (at the decimation and
+    /// channels of [`Node::telemetry`]) and a fault event when a fault or node flag rises. O(1).
     pub fn after_step(&mut self, ctl: &Controller) {
         let faults = ctl.faults().bits();
         let raised = faults & !self.last_faults;
@@ -219,7 +246,8 @@ impl<S: Storage> Node<S> {
             self.broadcast(&Broadcast::FaultEvent(ev));
         }
 
-        let mask = self.config.telemetry_channels;
+        let stream = self.telemetry();
+        let mask = stream.channels;
         if mask.count() == 0 {
             return;
         }
@@ -227,7 +255,7 @@ impl<S: Storage> Node<S> {
         if self.decim_left > 0 {
             return;
         }
-        self.decim_left = self.config.telemetry_decimation.max(1);
+        self.decim_left = stream.decimation.max(1);
         let s = ctl.sample();
         let counter = U32Le(s.counter);
         for c in mask.iter() {
@@ -246,7 +274,8 @@ impl<S: Storage> Node<S> {
         }
     }
 
-    /// Reads and serves received frames, sends the heartbeat, checks the comm timeout, and
+    /// Reads and serves received frames, sends the heartbeat, expires a silent host's
+    /// session (the comm timeout), and
     /// hands queued frames to the driver. Bounded work; never blocks. `now_us` is a monotonic
     /// clock since start (the uptime).
     pub fn poll<C: Can>(&mut self, can: &mut C, ctl: &mut Controller, now_us: u64) {
@@ -321,18 +350,19 @@ impl<S: Storage> Node<S> {
         (self.now_us / 1_000_000).min(u32::MAX as u64) as u32
     }
 
+    /// The comm timeout: armed only while a host session is open, it fires when the host
+    /// sent no keep-alive for `comm_timeout_ms`. The session ends (its telemetry with it).
     fn check_comm_timeout(&mut self, ctl: &mut Controller) {
         let timeout = self.config.comm_timeout_ms as u64 * 1000;
-        let Some(last) = self.last_request_us else {
-            return;
-        };
-        if timeout == 0 || self.now_us.saturating_sub(last) <= timeout {
+        if !self.session.is_expired(self.now_us, timeout) {
             return;
         }
         if self.config.comm_fallback && !self.inbox.take_rebuild() {
             return; // the fallback rebuilds: next poll
         }
-        self.last_request_us = None; // raised once per silence; the next request re-arms it
+        let before = self.telemetry();
+        self.session.end();
+        self.restream(before);
         self.flags |= NodeState::FLAG_COMM_TIMEOUT;
         self.counters.comm_timeouts = self.counters.comm_timeouts.wrapping_add(1);
         if self.config.comm_fallback {
@@ -386,19 +416,15 @@ impl<S: Storage> Node<S> {
     fn on_request(&mut self, payload: &[u8]) {
         let seq = payload.first().copied().unwrap_or(0);
         let reply = match codec::decode_request(payload) {
-            Ok(req) => {
-                self.last_request_us = Some(self.now_us);
-                match self.inbox.push(req) {
-                    Ok(()) => return, // served in turn (`serve_inbox`)
-                    Err(req) => {
-                        if inbox::is_write(&req.op) {
-                            self.counters.refused_writes =
-                                self.counters.refused_writes.wrapping_add(1);
-                        }
-                        Reply::Error(proto::ErrorCode::Busy)
+            Ok(req) => match self.inbox.push(req) {
+                Ok(()) => return, // served in turn (`serve_inbox`)
+                Err(req) => {
+                    if inbox::is_write(&req.op) {
+                        self.counters.refused_writes = self.counters.refused_writes.wrapping_add(1);
                     }
+                    Reply::Error(proto::ErrorCode::Busy)
                 }
-            }
+            },
             Err(_) if payload.len() >= 2 && payload[1] >= proto::Op::COUNT => {
                 self.counters.rx_unknown = self.counters.rx_unknown.wrapping_add(1);
                 Reply::Error(proto::ErrorCode::UnknownRequest)

@@ -3,8 +3,8 @@
 
 use proto::catalogue::{self, CATALOGUE, id};
 use proto::{
-    Access, ErrorCode, FaultsReply, InfoReply, NodeState, Op, ParamId, Raw, Reply, U16Le, U32Le,
-    Value,
+    Access, ChannelMask, ErrorCode, FaultsReply, InfoReply, NodeState, Op, ParamId, Raw, Reply,
+    SessionReply, U16Le, U32Le, Value,
 };
 
 use super::settings::{self, NodeConfig, Settings};
@@ -55,10 +55,31 @@ impl<S: Storage> Node<S> {
                     | NodeState::FLAG_STORE_DEFAULTED);
                 Ok(self.faults_reply(ctl))
             }
+            Op::OpenSession { token } => {
+                let before = self.telemetry();
+                let opened = self.session.open(token.0, self.now_us, before);
+                opened.map(|()| self.session_reply())
+            }
+            Op::KeepAlive { token } => self
+                .session
+                .keep_alive(token.0, self.now_us)
+                .map(|()| self.session_reply()),
+            Op::CloseSession { token } => {
+                let before = self.telemetry();
+                let closed = self.session.close(token.0);
+                self.restream(before);
+                closed.map(|()| Reply::Done)
+            }
             // `Op` is non-exhaustive: a request this firmware does not know.
             _ => Err(ErrorCode::UnknownRequest),
         };
         result.unwrap_or_else(Reply::Error)
+    }
+
+    fn session_reply(&self) -> Reply<'static> {
+        Reply::Session(SessionReply {
+            timeout_ms: U32Le(self.config.comm_timeout_ms),
+        })
     }
 
     fn faults_reply(&self, ctl: &Controller) -> Reply<'static> {
@@ -82,9 +103,17 @@ impl<S: Storage> Node<S> {
         }
     }
 
-    /// The current value of parameter `key`.
+    /// The current value of parameter `key`; a session-scoped telemetry setting reads the
+    /// session's while one is open.
     pub(super) fn read(&self, key: ParamId, ctl: &Controller) -> Result<Raw, ErrorCode> {
         catalogue::by_id(key).ok_or(ErrorCode::UnknownParam)?;
+        if let Some(t) = self.session.telemetry() {
+            match key {
+                id::TELEMETRY_DECIMATION => return Ok(Value::U32(t.decimation).to_raw()),
+                id::TELEMETRY_CHANNELS => return Ok(Value::U32(t.channels.0).to_raw()),
+                _ => {}
+            }
+        }
         if let Some(v) = self.settings(ctl).get(key) {
             return Ok(v.to_raw());
         }
@@ -117,19 +146,39 @@ impl<S: Storage> Node<S> {
                 return Err(ErrorCode::ReadOnly);
             }
             let v = spec.validate(raw)?;
+            if settings::is_session_scoped(key) && self.session.is_open() {
+                return Ok(None);
+            }
             let mut s = self.settings(ctl);
             if !s.set(key, v) {
                 return Err(ErrorCode::InvalidValue);
             }
-            Ok((s, settings::is_control(key)))
+            Ok(Some((s, settings::is_control(key))))
         })();
         match outcome {
-            Ok((s, control)) => self.commit(s, control, ctl),
+            Ok(Some((s, control))) => self.commit(s, control, ctl),
+            Ok(None) => {
+                // Validated above: a telemetry setting of the open session.
+                self.set_session_telemetry(key, raw);
+                Ok(())
+            }
             Err(e) => {
                 self.counters.refused_writes = self.counters.refused_writes.wrapping_add(1);
                 Err(e)
             }
         }
+    }
+
+    fn set_session_telemetry(&mut self, key: ParamId, raw: Raw) {
+        let before = self.telemetry();
+        if let Some(t) = self.session.telemetry_mut() {
+            match key {
+                id::TELEMETRY_DECIMATION => t.decimation = raw.bits(),
+                id::TELEMETRY_CHANNELS => t.channels = ChannelMask(raw.bits()),
+                _ => {}
+            }
+        }
+        self.restream(before);
     }
 
     /// Makes `s` the settings in force: the controller's part through `Controller::apply`
@@ -147,13 +196,12 @@ impl<S: Storage> Node<S> {
         if control {
             self.flags &= !NodeState::FLAG_FALLBACK; // the host has taken over again
         }
-        if s.config.telemetry_decimation != self.config.telemetry_decimation {
-            self.decim_left = s.config.telemetry_decimation;
-        }
         if s.config.heartbeat_ms != self.config.heartbeat_ms {
             self.next_heartbeat_us = None;
         }
+        let before = self.telemetry();
         self.config = s.config;
+        self.restream(before);
         Ok(())
     }
 

@@ -4,6 +4,7 @@
 use proto::catalogue::{defaults, id};
 use proto::{ChannelMask, ParamId, Value};
 
+use super::session::Telemetry;
 use crate::{Mode, Params};
 
 /// The node's own settings (communication, not control).
@@ -19,6 +20,23 @@ pub struct NodeConfig {
     pub comm_timeout_ms: u32,
     /// Switch to the safe baseline on comm timeout.
     pub comm_fallback: bool,
+    /// Stream the stored telemetry settings while no host session is open (from power-up).
+    pub telemetry_at_power_up: bool,
+}
+
+impl NodeConfig {
+    /// What streams while no host session is open: the stored telemetry settings when
+    /// `telemetry_at_power_up` is set, else nothing (a quiet bus: the heartbeat only).
+    pub fn sessionless_telemetry(&self) -> Telemetry {
+        Telemetry {
+            decimation: self.telemetry_decimation,
+            channels: if self.telemetry_at_power_up {
+                self.telemetry_channels
+            } else {
+                ChannelMask(0)
+            },
+        }
+    }
 }
 
 impl Default for NodeConfig {
@@ -29,6 +47,7 @@ impl Default for NodeConfig {
             heartbeat_ms: defaults::HEARTBEAT_MS,
             comm_timeout_ms: defaults::COMM_TIMEOUT_MS,
             comm_fallback: defaults::COMM_FALLBACK,
+            telemetry_at_power_up: defaults::TELEMETRY_AT_POWER_UP,
         }
     }
 }
@@ -40,6 +59,12 @@ pub struct Settings {
     pub params: Params,
     /// Node settings.
     pub config: NodeConfig,
+}
+
+/// Whether `id` is a telemetry setting that, while a host session is open, belongs to the
+/// session rather than to the stored settings.
+pub(crate) fn is_session_scoped(id: ParamId) -> bool {
+    id == id::TELEMETRY_DECIMATION || id == id::TELEMETRY_CHANNELS
 }
 
 /// Whether `id` addresses the controller's [`Params`] (a write goes through `Controller::apply`).
@@ -68,6 +93,7 @@ impl Settings {
             id::HEARTBEAT_MS => Value::U32(c.heartbeat_ms),
             id::COMM_TIMEOUT_MS => Value::U32(c.comm_timeout_ms),
             id::COMM_FALLBACK => Value::Bool(c.comm_fallback),
+            id::TELEMETRY_AT_POWER_UP => Value::Bool(c.telemetry_at_power_up),
             _ => return None,
         })
     }
@@ -96,6 +122,7 @@ impl Settings {
             (id::HEARTBEAT_MS, Value::U32(x)) => c.heartbeat_ms = x,
             (id::COMM_TIMEOUT_MS, Value::U32(x)) => c.comm_timeout_ms = x,
             (id::COMM_FALLBACK, Value::Bool(x)) => c.comm_fallback = x,
+            (id::TELEMETRY_AT_POWER_UP, Value::Bool(x)) => c.telemetry_at_power_up = x,
             _ => return false,
         }
         true

@@ -2,6 +2,10 @@
 //! a candump `-L` log, with lost-frame accounting from sample counters and the socket's drop
 //! counter. Both files are flushed at least every 100 ms and when the socket runs
 //! empty (at most every 20 ms), so a killed logger keeps all but its last ~0.1 s.
+//!
+//! The logger holds a host session for its whole run ([`crate::session`]): it asks for the
+//! node's stored telemetry settings inside it, keeps it alive from the receive loop and closes
+//! it at the end, so the node streams for exactly as long as someone logs.
 
 use std::fs::File;
 use std::io::{BufWriter, IsTerminal};
@@ -18,6 +22,7 @@ use crate::client::Client;
 use crate::error::{Error, Result};
 use crate::gaps::{CounterTracker, SpanTracker};
 use crate::output::Report;
+use crate::session::{HostSession, Stream};
 use crate::telemetry::{Assembler, Broadcast, Sample, csv_header, csv_record, decode};
 use crate::transport::Bus;
 
@@ -112,6 +117,9 @@ pub struct LogSummary {
     pub undecodable: u64,
     /// Decimation the node reported (`None` when it did not answer: listen-only).
     pub decimation: Option<u32>,
+    /// Times the node had lost the logger's session (a restart, or a stall past the comm
+    /// timeout) and it was opened again.
+    pub sessions_reopened: u32,
     /// Per-channel counts.
     pub channels: Vec<ChannelCount>,
     /// CSV file.
@@ -143,6 +151,12 @@ impl Report for LogSummary {
                 String::new()
             }
         ));
+        if self.sessions_reopened > 0 {
+            s.push_str(&format!(
+                "the node lost the session {} time(s) (restart or stall): reopened\n",
+                self.sessions_reopened
+            ));
+        }
         if self.decimation.is_none() {
             s.push_str(
                 "(node did not answer: listen-only, decimation inferred from the counters)\n",
@@ -168,22 +182,68 @@ pub(crate) fn stop_requested() -> bool {
     STOP.load(std::sync::atomic::Ordering::SeqCst)
 }
 
-/// The node's telemetry configuration, if it answers: `(decimation, channel mask)`.
-pub(crate) fn telemetry_config<B: Bus>(client: &mut Client<B>) -> Result<Option<(u32, u32)>> {
+/// Opens a session on the node and streams its stored telemetry settings in it; `None` when
+/// the node does not answer (listen-only: whatever it streams by itself is recorded).
+pub(crate) fn open_streaming<B: Bus>(
+    client: &mut Client<B>,
+) -> Result<Option<(HostSession, Stream)>> {
     match client.info() {
         Ok(_) => {}
         Err(Error::Silent { .. }) => return Ok(None),
         Err(e) => return Err(e),
     }
-    telemetry_settings(client).map(Some)
+    let (decimation, channels) = telemetry_settings(client)?;
+    let stream = Stream {
+        decimation,
+        channels,
+    };
+    Ok(Some((HostSession::open(client, Some(stream))?, stream)))
+}
+
+/// Runs `body` with the session open, then closes it whatever `body` returned (the loop ends
+/// on its duration, Ctrl-C or SIGTERM; an error is reported after the close).
+pub(crate) fn in_session<B: Bus, T>(
+    client: &mut Client<B>,
+    session: Option<HostSession>,
+    body: impl FnOnce(&mut Client<B>, &mut Option<HostSession>) -> Result<T>,
+) -> Result<T> {
+    let mut session = session;
+    let out = body(client, &mut session);
+    let closed = session.map_or(Ok(()), |s| s.close(client));
+    let out = out?;
+    closed?;
+    Ok(out)
+}
+
+/// Keeps `session` alive from a receive loop; `true` when `frame` was its answer.
+pub(crate) fn session_frame<B: Bus>(
+    client: &Client<B>,
+    session: &mut Option<HostSession>,
+    frame: &socketcan::CanFrame,
+) -> bool {
+    session.as_mut().is_some_and(|s| s.take(client, frame))
 }
 
 /// Records telemetry as `opts` says; see the module docs.
 pub fn log_telemetry<B: Bus>(client: &mut Client<B>, opts: &LogOptions) -> Result<LogSummary> {
     opts.check_outputs()?;
     install_stop_handler();
+    let (session, config) = match open_streaming(client)? {
+        Some((s, st)) => (Some(s), Some((st.decimation, st.channels))),
+        None => (None, None),
+    };
+    in_session(client, session, |client, session| {
+        record(client, session, config, opts)
+    })
+}
+
+fn record<B: Bus>(
+    client: &mut Client<B>,
+    session: &mut Option<HostSession>,
+    config: Option<(u32, u32)>,
+    opts: &LogOptions,
+) -> Result<LogSummary> {
     let node = client.node();
-    let config = telemetry_config(client)?;
     let file = |path: &PathBuf| opts.create(path);
     let mut csv = csv::Writer::from_writer(file(&opts.csv)?);
     let csv_io = |source: std::io::Error| Error::File {
@@ -227,7 +287,13 @@ pub fn log_telemetry<B: Bus>(client: &mut Client<B>, opts: &LogOptions) -> Resul
         if stop_requested() || stop_at.is_some_and(|t| now >= t) {
             break;
         }
-        let wake = stop_at.map_or(now + FLUSH_PERIOD, |t| t.min(now + FLUSH_PERIOD));
+        if let Some(s) = session.as_mut() {
+            s.tick(client)?;
+        }
+        let mut wake = stop_at.map_or(now + FLUSH_PERIOD, |t| t.min(now + FLUSH_PERIOD));
+        if let Some(s) = session.as_ref() {
+            wake = wake.min(s.next_due());
+        }
         // Drain without waiting first; wait only when the queue is empty (and flush then).
         let rx = match client.bus_mut().recv_until(now)? {
             Some(rx) => Some(rx),
@@ -242,6 +308,9 @@ pub fn log_telemetry<B: Bus>(client: &mut Client<B>, opts: &LogOptions) -> Resul
             }
         };
         if let Some(rx) = rx {
+            if session_frame(client, session, &rx.frame) {
+                continue;
+            }
             let decoded = decode(node, &rx.frame);
             if decoded == Err(crate::telemetry::Skip::NotOurs) {
                 continue;
@@ -320,6 +389,7 @@ pub fn log_telemetry<B: Bus>(client: &mut Client<B>, opts: &LogOptions) -> Resul
         dropped_by_socket: u64::from(client.bus_mut().dropped().wrapping_sub(drops_at_start)),
         undecodable,
         decimation: stride,
+        sessions_reopened: session.as_ref().map_or(0, HostSession::reopened),
         channels,
         csv: opts.csv.display().to_string(),
         candump: opts.candump.display().to_string(),

@@ -1,4 +1,5 @@
-//! `monitor`: a live view of the node's telemetry and heartbeat, redrawn in place.
+//! `monitor`: a live view of the node's telemetry and heartbeat, redrawn in place, inside a
+//! host session (the node's stored telemetry settings, streamed for the session's length).
 
 use std::io::{IsTerminal, Write};
 use std::time::{Duration, Instant, SystemTime};
@@ -8,11 +9,12 @@ use proto::telemetry::Channel;
 use serde::Serialize;
 
 use super::info::{flag_names, flags_text, mode_name};
-use super::log::{install_stop_handler, stop_requested, telemetry_config};
+use super::log::{in_session, install_stop_handler, open_streaming, session_frame, stop_requested};
 use crate::client::Client;
 use crate::error::{Error, Result};
 use crate::gaps::CounterTracker;
 use crate::output::si;
+use crate::session::HostSession;
 use crate::telemetry::{Broadcast, decode};
 use crate::transport::Bus;
 
@@ -64,8 +66,23 @@ pub fn monitor<B: Bus>(
     json: bool,
 ) -> Result<()> {
     install_stop_handler();
+    let (session, stride) = match open_streaming(client)? {
+        Some((s, st)) => (Some(s), Some(st.decimation)),
+        None => (None, None),
+    };
+    in_session(client, session, |client, session| {
+        watch(client, session, stride, duration, json)
+    })
+}
+
+fn watch<B: Bus>(
+    client: &mut Client<B>,
+    session: &mut Option<HostSession>,
+    stride: Option<u32>,
+    duration: Option<Duration>,
+    json: bool,
+) -> Result<()> {
     let node = client.node();
-    let stride = telemetry_config(client)?.map(|(d, _)| d);
     let tty = std::io::stdout().is_terminal() && !json;
     let mut view = View {
         values: Channel::ALL
@@ -95,7 +112,15 @@ pub fn monitor<B: Bus>(
         if stop_requested() || stop_at.is_some_and(|t| now >= t) {
             break;
         }
-        if let Some(rx) = client.bus_mut().recv_until(now + REFRESH)? {
+        let mut wake = now + REFRESH;
+        if let Some(s) = session.as_mut() {
+            s.tick(client)?;
+            wake = wake.min(s.next_due());
+        }
+        if let Some(rx) = client.bus_mut().recv_until(wake)? {
+            if session_frame(client, session, &rx.frame) {
+                continue;
+            }
             match decode(node, &rx.frame) {
                 Ok(Broadcast::Value(c, v)) => {
                     view.values[c as usize].1 = Some(v.value);

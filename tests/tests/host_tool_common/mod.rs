@@ -225,6 +225,13 @@ pub fn get_number(iface: &str, name: &str) -> f64 {
         .unwrap_or_else(|| panic!("{name} is not a number: {text}"))
 }
 
+/// Makes the node stream its stored telemetry settings (all channels at 100 Hz by default)
+/// without a host session, as `telemetry_at_power_up` does: a test that watches the rotor with
+/// a plain socket needs a stream that no host holds (the factory default is a quiet bus).
+pub fn stream_without_session(iface: &str) {
+    host_tool_ok(iface, &["set", "telemetry_at_power_up", "true"]);
+}
+
 /// The displacement (m) in the next displacement telemetry frame.
 pub fn next_z(sock: &CanSocket) -> f32 {
     let data =

@@ -1,6 +1,6 @@
-//! The host's side of the demo: host-tool's [`Client`] configures the node's telemetry, keeps
-//! the link alive, switches the mode to CDOB over the protocol when the telemetry says the
-//! simulated time reached the switch point, and reads the mode back.
+//! The host's side of the demo: host-tool's [`Client`] opens a host session, asks for
+//! telemetry inside it (the node streams nothing by itself), keeps the session alive, switches the mode to CDOB over the protocol when the telemetry says the
+//! simulated time reached the switch point, reads the mode back and closes the session.
 
 use std::time::{Duration, Instant};
 
@@ -9,7 +9,7 @@ use host_tool::transport::Bus;
 use proto::catalogue::{by_id, id};
 use proto::messages::Op;
 use proto::telemetry::{Channel, ChannelMask};
-use proto::{ParamId, Raw, Value};
+use proto::{ParamId, Raw, U32Le, Value};
 
 use super::tap::Tap;
 
@@ -27,7 +27,8 @@ pub struct Plan {
     pub end_at: u32,
     /// Telemetry decimation asked of the node.
     pub decimation: u32,
-    /// Read the faults every this many counters (keeps the node's comm timeout quiet).
+    /// Keep the session alive every this many counters (the documented 250 ms at the default
+    /// comm timeout).
     pub keepalive: u32,
     /// ... and at least this often in wall-clock time (a paced run that falls behind real
     /// time; `None` in virtual time, where it would make the run depend on the machine).
@@ -39,6 +40,10 @@ struct Keepalive {
     counter: u32,
     wall: Option<Instant>,
 }
+
+/// The demo's session token: fixed, so a run's printed exchanges are the same every time (a
+/// real host draws it at random: `host_tool::session`).
+pub const TOKEN: u32 = 0xD3E0_0001;
 
 /// Telemetry the host asks for: displacement and status (mode, faults).
 pub const CHANNELS: u32 = (1 << Channel::Displacement as u32) | (1 << Channel::Status as u32);
@@ -83,6 +88,13 @@ pub fn drive<B: Bus>(client: &mut Client<Tap<B>>, plan: &Plan) -> host_tool::Res
             info.firmware[2]
         ),
     });
+    let token = U32Le(TOKEN);
+    request(
+        client,
+        &mut ex,
+        Op::OpenSession { token },
+        &format!("open_session token 0x{TOKEN:08X}"),
+    )?;
     set(
         client,
         &mut ex,
@@ -118,6 +130,7 @@ pub fn drive<B: Bus>(client: &mut Client<Tap<B>>, plan: &Plan) -> host_tool::Res
     let last_sample = plan.end_at.saturating_sub(plan.decimation.max(1) - 1);
     wait_for(client, last_sample, plan, &mut next_keepalive, &mut ex)?;
     request(client, &mut ex, Op::ReadFaults, "read_faults")?;
+    request(client, &mut ex, Op::CloseSession { token }, "close_session")?;
     Ok(HostRun {
         exchanges: ex,
         switch_answer,
@@ -164,8 +177,8 @@ fn set<B: Bus>(
     request(client, ex, op, &format!("set {name} {shown}"))
 }
 
-/// Pulls frames (the tap logs them) until a sample with `counter` or later arrived, reading the
-/// faults every `plan.keepalive` counters on the way.
+/// Pulls frames (the tap logs them) until a sample with `counter` or later arrived, keeping the
+/// session alive every `plan.keepalive` counters on the way.
 fn wait_for<B: Bus>(
     client: &mut Client<Tap<B>>,
     counter: u32,
@@ -182,7 +195,8 @@ fn wait_for<B: Bus>(
         if wall_due || seen.is_some_and(|c| c >= next_keepalive.counter) {
             next_keepalive.counter = seen.unwrap_or(0).saturating_add(plan.keepalive.max(1));
             next_keepalive.wall = plan.keepalive_wall.map(|d| Instant::now() + d);
-            request(client, ex, Op::ReadFaults, "read_faults")?;
+            let token = U32Le(TOKEN);
+            request(client, ex, Op::KeepAlive { token }, "keep_alive")?;
             continue;
         }
         if client
@@ -253,6 +267,7 @@ pub fn describe(a: &Answer) -> String {
             f.state.0 & 0xFC
         ),
         Answer::Info(_) => "info".into(),
+        Answer::Session { timeout_ms } => format!("session open, timeout {timeout_ms} ms"),
         Answer::Descriptor(p) => format!("descriptor {p:?}"),
     }
 }

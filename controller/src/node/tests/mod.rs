@@ -4,13 +4,14 @@ mod inbox;
 mod priority;
 mod requests;
 mod robustness;
+mod session;
 mod streams;
 
 use std::collections::VecDeque;
 use std::vec::Vec;
 
 use embedded_can::{ErrorKind, ExtendedId, Frame, Id};
-use proto::catalogue;
+use proto::catalogue::{self, id};
 use proto::codec::{self, MAX_RESPONSE_LEN};
 use proto::ids;
 use proto::isotp::{self, RxEvent};
@@ -151,6 +152,31 @@ impl Bench {
         self.reply(Op::Set {
             id: key,
             raw: v.to_raw(),
+        })
+    }
+
+    /// Streams the stored telemetry settings without a session (as the factory defaults
+    /// no longer do: a quiet power-up).
+    fn stream_stored(&mut self) {
+        let r = self.set(id::TELEMETRY_AT_POWER_UP, Value::Bool(true));
+        assert!(matches!(r, Reply::Value { .. }), "{r:?}");
+    }
+
+    fn open_session(&mut self, token: u32) -> Reply<'static> {
+        self.reply(Op::OpenSession {
+            token: U32Le(token),
+        })
+    }
+
+    fn keep_alive(&mut self, token: u32) -> Reply<'static> {
+        self.reply(Op::KeepAlive {
+            token: U32Le(token),
+        })
+    }
+
+    fn close_session(&mut self, token: u32) -> Reply<'static> {
+        self.reply(Op::CloseSession {
+            token: U32Le(token),
         })
     }
 }

@@ -72,6 +72,7 @@ fn unknown_malformed_and_multiframe_requests() {
 #[test]
 fn tx_overflow_counted_never_blocks() {
     let mut b = Bench::new();
+    b.stream_stored();
     b.set(id::TELEMETRY_DECIMATION, Value::U32(1));
     b.can.blocked = true;
     b.steps(100); // 700 frames into a 64-frame queue
@@ -275,6 +276,7 @@ fn poll_work_is_bounded() {
         "one poll reads at most MAX_RX_PER_POLL frames"
     );
     b.can.rx.clear();
+    b.stream_stored();
     b.set(id::TELEMETRY_DECIMATION, Value::U32(1));
     b.sent();
     b.ctl.step(Measurement::from_si(0.0, 0.0));

@@ -1,4 +1,4 @@
-//! Telemetry, heartbeat and comm timeout.
+//! Telemetry and heartbeat (the comm timeout is the session's: `session.rs`).
 
 use std::vec::Vec;
 
@@ -8,11 +8,12 @@ use proto::codec;
 use proto::*;
 
 use super::*;
-use crate::{Measurement, Mode as CtlMode, Params};
+use crate::Measurement;
 
 #[test]
 fn telemetry_decimation_and_counter_continuity() {
     let mut b = Bench::new();
+    b.stream_stored();
     b.set(id::TELEMETRY_DECIMATION, Value::U32(10));
     b.set(id::TELEMETRY_CHANNELS, Value::U32(ChannelMask::ALL.0));
     b.sent();
@@ -55,6 +56,7 @@ fn telemetry_decimation_and_counter_continuity() {
 #[test]
 fn telemetry_values_are_the_controller_sample() {
     let mut b = Bench::new();
+    b.stream_stored();
     b.set(id::TELEMETRY_DECIMATION, Value::U32(1));
     b.sent();
     b.ctl.step(Measurement::from_si(50e-6, 0.1));
@@ -102,45 +104,4 @@ fn heartbeat_timing() {
     b.steps(10_000);
     let n = heartbeats(&b.sent()).len();
     assert!((2..=3).contains(&n), "{n}");
-}
-
-#[test]
-fn comm_timeout_raises_flag_and_keeps_parameters() {
-    let mut b = Bench::new();
-    b.steps(10);
-    // No host yet: no timeout, however long.
-    b.steps(20_000);
-    assert_eq!(b.node.flags() & NodeState::FLAG_COMM_TIMEOUT, 0);
-    b.set(id::G_OB, Value::F32(0.4));
-    b.steps(9_000); // 0.9 s < 1 s default timeout
-    assert_eq!(b.node.flags() & NodeState::FLAG_COMM_TIMEOUT, 0);
-    b.sent();
-    b.steps(2_000);
-    let hb = heartbeats(&b.sent());
-    assert!(hb.last().unwrap().state.has(NodeState::FLAG_COMM_TIMEOUT));
-    assert_eq!(b.ctl.params().g_ob, 0.4, "last valid parameters kept");
-    assert_eq!(b.ctl.params().mode, CtlMode::Cdob);
-    assert_eq!(b.node.counters().comm_timeouts, 1);
-    // Flag latched until cleared.
-    assert!(matches!(b.reply(Op::ClearFaults), Reply::Faults(_)));
-    assert_eq!(b.node.flags() & NodeState::FLAG_COMM_TIMEOUT, 0);
-}
-
-#[test]
-fn comm_timeout_fallback_to_safe_baseline() {
-    let mut b = Bench::new();
-    b.set(id::COMM_FALLBACK, Value::Bool(true));
-    b.set(id::COMM_TIMEOUT_MS, Value::U32(200));
-    b.set(id::KP, Value::F32(3000.0));
-    b.set(id::Z_REF, Value::F32(50e-6));
-    b.steps(2_100);
-    assert_ne!(b.node.flags() & NodeState::FLAG_FALLBACK, 0);
-    let p = *b.ctl.params();
-    assert_eq!(p.mode, CtlMode::Pid);
-    assert_eq!(p.kp, Params::default().kp);
-    assert_eq!(p.z_ref, 50e-6, "setpoint kept: no jump");
-    assert!(p.current_limit > 0.0, "never current off");
-    // The host coming back and writing takes over again.
-    b.set(id::MODE, Value::Enum(2));
-    assert_eq!(b.node.flags() & NodeState::FLAG_FALLBACK, 0);
 }

@@ -1,0 +1,305 @@
+//! The host session: the comm timeout is armed only while one is open, one session at a time,
+//! telemetry settings that belong to it, and a quiet power-up.
+
+use std::vec::Vec;
+
+use embedded_can::{Frame, Id};
+use proto::catalogue::{defaults, id};
+use proto::codec;
+use proto::ids;
+use proto::*;
+
+use super::*;
+use crate::{Mode as CtlMode, Params};
+
+const TOKEN: u32 = 0x1234_5678;
+const OTHER: u32 = 0xCAFE_F00D;
+
+fn terms(timeout_ms: u32) -> Reply<'static> {
+    Reply::Session(SessionReply {
+        timeout_ms: U32Le(timeout_ms),
+    })
+}
+
+fn comm_timeout(b: &Bench) -> bool {
+    b.node.flags() & NodeState::FLAG_COMM_TIMEOUT != 0
+}
+
+/// Steps `n` times, sending a keep-alive every 250 ms (the documented period at 1 s) as a
+/// host's receive loop does: without waiting for the answers, and keeping every frame sent.
+fn steps_kept_alive(b: &mut Bench, token: u32, n: usize) {
+    let period = proto::session::keepalive_period_ms(defaults::COMM_TIMEOUT_MS) as usize * 10;
+    for done in (0..n).step_by(period) {
+        let op = Op::KeepAlive {
+            token: U32Le(token),
+        };
+        let f: RawFrame = codec::request_frame(NODE, &Request { seq: 0, op }).unwrap();
+        b.can.rx.push_back(f);
+        b.steps(period.min(n - done));
+    }
+    assert!(b.node.session_open(), "kept alive");
+}
+
+#[test]
+fn requests_outside_a_session_never_arm_the_comm_timeout() {
+    let mut b = Bench::new();
+    b.set(id::COMM_FALLBACK, Value::Bool(true));
+    b.set(id::KP, Value::F32(3000.0));
+    b.sent();
+    b.steps(50_000); // 5 s after the last one-shot request
+    assert!(!comm_timeout(&b), "a one-shot set armed the comm timeout");
+    assert_eq!(b.node.counters().comm_timeouts, 0);
+    assert_eq!(b.ctl.params().kp, 3000.0, "the write stays in force");
+    assert_eq!(b.ctl.params().mode, CtlMode::Cdob, "no fallback");
+    let frames = b.sent();
+    assert!(
+        !frames
+            .iter()
+            .any(|f| f.id() == Id::Extended(ids::fault_event_id(NODE))),
+        "no fault event"
+    );
+    assert!(heartbeats(&frames).iter().all(
+        |h| !h.state.has(NodeState::FLAG_COMM_TIMEOUT) && !h.state.has(NodeState::FLAG_SESSION)
+    ));
+}
+
+#[test]
+fn a_kept_alive_session_never_times_out_and_a_close_disarms_it() {
+    let mut b = Bench::new();
+    assert_eq!(b.open_session(TOKEN), terms(defaults::COMM_TIMEOUT_MS));
+    assert!(b.node.session_open());
+    steps_kept_alive(&mut b, TOKEN, 30_000); // 3 s, three times the timeout
+    assert!(!comm_timeout(&b));
+    assert!(b.node.session_open());
+    let hb = heartbeats(&b.sent());
+    assert!(hb.iter().all(|h| h.state.has(NodeState::FLAG_SESSION)));
+    assert_eq!(b.close_session(TOKEN), Reply::Done);
+    assert!(!b.node.session_open());
+    b.steps(30_000);
+    assert!(!comm_timeout(&b), "a closed session never times out");
+    assert_eq!(b.keep_alive(TOKEN), Reply::Error(ErrorCode::NoSession));
+}
+
+#[test]
+fn a_silent_session_raises_the_comm_timeout_and_keeps_parameters() {
+    let mut b = Bench::new();
+    b.open_session(TOKEN);
+    b.set(id::G_OB, Value::F32(0.4));
+    // Other requests are no keep-alive: the CAN id cannot say which host sent them.
+    for _ in 0..9 {
+        b.steps(1_000);
+        b.get(id::G_OB);
+    }
+    assert!(
+        !comm_timeout(&b),
+        "0.9 s after the last keep-alive (default timeout 1 s)"
+    );
+    b.sent();
+    b.steps(2_000);
+    assert!(comm_timeout(&b));
+    let frames = b.sent();
+    let hb = heartbeats(&frames);
+    assert!(hb.last().unwrap().state.has(NodeState::FLAG_COMM_TIMEOUT));
+    assert!(!hb.last().unwrap().state.has(NodeState::FLAG_SESSION));
+    let events: Vec<_> = frames
+        .iter()
+        .filter_map(|f| match codec::decode_broadcast(f) {
+            Ok((_, Broadcast::FaultEvent(e))) => Some(e),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(events.len(), 1, "one fault event for the timeout");
+    assert!(events[0].state.has(NodeState::FLAG_COMM_TIMEOUT));
+    assert!(!b.node.session_open(), "the session ended");
+    assert_eq!(b.ctl.params().g_ob, 0.4, "last valid parameters kept");
+    assert_eq!(b.ctl.params().mode, CtlMode::Cdob);
+    assert_eq!(b.node.counters().comm_timeouts, 1);
+    assert_eq!(b.keep_alive(TOKEN), Reply::Error(ErrorCode::NoSession));
+    // Flag latched until cleared; the expired session fires once.
+    b.steps(20_000);
+    assert_eq!(b.node.counters().comm_timeouts, 1);
+    assert!(matches!(b.reply(Op::ClearFaults), Reply::Faults(_)));
+    assert!(!comm_timeout(&b));
+}
+
+#[test]
+fn a_silent_session_with_fallback_switches_to_the_safe_baseline() {
+    let mut b = Bench::new();
+    b.set(id::COMM_FALLBACK, Value::Bool(true));
+    b.set(id::COMM_TIMEOUT_MS, Value::U32(200));
+    b.set(id::KP, Value::F32(3000.0));
+    b.set(id::Z_REF, Value::F32(50e-6));
+    assert_eq!(b.open_session(TOKEN), terms(200));
+    b.steps(1_900);
+    assert_eq!(
+        b.node.flags() & NodeState::FLAG_FALLBACK,
+        0,
+        "0.19 s: not yet"
+    );
+    b.steps(200);
+    assert_ne!(b.node.flags() & NodeState::FLAG_FALLBACK, 0);
+    let p = *b.ctl.params();
+    assert_eq!(p.mode, CtlMode::Pid);
+    assert_eq!(p.kp, Params::default().kp);
+    assert_eq!(p.z_ref, 50e-6, "setpoint kept: no jump");
+    assert!(p.current_limit > 0.0, "never current off");
+    // The host coming back and writing takes over again.
+    b.set(id::MODE, Value::Enum(2));
+    assert_eq!(b.node.flags() & NodeState::FLAG_FALLBACK, 0);
+}
+
+#[test]
+fn one_session_per_node() {
+    let mut b = Bench::new();
+    b.open_session(TOKEN);
+    b.steps(1_000);
+    assert_eq!(b.open_session(OTHER), Reply::Error(ErrorCode::SessionBusy));
+    assert_eq!(b.keep_alive(OTHER), Reply::Error(ErrorCode::NoSession));
+    assert_eq!(b.close_session(OTHER), Reply::Error(ErrorCode::NoSession));
+    // The refusals kept nothing alive: the holder's session still times out on time.
+    b.steps(9_100);
+    assert!(comm_timeout(&b));
+    // Once it ended, the other host gets it.
+    assert_eq!(b.open_session(OTHER), terms(defaults::COMM_TIMEOUT_MS));
+    // The same token again refreshes (a host retrying an open whose answer it lost).
+    b.steps(9_000);
+    assert_eq!(b.open_session(OTHER), terms(defaults::COMM_TIMEOUT_MS));
+    b.steps(9_000);
+    assert_eq!(b.node.counters().comm_timeouts, 1);
+}
+
+#[test]
+fn power_up_with_defaults_sends_only_the_heartbeat() {
+    let mut b = Bench::new();
+    b.steps(30_000); // 3 s
+    let frames = b.sent();
+    let hb = heartbeats(&frames);
+    assert_eq!(hb.len(), 30, "a 100 ms heartbeat");
+    assert_eq!(
+        frames.len(),
+        hb.len(),
+        "nothing but the heartbeat: {frames:?}"
+    );
+}
+
+#[test]
+fn telemetry_set_in_a_session_belongs_to_it() {
+    let mut b = Bench::new();
+    b.open_session(TOKEN);
+    // The session starts with what streamed before: nothing.
+    assert_eq!(b.get(id::TELEMETRY_CHANNELS), Value::U32(0));
+    b.set(id::TELEMETRY_DECIMATION, Value::U32(10));
+    b.set(id::TELEMETRY_CHANNELS, Value::U32(0b100_0001));
+    assert_eq!(b.get(id::TELEMETRY_DECIMATION), Value::U32(10));
+    b.sent();
+    steps_kept_alive(&mut b, TOKEN, 10_000);
+    let t = telemetry(&b.sent());
+    assert!(
+        (1990..=2002).contains(&t.len()),
+        "z and status at 1 kHz: {}",
+        t.len()
+    );
+    // Saving in a session stores the stored settings, not the session's.
+    assert_eq!(b.reply(Op::Save), Reply::Done);
+    assert_eq!(
+        b.node.config().telemetry_decimation,
+        defaults::TELEMETRY_DECIMATION
+    );
+    // Closing ends the stream; the stored settings read again.
+    assert_eq!(b.close_session(TOKEN), Reply::Done);
+    b.sent();
+    b.steps(5_000);
+    assert!(
+        telemetry(&b.sent()).is_empty(),
+        "the stream ended with the session"
+    );
+    assert_eq!(
+        b.get(id::TELEMETRY_DECIMATION),
+        Value::U32(defaults::TELEMETRY_DECIMATION)
+    );
+    // A timeout ends it too.
+    b.open_session(OTHER);
+    b.set(id::TELEMETRY_CHANNELS, Value::U32(1));
+    b.steps(11_000);
+    assert!(comm_timeout(&b));
+    b.sent();
+    b.steps(5_000);
+    assert!(
+        telemetry(&b.sent()).is_empty(),
+        "the stream ended with the timeout"
+    );
+    // A refused write in a session changes nothing, as outside one.
+    b.open_session(TOKEN);
+    assert_eq!(
+        b.set(id::TELEMETRY_DECIMATION, Value::U32(0)),
+        Reply::Error(ErrorCode::OutOfRange)
+    );
+    assert_eq!(
+        b.get(id::TELEMETRY_DECIMATION),
+        Value::U32(defaults::TELEMETRY_DECIMATION)
+    );
+    // The store holds the defaults: a node restarted from it is quiet.
+    let mut b2 = Bench::with_storage(b.node.storage().clone());
+    b2.steps(10_000);
+    assert!(telemetry(&b2.sent()).is_empty());
+}
+
+#[test]
+fn telemetry_at_power_up_streams_the_stored_settings() {
+    let mut b = Bench::new();
+    b.set(id::TELEMETRY_CHANNELS, Value::U32(1)); // stored: z only
+    b.sent();
+    b.steps(10_000);
+    assert!(telemetry(&b.sent()).is_empty(), "stored, not streamed");
+    b.stream_stored();
+    assert_eq!(b.reply(Op::Save), Reply::Done);
+    let mut b2 = Bench::with_storage(b.node.storage().clone());
+    b2.steps(10_000);
+    let t = telemetry(&b2.sent());
+    assert!(
+        (99..=101).contains(&t.len()) && t.iter().all(|(c, _)| *c == Channel::Displacement),
+        "z at 100 Hz from power-up: {}",
+        t.len()
+    );
+    // A session starts from that stream, changes it for itself, and hands it back.
+    b2.open_session(TOKEN);
+    assert_eq!(b2.get(id::TELEMETRY_CHANNELS), Value::U32(1));
+    b2.set(id::TELEMETRY_CHANNELS, Value::U32(0));
+    b2.sent();
+    steps_kept_alive(&mut b2, TOKEN, 5_000);
+    assert!(telemetry(&b2.sent()).is_empty());
+    b2.close_session(TOKEN);
+    b2.sent();
+    b2.steps(10_000);
+    assert!((99..=101).contains(&telemetry(&b2.sent()).len()));
+}
+
+/// The spec's session examples, byte for byte (docs/protocol.md).
+#[test]
+fn session_examples_exact_frames() {
+    let mut b = Bench::new();
+    b.steps(2);
+    let mut exchange = |data: &[u8]| -> Vec<u8> {
+        b.sent();
+        b.can
+            .rx
+            .push_back(RawFrame::new(ext(0x18EF_80F9), data).unwrap());
+        b.step();
+        let resp: Vec<_> = b
+            .sent()
+            .into_iter()
+            .filter(|f| f.id() == ext(0x18EF_F980))
+            .collect();
+        assert_eq!(resp.len(), 1);
+        resp[0].data().to_vec()
+    };
+    // cansend vcan0 18EF80F9#06070A78563412 and the rest as in the spec.
+    let open = exchange(&[0x06, 0x07, 0x0A, 0x78, 0x56, 0x34, 0x12]);
+    assert_eq!(open, [0x06, 0x07, 0x06, 0xE8, 0x03, 0x00, 0x00]);
+    let alive = exchange(&[0x06, 0x08, 0x0B, 0x78, 0x56, 0x34, 0x12]);
+    assert_eq!(alive, [0x06, 0x08, 0x06, 0xE8, 0x03, 0x00, 0x00]);
+    let busy = exchange(&[0x06, 0x09, 0x0A, 0x0D, 0xF0, 0xFE, 0xCA]);
+    assert_eq!(busy, [0x03, 0x09, 0x00, 0x0D]);
+    let close = exchange(&[0x06, 0x0A, 0x0C, 0x78, 0x56, 0x34, 0x12]);
+    assert_eq!(close, [0x02, 0x0A, 0x04]);
+}
