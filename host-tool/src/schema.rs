@@ -75,7 +75,7 @@ fn state_signals(prefix: &str, at_bit: u32) -> Vec<Signal> {
         (
             NodeState::FLAG_COMM_TIMEOUT,
             "comm_timeout",
-            "no valid request within the comm timeout",
+            "a host session expired: no keep-alive within the comm timeout",
         ),
         (
             NodeState::FLAG_FALLBACK,
@@ -96,6 +96,11 @@ fn state_signals(prefix: &str, at_bit: u32) -> Vec<Signal> {
             NodeState::FLAG_FAULT,
             "fault",
             "the controller reports an active fault",
+        ),
+        (
+            NodeState::FLAG_SESSION,
+            "session",
+            "a host session is open (the comm timeout is armed)",
         ),
     ] {
         v.push(sig(
@@ -325,7 +330,10 @@ mod tests {
             .iter()
             .find(|m| m.name.ends_with("heartbeat"))
             .unwrap();
-        let state = NodeState::new(Mode::Dob, NodeState::FLAG_COMM_TIMEOUT);
+        let state = NodeState::new(
+            Mode::Dob,
+            NodeState::FLAG_COMM_TIMEOUT | NodeState::FLAG_SESSION,
+        );
         let bytes = encode(&Heartbeat {
             protocol_version: 1,
             state,
@@ -339,6 +347,8 @@ mod tests {
         assert_eq!(get("mode"), Mode::Dob as u8 as f64);
         assert_eq!(get("comm_timeout"), 1.0);
         assert_eq!(get("fallback"), 0.0);
+        assert_eq!(get("session"), 1.0, "bit 7");
+        assert_eq!(get("fault"), 0.0);
         assert_eq!(get("faults"), f64::from(0x8001u16));
         assert_eq!(get("uptime"), 77.0);
     }

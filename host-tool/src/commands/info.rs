@@ -131,6 +131,7 @@ pub fn flag_names(state: NodeState) -> Vec<&'static str> {
         (NodeState::FLAG_STORE_DEFAULTED, "store_defaulted"),
         (NodeState::FLAG_TX_OVERFLOW, "tx_overflow"),
         (NodeState::FLAG_FAULT, "fault"),
+        (NodeState::FLAG_SESSION, "session"),
     ]
     .into_iter()
     .filter(|&(bit, _)| state.has(bit))
