@@ -74,37 +74,9 @@ const BOOST_STEP_V: f32 = BOOST_V_PER_S * SAMPLE_PERIOD_S;
 const INV_LIFT_RAMP: f32 = 1.0 / LIFT_RAMP_SAMPLES as f32;
 const INV_LAND_RAMP: f32 = 1.0 / LAND_RAMP_SAMPLES as f32;
 
-/// Operating state of the bearing (wire order: the `bearing_state` parameter's index).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
-#[repr(u8)]
-pub enum BearingState {
-    /// Coil off, the rotor resting on the protective bearing.
-    #[default]
-    Landed = 0,
-    /// Lifting from the protective bearing to `z_ref`.
-    LiftOff = 1,
-    /// Held at `z_ref` by the requested law.
-    Levitating = 2,
-    /// Controlled set-down onto the protective bearing.
-    Landing = 3,
-}
-
-impl BearingState {
-    /// Every state, in wire order.
-    pub const ALL: [BearingState; 4] = [
-        BearingState::Landed,
-        BearingState::LiftOff,
-        BearingState::Levitating,
-        BearingState::Landing,
-    ];
-    /// Names, in wire order.
-    pub const NAMES: [&'static str; 4] = ["landed", "lift_off", "levitating", "landing"];
-
-    /// Lower-case name.
-    pub const fn name(self) -> &'static str {
-        Self::NAMES[self as usize]
-    }
-}
+/// Operating state of the bearing: `proto`'s, the one of the workspace (its index is the
+/// `bearing_state` parameter).
+pub use proto::BearingState;
 
 /// Why an enable request was refused (nothing changed).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -114,6 +114,11 @@ pub enum Command {
         #[arg(long)]
         clear: bool,
     },
+    /// Lift the rotor off its protective bearing (when landed; refused, exit 3, while a fault
+    /// is latched or while landing). The node levitates in about 0.2 s.
+    Enable,
+    /// Set the rotor down on its protective bearing (a controlled landing; never refused).
+    Land,
     /// Record telemetry to a CSV file (SI units) and a candump-format log, for --duration or until Ctrl-C.
     Log {
         /// Seconds to record; without it, record until Ctrl-C.

@@ -331,3 +331,33 @@ fn a_second_session_is_refused_until_the_first_closes() {
     let second = HostSession::open(&mut c, None).expect("free again after the close");
     second.close(&mut c).unwrap();
 }
+
+#[test]
+fn enable_and_land_report_the_bearing_state_and_refusals_exit_3() {
+    use host_tool::commands::bearing;
+    let mut c = client();
+    // a levitating node: enable is a no-op, land starts a landing
+    assert_eq!(bearing::enable(&mut c).unwrap().bearing_state, "levitating");
+    assert_eq!(bearing::land(&mut c).unwrap().bearing_state, "landing");
+    let e = bearing::enable(&mut c).unwrap_err();
+    assert!(
+        matches!(e, Error::Refused { .. }) && e.to_string().contains("bearing"),
+        "{e}"
+    );
+    assert_eq!(e.exit(), host_tool::exit::Exit::Refused);
+    assert_eq!(
+        c.bus_mut().ctl.bearing_state(),
+        controller::BearingState::Landing,
+        "the refusal changed nothing"
+    );
+    // the loopback's rotor stays at the centre, so the landing fails its tracking check and
+    // the coil goes off with LIFTOFF latched: enable is then refused until the faults clear
+    for _ in 0..300 {
+        c.bus_mut().advance();
+    }
+    assert_eq!(bearing::land(&mut c).unwrap().bearing_state, "landed");
+    let e = bearing::enable(&mut c).unwrap_err();
+    assert!(e.to_string().contains("fault"), "{e}");
+    faults::faults(&mut c, true).unwrap();
+    assert_eq!(bearing::enable(&mut c).unwrap().bearing_state, "lift_off");
+}

@@ -3,7 +3,7 @@
 //! The node serves it entry by entry (`Describe`), so a host lists a node's parameters without
 //! hard-coding them; the host tool may still use this table to parse values before sending.
 
-use crate::messages::{Descriptor, ErrorCode, Mode};
+use crate::messages::{BearingState, Descriptor, ErrorCode, Mode};
 use crate::value::{Access, ParamId, ParamType, Raw, Value};
 
 /// One catalogue entry.
@@ -151,6 +151,8 @@ pub mod id {
     pub const COMM_FALLBACK: ParamId = ParamId(0x14);
     /// Stream the stored telemetry settings from power-up, without a host session.
     pub const TELEMETRY_AT_POWER_UP: ParamId = ParamId(0x15);
+    /// Lift off at power-up.
+    pub const LEVITATE_AT_POWER_UP: ParamId = ParamId(0x16);
     /// Protocol version.
     pub const PROTOCOL_VERSION: ParamId = ParamId(0x20);
     /// Schema hash.
@@ -163,6 +165,10 @@ pub mod id {
     pub const SAMPLE_COUNTER: ParamId = ParamId(0x24);
     /// Controller fault bits.
     pub const FAULTS: ParamId = ParamId(0x25);
+    /// Landed, lift-off, levitating, landing.
+    pub const BEARING_STATE: ParamId = ParamId(0x26);
+    /// Levitating and stable: the motor drive's interlock.
+    pub const LEVITATING_STABLE: ParamId = ParamId(0x27);
     /// Valid requests served.
     pub const RX_REQUESTS: ParamId = ParamId(0x30);
     /// Malformed frames.
@@ -292,6 +298,8 @@ pub mod defaults {
     pub const COMM_FALLBACK: bool = false;
     /// Default: a quiet power-up, only the heartbeat until a host opens a session.
     pub const TELEMETRY_AT_POWER_UP: bool = false;
+    /// Default: lift off at power-up when no fault is latched (a pump ECU's expectation).
+    pub const LEVITATE_AT_POWER_UP: bool = true;
 }
 
 /// The catalogue, in `Describe` index order.
@@ -452,6 +460,19 @@ pub const CATALOGUE: &[ParamSpec] = &[
         choices: NONE,
         doc: "Stream the stored telemetry settings from power-up and whenever no host session is open. Off (default): only the heartbeat until a host opens a session.",
     },
+    ParamSpec {
+        id: id::LEVITATE_AT_POWER_UP,
+        name: "levitate_at_power_up",
+        ty: ParamType::Bool,
+        unit: "",
+        min: Value::Bool(false),
+        max: Value::Bool(true),
+        default: Value::Bool(defaults::LEVITATE_AT_POWER_UP),
+        access: RW,
+        persisted: true,
+        choices: NONE,
+        doc: "Lift off at power-up when no fault is latched (saved with Save); false: stay landed until an Enable request.",
+    },
     u32_ro(
         id::PROTOCOL_VERSION,
         "protocol_version",
@@ -478,6 +499,32 @@ pub const CATALOGUE: &[ParamSpec] = &[
         "Controller step counter (the telemetry sample counter).",
     ),
     u32_ro(id::FAULTS, "faults", "", "Controller fault bits."),
+    ParamSpec {
+        id: id::BEARING_STATE,
+        name: "bearing_state",
+        ty: ParamType::Enum,
+        unit: "",
+        min: Value::Enum(0),
+        max: Value::Enum(3),
+        default: Value::Enum(BearingState::Landed as u8),
+        access: RO,
+        persisted: false,
+        choices: &BearingState::NAMES,
+        doc: "Landed (coil off), lift_off, levitating, landing; changed by the Enable and Land requests.",
+    },
+    ParamSpec {
+        id: id::LEVITATING_STABLE,
+        name: "levitating_stable",
+        ty: ParamType::Bool,
+        unit: "",
+        min: Value::Bool(false),
+        max: Value::Bool(true),
+        default: Value::Bool(false),
+        access: RO,
+        persisted: false,
+        choices: NONE,
+        doc: "The motor drive's interlock: levitating, no fault latched, |z - z_ref| <= 20 um on each of the last 0.1 s of steps.",
+    },
     u32_ro(id::RX_REQUESTS, "rx_requests", "", "Valid requests served."),
     u32_ro(
         id::RX_MALFORMED,
@@ -527,12 +574,23 @@ pub const CATALOGUE: &[ParamSpec] = &[
 const CHOICES_JOINED: [&str; CATALOGUE.len()] = {
     let mut out = [""; CATALOGUE.len()];
     out[0] = "pid|dob|cdob";
+    out[BEARING_STATE_INDEX] = "landed|lift_off|levitating|landing";
     out
+};
+
+/// Catalogue index of `bearing_state`.
+const BEARING_STATE_INDEX: usize = {
+    let mut i = 0;
+    while CATALOGUE[i].id.0 != id::BEARING_STATE.0 {
+        i += 1;
+    }
+    i
 };
 
 const _: () = {
     // The joined choices above must match the entry they belong to.
     assert!(CATALOGUE[0].id.0 == id::MODE.0 && CATALOGUE[0].choices.len() == 3);
+    assert!(CATALOGUE[BEARING_STATE_INDEX].choices.len() == 4);
     assert!(CATALOGUE.len() < 256);
 };
 

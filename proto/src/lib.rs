@@ -31,8 +31,8 @@ pub use codec::{Broadcast, DecodeError, EncodeError};
 pub use frame::RawFrame;
 pub use ids::NodeId;
 pub use messages::{
-    Descriptor, ErrorCode, FaultEvent, FaultsReply, Heartbeat, InfoReply, Mode, NodeState, Op,
-    Reply, Request, Response, SessionReply,
+    BearingState, Descriptor, ErrorCode, FaultEvent, FaultsReply, Heartbeat, InfoReply, Mode,
+    NodeState, Op, Reply, Request, Response, SessionReply,
 };
 pub use schema::SCHEMA_HASH;
 pub use telemetry::{Channel, ChannelMask, TelemetryStatus, TelemetryValue};

@@ -57,6 +57,50 @@ impl Mode {
     }
 }
 
+/// Operating state of the bearing (`controller::supervisor`): the one `BearingState` of the
+/// workspace; its index is the value of the `bearing_state` parameter.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize, Schema)]
+#[repr(u8)]
+pub enum BearingState {
+    /// Coil off, the rotor resting on the protective bearing (power-up).
+    #[default]
+    Landed = 0,
+    /// Lifting from the protective bearing to the setpoint.
+    LiftOff = 1,
+    /// Held at the setpoint by the requested law.
+    Levitating = 2,
+    /// Controlled set-down onto the protective bearing.
+    Landing = 3,
+}
+
+impl BearingState {
+    /// Every state, in wire order.
+    pub const ALL: [BearingState; 4] = [
+        BearingState::Landed,
+        BearingState::LiftOff,
+        BearingState::Levitating,
+        BearingState::Landing,
+    ];
+    /// Names, in wire order (the catalogue's choices for `bearing_state`).
+    pub const NAMES: [&'static str; 4] = ["landed", "lift_off", "levitating", "landing"];
+
+    /// The state with wire index `i`.
+    pub const fn from_index(i: u32) -> Option<BearingState> {
+        match i {
+            0 => Some(BearingState::Landed),
+            1 => Some(BearingState::LiftOff),
+            2 => Some(BearingState::Levitating),
+            3 => Some(BearingState::Landing),
+            _ => None,
+        }
+    }
+
+    /// Lower-case name.
+    pub const fn name(self) -> &'static str {
+        Self::NAMES[self as usize]
+    }
+}
+
 /// Mode and node flags in one byte: bits 0-1 the [`Mode`], bits 2-7 the `FLAG_*` bits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize, Schema)]
 pub struct NodeState(pub u8);
@@ -129,11 +173,15 @@ pub enum ErrorCode {
     /// `KeepAlive` or `CloseSession` with a token of no open session: it expired, was
     /// closed, the node restarted, or it is another host's.
     NoSession,
+    /// `Enable` refused: a controller fault is latched (read and clear the faults first).
+    FaultLatched,
+    /// The request is not possible in the bearing's state (`Enable` while landing).
+    StateConflict,
 }
 
 impl ErrorCode {
     /// Every code, in wire order (the postcard variant index is the position here).
-    pub const ALL: [ErrorCode; 15] = [
+    pub const ALL: [ErrorCode; 17] = [
         ErrorCode::Malformed,
         ErrorCode::UnknownRequest,
         ErrorCode::UnknownParam,
@@ -149,6 +197,8 @@ impl ErrorCode {
         ErrorCode::IndexOutOfRange,
         ErrorCode::SessionBusy,
         ErrorCode::NoSession,
+        ErrorCode::FaultLatched,
+        ErrorCode::StateConflict,
     ];
 }
 
@@ -170,6 +220,8 @@ impl core::fmt::Display for ErrorCode {
             ErrorCode::IndexOutOfRange => "catalogue index out of range",
             ErrorCode::SessionBusy => "another host holds the node's session",
             ErrorCode::NoSession => "no open session with this token",
+            ErrorCode::FaultLatched => "a controller fault is latched: clear the faults first",
+            ErrorCode::StateConflict => "not possible in the bearing's current state",
         })
     }
 }
@@ -235,6 +287,13 @@ pub enum Op {
         /// The session's token.
         token: U32Le,
     },
+    /// Lift off (when landed; a no-op when lifting or levitating). Refused with
+    /// [`ErrorCode::FaultLatched`] while a fault is latched, [`ErrorCode::StateConflict`] while
+    /// landing. Reply: [`Reply::Value`] of the `bearing_state` parameter after the request.
+    Enable,
+    /// Land: a controlled set-down on the protective bearing (a no-op when landed or landing;
+    /// never refused). Reply: [`Reply::Value`] of the `bearing_state` parameter.
+    Land,
 }
 
 impl Op {

@@ -47,11 +47,13 @@ fn any_op() -> impl Strategy<Value = Op> {
         any_mode().prop_map(Op::SetMode),
         Just(Op::ReadFaults),
         Just(Op::ClearFaults),
+        Just(Op::Enable),
+        Just(Op::Land),
     ]
 }
 
 fn any_error() -> impl Strategy<Value = ErrorCode> {
-    (0usize..13).prop_map(|i| ErrorCode::ALL[i])
+    (0usize..ErrorCode::ALL.len()).prop_map(|i| ErrorCode::ALL[i])
 }
 
 fn any_state() -> impl Strategy<Value = NodeState> {

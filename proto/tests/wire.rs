@@ -65,6 +65,8 @@ fn request_bytes() {
         req(11, Op::CloseSession { token }),
         [0x0B, 0x0C, 0x78, 0x56, 0x34, 0x12]
     );
+    assert_eq!(req(9, Op::Enable), [0x09, 0x0D]);
+    assert_eq!(req(10, Op::Land), [0x0A, 0x0E]);
 }
 
 #[test]
@@ -282,6 +284,8 @@ fn all_ops() -> Vec<Op> {
         Op::CloseSession {
             token: U32Le(u32::MAX),
         },
+        Op::Enable,
+        Op::Land,
     ];
     v.extend(Mode::ALL.map(Op::SetMode));
     v
@@ -397,8 +401,9 @@ fn strict_decoding() {
         codec::decode_request(&[0x01, 0x01]),
         Err(DecodeError::Malformed)
     );
+    // the first op tag past the last request kind
     assert_eq!(
-        codec::decode_request(&[0x01, 0x0A]),
+        codec::decode_request(&[0x01, Op::COUNT]),
         Err(DecodeError::Malformed)
     );
     assert_eq!(

@@ -38,8 +38,10 @@ impl Clock {
 /// What the loop measured.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct LoopStats {
-    /// Largest |z| seen, m.
+    /// Largest |z| seen while levitating (lift-off and landing excluded), m.
     pub max_abs_z: f64,
+    /// Simulated time at which the rotor was first levitating, s.
+    pub levitating_at_s: Option<f64>,
     /// CPU time of the longest `Node::poll`.
     pub max_poll_cpu: Duration,
 }
@@ -90,7 +92,10 @@ pub fn step_batch<S: Storage, C: Can>(
     let mut step_start = thread_cpu_time()?;
     for _ in 0..n {
         let r = sim.step();
-        stats.max_abs_z = stats.max_abs_z.max(r.state.z.abs());
+        if sim.law().bearing_state() == controller::BearingState::Levitating {
+            stats.max_abs_z = stats.max_abs_z.max(r.state.z.abs());
+            stats.levitating_at_s.get_or_insert(sim.time());
+        }
         node.after_step(sim.law());
         let before_poll = thread_cpu_time()?;
         let step_end = if sim.steps().is_multiple_of(u64::from(poll_every.max(1))) {

@@ -26,7 +26,7 @@ use crate::can_storage::FileStorage;
 use crate::cases::PlantCase;
 use crate::disturbance::{ImpactSpec, ImpactTrain, Injection, Signal};
 use crate::scenario::Scenario;
-use crate::sim::{CONTROL_PERIOD_S, Simulation};
+use crate::sim::{CONTROL_PERIOD_S, Simulation, Start};
 
 /// Command-line arguments of `vcan-sim run`.
 #[derive(Debug, Clone, clap::Args)]
@@ -40,6 +40,11 @@ pub struct RunArgs {
     /// Plant case: centre, minus100um, plus100um, centre_0.4A, minus100um_0.4A, plus100um_0.4A.
     #[arg(long, default_value = "centre")]
     pub scenario: CaseArg,
+    /// How the rotor starts: landed on the protective bearing at -0.3 mm (a power-up: the node
+    /// lifts off when `levitate_at_power_up` is set, the default), landed-plus (at +0.3 mm), or
+    /// levitated at the setpoint.
+    #[arg(long, value_enum, default_value = "landed")]
+    pub start: StartArg,
     /// Run unpaced, as fast as the CPU allows (telemetry rates scale up with it).
     #[arg(long)]
     pub fast: bool,
@@ -181,6 +186,28 @@ impl FromStr for ImpactArg {
     }
 }
 
+/// `--start`: how the simulated rotor starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum StartArg {
+    /// On the protective bearing at -0.3 mm, coil off.
+    Landed,
+    /// On the protective bearing at +0.3 mm, coil off.
+    LandedPlus,
+    /// At rest at the setpoint, the loop closed.
+    Levitated,
+}
+
+impl StartArg {
+    /// The simulator's start.
+    pub fn start(self) -> Start {
+        match self {
+            StartArg::Landed => Start::LandedMinus,
+            StartArg::LandedPlus => Start::LandedPlus,
+            StartArg::Levitated => Start::Levitated,
+        }
+    }
+}
+
 /// Why `run` could not start.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -229,8 +256,13 @@ pub struct RunSummary {
     pub max_tx_per_poll: u32,
     /// Frames the node read from the bus in total.
     pub rx_frames: u64,
-    /// Largest |z| over the run, m.
+    /// Largest |z| while levitating (lift-off and landing excluded), m.
     pub max_abs_z_m: f64,
+    /// Simulated time at which the rotor was first levitating, s (one step when started
+    /// levitated; none if it never lifted off).
+    pub levitating_at_s: Option<f64>,
+    /// Bearing state at the end (`landed`, `lift_off`, `levitating`, `landing`).
+    pub bearing_state: String,
     /// |z| at the end, m.
     pub final_z_m: f64,
     /// Touchdowns on the protective bearing.
@@ -274,6 +306,7 @@ pub fn build_simulation(args: &RunArgs) -> Result<Simulation<Controller>, RunErr
     // At the case's offset from the start (no setpoint ramp), with the chosen substeps, and
     // nothing recorded: a long run must not grow memory.
     scenario.ramp_s = 0.0;
+    scenario.start = args.start.start();
     scenario.substeps = args.substeps;
     scenario.record_every = 0;
     scenario.build().map_err(RunError::Params)
@@ -325,10 +358,11 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
             next_status += status_every.unwrap_or_default();
             let s = sim.law().sample();
             eprintln!(
-                "t={:.1} s  z={:+.2} um  i={:+.3} A  mode={}  overruns={} late={}  flags=0x{:02X}",
+                "t={:.1} s  z={:+.2} um  i={:+.3} A  {}  mode={}  overruns={} late={}  flags=0x{:02X}",
                 sim.time(),
                 f64::from(s.z) * 1e6,
                 s.i,
+                sim.law().bearing_state().name(),
                 s.mode.name(),
                 pacer.stats().overruns,
                 pacer.stats().late,
@@ -348,6 +382,8 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
         max_tx_per_poll: sock.max_tx_per_poll,
         rx_frames: sock.rx_total,
         max_abs_z_m: stats.max_abs_z,
+        levitating_at_s: stats.levitating_at_s,
+        bearing_state: sim.law().bearing_state().name().to_owned(),
         final_z_m: sim.plant().state().z,
         touchdowns: u64::from(sim.contact().touchdowns),
         node: NodeCounters {

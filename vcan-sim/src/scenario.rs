@@ -44,8 +44,9 @@ pub struct Scenario {
     /// centre and moved to the offset in closed loop.
     pub ramp_s: f64,
     /// How the rotor starts. Levitated (the paper's scenarios, so their figures stay as
-    /// published) or landed: then the controller starts landed and is enabled at once, and the
-    /// lift-off of `controller::supervisor` brings the rotor to `z_ref` (no `ramp_s` ramp).
+    /// published) or landed: then [`Scenario::build`] gives the controller at power-up
+    /// (landed, waiting for `enable`), [`Scenario::run`] enables it at once, and the lift-off
+    /// of `controller::supervisor` brings the rotor to `z_ref` (no `ramp_s` ramp).
     pub start: Start,
 }
 
@@ -88,8 +89,6 @@ impl Scenario {
         let mut ctl = Controller::new(&params)?;
         if self.start.is_landed() {
             ctl = ctl.landed();
-            ctl.enable()
-                .expect("a fresh controller has no fault latched");
         }
         let config = SimConfig {
             start: self.start,
@@ -110,6 +109,10 @@ impl Scenario {
     /// Run it to the end.
     pub fn run(&self) -> Result<Outcome, ParamError> {
         let mut sim = self.build()?;
+        if self.start.is_landed() {
+            // a fresh controller has no fault latched: the enable cannot be refused
+            let _ = sim.law_mut().enable();
+        }
         let mut switches = self.switches.iter().peekable();
         let offset = self.case.offset_m();
         let mut faulted_at = None;

@@ -56,6 +56,18 @@ fn host_switches_to_cdob_and_telemetry_matches_the_record() {
     assert_eq!(r.node.comm_timeouts, 0);
     assert_eq!(r.node.rx_requests as usize, r.host.exchanges.len());
     assert!(text.contains("bus: in-process"), "{text}");
+
+    // It powers up landed and the node lifts the rotor off, well before the PID window.
+    let lifted = r.levitating_at_s.expect("lifted off");
+    assert!(lifted > 0.1 && lifted < 0.5, "{text}");
+    assert!(
+        text.contains(&format!("levitating from {lifted:.3} s")),
+        "{text}"
+    );
+    assert!(
+        r.record_liftoff_from_um < -290.0,
+        "starts on the bearing: {text}"
+    );
     assert!(r.files.iter().all(|f| f.exists()));
     let _ = std::fs::remove_dir_all(dir);
 }

@@ -37,6 +37,8 @@ fn lift(case: PlantCase, start: Start) -> Lift {
     };
     let mut sim = s.build().unwrap();
     let z_ref = case.offset_m();
+    assert_eq!(sim.law().bearing_state(), BearingState::Landed);
+    sim.law_mut().enable().unwrap();
     assert_eq!(sim.law().bearing_state(), BearingState::LiftOff);
     let (mut lift_s, mut stable_s) = (None, None);
     let (mut overshoot_m, mut far_side_peak_m, mut peak_i) = (0.0f64, 0.0f64, 0.0f64);

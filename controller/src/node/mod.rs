@@ -100,6 +100,8 @@ pub struct Node<S: Storage> {
     now_us: u64,
     inbox: Inbox,
     session: Session,
+    /// The first poll (power-up actions) has run.
+    powered_up: bool,
 }
 
 impl<S: Storage> Node<S> {
@@ -151,6 +153,7 @@ impl<S: Storage> Node<S> {
             now_us: 0,
             inbox: Inbox::default(),
             session: Session::default(),
+            powered_up: false,
         }
     }
 
@@ -287,6 +290,14 @@ impl<S: Storage> Node<S> {
             && ctl.apply(&p).is_err()
         {
             self.flags |= NodeState::FLAG_STORE_DEFAULTED;
+        }
+        if !self.powered_up {
+            self.powered_up = true;
+            // A pump ECU expects the bearing to levitate at key-on; a latched fault keeps it
+            // landed (the heartbeat shows why) until a host clears it and enables.
+            if self.config.levitate_at_power_up {
+                let _ = ctl.enable();
+            }
         }
         for _ in 0..MAX_RX_PER_POLL {
             match can.receive() {

@@ -10,6 +10,7 @@ use proto::{
 use super::settings::{self, NodeConfig, Settings};
 use super::storage::{self, RecordError, Storage};
 use super::{FIRMWARE_VERSION, Node};
+use crate::supervisor::Refusal;
 use crate::{Controller, Params};
 
 impl<S: Storage> Node<S> {
@@ -70,6 +71,17 @@ impl<S: Storage> Node<S> {
                 self.restream(before);
                 closed.map(|()| Reply::Done)
             }
+            Op::Enable => ctl
+                .enable()
+                .map(|()| self.value_reply(id::BEARING_STATE, ctl))
+                .map_err(|refusal| match refusal {
+                    Refusal::FaultLatched => ErrorCode::FaultLatched,
+                    _ => ErrorCode::StateConflict,
+                }),
+            Op::Land => {
+                ctl.land();
+                Ok(self.value_reply(id::BEARING_STATE, ctl))
+            }
             // `Op` is non-exhaustive: a request this firmware does not know.
             _ => Err(ErrorCode::UnknownRequest),
         };
@@ -116,6 +128,12 @@ impl<S: Storage> Node<S> {
         }
         if let Some(v) = self.settings(ctl).get(key) {
             return Ok(v.to_raw());
+        }
+        if key == id::BEARING_STATE {
+            return Ok(Value::Enum(ctl.bearing_state() as u8).to_raw());
+        }
+        if key == id::LEVITATING_STABLE {
+            return Ok(Value::Bool(ctl.levitating_stable()).to_raw());
         }
         let c = self.counters();
         let [major, minor, patch] = FIRMWARE_VERSION;

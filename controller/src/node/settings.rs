@@ -22,6 +22,8 @@ pub struct NodeConfig {
     pub comm_fallback: bool,
     /// Stream the stored telemetry settings while no host session is open (from power-up).
     pub telemetry_at_power_up: bool,
+    /// Lift off at power-up (when no fault is latched).
+    pub levitate_at_power_up: bool,
 }
 
 impl NodeConfig {
@@ -48,6 +50,7 @@ impl Default for NodeConfig {
             comm_timeout_ms: defaults::COMM_TIMEOUT_MS,
             comm_fallback: defaults::COMM_FALLBACK,
             telemetry_at_power_up: defaults::TELEMETRY_AT_POWER_UP,
+            levitate_at_power_up: defaults::LEVITATE_AT_POWER_UP,
         }
     }
 }
@@ -94,6 +97,7 @@ impl Settings {
             id::COMM_TIMEOUT_MS => Value::U32(c.comm_timeout_ms),
             id::COMM_FALLBACK => Value::Bool(c.comm_fallback),
             id::TELEMETRY_AT_POWER_UP => Value::Bool(c.telemetry_at_power_up),
+            id::LEVITATE_AT_POWER_UP => Value::Bool(c.levitate_at_power_up),
             _ => return None,
         })
     }
@@ -123,6 +127,7 @@ impl Settings {
             (id::COMM_TIMEOUT_MS, Value::U32(x)) => c.comm_timeout_ms = x,
             (id::COMM_FALLBACK, Value::Bool(x)) => c.comm_fallback = x,
             (id::TELEMETRY_AT_POWER_UP, Value::Bool(x)) => c.telemetry_at_power_up = x,
+            (id::LEVITATE_AT_POWER_UP, Value::Bool(x)) => c.levitate_at_power_up = x,
             _ => return false,
         }
         true

@@ -1,5 +1,6 @@
 //! The commands: each turns the parsed command line into requests and a [`Report`].
 
+pub mod bearing;
 pub mod faults;
 pub mod info;
 pub mod log;
@@ -90,6 +91,8 @@ pub fn run(cli: &Cli) -> Result<Exit> {
             print_result(g, params::restore(&mut connect(g)?, &restore)?)
         }
         Command::Faults { clear } => print_result(g, faults::faults(&mut connect(g)?, *clear)?),
+        Command::Enable => print_result(g, bearing::enable(&mut connect(g)?)?),
+        Command::Land => print_result(g, bearing::land(&mut connect(g)?)?),
         Command::Log {
             duration,
             csv,

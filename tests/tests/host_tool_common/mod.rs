@@ -26,6 +26,7 @@ pub const fn heartbeat_id(node: u8) -> u32 {
 pub const TELEMETRY_Z_ID: u32 = 0x1CFF_B080;
 /// Comm-timeout flag in the state byte.
 pub const FLAG_COMM_TIMEOUT: u8 = 1 << 2;
+
 /// host-tool's answer timeout in the tests: generous, the VM emulates the CPU.
 pub const ANSWER_TIMEOUT_S: &str = "3";
 
@@ -45,7 +46,10 @@ pub struct Sim {
 
 impl Sim {
     /// Starts `vcan-sim run` on `iface` for `duration_s` simulated seconds with `extra`
-    /// arguments, storing parameters in `dir`, and waits for its first heartbeat.
+    /// arguments, storing parameters in `dir`, and waits for its first heartbeat. The rotor
+    /// starts levitated (`--start levitated`) unless `extra` says `--start`: these tests are
+    /// about the protocol on a levitating pump; `host_tool_liftoff.rs` tests the power-up
+    /// from the bearing (the simulator's default).
     pub fn start(iface: &str, dir: &std::path::Path, duration_s: f64, extra: &[&str]) -> Sim {
         Self::start_node(iface, NODE, dir, duration_s, extra)
     }
@@ -80,6 +84,7 @@ impl Sim {
                 ("--poll-every", "5"),
                 ("--batch", "20"),
                 ("--slack-ms", "20"),
+                ("--start", "levitated"),
             ]
             .into_iter()
             .filter(|(flag, _)| !extra.contains(flag))

@@ -28,7 +28,7 @@ use proto::NodeId;
 use crate::disturbance::Injection;
 use crate::experiments::rejection::{self, FIG13_DURATION_S, FIG13_SWITCH_S};
 use crate::recorder::Recorder;
-use crate::sim::CONTROL_PERIOD_S;
+use crate::sim::{CONTROL_PERIOD_S, Start};
 use host::{HostRun, Plan};
 use tap::{Tap, TelemetryLog};
 
@@ -116,6 +116,10 @@ pub struct DemoResult {
     pub node: Counters,
     /// Files written.
     pub files: Vec<PathBuf>,
+    /// Simulated time at which the rotor was first levitating after its power-up lift-off, s.
+    pub levitating_at_s: Option<f64>,
+    /// Measured displacement at the first recorded sample, µm (on the bearing at power-up).
+    pub record_liftoff_from_um: f64,
 }
 
 /// What a run on either bus leaves behind.
@@ -126,6 +130,8 @@ struct Ran {
     frames: FrameCounts,
     node: Counters,
     touchdowns: u32,
+    /// Simulated time at which the rotor was first levitating after the lift-off, s.
+    levitating_at_s: Option<f64>,
     faults: String,
     pacing: Option<String>,
 }
@@ -184,6 +190,9 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> 
     )?;
     let mut scenario = rejection::fig13_scenario(args.injection, amplitude);
     scenario.switches.clear(); // the host switches, over the bus
+    // A power-up: the rotor rests on the protective bearing and the node lifts it off at its
+    // first poll (levitate_at_power_up, the default).
+    scenario.start = Start::LandedMinus;
     let sim = scenario.build()?;
     let node = Node::new(node_id, MemStorage::default());
     let end_steps = (args.duration * SAMPLES_PER_S).round() as u64;
@@ -220,6 +229,7 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> 
                 },
                 node: ls.node.counters(),
                 touchdowns: ls.sim.contact().touchdowns,
+                levitating_at_s: ls.stats.levitating_at_s,
                 faults: ls.sim.law().faults().to_string(),
                 recorder: ls.sim.take_recorder(),
                 log,
@@ -245,6 +255,7 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> 
                 },
                 node: p.node.counters(),
                 touchdowns: p.sim.contact().touchdowns,
+                levitating_at_s: p.stats.levitating_at_s,
                 faults: p.sim.law().faults().to_string(),
                 recorder: p.sim.take_recorder(),
                 log: std::mem::take(&mut tap.log),

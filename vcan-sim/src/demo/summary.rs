@@ -24,10 +24,19 @@ pub(super) fn report(
         frames,
         node,
         touchdowns,
+        levitating_at_s,
         faults,
         pacing,
     } = ran;
     let t_end = args.duration;
+    match levitating_at_s {
+        Some(t) => writeln!(
+            out,
+            "power-up: rotor landed on the protective bearing at -0.3 mm; the node lifted it off \
+             (levitate_at_power_up): levitating from {t:.3} s (docs/control.md, \"Lift-off and landing\")\n"
+        )?,
+        None => writeln!(out, "power-up: the rotor never lifted off\n")?,
+    }
     writeln!(
         out,
         "host requests (sent after the telemetry sample shown; sample k is taken at (k-1) x 100 µs):"
@@ -74,6 +83,10 @@ pub(super) fn report(
     let (before, n_before) = tele(w_before);
     let (after, n_after) = tele(w_after);
     let (before, after) = (before * 1e6, after * 1e6);
+    let record_liftoff_from_um = recorder
+        .records()
+        .first()
+        .map_or(f64::NAN, |r| r.z_meas * 1e6);
     let rec_before = recorder.z_pp(w_before.0, w_before.1) * 1e6;
     let rec_after = recorder.z_pp(w_after.0, w_after.1) * 1e6;
     writeln!(
@@ -171,5 +184,7 @@ pub(super) fn report(
         frames,
         node,
         files,
+        levitating_at_s,
+        record_liftoff_from_um,
     })
 }
