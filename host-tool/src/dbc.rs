@@ -72,7 +72,15 @@ pub struct Database {
     pub messages: Vec<Message>,
     /// Database comment.
     pub comment: String,
+    /// Described as SAE J1939: `ProtocolType "J1939"` and every message `VFrameFormat`
+    /// `J1939PG`, so tools match messages by PGN whatever the source address.
+    pub j1939: bool,
 }
+
+/// Vector's `VFrameFormat` values, in enum order; `J1939PG` is index 3.
+const FRAME_FORMATS: [&str; 4] = ["StandardCAN", "ExtendedCAN", "reserved", "J1939PG"];
+/// Index of `J1939PG` in [`FRAME_FORMATS`].
+pub const J1939PG: usize = 3;
 
 impl Message {
     /// The id as written in a DBC: bit 31 marks an extended id.
@@ -93,7 +101,7 @@ fn quote(s: &str) -> String {
 pub fn render(db: &Database) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "VERSION \"{}\"\n", quote(&db.version));
-    s.push_str("NS_ :\n\tCM_\n\tVAL_\n\tSIG_VALTYPE_\n\nBS_:\n\n");
+    s.push_str("NS_ :\n\tCM_\n\tBA_DEF_\n\tBA_\n\tVAL_\n\tBA_DEF_DEF_\n\tSIG_VALTYPE_\n\nBS_:\n\n");
     let _ = writeln!(s, "BU_: {}\n", db.nodes.join(" "));
     for m in &db.messages {
         let receivers: Vec<&str> = db
@@ -148,6 +156,25 @@ pub fn render(db: &Database) -> String {
             );
         }
     }
+    if db.j1939 {
+        let formats: Vec<String> = FRAME_FORMATS.iter().map(|f| format!("\"{f}\"")).collect();
+        s.push_str("BA_DEF_  \"ProtocolType\" STRING ;\n");
+        let _ = writeln!(
+            s,
+            "BA_DEF_ BO_  \"VFrameFormat\" ENUM  {};",
+            formats.join(",")
+        );
+        s.push_str("BA_DEF_DEF_  \"ProtocolType\" \"\";\n");
+        let _ = writeln!(
+            s,
+            "BA_DEF_DEF_  \"VFrameFormat\" \"{}\";",
+            FRAME_FORMATS[J1939PG]
+        );
+        s.push_str("BA_ \"ProtocolType\" \"J1939\";\n");
+        for m in &db.messages {
+            let _ = writeln!(s, "BA_ \"VFrameFormat\" BO_ {} {J1939PG};", m.dbc_id());
+        }
+    }
     for m in &db.messages {
         for g in m.signals.iter().filter(|g| g.kind == SignalKind::Float32) {
             let _ = writeln!(s, "SIG_VALTYPE_ {} {} : 1;", m.dbc_id(), g.name);
@@ -198,6 +225,7 @@ mod tests {
             version: "amb 1".into(),
             nodes: vec!["AMB".into(), "HOST".into()],
             comment: "test".into(),
+            j1939: false,
             messages: vec![Message {
                 id: 0x181,
                 extended: false,
@@ -311,6 +339,7 @@ mod parse_tests {
             version: "v".into(),
             nodes: vec!["AMB".into(), "HOST".into()],
             comment: String::new(),
+            j1939: false,
             messages: vec![Message {
                 id: 0x181,
                 extended: false,

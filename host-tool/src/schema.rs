@@ -1,11 +1,16 @@
-//! The DBC of a node's broadcast frames, generated from `proto`: identifiers from
-//! `proto::ids`, names and units from `proto::telemetry::Channel`, and byte offsets found by
+//! The DBC of the node's broadcast frames, generated from `proto`: identifiers from
+//! `proto::ids`, names, units and scales from `proto::telemetry`, and byte offsets found by
 //! encoding marker values with proto's own codec — nothing here repeats a wire constant.
+//!
+//! The database is described as J1939 (`ProtocolType "J1939"`, every message
+//! `VFrameFormat J1939PG`): a J1939 tool matches a message by its PGN and takes the source
+//! address from the frame, so one DBC decodes every pump on the bus. No node id is in the
+//! names, and the ids carry the null address `0xFE` as their source address.
 
 use proto::ids::{self, NodeId};
 use proto::messages::{FaultEvent, Heartbeat, Mode, NodeState};
-use proto::telemetry::{Channel, TelemetryStatus, TelemetryValue};
-use proto::wire::{U16Le, U32Le};
+use proto::telemetry::{Channel, Estimates, Measured, TelemetryFrame};
+use proto::wire::{I16Le, U16Le, U32Le};
 use serde::Serialize;
 
 use crate::dbc::{Database, Message, Signal, SignalKind};
@@ -115,75 +120,108 @@ fn state_signals(prefix: &str, at_bit: u32) -> Vec<Signal> {
     v
 }
 
-fn telemetry_message(node: NodeId, c: Channel) -> Message {
-    let id = ids::telemetry_id(node, c).as_raw();
-    let name = format!("AMB{}_telemetry_{}", node.get(), c.name());
-    let counter_marker = [0x01, 0x02, 0x03, 0x04];
-    let counter = U32Le(u32::from_le_bytes(counter_marker));
-    let counter_comment = "controller step counter of the sample (10 kHz); consecutive samples differ by the decimation";
-    if c == Channel::Status {
-        let bytes = encode(&TelemetryStatus {
-            counter,
-            state: NodeState(0x0B),
-            faults: U16Le(0x0D0C),
-        });
-        let mut signals = vec![sig(
-            "counter",
-            offset(&bytes, &counter_marker),
-            32,
-            SignalKind::Unsigned,
-            "",
-            counter_comment,
-        )];
-        signals.extend(state_signals("", offset(&bytes, &[0x0B])));
-        signals.push(sig(
-            "faults",
-            offset(&bytes, &[0x0C, 0x0D]),
-            16,
-            SignalKind::Unsigned,
-            "",
-            "controller fault bits",
-        ));
-        return Message {
-            id,
-            extended: true,
-            name,
-            dlc: TelemetryStatus::LEN as u8,
-            sender: SENDER.into(),
-            comment: "telemetry: mode, node flags and controller faults of one sample".into(),
-            signals,
-        };
+/// J1939's null address: the source address written in the DBC's ids. J1939 tools ignore it
+/// (they match the PGN); any node id would do for building the id.
+pub const ANY_SOURCE: u8 = 0xFE;
+
+/// The id of a broadcast as the DBC writes it: the PGN and priority of `id`, source `0xFE`.
+fn j1939_id(id: socketcan::ExtendedId) -> u32 {
+    (id.as_raw() & !0xFF) | u32::from(ANY_SOURCE)
+}
+
+/// A 16-bit value field of channel `c` at bit `start`, scaled as proto scales it.
+fn value_signal(c: Channel, start: u32) -> Signal {
+    let factor = c.per_lsb_f64();
+    let lim = f64::from(i16::MAX) * factor;
+    let what = match c {
+        Channel::Displacement | Channel::CoilCurrent => "the ADC code minus mid-scale",
+        _ => "saturating",
+    };
+    Signal {
+        name: c.name().to_owned(),
+        start_bit: start,
+        bits: 16,
+        kind: SignalKind::Signed,
+        factor,
+        offset: 0.0,
+        min: -lim,
+        max: lim,
+        unit: c.unit().to_owned(),
+        comment: format!(
+            "{} in {} ({what}); raw -32768 = not available",
+            c.name(),
+            c.unit()
+        ),
+        values: Vec::new(),
     }
-    let value_marker = [0x05, 0x06, 0x07, 0x08];
-    let bytes = encode(&TelemetryValue {
-        counter,
-        value: f32::from_le_bytes(value_marker),
-    });
+}
+
+fn seq_signal(start: u32) -> Signal {
+    sig(
+        "seq",
+        start,
+        8,
+        SignalKind::Unsigned,
+        "",
+        "sample number (+1 per sample, wraps at 256); the same in both frames of a sample",
+    )
+}
+
+fn telemetry_message(node: NodeId, f: TelemetryFrame) -> Message {
+    let id = j1939_id(ids::telemetry_id(node, f));
+    let name = format!("AMB_telemetry_{}", f.name());
+    let (bytes, values, comment) = match f {
+        TelemetryFrame::Measured => (
+            encode(&Measured {
+                seq: 0x01,
+                z: I16Le(0x0302),
+                i: I16Le(0x0504),
+                u: I16Le(0x0706),
+                state: NodeState(0x08),
+            }),
+            [
+                Channel::Displacement,
+                Channel::CoilCurrent,
+                Channel::Command,
+            ],
+            "telemetry sample, first frame: displacement, current, command and node state",
+        ),
+        TelemetryFrame::Estimates => (
+            encode(&Estimates {
+                seq: 0x01,
+                d1: I16Le(0x0302),
+                d2: I16Le(0x0504),
+                d_hat: I16Le(0x0706),
+                faults: 0x08,
+            }),
+            [Channel::D1, Channel::D2, Channel::DHat],
+            "telemetry sample, second frame: disturbance estimates (eq. 8) and fault bits 0-7",
+        ),
+    };
+    let mut signals = vec![seq_signal(offset(&bytes, &[0x01]))];
+    for (k, c) in values.into_iter().enumerate() {
+        let lo = 2 + 2 * k as u8;
+        signals.push(value_signal(c, offset(&bytes, &[lo, lo + 1])));
+    }
+    match f {
+        TelemetryFrame::Measured => signals.extend(state_signals("", offset(&bytes, &[0x08]))),
+        TelemetryFrame::Estimates => signals.push(sig(
+            "faults",
+            offset(&bytes, &[0x08]),
+            8,
+            SignalKind::Unsigned,
+            "",
+            "controller fault bits 0-7 (0xFF: status channel not selected)",
+        )),
+    }
     Message {
         id,
         extended: true,
         name,
-        dlc: TelemetryValue::LEN as u8,
+        dlc: f.payload_len() as u8,
         sender: SENDER.into(),
-        comment: format!("telemetry channel {} [{}], one sample", c.name(), c.unit()),
-        signals: vec![
-            sig(
-                "counter",
-                offset(&bytes, &counter_marker),
-                32,
-                SignalKind::Unsigned,
-                "",
-                counter_comment,
-            ),
-            sig(
-                c.name(),
-                offset(&bytes, &value_marker),
-                32,
-                SignalKind::Float32,
-                c.unit(),
-                &format!("{} in {}", c.name(), c.unit()),
-            ),
-        ],
+        comment: comment.into(),
+        signals,
     }
 }
 
@@ -220,9 +258,9 @@ fn heartbeat_message(node: NodeId) -> Message {
         "seconds since start; a decrease means the node rebooted",
     ));
     Message {
-        id: ids::heartbeat_id(node).as_raw(),
+        id: j1939_id(ids::heartbeat_id(node)),
         extended: true,
-        name: format!("AMB{}_heartbeat", node.get()),
+        name: "AMB_heartbeat".into(),
         dlc: Heartbeat::LEN as u8,
         sender: SENDER.into(),
         comment: "periodic heartbeat: protocol version, state, faults, uptime".into(),
@@ -256,44 +294,45 @@ fn fault_event_message(node: NodeId) -> Message {
     ];
     signals.extend(state_signals("", offset(&bytes, &[0x05])));
     Message {
-        id: ids::fault_event_id(node).as_raw(),
+        id: j1939_id(ids::fault_event_id(node)),
         extended: true,
-        name: format!("AMB{}_fault_event", node.get()),
-        dlc: FaultEvent::LEN as u8,
+        name: "AMB_fault_event".into(),
+        // Sent padded to 8 bytes; the layout is 5 (a DBC's DLC is the frame's).
+        dlc: 8,
         sender: SENDER.into(),
         comment: "sent when a fault or node flag rises".into(),
         signals,
     }
 }
 
-/// The database of `node`'s telemetry, heartbeat and fault-event frames.
-pub fn database(node: NodeId) -> Database {
-    let mut messages: Vec<Message> = Channel::ALL
+/// The database of the node's telemetry, heartbeat and fault-event frames, for any node id.
+pub fn database() -> Database {
+    // Any node builds the same ids: the source address is replaced by `ANY_SOURCE`.
+    let node = NodeId::DEFAULT;
+    let mut messages: Vec<Message> = TelemetryFrame::ALL
         .iter()
-        .map(|&c| telemetry_message(node, c))
+        .map(|&f| telemetry_message(node, f))
         .collect();
     messages.push(heartbeat_message(node));
     messages.push(fault_event_message(node));
     Database {
-        version: format!(
-            "AMB protocol {} node {}",
-            proto::PROTOCOL_VERSION,
-            node.get()
-        ),
+        version: format!("AMB protocol {}", proto::PROTOCOL_VERSION),
         nodes: vec![SENDER.into(), RECEIVER.into()],
         messages,
         comment: format!(
-            "AMB controller broadcasts, protocol version {}, schema {:08x}; generated by host-tool {} from the proto crate",
+            "AMB controller broadcasts, protocol version {}, schema {:08x}; J1939 PGNs, any source address (node id); frames padded to 8 bytes with 0x{:02X}; generated by host-tool {} from the proto crate",
             proto::PROTOCOL_VERSION,
             proto::SCHEMA_HASH,
+            proto::frame::PADDING,
             env!("CARGO_PKG_VERSION")
         ),
+        j1939: true,
     }
 }
 
-/// The DBC text of `node`.
-pub fn dbc_text(node: NodeId) -> String {
-    crate::dbc::render(&database(node))
+/// The DBC text.
+pub fn dbc_text() -> String {
+    crate::dbc::render(&database())
 }
 
 #[cfg(test)]
@@ -301,35 +340,58 @@ mod tests {
     use super::*;
     use crate::dbc::decode_signal;
 
-    fn node() -> NodeId {
-        NodeId::new(0x21).unwrap()
+    fn message(db: &Database, name: &str) -> Message {
+        db.messages.iter().find(|m| m.name == name).unwrap().clone()
     }
 
-    /// The DBC's bit positions decode proto's encoding of real values back to those values.
+    fn get(m: &Message, name: &str, bytes: &[u8]) -> f64 {
+        decode_signal(m.signals.iter().find(|s| s.name == name).unwrap(), bytes).unwrap()
+    }
+
+    /// The DBC's bit positions and factors decode proto's encoding of real values back to
+    /// those values.
     #[test]
     fn dbc_decodes_proto_encoding() {
-        let db = database(node());
-        let z = db
-            .messages
-            .iter()
-            .find(|m| m.id == ids::telemetry_id(node(), Channel::Displacement).as_raw())
-            .unwrap();
-        let bytes = encode(&TelemetryValue {
-            counter: U32Le(123_456),
-            value: -1.5e-5,
+        let db = database();
+        let z_si = 100.0 * proto::telemetry::METRE_PER_LSB_F64;
+        let m = message(&db, "AMB_telemetry_measured");
+        let bytes = encode(&Measured {
+            seq: 200,
+            z: Channel::Displacement.encode(z_si as f32),
+            i: I16Le(-2048),
+            u: Channel::Command.encode(-1.2345),
+            state: NodeState::new(Mode::Dob, NodeState::FLAG_FAULT),
         });
-        assert_eq!(bytes.len(), usize::from(z.dlc));
-        assert_eq!(decode_signal(&z.signals[0], &bytes), Some(123_456.0));
-        assert_eq!(
-            decode_signal(&z.signals[1], &bytes),
-            Some(f64::from(-1.5e-5f32))
+        assert_eq!(bytes.len(), usize::from(m.dlc));
+        assert_eq!(get(&m, "seq", &bytes), 200.0);
+        assert!(
+            (get(&m, "z", &bytes) - z_si).abs() < 1e-15,
+            "{}",
+            get(&m, "z", &bytes)
         );
+        assert!(
+            (get(&m, "i", &bytes) + 1.5).abs() < 1e-9,
+            "{}",
+            get(&m, "i", &bytes)
+        );
+        assert!((get(&m, "u", &bytes) + 1.2345).abs() < 1e-9);
+        assert_eq!(get(&m, "mode", &bytes), Mode::Dob as u8 as f64);
+        assert_eq!(get(&m, "fault", &bytes), 1.0);
+        let e = message(&db, "AMB_telemetry_estimates");
+        let bytes = encode(&Estimates {
+            seq: 7,
+            d1: Channel::D1.encode(0.25),
+            d2: Channel::D2.encode(-0.0001),
+            d_hat: Channel::DHat.encode(3.0),
+            faults: 0x12,
+        });
+        assert_eq!(get(&e, "seq", &bytes), 7.0);
+        assert!((get(&e, "d1", &bytes) - 0.25).abs() < 1e-9);
+        assert!((get(&e, "d2", &bytes) + 0.0001).abs() < 1e-9);
+        assert!((get(&e, "d_hat", &bytes) - 3.0).abs() < 1e-9);
+        assert_eq!(get(&e, "faults", &bytes), 18.0);
 
-        let hb = db
-            .messages
-            .iter()
-            .find(|m| m.name.ends_with("heartbeat"))
-            .unwrap();
+        let hb = message(&db, "AMB_heartbeat");
         let state = NodeState::new(
             Mode::Dob,
             NodeState::FLAG_COMM_TIMEOUT | NodeState::FLAG_SESSION,
@@ -340,32 +402,57 @@ mod tests {
             faults: U16Le(0x8001),
             uptime_s: U32Le(77),
         });
-        let get = |n: &str| {
-            decode_signal(hb.signals.iter().find(|s| s.name == n).unwrap(), &bytes).unwrap()
-        };
-        assert_eq!(get("protocol_version"), 1.0);
-        assert_eq!(get("mode"), Mode::Dob as u8 as f64);
-        assert_eq!(get("comm_timeout"), 1.0);
-        assert_eq!(get("fallback"), 0.0);
-        assert_eq!(get("session"), 1.0, "bit 7");
-        assert_eq!(get("fault"), 0.0);
-        assert_eq!(get("faults"), f64::from(0x8001u16));
-        assert_eq!(get("uptime"), 77.0);
+        assert_eq!(get(&hb, "protocol_version", &bytes), 1.0);
+        assert_eq!(get(&hb, "mode", &bytes), Mode::Dob as u8 as f64);
+        assert_eq!(get(&hb, "comm_timeout", &bytes), 1.0);
+        assert_eq!(get(&hb, "fallback", &bytes), 0.0);
+        assert_eq!(get(&hb, "faults", &bytes), f64::from(0x8001u16));
+        assert_eq!(get(&hb, "uptime", &bytes), 77.0);
+        assert_eq!(get(&hb, "session", &bytes), 1.0, "bit 7");
+        assert_eq!(get(&hb, "fault", &bytes), 0.0);
     }
 
+    /// The file parses, says J1939 for the database and every message, and its ids match the
+    /// frames of every node id by PGN: no node id in names or source addresses.
     #[test]
-    fn can_dbc_parses_the_generated_file() {
-        let text = dbc_text(node());
+    fn can_dbc_parses_the_generated_file_as_j1939() {
+        use can_dbc::AttributeValue;
+        let text = dbc_text();
         let db = can_dbc::Dbc::try_from(text.as_str()).expect("valid DBC");
-        assert_eq!(db.messages.len(), Channel::ALL.len() + 2);
+        assert_eq!(db.messages.len(), TelemetryFrame::ALL.len() + 2);
+        let protocol = db
+            .attribute_values_database
+            .iter()
+            .find(|a| a.name == "ProtocolType")
+            .map(|a| a.value.clone());
+        assert_eq!(protocol, Some(AttributeValue::String("J1939".into())));
+        let pgn = |raw: u32| (raw >> 8) & 0x3FFFF;
         for m in &db.messages {
             let raw = m.id.raw() & 0x1FFF_FFFF;
-            assert!(
-                proto::ids::classify(socketcan::Id::Extended(
-                    socketcan::ExtendedId::new(raw).unwrap()
-                ))
-                .is_some()
-            );
+            assert_eq!(raw & 0xFF, u32::from(ANY_SOURCE), "{}", m.name);
+            assert!(!m.name.chars().any(|c| c.is_ascii_digit()), "{}", m.name);
+            let format = db
+                .attribute_values_message
+                .iter()
+                .filter(|a| a.name == "VFrameFormat" && a.message_id == m.id)
+                .find_map(|a| match a.value {
+                    AttributeValue::Uint(v) => Some(v),
+                    AttributeValue::Int(v) => u64::try_from(v).ok(),
+                    _ => None,
+                });
+            assert_eq!(format, Some(crate::dbc::J1939PG as u64), "{}", m.name);
+            // The PGN is the node's frame's PGN for every node id.
+            for n in [0u8, 0x21, 0x80, NodeId::MAX] {
+                let n = NodeId::new(n).unwrap();
+                let mut ours = vec![ids::heartbeat_id(n), ids::fault_event_id(n)];
+                ours.extend(TelemetryFrame::ALL.map(|f| ids::telemetry_id(n, f)));
+                assert!(
+                    ours.iter().any(|id| pgn(id.as_raw()) == pgn(raw)
+                        && id.as_raw() & 0xFF == u32::from(n.get())),
+                    "{} for node {n}",
+                    m.name
+                );
+            }
         }
     }
 }

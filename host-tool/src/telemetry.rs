@@ -3,102 +3,104 @@
 
 use std::time::SystemTime;
 
-use proto::ids::{self, Kind, NodeId};
-use proto::messages::{FaultEvent, Heartbeat};
-use proto::telemetry::{Channel, TelemetryStatus, TelemetryValue};
+pub use proto::codec::Broadcast;
+use proto::codec::{self, DecodeError};
+use proto::ids::NodeId;
+use proto::telemetry::Channel;
 use socketcan::{CanFrame, EmbeddedFrame};
 
 use crate::transport::is_data;
 
 /// Number of value channels (all but status).
-pub const VALUE_CHANNELS: usize = Channel::Status as usize;
-
-/// A decoded broadcast frame of one node.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Broadcast {
-    /// A value channel's sample.
-    Value(Channel, TelemetryValue),
-    /// The status channel's sample.
-    Status(TelemetryStatus),
-    /// Heartbeat.
-    Heartbeat(Heartbeat),
-    /// Fault event.
-    Fault(FaultEvent),
-}
-
-impl Broadcast {
-    /// The sample counter of a telemetry frame.
-    pub fn counter(&self) -> Option<u32> {
-        match self {
-            Broadcast::Value(_, v) => Some(v.counter.0),
-            Broadcast::Status(s) => Some(s.counter.0),
-            _ => None,
-        }
-    }
-}
+pub const VALUE_CHANNELS: usize = Channel::VALUES.len();
 
 /// Why a frame of the node's id range was not decoded.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Skip {
     /// Not a broadcast of this node.
     NotOurs,
-    /// Ours, but the payload does not decode (wrong length or bytes).
+    /// Ours, but the payload does not decode (too short or bad bytes).
     Undecodable,
 }
 
-/// Decodes a frame if it is a broadcast of `node`.
+/// Decodes a frame if it is a broadcast of `node`, with proto's decoder (padded frames
+/// accepted).
 pub fn decode(node: NodeId, frame: &CanFrame) -> Result<Broadcast, Skip> {
     if !is_data(frame) {
         return Err(Skip::NotOurs);
     }
-    let Some(addr) = ids::classify(frame.id()) else {
-        return Err(Skip::NotOurs);
-    };
-    if addr.node != node {
-        return Err(Skip::NotOurs);
-    }
-    let data = frame.data();
-    let exact = |len: usize| {
-        if data.len() == len {
-            Ok(())
-        } else {
-            Err(Skip::Undecodable)
-        }
-    };
-    match addr.kind {
-        Kind::Telemetry(Channel::Status) => {
-            exact(TelemetryStatus::LEN)?;
-            postcard::from_bytes(data)
-                .map(Broadcast::Status)
-                .map_err(|_| Skip::Undecodable)
-        }
-        Kind::Telemetry(c) => {
-            exact(TelemetryValue::LEN)?;
-            postcard::from_bytes(data)
-                .map(|v| Broadcast::Value(c, v))
-                .map_err(|_| Skip::Undecodable)
-        }
-        Kind::Heartbeat => {
-            exact(Heartbeat::LEN)?;
-            postcard::from_bytes(data)
-                .map(Broadcast::Heartbeat)
-                .map_err(|_| Skip::Undecodable)
-        }
-        Kind::FaultEvent => {
-            exact(FaultEvent::LEN)?;
-            postcard::from_bytes(data)
-                .map(Broadcast::Fault)
-                .map_err(|_| Skip::Undecodable)
-        }
-        Kind::Request | Kind::Response => Err(Skip::NotOurs),
+    match codec::decode_broadcast(frame) {
+        Ok((n, b)) if n == node => Ok(b),
+        Ok(_) | Err(DecodeError::ForeignId | DecodeError::WrongKind) => Err(Skip::NotOurs),
+        Err(_) => match proto::ids::classify(EmbeddedFrame::id(frame)) {
+            Some(a) if a.node == node => Err(Skip::Undecodable),
+            _ => Err(Skip::NotOurs),
+        },
     }
 }
 
-/// All channels of one sample counter.
+/// Puts telemetry samples at their control step from their one-byte `seq`, which the node
+/// sets to `(step / decimation) mod 256`: from an anchor (a step counter the node reported
+/// recently, its `sample_counter`), each sample is the step whose `seq` it is nearest to the
+/// previous sample. Without an anchor (listen-only) it counts samples instead.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StepClock {
+    decimation: u32,
+    last: Option<u32>,
+    anchored: bool,
+}
+
+impl StepClock {
+    /// A clock for a node sampling every `decimation` steps that was at step `anchor`
+    /// recently.
+    pub fn anchored(anchor: u32, decimation: u32) -> Self {
+        Self {
+            decimation: decimation.max(1),
+            last: Some(anchor),
+            anchored: true,
+        }
+    }
+
+    /// A clock that counts samples from the first `seq` seen.
+    pub fn counting() -> Self {
+        Self {
+            decimation: 1,
+            last: None,
+            anchored: false,
+        }
+    }
+
+    /// Whether steps are control steps (anchored), not sample numbers.
+    pub fn is_anchored(&self) -> bool {
+        self.anchored
+    }
+
+    /// The step (or sample number) of the sample numbered `seq`.
+    pub fn step_of(&mut self, seq: u8) -> u32 {
+        let d = i64::from(self.decimation);
+        let step = match self.last {
+            None => i64::from(seq) * d,
+            Some(last) => {
+                let last = i64::from(last) / d;
+                // The sample number with these low 8 bits nearest to the last one.
+                let delta = i64::from(seq.wrapping_sub(last as u8) as i8);
+                (last + delta).max(0) * d
+            }
+        };
+        let step = step.min(i64::from(u32::MAX)) as u32;
+        self.last = Some(step);
+        step
+    }
+}
+
+/// All channels of one sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Sample {
-    /// The controller step counter.
+    /// The control step of the sample (the node's step counter) when the [`StepClock`] is
+    /// anchored; otherwise the sample number counted from the first one seen.
     pub counter: u32,
+    /// Whether `counter` is the node's step counter.
+    pub anchored: bool,
     /// Receive time of the first frame of the sample.
     pub time: SystemTime,
     /// Values of the value channels in channel order (SI units), `None` when not received.
@@ -113,6 +115,7 @@ impl Sample {
     fn new(counter: u32, time: SystemTime) -> Self {
         Self {
             counter,
+            anchored: false,
             time,
             values: [None; VALUE_CHANNELS],
             state: None,
@@ -135,41 +138,58 @@ impl Sample {
     }
 }
 
-/// Collects frames into samples: a sample is complete when every expected channel arrived or a
-/// frame of another counter starts the next one.
+/// Collects frames into samples: a sample is complete when every expected frame arrived or a
+/// frame of another `seq` starts the next one.
 #[derive(Debug, Default)]
 pub struct Assembler {
     expected: Option<u32>,
+    clock: Option<StepClock>,
     current: Option<Sample>,
 }
 
 impl Assembler {
     /// An assembler expecting the channels of `mask` (or, when `None`, emitting a sample only
-    /// when the next one starts).
-    pub fn new(expected: Option<u32>) -> Self {
+    /// when the next one starts), placing samples with `clock`.
+    pub fn new(expected: Option<u32>, clock: StepClock) -> Self {
         Self {
             expected,
+            clock: Some(clock),
             current: None,
         }
     }
 
     /// Adds a telemetry frame; returns the samples it completed (zero, one or two).
     pub fn push(&mut self, b: &Broadcast, time: SystemTime) -> Vec<Sample> {
-        let Some(counter) = b.counter() else {
+        let Some(seq) = b.seq() else {
             return Vec::new();
         };
+        let clock = self.clock.get_or_insert_with(StepClock::counting);
+        let anchored = clock.is_anchored();
+        let counter = clock.step_of(seq);
         let mut done = Vec::new();
         if self.current.is_some_and(|s| s.counter != counter) {
             done.extend(self.current.take());
         }
-        let s = self
-            .current
-            .get_or_insert_with(|| Sample::new(counter, time));
+        let s = self.current.get_or_insert_with(|| Sample {
+            anchored,
+            ..Sample::new(counter, time)
+        });
+        for (k, c) in Channel::VALUES.into_iter().enumerate() {
+            let v = match b {
+                Broadcast::Measured(m) => m.value(c),
+                Broadcast::Estimates(e) => e.value(c),
+                _ => None,
+            };
+            if v.is_some() {
+                s.values[k] = v;
+            }
+        }
         match b {
-            Broadcast::Value(c, v) => s.values[*c as usize] = Some(v.value),
-            Broadcast::Status(st) => {
-                s.state = Some(st.state.0);
-                s.faults = Some(st.faults.0);
+            Broadcast::Measured(m) if m.state.0 != proto::telemetry::STATUS_NOT_AVAILABLE => {
+                s.state = Some(m.state.0);
+            }
+            Broadcast::Estimates(e) if e.faults != proto::telemetry::STATUS_NOT_AVAILABLE => {
+                s.faults = Some(u16::from(e.faults));
             }
             _ => {}
         }
@@ -192,7 +212,7 @@ pub fn csv_header() -> Vec<String> {
         "counter".to_owned(),
         "node_time_s".to_owned(),
     ];
-    for c in Channel::ALL.iter().filter(|&&c| c != Channel::Status) {
+    for c in Channel::VALUES {
         h.push(format!("{}_{}", c.name(), c.unit()));
     }
     h.extend(["mode".to_owned(), "state".to_owned(), "faults".to_owned()]);
@@ -208,10 +228,14 @@ pub fn csv_record(s: &Sample) -> Vec<String> {
     let mut r = vec![
         format!("{}.{:06}", t.as_secs(), t.subsec_micros()),
         s.counter.to_string(),
-        format!(
-            "{:.4}",
-            f64::from(s.counter) / f64::from(proto::telemetry::LOOP_RATE_HZ)
-        ),
+        if s.anchored {
+            format!(
+                "{:.4}",
+                f64::from(s.counter) / f64::from(proto::telemetry::LOOP_RATE_HZ)
+            )
+        } else {
+            String::new()
+        },
     ];
     // `{:e}`-free shortest round-trip text: the CSV reads back to the exact f32.
     r.extend(
@@ -229,4 +253,35 @@ pub fn csv_record(s: &Sample) -> Vec<String> {
     r.push(s.state.map(|b| format!("0x{b:02X}")).unwrap_or_default());
     r.push(s.faults.map(|f| format!("0x{f:04X}")).unwrap_or_default());
     r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// From an anchor a little behind or ahead, every sample lands on its step, across the
+    /// wrap of `seq` and over losses of fewer than 128 samples in a row.
+    #[test]
+    fn step_clock_places_samples_across_wraps_and_losses() {
+        let d = 7;
+        let steps: Vec<u32> = (1000..3000u32)
+            .map(|k| k * d)
+            .filter(|k| k % 11 != 3)
+            .collect();
+        for anchor in [steps[0] - 50 * d, steps[0], steps[0] + 60 * d] {
+            let mut clock = StepClock::anchored(anchor, d);
+            let mut skip = 0;
+            for &k in &steps {
+                skip += 1;
+                if (300..400).contains(&skip) {
+                    continue; // 100 frames lost in a row (110 sample numbers with the others)
+                }
+                assert_eq!(clock.step_of((k / d) as u8), k, "anchor {anchor}");
+            }
+        }
+        let mut counting = StepClock::counting();
+        assert!(!counting.is_anchored());
+        assert_eq!(counting.step_of(250), 250);
+        assert_eq!(counting.step_of(3), 259);
+    }
 }

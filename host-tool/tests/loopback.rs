@@ -173,38 +173,54 @@ fn dbc_decodes_the_nodes_telemetry() {
     for _ in 0..50 {
         c.bus_mut().advance();
     }
-    let db = host_tool::schema::database(NodeId::DEFAULT);
+    let db = host_tool::schema::database();
     let frames = c.bus_mut().sent_by_node.clone();
     let mut checked = 0;
     for f in &frames {
         let Some(addr) = classify(f.id()) else {
             continue;
         };
-        let Kind::Telemetry(ch) = addr.kind else {
+        let Kind::Telemetry(_) = addr.kind else {
             continue;
         };
         let socketcan::Id::Extended(id) = f.id() else {
             unreachable!()
         };
+        // J1939: the DBC's message is the one with this frame's PGN, whatever the source.
         let msg = db
             .messages
             .iter()
-            .find(|m| m.id == id.as_raw())
-            .expect("telemetry id in the DBC");
+            .find(|m| m.id >> 8 == id.as_raw() >> 8)
+            .expect("telemetry PGN in the DBC");
         assert_eq!(usize::from(msg.dlc), f.data().len());
-        let counter = decode_signal(&msg.signals[0], f.data()).unwrap();
-        assert_eq!(
-            counter,
-            f64::from(u32::from_le_bytes(f.data()[0..4].try_into().unwrap()))
-        );
-        if ch != Channel::Status {
-            let v = decode_signal(&msg.signals[1], f.data()).unwrap();
-            let t: proto::TelemetryValue = postcard::from_bytes(f.data()).unwrap();
-            assert_eq!(v, f64::from(t.value));
+        let (_, b) = proto::codec::decode_broadcast(f).unwrap();
+        let signal = |name: &str| {
+            let s = msg.signals.iter().find(|s| s.name == name).unwrap();
+            decode_signal(s, f.data()).unwrap()
+        };
+        assert_eq!(signal("seq"), f64::from(b.seq().unwrap()));
+        for c in Channel::VALUES
+            .into_iter()
+            .filter(|c| msg.signals.iter().any(|s| s.name == c.name()))
+        {
+            let want = match b {
+                proto::Broadcast::Measured(m) => m.value(c),
+                proto::Broadcast::Estimates(e) => e.value(c),
+                _ => unreachable!(),
+            };
+            let got = signal(c.name());
+            match want {
+                Some(v) => assert!(
+                    (got - f64::from(v)).abs() <= 1e-6 * f64::from(v).abs() + 1e-12,
+                    "{c:?}: {got} vs {v}"
+                ),
+                None => assert_eq!(got, -32768.0 * f64::from(c.per_lsb())),
+            }
         }
         checked += 1;
     }
-    assert!(checked >= 7 * 4, "only {checked} telemetry frames in 50 ms");
+    // 50 ms at the default 100 Hz: 5 samples of two frames each.
+    assert!(checked >= 2 * 4, "only {checked} telemetry frames in 50 ms");
 }
 
 /// A bus where a node of another protocol version answers every request with its `Info`.

@@ -1,11 +1,16 @@
 //! Messages to bytes and to `embedded_can` frames, and back. Nothing here panics on any input.
+//!
+//! The one decoder of the protocol: the node, host-tool and the simulator all decode through
+//! it. Broadcasts are sent padded to 8 bytes ([`crate::frame::PADDING`]); a broadcast is
+//! decoded from any frame at least as long as its layout (the bytes after it are ignored).
 
 use embedded_can::{Frame, Id};
 
+use crate::frame::{PADDED_LEN, pad};
 use crate::ids::{self, Kind, NodeId};
 use crate::isotp::{self, IsoTpError};
 use crate::messages::{FaultEvent, Heartbeat, Request, Response};
-use crate::telemetry::{Channel, TelemetryStatus, TelemetryValue};
+use crate::telemetry::{Estimates, Measured, TelemetryFrame};
 
 /// Longest encoded request: every request is one ISO-TP single frame.
 pub const MAX_REQUEST_LEN: usize = isotp::SF_MAX;
@@ -20,7 +25,7 @@ pub enum DecodeError {
     ForeignId,
     /// The identifier belongs to another kind of message than the one asked for.
     WrongKind,
-    /// Remote frame, or a data length other than the layout's.
+    /// Remote frame, or fewer data bytes than the layout's.
     BadLength,
     /// postcard could not decode the bytes (truncated, bad tag, bad UTF-8).
     Malformed,
@@ -35,7 +40,7 @@ impl core::fmt::Display for DecodeError {
         match self {
             DecodeError::ForeignId => f.write_str("identifier not in the protocol's id plan"),
             DecodeError::WrongKind => f.write_str("identifier of another message kind"),
-            DecodeError::BadLength => f.write_str("frame length does not match the layout"),
+            DecodeError::BadLength => f.write_str("frame shorter than its layout"),
             DecodeError::Malformed => f.write_str("malformed message"),
             DecodeError::TrailingBytes => f.write_str("trailing bytes after the message"),
             DecodeError::IsoTp(e) => write!(f, "{e}"),
@@ -148,15 +153,10 @@ pub enum Broadcast {
     Heartbeat(Heartbeat),
     /// Fault event.
     FaultEvent(FaultEvent),
-    /// A value channel's sample (`channel` is never `Status`).
-    Value {
-        /// The channel.
-        channel: Channel,
-        /// Counter and value.
-        sample: TelemetryValue,
-    },
-    /// The status channel's sample.
-    Status(TelemetryStatus),
+    /// First frame of a telemetry sample.
+    Measured(Measured),
+    /// Second frame of a telemetry sample.
+    Estimates(Estimates),
 }
 
 impl Broadcast {
@@ -165,56 +165,56 @@ impl Broadcast {
         match self {
             Broadcast::Heartbeat(_) => Kind::Heartbeat,
             Broadcast::FaultEvent(_) => Kind::FaultEvent,
-            Broadcast::Value { channel, .. } => Kind::Telemetry(*channel),
-            Broadcast::Status(_) => Kind::Telemetry(Channel::Status),
+            Broadcast::Measured(_) => Kind::Telemetry(TelemetryFrame::Measured),
+            Broadcast::Estimates(_) => Kind::Telemetry(TelemetryFrame::Estimates),
         }
     }
 
-    /// Encodes the data field into `out`; returns its length. `Err` only for a `Value` on the
-    /// status channel.
+    /// The sample sequence number of a telemetry frame.
+    pub const fn seq(&self) -> Option<u8> {
+        match self {
+            Broadcast::Measured(m) => Some(m.seq),
+            Broadcast::Estimates(e) => Some(e.seq),
+            Broadcast::Heartbeat(_) | Broadcast::FaultEvent(_) => None,
+        }
+    }
+
+    /// Encodes the layout into `out`; returns its length (the frame is sent padded).
     pub fn encode(&self, out: &mut [u8; 8]) -> Result<usize, EncodeError> {
         let n = match self {
             Broadcast::Heartbeat(m) => to_slice(m, out)?.len(),
             Broadcast::FaultEvent(m) => to_slice(m, out)?.len(),
-            Broadcast::Value {
-                channel: Channel::Status,
-                ..
-            } => return Err(EncodeError::Frame),
-            Broadcast::Value { sample, .. } => to_slice(sample, out)?.len(),
-            Broadcast::Status(m) => to_slice(m, out)?.len(),
+            Broadcast::Measured(m) => to_slice(m, out)?.len(),
+            Broadcast::Estimates(m) => to_slice(m, out)?.len(),
         };
         Ok(n)
     }
 
-    /// Decodes the data field of a broadcast of `kind`; the length must be the layout's.
+    /// Decodes the data field of a broadcast of `kind`: at least the layout's length, bytes
+    /// past it (padding) ignored.
     pub fn decode(kind: Kind, data: &[u8]) -> Result<Broadcast, DecodeError> {
-        let expect = match kind {
+        let len = match kind {
             Kind::Heartbeat => Heartbeat::LEN,
             Kind::FaultEvent => FaultEvent::LEN,
-            Kind::Telemetry(c) => c.payload_len(),
+            Kind::Telemetry(f) => f.payload_len(),
             Kind::Request | Kind::Response => return Err(DecodeError::WrongKind),
         };
-        if data.len() != expect {
-            return Err(DecodeError::BadLength);
-        }
+        let layout = data.get(..len).ok_or(DecodeError::BadLength)?;
         Ok(match kind {
-            Kind::Heartbeat => Broadcast::Heartbeat(from_exact(data)?),
-            Kind::FaultEvent => Broadcast::FaultEvent(from_exact(data)?),
-            Kind::Telemetry(Channel::Status) => Broadcast::Status(from_exact(data)?),
-            Kind::Telemetry(channel) => Broadcast::Value {
-                channel,
-                sample: from_exact(data)?,
-            },
+            Kind::Heartbeat => Broadcast::Heartbeat(from_exact(layout)?),
+            Kind::FaultEvent => Broadcast::FaultEvent(from_exact(layout)?),
+            Kind::Telemetry(TelemetryFrame::Measured) => Broadcast::Measured(from_exact(layout)?),
+            Kind::Telemetry(TelemetryFrame::Estimates) => Broadcast::Estimates(from_exact(layout)?),
             Kind::Request | Kind::Response => return Err(DecodeError::WrongKind),
         })
     }
 }
 
-/// A broadcast from `node` as a frame.
+/// A broadcast from `node` as a frame, padded to 8 bytes.
 pub fn broadcast_frame<F: Frame>(node: NodeId, msg: &Broadcast) -> Result<F, EncodeError> {
-    let mut out = [0u8; 8];
+    let mut out = [0u8; PADDED_LEN];
     let n = msg.encode(&mut out)?;
-    frame(ids::id_for(msg.kind(), node), &out[..n])
+    frame(ids::id_for(msg.kind(), node), pad(&mut out, n))
 }
 
 /// A broadcast frame: the sending node and the content.

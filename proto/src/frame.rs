@@ -5,6 +5,21 @@
 
 use embedded_can::{Frame, Id};
 
+/// Length every frame of the node is sent with: vehicle gateways and many tools expect 8.
+pub const PADDED_LEN: usize = 8;
+/// The byte that fills a frame from its layout's end to [`PADDED_LEN`]: `0xCC`, the value
+/// ISO 15765-2 suggests (its bit pattern adds no stuff bits). Receivers ignore it: every
+/// decoder accepts a frame at least as long as its layout.
+pub const PADDING: u8 = 0xCC;
+
+/// `data` (the first `len` bytes of `buf`) padded with [`PADDING`] to [`PADDED_LEN`] bytes.
+pub fn pad(buf: &mut [u8; PADDED_LEN], len: usize) -> &[u8; PADDED_LEN] {
+    if len < PADDED_LEN {
+        buf[len..].fill(PADDING);
+    }
+    buf
+}
+
 /// A classic CAN frame: identifier, up to 8 data bytes, or a remote request.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct RawFrame {

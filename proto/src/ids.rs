@@ -10,7 +10,7 @@
 //! | response (ISO-TP) | Proprietary A `0xEF00` | `0x18EF_F9_nn` | node `nn` -> host `0xF9` |
 //! | heartbeat | Proprietary B `0xFFA0` | `0x18FF_A0_nn` | node broadcast |
 //! | fault event | Proprietary B `0xFFA1` | `0x14FF_A1_nn` | node broadcast |
-//! | telemetry channel `c` | Proprietary B `0xFFB0 + c` | `0x1CFF_Bc_nn` | node broadcast |
+//! | telemetry frame `f` of a sample | Proprietary B `0xFFB0 + f` | `0x1CFF_Bf_nn` | node broadcast |
 //!
 //! Standard (11-bit) traffic — CANopen COB-ids, OBD-II `0x7DF`/`0x7E0..=0x7EF`, 11-bit UDS —
 //! can never equal an extended frame. On 29-bit buses, standardised J1939 PGNs and ISO 15765-4
@@ -22,7 +22,7 @@
 
 use embedded_can::{ExtendedId, Id};
 
-use crate::telemetry::Channel;
+use crate::telemetry::TelemetryFrame;
 
 /// J1939 source address of the host tool: "off-board diagnostic-service tool #1".
 pub const HOST_ADDRESS: u8 = 0xF9;
@@ -35,7 +35,7 @@ pub const PF_PROPRIETARY_B: u8 = 0xFF;
 pub const GE_HEARTBEAT: u8 = 0xA0;
 /// Group extension of fault events.
 pub const GE_FAULT_EVENT: u8 = 0xA1;
-/// Group extension of telemetry channel 0; channel `c` uses `GE_TELEMETRY_BASE + c`.
+/// Group extension of the first telemetry frame; frame `f` uses `GE_TELEMETRY_BASE + f`.
 pub const GE_TELEMETRY_BASE: u8 = 0xB0;
 
 /// J1939 priority (0 highest .. 7 lowest) of requests and responses.
@@ -92,8 +92,8 @@ pub enum Kind {
     Heartbeat,
     /// Fault event broadcast.
     FaultEvent,
-    /// Telemetry sample of one channel.
-    Telemetry(Channel),
+    /// One frame of a telemetry sample.
+    Telemetry(TelemetryFrame),
 }
 
 /// A decoded identifier: the kind and the pump it belongs to.
@@ -156,12 +156,12 @@ pub const fn fault_event_id(node: NodeId) -> ExtendedId {
     ))
 }
 
-/// Identifier of `node`'s telemetry channel `channel`.
-pub const fn telemetry_id(node: NodeId, channel: Channel) -> ExtendedId {
+/// Identifier of `node`'s telemetry frame `frame`.
+pub const fn telemetry_id(node: NodeId, frame: TelemetryFrame) -> ExtendedId {
     ext(j1939(
         PRIORITY_TELEMETRY,
         PF_PROPRIETARY_B,
-        GE_TELEMETRY_BASE + channel as u8,
+        GE_TELEMETRY_BASE + frame as u8,
         node.0,
     ))
 }
@@ -212,7 +212,9 @@ pub fn classify(id: Id) -> Option<Address> {
             let kind = match ps {
                 GE_HEARTBEAT => Kind::Heartbeat,
                 GE_FAULT_EVENT => Kind::FaultEvent,
-                ge => Kind::Telemetry(Channel::from_index(ge.checked_sub(GE_TELEMETRY_BASE)?)?),
+                ge => Kind::Telemetry(TelemetryFrame::from_index(
+                    ge.checked_sub(GE_TELEMETRY_BASE)?,
+                )?),
             };
             Some(Address { kind, node })
         }
@@ -244,12 +246,12 @@ mod tests {
         assert_eq!(heartbeat_id(node(0x80)).as_raw(), 0x18FF_A080);
         assert_eq!(fault_event_id(node(0x80)).as_raw(), 0x14FF_A180);
         assert_eq!(
-            telemetry_id(node(0x80), Channel::Displacement).as_raw(),
+            telemetry_id(node(0x80), TelemetryFrame::Measured).as_raw(),
             0x1CFF_B080
         );
         assert_eq!(
-            telemetry_id(node(0x80), Channel::Status).as_raw(),
-            0x1CFF_B680
+            telemetry_id(node(0x80), TelemetryFrame::Estimates).as_raw(),
+            0x1CFF_B180
         );
     }
 
@@ -264,7 +266,7 @@ mod tests {
                 Kind::FaultEvent,
             ]
             .to_vec();
-            kinds.extend(Channel::ALL.iter().map(|&c| Kind::Telemetry(c)));
+            kinds.extend(TelemetryFrame::ALL.iter().map(|&f| Kind::Telemetry(f)));
             for kind in kinds {
                 let id = id_for(kind, nd);
                 assert_eq!(classify(Id::Extended(id)), Some(Address { kind, node: nd }));
@@ -292,5 +294,7 @@ mod tests {
         }
         // Node addresses outside 0..=247 are refused.
         assert_eq!(classify(ext(0x18FF_A0FE)), None);
+        // Group extensions past the last telemetry frame (version 1's channel ids) are not ours.
+        assert_eq!(classify(ext(0x1CFF_B280)), None);
     }
 }

@@ -6,7 +6,7 @@
 //!
 //! - [`ids`]: 29-bit identifiers in J1939's proprietary PGN ranges, [`NodeId`].
 //! - [`messages`]: requests/responses (ISO-TP payloads, postcard), heartbeat, fault events.
-//! - [`telemetry`]: channel frames (fixed layouts) and the bus-load calculator.
+//! - [`telemetry`]: channels, the packed sample frames and the bus-load calculator.
 //! - [`catalogue`]: the parameter table; [`value`]: keys, types, values.
 //! - [`codec`]: messages to and from `embedded_can::Frame`s; [`isotp`]: ISO 15765-2.
 //! - [`session`]: the host session's timing (keep-alive period);
@@ -35,6 +35,6 @@ pub use messages::{
     NodeState, Op, Reply, Request, Response, SessionReply,
 };
 pub use schema::SCHEMA_HASH;
-pub use telemetry::{Channel, ChannelMask, TelemetryStatus, TelemetryValue};
+pub use telemetry::{Channel, ChannelMask, Estimates, Measured, TelemetryFrame};
 pub use value::{Access, ParamId, ParamType, Raw, Value};
-pub use wire::{U16Le, U32Le};
+pub use wire::{I16Le, U16Le, U32Le};

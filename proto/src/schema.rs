@@ -11,7 +11,7 @@ use postcard_schema::key::hash::fnv1a64::hash_ty_path;
 
 use crate::catalogue::{CATALOGUE, ParamSpec};
 use crate::messages::{Descriptor, FaultEvent, Heartbeat, Request, Response};
-use crate::telemetry::{TelemetryStatus, TelemetryValue};
+use crate::telemetry::{self, Channel, Estimates, Measured};
 use crate::value::Value;
 
 const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
@@ -68,8 +68,17 @@ const MESSAGES_HASH: u64 = {
     h = hash_type::<Response<'static>>(h, "amb/response");
     h = hash_type::<Heartbeat>(h, "amb/heartbeat");
     h = hash_type::<FaultEvent>(h, "amb/fault_event");
-    h = hash_type::<TelemetryValue>(h, "amb/telemetry_value");
-    h = hash_type::<TelemetryStatus>(h, "amb/telemetry_status");
+    h = hash_type::<Measured>(h, "amb/telemetry_measured");
+    h = hash_type::<Estimates>(h, "amb/telemetry_estimates");
+    // The telemetry scales are part of the layout: a receiver with other factors would
+    // misread every value.
+    let mut c = 0;
+    while c < Channel::VALUES.len() {
+        h = fnv(h, &Channel::VALUES[c].per_lsb_f64().to_bits().to_le_bytes());
+        h = fnv(h, &Channel::VALUES[c].code_offset().to_le_bytes());
+        c += 1;
+    }
+    h = fnv(h, &telemetry::NOT_AVAILABLE.to_le_bytes());
     h
 };
 

@@ -56,6 +56,10 @@ fixed_le!(
     /// A `u32` that is always 4 bytes little-endian on the wire.
     U32Le, u32, 4, "U32Le"
 );
+fixed_le!(
+    /// An `i16` that is always 2 bytes little-endian (two's complement) on the wire.
+    I16Le, i16, 2, "I16Le"
+);
 
 #[cfg(test)]
 mod tests {
@@ -75,6 +79,10 @@ mod tests {
         assert_eq!(
             postcard::to_slice(&U16Le(0x1234), &mut buf).unwrap(),
             &[0x34, 0x12]
+        );
+        assert_eq!(
+            postcard::to_slice(&I16Le(-2), &mut buf).unwrap(),
+            &[0xFE, 0xFF]
         );
         let back: U32Le = postcard::from_bytes(&[0xEF, 0xBE, 0xAD, 0xDE]).unwrap();
         assert_eq!(back, U32Le(0xDEAD_BEEF));

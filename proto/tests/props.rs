@@ -130,8 +130,8 @@ proptest! {
         let _ = codec::decode_request(&bytes);
         let _ = codec::decode_response(&bytes);
         let _ = isotp::parse(&bytes);
-        for c in Channel::ALL {
-            let _ = Broadcast::decode(Kind::Telemetry(c), &bytes);
+        for f in TelemetryFrame::ALL {
+            let _ = Broadcast::decode(Kind::Telemetry(f), &bytes);
         }
         let _ = Broadcast::decode(Kind::Heartbeat, &bytes);
         let _ = Broadcast::decode(Kind::FaultEvent, &bytes);
@@ -219,25 +219,21 @@ proptest! {
     }
 
     #[test]
-    fn broadcast_roundtrip(counter in any::<u32>(), bits in any::<u32>(), st in any_state(), f in any::<u16>(), up in any::<u32>(), pv in any::<u8>(), c in 0u8..7, n in 0u8..=NodeId::MAX) {
+    fn broadcast_roundtrip(counter in any::<u32>(), bits in any::<u32>(), st in any_state(), f in any::<u16>(), up in any::<u32>(), pv in any::<u8>(), n in 0u8..=NodeId::MAX) {
         let node = NodeId::new(n).unwrap();
-        let channel = Channel::from_index(c).unwrap();
+        let (seq, [a, b, c]) = (counter as u8, [bits as i16, (bits >> 16) as i16, counter as i16 ^ 0x5A5A]);
         let msgs = [
             Broadcast::Heartbeat(Heartbeat { protocol_version: pv, state: st, faults: U16Le(f), uptime_s: U32Le(up) }),
             Broadcast::FaultEvent(FaultEvent { raised: U16Le(f), active: U16Le(!f), state: st }),
-            if channel == Channel::Status {
-                Broadcast::Status(TelemetryStatus { counter: U32Le(counter), state: st, faults: U16Le(f) })
-            } else {
-                Broadcast::Value { channel, sample: TelemetryValue { counter: U32Le(counter), value: f32::from_bits(bits) } }
-            },
+            Broadcast::Measured(Measured { seq, z: I16Le(a), i: I16Le(b), u: I16Le(c), state: st }),
+            Broadcast::Estimates(Estimates { seq, d1: I16Le(c), d2: I16Le(a), d_hat: I16Le(b), faults: f as u8 }),
         ];
         for m in msgs {
             let frame: RawFrame = codec::broadcast_frame(node, &m).unwrap();
             let (got_node, got) = codec::decode_broadcast(&frame).unwrap();
             prop_assert_eq!(got_node, node);
-            // Compare re-encoded bytes: NaN payloads are not equal to themselves as f32.
-            let again: RawFrame = codec::broadcast_frame(node, &got).unwrap();
-            prop_assert_eq!(again, frame);
+            prop_assert_eq!(got, m);
+            prop_assert_eq!(frame.data().len(), 8);
             prop_assert_eq!(ids::classify(frame.id()).map(|a| a.kind), Some(m.kind()));
         }
     }

@@ -10,7 +10,7 @@ use proto::catalogue::{CATALOGUE, id};
 use proto::codec::{self, MAX_RESPONSE_LEN};
 use proto::ids::{self, HOST_ADDRESS};
 use proto::isotp::{FlowControl, Sender};
-use proto::telemetry::{ChannelMask, bus_load, frame_bits, min_decimation};
+use proto::telemetry::{ChannelMask, TelemetryFrame, bus_load, frame_bits, min_decimation};
 use proto::*;
 
 const DOC: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/protocol.md");
@@ -65,8 +65,14 @@ fn response_frames(seq: u8, reply: Reply<'_>) -> Vec<RawFrame> {
     let mut frames = Vec::new();
     for t in 0..100 {
         match tx.poll(t, &mut out).unwrap() {
-            Some(n) => frames
-                .push(RawFrame::new(Id::Extended(ids::response_id(node())), &out[..n]).unwrap()),
+            // The node pads every frame it sends to 8 bytes.
+            Some(n) => frames.push(
+                RawFrame::new(
+                    Id::Extended(ids::response_id(node())),
+                    proto::frame::pad(&mut out, n),
+                )
+                .unwrap(),
+            ),
             None if tx.is_idle() => break,
             None => tx.on_flow_control(FlowControl::CTS_ALL, t).unwrap(),
         }
@@ -239,7 +245,7 @@ fn gen_ids() -> String {
         (
             "response (node -> host 0xF9, ISO-TP)".into(),
             ids::response_id(n).as_raw(),
-            0,
+            8,
         ),
         (
             "heartbeat".into(),
@@ -253,15 +259,12 @@ fn gen_ids() -> String {
         ),
     ]
     .into_iter()
-    .chain(Channel::ALL.iter().map(|&c| {
+    .chain(TelemetryFrame::ALL.iter().map(|&f| {
+        let names: Vec<_> = f.channels().iter().map(|c| c.name()).collect();
         (
-            format!(
-                "telemetry `{}` ({})",
-                c.name(),
-                if c.unit().is_empty() { "-" } else { c.unit() }
-            ),
-            ids::telemetry_id(n, c).as_raw(),
-            c.payload_len(),
+            format!("telemetry `{}` ({})", f.name(), names.join(", ")),
+            ids::telemetry_id(n, f).as_raw(),
+            f.payload_len(),
         )
     }))
     .collect();
@@ -272,10 +275,10 @@ fn gen_ids() -> String {
         } else {
             pgn
         };
-        let dlc = if dlc == 0 {
-            "1-8".to_string()
-        } else {
-            dlc.to_string()
+        let dlc = match dlc {
+            0 => "1-8".to_string(),
+            8 => "8".to_string(),
+            n => format!("{n}, sent as 8"),
         };
         writeln!(
             s,
@@ -352,7 +355,7 @@ fn gen_bus_load() -> String {
     );
     let hb = proto::catalogue::defaults::HEARTBEAT_MS;
     let all = ChannelMask::ALL;
-    let four = ChannelMask(0b110_0011); // z, i, d_hat, status
+    let four = TelemetryFrame::Measured.channels(); // z, i, u, status: one frame a sample
     let z = ChannelMask(1);
     let mut rows = vec![(100, all), (20, four), (10, four), (10, all)];
     // The fastest configurations that keep a 1 Mbit/s bus below 80 % in the worst case.
@@ -390,6 +393,61 @@ fn gen_bus_load() -> String {
     s
 }
 
+fn gen_telemetry() -> String {
+    let mut s = String::from(
+        "| frame | bytes | field | type | factor | offset | unit | range |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    for f in TelemetryFrame::ALL {
+        let id = format!(
+            "`{}` `0x{:04X}`",
+            f.name(),
+            (ids::telemetry_id(node(), f).as_raw() >> 8) & 0xFFFF
+        );
+        writeln!(
+            s,
+            "| {id} | 0 | `seq` | u8 | 1 | 0 | - | 0..=255, +1 per sample |"
+        )
+        .unwrap();
+        let mut byte = 1;
+        for c in Channel::VALUES.into_iter().filter(|c| c.frame() == f) {
+            let lo = f64::from(-i16::MAX) * c.per_lsb_f64();
+            let hi = f64::from(i16::MAX) * c.per_lsb_f64();
+            let range = if c.code_offset() != 0 {
+                format!("ADC code - {}: -2048..=2047", c.code_offset())
+            } else {
+                format!("{lo:.4}..={hi:.4}, saturating")
+            };
+            writeln!(
+                s,
+                "| | {}-{} | `{}` | i16 LE | {:e} | 0 | {} | {range} |",
+                byte,
+                byte + 1,
+                c.name(),
+                c.per_lsb_f64(),
+                c.unit()
+            )
+            .unwrap();
+            byte += 2;
+        }
+        let (name, what) = match f {
+            TelemetryFrame::Measured => ("state", "mode and flags, as in the heartbeat"),
+            TelemetryFrame::Estimates => ("faults", "controller fault bits 0-7"),
+        };
+        writeln!(
+            s,
+            "| | 7 | `{name}` | u8 | 1 | 0 | - | {what}; 0xFF if `status` is not selected |"
+        )
+        .unwrap();
+    }
+    writeln!(
+        s,
+        "\n`0x{:04X}` (-32768) in a value field: not available (channel not selected, or not finite).",
+        proto::telemetry::NOT_AVAILABLE as u16
+    )
+    .unwrap();
+    s
+}
+
 fn sections() -> Vec<(&'static str, String)> {
     vec![
         ("ids", gen_ids()),
@@ -397,6 +455,7 @@ fn sections() -> Vec<(&'static str, String)> {
         ("errors", gen_errors()),
         ("examples", gen_examples()),
         ("bus-load", gen_bus_load()),
+        ("telemetry", gen_telemetry()),
     ]
 }
 

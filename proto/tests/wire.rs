@@ -193,48 +193,45 @@ fn broadcast_bytes() {
             vec![0x01, 0x06, 0x02, 0x01, 0x78, 0x56, 0x34, 0x12]
         )
     );
+    // Layouts shorter than 8 bytes go out padded with 0xCC.
     assert_eq!(
         bcast(Broadcast::FaultEvent(FaultEvent {
             raised: U16Le(0x0004),
             active: U16Le(0x0005),
             state: st
         })),
-        (0x14FF_A180, vec![0x04, 0x00, 0x05, 0x00, 0x06])
+        (
+            0x14FF_A180,
+            vec![0x04, 0x00, 0x05, 0x00, 0x06, 0xCC, 0xCC, 0xCC]
+        )
     );
+    // z = code 2148 (+100 codes = 17.58 um), i = code 1948 (-100), u = 1.2345 V.
     assert_eq!(
-        bcast(Broadcast::Value {
-            channel: Channel::Displacement,
-            sample: TelemetryValue {
-                counter: U32Le(0x0102_0304),
-                value: 1.0e-4
-            }
-        }),
-        // 1e-4 f32 = 0x38D1B717
+        bcast(Broadcast::Measured(Measured {
+            seq: 0x2A,
+            z: I16Le(100),
+            i: I16Le(-100),
+            u: Channel::Command.encode(1.2345),
+            state: st,
+        })),
         (
             0x1CFF_B080,
-            vec![0x04, 0x03, 0x02, 0x01, 0x17, 0xB7, 0xD1, 0x38]
+            vec![0x2A, 0x64, 0x00, 0x9C, 0xFF, 0x39, 0x30, 0x06]
         )
     );
+    // d1 = -1 V, d2 not available, d_hat = 0.5 V, faults clearance | saturation.
     assert_eq!(
-        bcast(Broadcast::Value {
-            channel: Channel::DHat,
-            sample: TelemetryValue {
-                counter: U32Le(10),
-                value: -1.0
-            }
-        }),
-        (
-            0x1CFF_B580,
-            vec![0x0A, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0xBF]
-        )
-    );
-    assert_eq!(
-        bcast(Broadcast::Status(TelemetryStatus {
-            counter: U32Le(10),
-            state: st,
-            faults: U16Le(0x0201)
+        bcast(Broadcast::Estimates(Estimates {
+            seq: 0x2A,
+            d1: Channel::D1.encode(-1.0),
+            d2: Channel::D2.encode(f32::NAN),
+            d_hat: Channel::DHat.encode(0.5),
+            faults: 0x0A,
         })),
-        (0x1CFF_B680, vec![0x0A, 0x00, 0x00, 0x00, 0x06, 0x01, 0x02])
+        (
+            0x1CFF_B180,
+            vec![0x2A, 0xF0, 0xD8, 0x00, 0x80, 0x88, 0x13, 0x0A]
+        )
     );
 }
 
@@ -346,7 +343,7 @@ fn every_response_fits_its_transport() {
 }
 
 #[test]
-fn every_broadcast_has_its_fixed_length() {
+fn every_broadcast_has_its_fixed_layout_and_is_sent_as_8_bytes() {
     let st = NodeState(0xFF);
     let hb = Heartbeat {
         protocol_version: 0xFF,
@@ -360,38 +357,62 @@ fn every_broadcast_has_its_fixed_length() {
         active: U16Le(0xFFFF),
         state: st,
     };
-    assert_eq!(bcast(Broadcast::FaultEvent(fe)).1.len(), FaultEvent::LEN);
-    for c in Channel::ALL {
-        let msg = if c == Channel::Status {
-            Broadcast::Status(TelemetryStatus {
-                counter: U32Le(u32::MAX),
-                state: st,
-                faults: U16Le(0xFFFF),
-            })
-        } else {
-            Broadcast::Value {
-                channel: c,
-                sample: TelemetryValue {
-                    counter: U32Le(u32::MAX),
-                    value: f32::MAX,
-                },
-            }
-        };
+    let mut out = [0u8; 8];
+    assert_eq!(
+        Broadcast::FaultEvent(fe).encode(&mut out),
+        Ok(FaultEvent::LEN)
+    );
+    assert_eq!(bcast(Broadcast::FaultEvent(fe)).1.len(), 8, "sent padded");
+    let m = Measured {
+        seq: 0xFF,
+        z: I16Le(i16::MIN),
+        i: I16Le(i16::MAX),
+        u: I16Le(-1),
+        state: st,
+    };
+    let e = Estimates {
+        seq: 0xFF,
+        d1: I16Le(i16::MIN),
+        d2: I16Le(i16::MAX),
+        d_hat: I16Le(-1),
+        faults: 0xFF,
+    };
+    for (frame, msg) in [
+        (TelemetryFrame::Measured, Broadcast::Measured(m)),
+        (TelemetryFrame::Estimates, Broadcast::Estimates(e)),
+    ] {
         let (id, data) = bcast(msg);
-        assert_eq!(data.len(), c.payload_len(), "{c:?}");
-        assert_eq!(id, ids::telemetry_id(node(), c).as_raw());
-        let f = RawFrame::new(Id::Extended(ids::telemetry_id(node(), c)), &data).unwrap();
+        assert_eq!(msg.encode(&mut out), Ok(frame.payload_len()), "{frame:?}");
+        assert_eq!(data.len(), 8);
+        assert_eq!(id, ids::telemetry_id(node(), frame).as_raw());
+        let f = RawFrame::new(Id::Extended(ids::telemetry_id(node(), frame)), &data).unwrap();
         assert_eq!(codec::decode_broadcast(&f), Ok((node(), msg)));
     }
-    // A value frame on the status channel is refused, not mis-encoded.
-    let bad = Broadcast::Value {
-        channel: Channel::Status,
-        sample: TelemetryValue {
-            counter: U32Le(0),
-            value: 0.0,
-        },
-    };
-    assert!(codec::broadcast_frame::<RawFrame>(node(), &bad).is_err());
+}
+
+/// What the node sends is 8 bytes; what it receives may be any length from the layout's up.
+#[test]
+fn broadcasts_are_padded_and_padded_frames_decode() {
+    let st = NodeState::new(Mode::Dob, 0);
+    let fe = Broadcast::FaultEvent(FaultEvent {
+        raised: U16Le(1),
+        active: U16Le(1),
+        state: st,
+    });
+    let (id, data) = bcast(fe);
+    assert_eq!(data.len(), 8);
+    assert_eq!(&data[FaultEvent::LEN..], [frame::PADDING; 3]);
+    let id = Id::Extended(embedded_can::ExtendedId::new(id).unwrap());
+    // Exactly the layout (DLC 5, as version 1 sent it), padded with anything, or 8 bytes.
+    for len in FaultEvent::LEN..=8 {
+        let mut d = data.clone();
+        d[FaultEvent::LEN..].fill(0x00);
+        let f = RawFrame::new(id, &d[..len]).unwrap();
+        assert_eq!(codec::decode_broadcast(&f), Ok((node(), fe)), "DLC {len}");
+    }
+    // One byte short of the layout: refused.
+    let f = RawFrame::new(id, &data[..FaultEvent::LEN - 1]).unwrap();
+    assert_eq!(codec::decode_broadcast(&f), Err(DecodeError::BadLength));
 }
 
 #[test]

@@ -34,15 +34,9 @@ struct Result {
     asked_fps: f64,
 }
 
-/// Sends `samples_per_s` samples of all 7 channels for `seconds`, paced in 1 ms slots, while
-/// host-tool logs; returns what host-tool saw.
-fn run_at(
-    iface: &str,
-    dir: &std::path::Path,
-    decimation: u32,
-    samples_per_s: f64,
-    seconds: f64,
-) -> Result {
+/// Sends `samples_per_s` samples of all 7 channels (two packed frames each) for `seconds`,
+/// paced in 1 ms slots, while host-tool logs; returns what host-tool saw.
+fn run_at(iface: &str, dir: &std::path::Path, samples_per_s: f64, seconds: f64) -> Result {
     let tx = socketcan::CanSocket::open(iface).expect("open");
     tx.set_write_timeout(Duration::from_secs(1))
         .expect("write timeout");
@@ -77,19 +71,20 @@ fn run_at(
     std::thread::sleep(Duration::from_millis(800));
 
     let node = u32::from(NODE);
-    let ids: Vec<u32> = (0..7u32).map(|c| 0x1CFF_B000 | (c << 8) | node).collect();
+    // The two frames of a packed sample (`measured`, `estimates`), written out from the spec.
+    let ids: Vec<u32> = (0..2u32).map(|f| 0x1CFF_B000 | (f << 8) | node).collect();
     let total = (samples_per_s * seconds) as u64;
     let start = Instant::now();
     let mut sent = 0u64;
     for k in 0..total {
-        let counter = (k as u32).wrapping_mul(decimation);
-        for (c, &id) in ids.iter().enumerate() {
-            let mut d = counter.to_le_bytes().to_vec();
-            if c == 6 {
-                d.extend([2, 0, 0]); // status: mode cdob, no flags, no faults
-            } else {
-                d.extend(((k as f32) * 1e-6 + c as f32).to_le_bytes());
+        // seq = (step / decimation) mod 256 = k mod 256; three i16 values; state / faults.
+        let seq = k as u8;
+        for (f, &id) in ids.iter().enumerate() {
+            let mut d = vec![seq];
+            for v in 0..3u16 {
+                d.extend(((k as u16).wrapping_add(v + 3 * f as u16) & 0x7FF).to_le_bytes());
             }
+            d.push(if f == 0 { 2 } else { 0 }); // state: mode cdob, no flags; faults: none
             let f = CanFrame::Data(CanDataFrame::new(ExtendedId::new(id).unwrap(), &d).unwrap());
             tx.write_frame_insist(&f).expect("send");
             sent += 1;
@@ -129,11 +124,11 @@ fn log_keeps_up_with_the_fastest_telemetry_on_1_mbit() {
     let load = bus_load(d, all, 100);
     let rate = f64::from(LOOP_RATE_HZ) / f64::from(d);
     report(format!(
-        "bench: fastest telemetry on 1 Mbit/s: decimation {d} -> {rate:.1} samples/s x 7 channels = {:.0} frames/s ({:.1} % worst-case load)",
+        "bench: fastest telemetry on 1 Mbit/s: decimation {d} -> {rate:.1} samples/s x 2 frames = {:.0} frames/s ({:.1} % worst-case load)",
         load.frames_per_s,
         100.0 * load.load(1_000_000).1
     ));
-    let r = run_at(iface.name(), &dir, d, rate, 3.0);
+    let r = run_at(iface.name(), &dir, rate, 3.0);
     report(format!(
         "bench: 1x: sent {} frames at {:.0} frames/s; host-tool logged {}, lost {} by counter, {} dropped by the socket",
         r.sent, r.fps, r.logged, r.lost, r.dropped
@@ -154,7 +149,7 @@ fn log_keeps_up_with_the_fastest_telemetry_on_1_mbit() {
         );
     }
     for factor in [2.0, 4.0] {
-        let r = run_at(iface.name(), &dir, d, rate * factor, 2.0);
+        let r = run_at(iface.name(), &dir, rate * factor, 2.0);
         report(format!(
             "bench: {factor}x: sent {} frames at {:.0} frames/s; logged {}, lost {}, dropped {}",
             r.sent, r.fps, r.logged, r.lost, r.dropped

@@ -1,5 +1,6 @@
 //! `host-tool log` for 2 s at the default telemetry rate against `vcan-sim run`: every sample
-//! is recorded (no counter gaps), the CSV and the candump log agree frame for frame, the DBC
+//! is recorded (no counter gaps), the CSV and the candump log agree frame for frame, the
+//! (J1939, any-source) DBC
 //! from `host-tool dbc` (read with the can-dbc crate, signals decoded by this test's own bit
 //! reader) decodes the candump log's telemetry to the CSV's values, can-utils' `log2asc`
 //! reads the log, and `host-tool plot` draws every sample of the CSV.
@@ -130,25 +131,43 @@ fn log_is_complete_and_agrees_with_candump_and_dbc() {
     // its sample and channel; every CSV value came from exactly one frame.
     let log = std::fs::read_to_string(&dump).unwrap();
     let frames = LogLine::parse_all(&log).expect("candump -L lines");
-    let by_counter: HashMap<u64, &Vec<&str>> = counters.iter().copied().zip(rows.iter()).collect();
+    // Frames name their sample by `seq = (step / decimation) mod 256`: unique over 2 s at the
+    // default rate (200 samples).
+    assert!(
+        rows.len() <= 256,
+        "{} samples: seq is not unique",
+        rows.len()
+    );
+    let by_seq: HashMap<u8, (u64, &Vec<&str>)> = counters
+        .iter()
+        .zip(rows.iter())
+        .map(|(&c, r)| (((c / decimation) % 256) as u8, (c, r)))
+        .collect();
     let mut matched = 0usize;
     for line in &frames {
         assert_eq!(line.iface, iface.name());
+        // J1939: the message with the frame's PGN (and priority), whatever its source address.
         let Some(msg) = dbc
             .messages
             .iter()
-            .find(|m| m.id.raw() & 0x1FFF_FFFF == line.frame.id)
+            .find(|m| (m.id.raw() & 0x1FFF_FFFF) >> 8 == line.frame.id >> 8)
         else {
             panic!("frame {:08X} of the log is not in the DBC", line.frame.id)
         };
-        let Some(counter_sig) = msg.signals.iter().find(|s| s.name == "counter") else {
+        assert_eq!(
+            line.frame.data.len(),
+            8,
+            "frame {:08X} not padded",
+            line.frame.id
+        );
+        let Some(seq_sig) = msg.signals.iter().find(|s| s.name == "seq") else {
             continue; // heartbeat or fault event
         };
-        let counter = decode(counter_sig, &line.frame.data, false) as u64;
-        let row = by_counter
-            .get(&counter)
-            .unwrap_or_else(|| panic!("sample {counter} of the log is not in the CSV"));
-        for sig in msg.signals.iter().filter(|s| s.name != "counter") {
+        let seq = decode(seq_sig, &line.frame.data, false) as u8;
+        let Some(&(counter, row)) = by_seq.get(&seq) else {
+            panic!("sample {seq} of the log is not in the CSV")
+        };
+        for sig in msg.signals.iter().filter(|s| s.name != "seq") {
             let float = float_signals.contains(&(msg.id.raw(), sig.name.clone()));
             let v = decode(sig, &line.frame.data, float);
             let value_column = format!("{}_{}", sig.name, sig.unit);
@@ -178,7 +197,7 @@ fn log_is_complete_and_agrees_with_candump_and_dbc() {
             }
         }
     }
-    let value_channels = 6;
+    let value_channels = 6; // three in each of the two frames of a sample
     assert!(
         // The first and last sample may be cut by the start and end of the log.
         matched >= (rows.len() - 2) * value_channels,

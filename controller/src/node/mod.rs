@@ -13,6 +13,7 @@ mod serve;
 pub mod session;
 pub mod settings;
 pub mod storage;
+pub mod telemetry;
 pub mod tx;
 
 #[cfg(test)]
@@ -21,15 +22,13 @@ mod tests;
 use embedded_can::Frame;
 use embedded_can::nb::Can;
 use proto::codec::{self, MAX_RESPONSE_LEN};
+use proto::frame::{PADDED_LEN, pad};
 use proto::ids::{self, Kind, NodeId};
 use proto::isotp::{self, FlowControl, Pci};
-use proto::{
-    Broadcast, FaultEvent, Heartbeat, NodeState, RawFrame, Reply, Response, TelemetryStatus,
-    TelemetryValue,
-};
-use proto::{Channel, U16Le, U32Le};
+use proto::{Broadcast, FaultEvent, Heartbeat, NodeState, RawFrame, Reply, Response};
+use proto::{U16Le, U32Le};
 
-use crate::{Controller, Params, Sample};
+use crate::{Controller, Params};
 use inbox::Inbox;
 pub use session::{Session, Telemetry};
 pub use settings::{NodeConfig, Settings};
@@ -93,7 +92,6 @@ pub struct Node<S: Storage> {
     counters: Counters,
     /// `NodeState::FLAG_*` bits owned by the node (comm timeout, fallback, store).
     flags: u8,
-    decim_left: u32,
     last_faults: u16,
     last_flags: u8,
     next_heartbeat_us: Option<u64>,
@@ -146,7 +144,6 @@ impl<S: Storage> Node<S> {
             responder: isotp::Sender::new(),
             counters: Counters::default(),
             flags,
-            decim_left: config.telemetry_decimation,
             last_faults: 0,
             last_flags: 0,
             next_heartbeat_us: None,
@@ -198,15 +195,6 @@ impl<S: Storage> Node<S> {
             .unwrap_or_else(|| self.config.sessionless_telemetry())
     }
 
-    /// After a change of what streams (`before`): the next sample comes a full new
-    /// decimation from now.
-    fn restream(&mut self, before: Telemetry) {
-        let now = self.telemetry();
-        if now.decimation != before.decimation {
-            self.decim_left = now.decimation;
-        }
-    }
-
     /// Frames waiting to be sent.
     pub fn tx_pending(&self) -> usize {
         self.tx.len()
@@ -254,25 +242,17 @@ impl<S: Storage> Node<S> {
         if mask.count() == 0 {
             return;
         }
-        self.decim_left = self.decim_left.saturating_sub(1);
-        if self.decim_left > 0 {
+        // Samples on the steps whose counter the decimation divides, numbered by the quotient:
+        // `seq` steps by one per sample, and a host that knows the decimation and any one
+        // recent counter (the `sample_counter` parameter) knows every sample's step.
+        let decimation = stream.decimation.max(1);
+        let counter = ctl.sample().counter;
+        if !counter.is_multiple_of(decimation) {
             return;
         }
-        self.decim_left = stream.decimation.max(1);
-        let s = ctl.sample();
-        let counter = U32Le(s.counter);
-        for c in mask.iter() {
-            let msg = match channel_value(s, c) {
-                Some(value) => Broadcast::Value {
-                    channel: c,
-                    sample: TelemetryValue { counter, value },
-                },
-                None => Broadcast::Status(TelemetryStatus {
-                    counter,
-                    state: self.state(ctl),
-                    faults: U16Le(faults),
-                }),
-            };
+        let seq = (counter / decimation) as u8;
+        let state = self.state(ctl);
+        for msg in telemetry::sample_frames(ctl.sample(), mask, seq, state) {
             self.broadcast(&msg);
         }
     }
@@ -371,9 +351,7 @@ impl<S: Storage> Node<S> {
         if self.config.comm_fallback && !self.inbox.take_rebuild() {
             return; // the fallback rebuilds: next poll
         }
-        let before = self.telemetry();
         self.session.end();
-        self.restream(before);
         self.flags |= NodeState::FLAG_COMM_TIMEOUT;
         self.counters.comm_timeouts = self.counters.comm_timeouts.wrapping_add(1);
         if self.config.comm_fallback {
@@ -405,9 +383,9 @@ impl<S: Storage> Node<S> {
             Ok(Pci::First { .. }) => {
                 // Every request fits a single frame: refuse multi-frame ones outright.
                 self.count_malformed();
-                let mut out = [0u8; 8];
+                let mut out = [0u8; PADDED_LEN];
                 let n = FlowControl::OVERFLOW.encode(&mut out);
-                if let Some(fc) = RawFrame::new(ids::response_id(self.id), &out[..n]) {
+                if let Some(fc) = RawFrame::new(ids::response_id(self.id), pad(&mut out, n)) {
                     self.tx.push(fc, Lane::Response);
                 }
             }
@@ -485,27 +463,14 @@ fn response_frame<const N: usize>(
     now_us: u64,
     aborts: &mut u32,
 ) -> Option<RawFrame> {
-    let mut out = [0u8; 8];
+    let mut out = [0u8; PADDED_LEN];
     match responder.poll(now_us, &mut out) {
-        Ok(Some(n)) => RawFrame::new(ids::response_id(node), &out[..n]),
+        // ISO-TP frames go out padded to 8 bytes (ISO 15765-2's padding option).
+        Ok(Some(n)) => RawFrame::new(ids::response_id(node), pad(&mut out, n)),
         Ok(None) => None,
         Err(_) => {
             *aborts = aborts.wrapping_add(1);
             None
         }
-    }
-}
-
-/// The value a telemetry channel carries from a controller sample; `None` for the status
-/// channel, which carries state and faults instead.
-pub fn channel_value(s: &Sample, c: Channel) -> Option<f32> {
-    match c {
-        Channel::Displacement => Some(s.z),
-        Channel::CoilCurrent => Some(s.i),
-        Channel::Command => Some(s.u),
-        Channel::D1 => Some(s.d1),
-        Channel::D2 => Some(s.d2),
-        Channel::DHat => Some(s.d_hat),
-        Channel::Status => None,
     }
 }

@@ -66,9 +66,7 @@ impl<S: Storage> Node<S> {
                 .keep_alive(token.0, self.now_us)
                 .map(|()| self.session_reply()),
             Op::CloseSession { token } => {
-                let before = self.telemetry();
                 let closed = self.session.close(token.0);
-                self.restream(before);
                 closed.map(|()| Reply::Done)
             }
             Op::Enable => ctl
@@ -188,7 +186,6 @@ impl<S: Storage> Node<S> {
     }
 
     fn set_session_telemetry(&mut self, key: ParamId, raw: Raw) {
-        let before = self.telemetry();
         if let Some(t) = self.session.telemetry_mut() {
             match key {
                 id::TELEMETRY_DECIMATION => t.decimation = raw.bits(),
@@ -196,7 +193,6 @@ impl<S: Storage> Node<S> {
                 _ => {}
             }
         }
-        self.restream(before);
     }
 
     /// Makes `s` the settings in force: the controller's part through `Controller::apply`
@@ -217,9 +213,7 @@ impl<S: Storage> Node<S> {
         if s.config.heartbeat_ms != self.config.heartbeat_ms {
             self.next_heartbeat_us = None;
         }
-        let before = self.telemetry();
         self.config = s.config;
-        self.restream(before);
         Ok(())
     }
 

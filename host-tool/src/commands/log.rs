@@ -1,6 +1,6 @@
 //! `log`: telemetry to a CSV file (SI units, one row per sample) and every frame of the node to
-//! a candump `-L` log, with lost-frame accounting from sample counters and the socket's drop
-//! counter. Both files are flushed at least every 100 ms and when the socket runs
+//! a candump `-L` log, with lost-frame accounting from the frames' sample numbers (`seq`) and
+//! the socket's drop counter. Both files are flushed at least every 100 ms and when the socket runs
 //! empty (at most every 20 ms), so a killed logger keeps all but its last ~0.1 s.
 //!
 //! The logger holds a host session for its whole run ([`crate::session`]): it asks for the
@@ -12,7 +12,8 @@ use std::io::{BufWriter, IsTerminal};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use proto::telemetry::Channel;
+use proto::ids::Kind;
+use proto::telemetry::TelemetryFrame;
 use serde::Serialize;
 
 use super::FLUSH_PERIOD;
@@ -20,10 +21,10 @@ use super::info::telemetry_settings;
 use crate::candump::CandumpWriter;
 use crate::client::Client;
 use crate::error::{Error, Result};
-use crate::gaps::{CounterTracker, SpanTracker};
+use crate::gaps::CounterTracker;
 use crate::output::Report;
 use crate::session::{HostSession, Stream};
-use crate::telemetry::{Assembler, Broadcast, Sample, csv_header, csv_record, decode};
+use crate::telemetry::{Assembler, Sample, StepClock, csv_header, csv_record, decode};
 use crate::transport::Bus;
 
 /// Shortest interval between flushes when the socket runs empty.
@@ -85,14 +86,14 @@ impl LogOptions {
     }
 }
 
-/// Per-channel counts.
+/// Counts of one telemetry frame of the sample (`measured`, `estimates`).
 #[derive(Debug, Clone, Serialize)]
-pub struct ChannelCount {
-    /// Channel name.
-    pub channel: &'static str,
+pub struct FrameCount {
+    /// Frame name.
+    pub frame: &'static str,
     /// Frames received.
     pub frames: u64,
-    /// Frames missing by the sample counter.
+    /// Frames missing by the sample number.
     pub lost: u64,
 }
 
@@ -109,7 +110,7 @@ pub struct LogSummary {
     pub samples: u64,
     /// Telemetry frames per second.
     pub frames_per_s: f64,
-    /// Frames missing by sample counters (all channels).
+    /// Frames missing by sample numbers (both telemetry frames).
     pub lost_by_counter: u64,
     /// Frames the socket's receive queue dropped (`SO_RXQ_OVFL`).
     pub dropped_by_socket: u64,
@@ -120,8 +121,8 @@ pub struct LogSummary {
     /// Times the node had lost the logger's session (a restart, or a stall past the comm
     /// timeout) and it was opened again.
     pub sessions_reopened: u32,
-    /// Per-channel counts.
-    pub channels: Vec<ChannelCount>,
+    /// Counts per telemetry frame.
+    pub frames_by_kind: Vec<FrameCount>,
     /// CSV file.
     pub csv: String,
     /// candump file.
@@ -159,7 +160,7 @@ impl Report for LogSummary {
         }
         if self.decimation.is_none() {
             s.push_str(
-                "(node did not answer: listen-only, decimation inferred from the counters)\n",
+                "(node did not answer: listen-only; the CSV counts samples, no node time)\n",
             );
         }
         s
@@ -224,6 +225,31 @@ pub(crate) fn session_frame<B: Bus>(
     session.as_mut().is_some_and(|s| s.take(client, frame))
 }
 
+/// The node's step counter now (`sample_counter`), the anchor that puts telemetry samples
+/// at their control step.
+pub(crate) fn sample_anchor<B: Bus>(client: &mut Client<B>) -> Result<u32> {
+    let id = proto::catalogue::id::SAMPLE_COUNTER;
+    match client.request(proto::Op::Get { id }, "get sample_counter")? {
+        crate::client::Answer::Value { raw, .. } => Ok(raw),
+        other => Err(Error::BadAnswer {
+            node: client.node().get(),
+            what: "get sample_counter".into(),
+            detail: format!("expected a value, got {other:?}"),
+        }),
+    }
+}
+
+/// The clock that places samples: anchored when the node answers, counting otherwise.
+pub(crate) fn step_clock<B: Bus>(
+    client: &mut Client<B>,
+    config: Option<(u32, u32)>,
+) -> Result<StepClock> {
+    Ok(match config {
+        Some((decimation, _)) => StepClock::anchored(sample_anchor(client)?, decimation),
+        None => StepClock::counting(),
+    })
+}
+
 /// Records telemetry as `opts` says; see the module docs.
 pub fn log_telemetry<B: Bus>(client: &mut Client<B>, opts: &LogOptions) -> Result<LogSummary> {
     opts.check_outputs()?;
@@ -261,9 +287,11 @@ fn record<B: Bus>(
     let mut dump = CandumpWriter::new(BufWriter::new(file(&opts.candump)?), &iface);
 
     let stride = config.map(|(d, _)| d);
-    let mut trackers: Vec<Option<CounterTracker>> = vec![None; Channel::ALL.len()];
-    let mut spans: Vec<SpanTracker> = vec![SpanTracker::default(); Channel::ALL.len()];
-    let mut assembler = Assembler::new(config.map(|(_, m)| m));
+    // `seq` grows by one per sample whatever the decimation, so listen-only counts losses too.
+    let mut trackers: Vec<CounterTracker> =
+        vec![CounterTracker::new(8, 1); TelemetryFrame::ALL.len()];
+    let clock = step_clock(client, config)?;
+    let mut assembler = Assembler::new(config.map(|(_, m)| m), clock);
     let (mut frames, mut telemetry, mut samples, mut undecodable) = (0u64, 0u64, 0u64, 0u64);
     let drops_at_start = client.bus_mut().dropped();
     let start = Instant::now();
@@ -322,24 +350,9 @@ fn record<B: Bus>(
                 undecodable += 1;
                 continue;
             };
-            if let Some(counter) = b.counter() {
+            if let (Some(seq), Kind::Telemetry(f)) = (b.seq(), b.kind()) {
                 telemetry += 1;
-                let ch = match b {
-                    Broadcast::Value(c, _) => c,
-                    _ => Channel::Status,
-                } as usize;
-                match (&mut trackers[ch], stride) {
-                    (Some(t), _) => {
-                        t.observe(counter);
-                    }
-                    (slot @ None, Some(d)) => {
-                        let mut t = CounterTracker::new(32, d.max(1));
-                        t.observe(counter);
-                        *slot = Some(t);
-                    }
-                    // Listen-only: the stride comes from the counters themselves.
-                    (None, None) => spans[ch].observe(counter),
-                }
+                trackers[f as usize].observe(u32::from(seq));
                 for s in assembler.push(&b, rx.time) {
                     write_sample(&mut csv, &s, &mut samples)?;
                 }
@@ -349,7 +362,7 @@ fn record<B: Bus>(
             flush(&mut csv, &mut dump)?;
             last_flush = Instant::now();
             if show {
-                let lost: u64 = trackers.iter().flatten().map(CounterTracker::lost).sum();
+                let lost: u64 = trackers.iter().map(CounterTracker::lost).sum();
                 eprint!("\r{samples} samples, {frames} frames, {lost} lost   ");
             }
         }
@@ -362,21 +375,14 @@ fn record<B: Bus>(
         eprintln!();
     }
     let seconds = start.elapsed().as_secs_f64();
-    let channels: Vec<ChannelCount> = Channel::ALL
+    let frames_by_kind: Vec<FrameCount> = TelemetryFrame::ALL
         .iter()
-        .enumerate()
-        .filter_map(|(i, c)| match (&trackers[i], &spans[i]) {
-            (Some(t), _) => Some(ChannelCount {
-                channel: c.name(),
-                frames: t.received(),
-                lost: t.lost(),
-            }),
-            (None, s) if s.received() > 0 => Some(ChannelCount {
-                channel: c.name(),
-                frames: s.received(),
-                lost: s.lost(),
-            }),
-            _ => None,
+        .zip(&trackers)
+        .filter(|(_, t)| t.received() > 0)
+        .map(|(f, t)| FrameCount {
+            frame: f.name(),
+            frames: t.received(),
+            lost: t.lost(),
         })
         .collect();
     Ok(LogSummary {
@@ -385,12 +391,12 @@ fn record<B: Bus>(
         telemetry_frames: telemetry,
         samples,
         frames_per_s: telemetry as f64 / seconds.max(1e-9),
-        lost_by_counter: channels.iter().map(|c| c.lost).sum(),
+        lost_by_counter: frames_by_kind.iter().map(|c| c.lost).sum(),
         dropped_by_socket: u64::from(client.bus_mut().dropped().wrapping_sub(drops_at_start)),
         undecodable,
         decimation: stride,
         sessions_reopened: session.as_ref().map_or(0, HostSession::reopened),
-        channels,
+        frames_by_kind,
         csv: opts.csv.display().to_string(),
         candump: opts.candump.display().to_string(),
     })

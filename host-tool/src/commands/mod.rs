@@ -32,7 +32,7 @@ pub fn run(cli: &Cli) -> Result<Exit> {
     let g = &cli.global;
     match &cli.command {
         Command::Dbc { output } => {
-            let text = crate::schema::dbc_text(g.node);
+            let text = crate::schema::dbc_text();
             match output {
                 Some(path) => {
                     std::fs::write(path, &text).map_err(|source| Error::File {

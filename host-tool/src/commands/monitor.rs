@@ -4,12 +4,15 @@
 use std::io::{IsTerminal, Write};
 use std::time::{Duration, Instant, SystemTime};
 
+use proto::ids::Kind;
 use proto::messages::NodeState;
-use proto::telemetry::Channel;
+use proto::telemetry::{Channel, STATUS_NOT_AVAILABLE, TelemetryFrame};
 use serde::Serialize;
 
 use super::info::{flag_names, flags_text, mode_name};
-use super::log::{in_session, install_stop_handler, open_streaming, session_frame, stop_requested};
+use super::log::{
+    in_session, install_stop_handler, open_streaming, session_frame, step_clock, stop_requested,
+};
 use crate::client::Client;
 use crate::error::{Error, Result};
 use crate::gaps::CounterTracker;
@@ -83,17 +86,20 @@ fn watch<B: Bus>(
     json: bool,
 ) -> Result<()> {
     let node = client.node();
+    // The view's counter is the node's control step when it answers, a sample count otherwise.
+    let mut clock = step_clock(client, stride.map(|d| (d, 0)))?;
     let tty = std::io::stdout().is_terminal() && !json;
     let mut view = View {
-        values: Channel::ALL
+        values: Channel::VALUES
             .iter()
-            .filter(|&&c| c != Channel::Status)
             .map(|c| (format!("{} [{}]", c.name(), c.unit()), None))
             .collect(),
         mode: "?".into(),
         ..View::default()
     };
-    let mut tracker: Option<CounterTracker> = stride.map(|d| CounterTracker::new(32, d.max(1)));
+    // Losses from the first frame of each sample that carries one (`seq` grows by 1).
+    let mut tracker = CounterTracker::new(8, 1);
+    let mut tracked: Option<TelemetryFrame> = None;
     let start = Instant::now();
     let stop_at = duration.map(|d| start + d);
     let (mut frames_window, mut window_start, mut last_draw) =
@@ -122,20 +128,33 @@ fn watch<B: Bus>(
                 continue;
             }
             match decode(node, &rx.frame) {
-                Ok(Broadcast::Value(c, v)) => {
-                    view.values[c as usize].1 = Some(v.value);
-                    view.counter = v.counter.0;
-                    frames_window += 1;
-                    if c == Channel::Displacement
-                        && let Some(t) = tracker.as_mut()
-                    {
-                        t.observe(v.counter.0);
+                Ok(b @ (Broadcast::Measured(_) | Broadcast::Estimates(_))) => {
+                    for (k, c) in Channel::VALUES.into_iter().enumerate() {
+                        let v = match b {
+                            Broadcast::Measured(m) => m.value(c),
+                            Broadcast::Estimates(e) => e.value(c),
+                            _ => None,
+                        };
+                        if v.is_some() {
+                            view.values[k].1 = v;
+                        }
                     }
-                }
-                Ok(Broadcast::Status(s)) => {
-                    state = Some(s.state);
-                    view.faults = s.faults.0;
+                    match b {
+                        Broadcast::Measured(m) if m.state.0 != STATUS_NOT_AVAILABLE => {
+                            state = Some(m.state);
+                        }
+                        Broadcast::Estimates(e) if e.faults != STATUS_NOT_AVAILABLE => {
+                            view.faults = u16::from(e.faults);
+                        }
+                        _ => {}
+                    }
                     frames_window += 1;
+                    if let (Some(n), Kind::Telemetry(f)) = (b.seq(), b.kind())
+                        && *tracked.get_or_insert(f) == f
+                    {
+                        tracker.observe(u32::from(n));
+                        view.counter = clock.step_of(n);
+                    }
                 }
                 Ok(Broadcast::Heartbeat(h)) => {
                     state = Some(h.state);
@@ -143,7 +162,7 @@ fn watch<B: Bus>(
                     view.uptime_s = h.uptime_s.0;
                     last_heartbeat = Some(rx.time);
                 }
-                Ok(Broadcast::Fault(_)) | Err(_) => {}
+                Ok(Broadcast::FaultEvent(_)) | Err(_) => {}
             }
         }
         if last_draw.elapsed() < REFRESH {
@@ -156,7 +175,7 @@ fn watch<B: Bus>(
             view.mode = mode_name(st);
             view.flags = flag_names(st);
         }
-        view.lost = tracker.as_ref().map_or(0, CounterTracker::lost);
+        view.lost = tracker.lost();
         view.dropped = client.bus_mut().dropped();
         view.heartbeat_age_s = last_heartbeat.map(|t| {
             SystemTime::now()

@@ -142,8 +142,8 @@ pub fn scan<B: Bus>(bus: &mut B, duration: Duration) -> Result<ScanReport> {
                 seen.faults = Some(h.faults.0);
                 seen.uptime_s = Some(h.uptime_s.0);
             }
-            Ok(Broadcast::Value(..) | Broadcast::Status(_)) => seen.telemetry_frames += 1,
-            Ok(Broadcast::Fault(_)) => seen.fault_events += 1,
+            Ok(Broadcast::Measured(_) | Broadcast::Estimates(_)) => seen.telemetry_frames += 1,
+            Ok(Broadcast::FaultEvent(_)) => seen.fault_events += 1,
             Err(_) => seen.undecodable_frames += 1,
         }
     }
@@ -167,7 +167,7 @@ mod tests {
 
     use proto::codec::Broadcast as Wire;
     use proto::messages::{Heartbeat, NodeState};
-    use proto::{Channel, NodeId, TelemetryValue, U16Le, U32Le};
+    use proto::{I16Le, Measured, NodeId, TelemetryFrame, U16Le, U32Le};
     use socketcan::{CanFrame, ExtendedId, StandardId};
 
     use super::*;
@@ -213,14 +213,14 @@ mod tests {
     fn telemetry(node: u8) -> CanFrame {
         let node = NodeId::new(node).unwrap();
         frame(
-            ids::telemetry_id(node, Channel::Displacement),
-            &Wire::Value {
-                channel: Channel::Displacement,
-                sample: TelemetryValue {
-                    counter: U32Le(100),
-                    value: 1e-6,
-                },
-            },
+            ids::telemetry_id(node, TelemetryFrame::Measured),
+            &Wire::Measured(Measured {
+                seq: 100,
+                z: I16Le(6),
+                i: I16Le(0),
+                u: I16Le(0),
+                state: NodeState(2),
+            }),
         )
     }
 

@@ -4,7 +4,9 @@
 //! Wire facts used here are written out independently of `proto` on purpose (the tests check
 //! the implementation against the documented protocol): node 128's heartbeat is
 //! `0x18FFA080`, 8 bytes `[version, state, faults LE16, uptime LE32]`, with the comm-timeout
-//! flag in bit 2 of the state byte; telemetry channel `c` is `0x1CFFB080 + (c << 8)`.
+//! flag in bit 2 of the state byte; telemetry frame `f` of a sample is `0x1CFFB080 + (f << 8)`,
+//! the first (`measured`) being `[seq, z, i, u (i16 LE each), state]` with `z` the ADC code
+//! minus 2048 at 0.6 mm x 3 V / (2.5 V x 4096) = 1.7578125e-7 m per code.
 #![allow(dead_code)] // each test file uses a different part
 
 use std::path::PathBuf;
@@ -22,7 +24,7 @@ pub const HEARTBEAT_ID: u32 = heartbeat_id(NODE);
 pub const fn heartbeat_id(node: u8) -> u32 {
     0x18FF_A000 | node as u32
 }
-/// Telemetry id of channel 0 (displacement) of [`NODE`].
+/// Telemetry id of the first frame of a sample (`measured`: z, i, u, state) of [`NODE`].
 pub const TELEMETRY_Z_ID: u32 = 0x1CFF_B080;
 /// Comm-timeout flag in the state byte.
 pub const FLAG_COMM_TIMEOUT: u8 = 1 << 2;
@@ -241,8 +243,10 @@ pub fn stream_without_session(iface: &str) {
 pub fn next_z(sock: &CanSocket) -> f32 {
     let data =
         next_frame(sock, TELEMETRY_Z_ID, Duration::from_secs(10)).expect("displacement telemetry");
-    assert_eq!(data.len(), 8, "displacement frame is 8 bytes");
-    f32::from_le_bytes([data[4], data[5], data[6], data[7]])
+    assert_eq!(data.len(), 8, "measured frame is 8 bytes");
+    let code = i16::from_le_bytes([data[1], data[2]]);
+    assert_ne!(code, i16::MIN, "z not available");
+    (f64::from(code) * 1.757_812_5e-7) as f32
 }
 
 /// Standard error of the simulator so far (for failure messages).

@@ -107,6 +107,18 @@ pub fn drive<B: Bus>(client: &mut Client<Tap<B>>, plan: &Plan) -> host_tool::Res
         id::TELEMETRY_CHANNELS,
         Value::U32(CHANNELS),
     )?;
+    // The telemetry's one-byte sample number needs one step counter to be placed in time.
+    let now = request(
+        client,
+        &mut ex,
+        Op::Get {
+            id: id::SAMPLE_COUNTER,
+        },
+        "get sample_counter",
+    )?;
+    if let Answer::Value { raw, .. } = now {
+        client.bus_mut().log.anchor(raw, plan.decimation);
+    }
     let mut next_keepalive = Keepalive {
         counter: plan.keepalive,
         wall: plan.keepalive_wall.map(|d| Instant::now() + d),

@@ -4,7 +4,7 @@
 
 use std::time::{Duration, Instant};
 
-use host_tool::telemetry::{Broadcast, Skip, decode};
+use host_tool::telemetry::{Broadcast, Skip, StepClock, decode};
 use host_tool::transport::{Bus, Received, TransportError};
 use proto::ids::NodeId;
 use proto::telemetry::Channel;
@@ -31,9 +31,18 @@ pub struct TelemetryLog {
     pub undecodable: u64,
     /// Frames the host sent.
     pub sent: u64,
+    /// Telemetry before the host anchored the step clock (not placed in time, not kept).
+    pub unplaced: u64,
+    clock: Option<StepClock>,
 }
 
 impl TelemetryLog {
+    /// Places the samples from now on: the node samples every `decimation` steps and was at
+    /// step `counter` recently (its `sample_counter` answer).
+    pub fn anchor(&mut self, counter: u32, decimation: u32) {
+        self.clock = Some(StepClock::anchored(counter, decimation));
+    }
+
     /// Mode in force at `counter` as the status channel told it (`None` before the first status).
     pub fn mode_at(&self, counter: u32) -> Option<proto::Mode> {
         self.mode_changes
@@ -67,22 +76,38 @@ impl TelemetryLog {
             }
             Err(Skip::NotOurs) => return,
         };
-        if let Some(c) = b.counter() {
-            self.telemetry += 1;
-            self.last_counter = Some(self.last_counter.map_or(c, |l| l.max(c)));
-        }
-        match b {
-            Broadcast::Value(Channel::Displacement, v) => self.z.push((v.counter.0, v.value)),
-            Broadcast::Status(s) => {
-                if let Some(m) = s.state.mode()
-                    && self.mode_changes.last().is_none_or(|&(_, last)| last != m)
+        let placed = match (b.seq(), self.clock.as_mut()) {
+            (Some(seq), Some(clock)) => {
+                self.telemetry += 1;
+                let c = clock.step_of(seq);
+                self.last_counter = Some(self.last_counter.map_or(c, |l| l.max(c)));
+                Some(c)
+            }
+            (Some(_), None) => {
+                self.telemetry += 1;
+                self.unplaced += 1;
+                None
+            }
+            (None, _) => None,
+        };
+        match (b, placed) {
+            (Broadcast::Measured(m), Some(c)) => {
+                if let Some(z) = m.value(Channel::Displacement) {
+                    self.z.push((c, z));
+                }
+                if let Some(mode) = m.state.mode()
+                    && m.state.0 != proto::telemetry::STATUS_NOT_AVAILABLE
+                    && self
+                        .mode_changes
+                        .last()
+                        .is_none_or(|&(_, last)| last != mode)
                 {
-                    self.mode_changes.push((s.counter.0, m));
+                    self.mode_changes.push((c, mode));
                 }
             }
-            Broadcast::Heartbeat(_) => self.heartbeats += 1,
-            Broadcast::Fault(_) => self.fault_events += 1,
-            Broadcast::Value(..) => {}
+            (Broadcast::Heartbeat(_), _) => self.heartbeats += 1,
+            (Broadcast::FaultEvent(_), _) => self.fault_events += 1,
+            _ => {}
         }
     }
 }

@@ -186,12 +186,17 @@ fn ext(raw: u32) -> Id {
     Id::Extended(ExtendedId::new(raw).unwrap())
 }
 
-fn telemetry(frames: &[RawFrame]) -> Vec<(Channel, u32)> {
+/// The telemetry frames among `frames`: which frame of a sample, and its `seq`.
+fn telemetry(frames: &[RawFrame]) -> Vec<(TelemetryFrame, u8)> {
     frames
         .iter()
         .filter_map(|f| match codec::decode_broadcast(f) {
-            Ok((_, Broadcast::Value { channel, sample })) => Some((channel, sample.counter.0)),
-            Ok((_, Broadcast::Status(s))) => Some((Channel::Status, s.counter.0)),
+            Ok((_, b @ (Broadcast::Measured(_) | Broadcast::Estimates(_)))) => {
+                let ids::Kind::Telemetry(frame) = b.kind() else {
+                    unreachable!()
+                };
+                Some((frame, b.seq()?))
+            }
             _ => None,
         })
         .collect()

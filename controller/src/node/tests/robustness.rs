@@ -51,7 +51,11 @@ fn unknown_malformed_and_multiframe_requests() {
         .filter(|f| f.id() == Id::Extended(ids::response_id(NODE)))
         .collect();
     assert_eq!(fc.len(), 1);
-    assert_eq!(fc[0].data(), [0x32, 0x00, 0x00]);
+    // Sent padded to 8 bytes, as every frame of the node.
+    assert_eq!(
+        fc[0].data(),
+        [0x32, 0x00, 0x00, 0xCC, 0xCC, 0xCC, 0xCC, 0xCC]
+    );
     // Foreign: another node's request, a request from a non-host source.
     let before = b.node.counters().rx_foreign;
     b.can.rx.push_back(
@@ -75,7 +79,7 @@ fn tx_overflow_counted_never_blocks() {
     b.stream_stored();
     b.set(id::TELEMETRY_DECIMATION, Value::U32(1));
     b.can.blocked = true;
-    b.steps(100); // 700 frames into a 64-frame queue
+    b.steps(400); // 800 telemetry frames (two per sample) into a 64-frame queue
     assert!(b.node.counters().tx_overflow > 500);
     assert!(
         b.node.tx_pending() >= tx::TELEMETRY_QUEUE,
@@ -280,8 +284,8 @@ fn poll_work_is_bounded() {
     b.set(id::TELEMETRY_DECIMATION, Value::U32(1));
     b.sent();
     b.ctl.step(Measurement::from_si(0.0, 0.0));
-    for _ in 0..10 {
-        b.node.after_step(&b.ctl);
+    for _ in 0..tx::MAX_TX_PER_POLL {
+        b.node.after_step(&b.ctl); // two telemetry frames each: twice what a poll may write
     }
     b.node.poll(&mut b.can, &mut b.ctl, b.t_us);
     assert_eq!(

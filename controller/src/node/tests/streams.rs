@@ -19,33 +19,35 @@ fn telemetry_decimation_and_counter_continuity() {
     b.sent();
     b.steps(10_000);
     let t = telemetry(&b.sent());
-    for c in Channel::ALL {
-        let counters: Vec<u32> = t
-            .iter()
-            .filter(|(ch, _)| *ch == c)
-            .map(|(_, n)| *n)
-            .collect();
-        assert!(
-            (999..=1001).contains(&counters.len()),
-            "{c:?}: {}",
-            counters.len()
-        );
-        assert!(
-            counters.windows(2).all(|w| w[1] == w[0] + 10),
-            "{c:?} counters not spaced by 10"
-        );
-    }
-    assert_eq!(b.node.counters().tx_overflow, 0);
-    // Channel selection: only z and status.
-    b.set(id::TELEMETRY_CHANNELS, Value::U32(0b100_0001));
-    b.sent();
-    b.steps(1000);
-    let t = telemetry(&b.sent());
-    assert!(
+    let seqs = |frame| -> Vec<u8> {
         t.iter()
-            .all(|(c, _)| matches!(c, Channel::Displacement | Channel::Status))
+            .filter(|(f, _)| *f == frame)
+            .map(|(_, n)| *n)
+            .collect()
+    };
+    let measured = seqs(TelemetryFrame::Measured);
+    assert!((999..=1001).contains(&measured.len()), "{}", measured.len());
+    // One sample, one seq: +1 per sample (wrapping), the same in both frames of a sample.
+    assert!(
+        measured.windows(2).all(|w| w[1] == w[0].wrapping_add(1)),
+        "seq not consecutive"
     );
-    assert!((198..=202).contains(&t.len()), "{}", t.len());
+    assert_eq!(seqs(TelemetryFrame::Estimates), measured);
+    // Two frames per sample, nothing else.
+    assert_eq!(t.len(), 2 * measured.len());
+    assert_eq!(b.node.counters().tx_overflow, 0);
+    // Channel selection: z alone is the measured frame alone; d1 alone the estimates frame.
+    for (mask, frame) in [
+        (0b000_0001, TelemetryFrame::Measured),
+        (0b000_1000, TelemetryFrame::Estimates),
+    ] {
+        b.set(id::TELEMETRY_CHANNELS, Value::U32(mask));
+        b.sent();
+        b.steps(1000);
+        let t = telemetry(&b.sent());
+        assert!(t.iter().all(|(f, _)| *f == frame), "{mask:#b}");
+        assert!((98..=102).contains(&t.len()), "{mask:#b}: {}", t.len());
+    }
     // Mask 0: no telemetry at all.
     b.set(id::TELEMETRY_CHANNELS, Value::U32(0));
     b.sent();
@@ -53,34 +55,77 @@ fn telemetry_decimation_and_counter_continuity() {
     assert!(telemetry(&b.sent()).is_empty());
 }
 
+/// The decoded telemetry against the controller's own sample: `z` and `i` exactly (they are
+/// ADC codes), the volt channels to half a code (0.05 mV), state and faults as they are;
+/// channels not selected read as not available.
 #[test]
 fn telemetry_values_are_the_controller_sample() {
-    let mut b = Bench::new();
-    b.stream_stored();
-    b.set(id::TELEMETRY_DECIMATION, Value::U32(1));
-    b.sent();
-    b.ctl.step(Measurement::from_si(50e-6, 0.1));
-    b.node.after_step(&b.ctl);
-    b.node.poll(&mut b.can, &mut b.ctl, b.t_us);
-    let s = *b.ctl.sample();
-    for f in b.sent() {
-        match codec::decode_broadcast(&f) {
-            Ok((_, Broadcast::Value { channel, sample })) => {
-                let want = match channel {
-                    Channel::Displacement => s.z,
-                    Channel::CoilCurrent => s.i,
-                    Channel::Command => s.u,
-                    Channel::D1 => s.d1,
-                    Channel::D2 => s.d2,
-                    Channel::DHat => s.d_hat,
-                    Channel::Status => unreachable!(),
-                };
-                assert_eq!(sample.value.to_bits(), want.to_bits(), "{channel:?}");
-                assert_eq!(sample.counter.0, s.counter);
+    for mask in [ChannelMask::ALL.0, 0b000_0101] {
+        let mut b = Bench::new();
+        b.stream_stored();
+        b.set(id::TELEMETRY_DECIMATION, Value::U32(1));
+        b.set(id::TELEMETRY_CHANNELS, Value::U32(mask));
+        b.sent();
+        b.ctl.step(Measurement::from_si(50e-6, 0.1));
+        b.node.after_step(&b.ctl);
+        b.node.poll(&mut b.can, &mut b.ctl, b.t_us);
+        let s = *b.ctl.sample();
+        let mask = ChannelMask(mask);
+        let mut seen = 0;
+        let mut seqs = Vec::new();
+        for f in b.sent() {
+            let (m, e) = match codec::decode_broadcast(&f) {
+                Ok((_, Broadcast::Measured(m))) => (Some(m), None),
+                Ok((_, Broadcast::Estimates(e))) => (None, Some(e)),
+                _ => continue,
+            };
+            assert_eq!(f.data().len(), 8);
+            seen += 1;
+            let value = |c: Channel| m.and_then(|m| m.value(c)).or(e.and_then(|e| e.value(c)));
+            let half_code = 0.5e-4 * 1.000_1;
+            for (c, want, tol) in [
+                (Channel::Displacement, s.z, 0.0),
+                (Channel::CoilCurrent, s.i, 0.0),
+                (Channel::Command, s.u, half_code),
+                (Channel::D1, s.d1, half_code),
+                (Channel::D2, s.d2, half_code),
+                (Channel::DHat, s.d_hat, half_code),
+            ] {
+                if c.frame()
+                    != if m.is_some() {
+                        TelemetryFrame::Measured
+                    } else {
+                        TelemetryFrame::Estimates
+                    }
+                {
+                    continue;
+                }
+                match value(c) {
+                    Some(got) => {
+                        assert!(mask.contains(c), "{c:?} sent but not selected");
+                        assert!((got - want).abs() <= tol, "{c:?}: {got} vs {want}");
+                    }
+                    None => assert!(!mask.contains(c), "{c:?} selected but not available"),
+                }
             }
-            Ok((_, Broadcast::Status(st))) => assert_eq!(st.state.mode(), Some(proto::Mode::Cdob)),
-            _ => {}
+            if let Some(m) = m {
+                let want = if mask.contains(Channel::Status) {
+                    Some(proto::Mode::Cdob)
+                } else {
+                    None
+                };
+                assert_eq!(m.state.mode(), want);
+                seqs.push(m.seq);
+            }
+            if let Some(e) = e {
+                assert_eq!(e.faults, s.faults.bits() as u8);
+                seqs.push(e.seq);
+            }
         }
+        assert_eq!(seen, if mask == ChannelMask::ALL { 2 } else { 1 });
+        assert!(seqs.windows(2).all(|w| w[0] == w[1]), "one sample, one seq");
+        // seq is the step counter over the decimation (1 here), modulo 256.
+        assert_eq!(seqs[0], s.counter as u8);
     }
 }
 

@@ -1,0 +1,181 @@
+//! A good citizen's frames, checked with can-utils as the peer:
+//!
+//! - a peer that pads its requests to 8 bytes (as vehicle gateways and many tools do) gets
+//!   answers: `cansend` sends padded ISO-TP single frames, `candump` shows the node's replies,
+//!   themselves padded to 8 bytes with `0xCC`;
+//! - the packed telemetry, counted in a `candump` capture: every frame of the node is 8 bytes,
+//!   a sample of all channels is two frames with one `seq`, and the bus load of what was
+//!   captured is what `proto::telemetry::bus_load` computes.
+//!
+//! Wire facts are written out from `docs/protocol.md`, not taken from `proto`.
+
+#[path = "host_tool_common/mod.rs"]
+mod common;
+
+use std::collections::BTreeMap;
+use std::process::Command;
+use std::time::Duration;
+
+use common::{HEARTBEAT_ID, Sim, host_tool_ok, scratch};
+use proto::telemetry::{ChannelMask, bus_load, frame_bits};
+use vcan_tests::{
+    Background, DEFAULT_TIMEOUT, LogLine, can_util, receivers, run_ok, vcan, wait_for_receivers,
+};
+
+/// Requests padded with `0xCC` and what `candump` must show in answer (node 0x80).
+const PADDED: [(&str, [u8; 8]); 2] = [
+    // Get g_ob (seq 1): Value, key 0x02, 0.7f32.
+    (
+        "18EF80F9#03010102CCCCCCCC",
+        [0x07, 0x01, 0x02, 0x02, 0x33, 0x33, 0x33, 0x3F],
+    ),
+    // Get key 0xFF (seq 2), padded with 0xAA: Error UnknownParam, the answer padded.
+    (
+        "18EF80F9#030201FFAAAAAAAA",
+        [0x03, 0x02, 0x00, 0x02, 0xCC, 0xCC, 0xCC, 0xCC],
+    ),
+];
+
+#[test]
+fn padded_requests_from_cansend_get_padded_answers_in_candump() {
+    let iface = vcan("amb-p-padded");
+    let dir = scratch("padded");
+    let sim = Sim::start(iface.name(), &dir, 20.0, &[]);
+    let watch = common::socket_for(iface.name(), 0x18EF_F980);
+    for (request, answer) in PADDED {
+        let before = receivers(iface.name());
+        let dump = Background::spawn(Command::new(can_util("candump")).args([
+            "-L",
+            "-n",
+            "1",
+            &format!("{},18EFF980:1FFFFFFF", iface.name()),
+        ]));
+        wait_for_receivers(iface.name(), before + 1, DEFAULT_TIMEOUT);
+        // Reads: repeating one changes nothing, so a lost first frame is sent again (twice
+        // at most), as in protocol_cansend.rs.
+        let mut seen = None;
+        for _ in 0..3 {
+            run_ok(
+                Command::new(can_util("cansend")).args([iface.name(), request]),
+                DEFAULT_TIMEOUT,
+            );
+            seen = common::next_frame(&watch, 0x18EF_F980, Duration::from_secs(5));
+            if seen.is_some() {
+                break;
+            }
+        }
+        assert_eq!(
+            seen.as_deref(),
+            Some(&answer[..]),
+            "answer to {request}; vcan-sim: {}",
+            common::stderr_of(&sim)
+        );
+        let out = dump.finish(DEFAULT_TIMEOUT);
+        let text = String::from_utf8_lossy(&out.stdout);
+        let lines = LogLine::parse_all(&text).expect("candump -L output");
+        assert_eq!(lines.len(), 1, "{text}");
+        assert_eq!(
+            lines[0].frame.data, answer,
+            "candump of the answer to {request}"
+        );
+    }
+    // Both were served as requests, not counted as malformed.
+    assert_eq!(common::get_number(iface.name(), "rx_malformed"), 0.0);
+    let _ = sim.stop(Duration::from_secs(60));
+}
+
+#[test]
+fn packed_telemetry_counted_in_a_capture_is_two_frames_a_sample() {
+    let iface = vcan("amb-p-packed");
+    let dir = scratch("packed");
+    let sim = Sim::start(iface.name(), &dir, 30.0, &[]);
+    // All seven channels at 100 Hz (set explicitly: the defaults are not this test's subject).
+    host_tool_ok(iface.name(), &["set", "telemetry_decimation", "100"]);
+    host_tool_ok(iface.name(), &["set", "telemetry_channels", "127"]);
+    let heartbeat_ms = common::get_number(iface.name(), "heartbeat_ms") as u32;
+    assert_eq!(heartbeat_ms, 100, "this test counts per 100 ms heartbeat");
+
+    // Every frame node 0x80 sends (source address 0x80), 3 s of them at 210 frames/s.
+    let n_frames = 630;
+    let before = receivers(iface.name());
+    let dump = Background::spawn(Command::new(can_util("candump")).args([
+        "-L",
+        "-n",
+        &n_frames.to_string(),
+        &format!("{},00000080:000000FF", iface.name()),
+    ]));
+    wait_for_receivers(iface.name(), before + 1, DEFAULT_TIMEOUT);
+    let out = dump.finish(Duration::from_secs(120));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let lines = LogLine::parse_all(&text).expect("candump -L output");
+    assert_eq!(lines.len(), n_frames, "capture incomplete");
+
+    // Between the first and the last heartbeat of the capture: whole 100 ms periods.
+    let hb: Vec<usize> = (0..lines.len())
+        .filter(|&i| lines[i].frame.id == HEARTBEAT_ID)
+        .collect();
+    assert!(
+        hb.len() >= 20,
+        "{} heartbeats in {n_frames} frames",
+        hb.len()
+    );
+    let window = &lines[hb[0]..hb[hb.len() - 1]];
+    let periods = hb.len() - 1;
+    let mut by_id: BTreeMap<u32, usize> = BTreeMap::new();
+    let mut worst_bits = 0u64;
+    let mut seqs: BTreeMap<u8, Vec<u32>> = BTreeMap::new();
+    for l in window {
+        assert!(l.frame.extended, "{:08X}", l.frame.id);
+        assert_eq!(l.frame.data.len(), 8, "frame {:08X} not padded", l.frame.id);
+        *by_id.entry(l.frame.id).or_default() += 1;
+        worst_bits += u64::from(frame_bits(true, l.frame.data.len()).1);
+        if [0x1CFF_B080, 0x1CFF_B180].contains(&l.frame.id) {
+            seqs.entry(l.frame.data[0]).or_default().push(l.frame.id);
+        }
+    }
+    // Telemetry on the two packed ids only, 10 samples per heartbeat period, one of each
+    // frame per sample (the seq of a sample names both).
+    let measured = by_id.get(&0x1CFF_B080).copied().unwrap_or(0);
+    let estimates = by_id.get(&0x1CFF_B180).copied().unwrap_or(0);
+    let others: Vec<_> = by_id
+        .keys()
+        .filter(|&&id| ![0x1CFF_B080, 0x1CFF_B180, HEARTBEAT_ID].contains(&id))
+        .collect();
+    assert!(others.is_empty(), "unexpected ids {others:08X?}");
+    let samples = 10 * periods;
+    for (name, n) in [("measured", measured), ("estimates", estimates)] {
+        assert!(
+            n.abs_diff(samples) <= 1,
+            "{n} {name} frames in {periods} heartbeat periods, expected {samples}"
+        );
+    }
+    let paired = seqs
+        .values()
+        .filter(|ids| ids.len() == 2 && ids[0] != ids[1])
+        .count();
+    assert!(
+        paired + 2 >= samples,
+        "{paired} samples with both frames of {samples}"
+    );
+
+    // The load of what was captured, worst case, against proto's calculator.
+    let seconds = periods as f64 * f64::from(heartbeat_ms) / 1000.0;
+    let counted = worst_bits as f64 / seconds;
+    let calc = f64::from(bus_load(100, ChannelMask::ALL, heartbeat_ms).bits_per_s_worst);
+    let load = counted / 500_000.0;
+    {
+        use std::io::Write;
+        let _ = writeln!(
+            std::io::stdout().lock(),
+            "packed telemetry: {} frames/s captured, {:.2} % of 500 kbit/s worst case (calculator {:.2} %)",
+            window.len() as f64 / seconds,
+            100.0 * load,
+            100.0 * calc / 500_000.0
+        );
+    }
+    assert!(
+        (counted - calc).abs() <= 0.02 * calc,
+        "captured {counted:.0} bit/s worst case, calculator {calc:.0}"
+    );
+    let _ = sim.stop(Duration::from_secs(60));
+}
