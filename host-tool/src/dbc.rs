@@ -79,7 +79,8 @@ pub struct Database {
 
 /// Vector's `VFrameFormat` values, in enum order; `J1939PG` is index 3.
 const FRAME_FORMATS: [&str; 4] = ["StandardCAN", "ExtendedCAN", "reserved", "J1939PG"];
-/// Index of `J1939PG` in [`FRAME_FORMATS`].
+/// Index of `J1939PG` in Vector's `VFrameFormat` enum (`StandardCAN`, `ExtendedCAN`, `reserved`,
+/// `J1939PG`).
 pub const J1939PG: usize = 3;
 
 impl Message {
