@@ -22,6 +22,9 @@ use vcan_tests::{
     Background, DEFAULT_TIMEOUT, LogLine, can_util, receivers, run_ok, vcan, wait_for_receivers,
 };
 
+/// Fault events of node 0x80 (a start-up fault may raise one during the capture).
+const FAULT_EVENT_ID: u32 = 0x14FF_A180;
+
 /// Requests padded with `0xCC` and what `candump` must show in answer (node 0x80).
 const PADDED: [(&str, [u8; 8]); 2] = [
     // Get g_ob (seq 1): Value, key 0x02, 0.7f32.
@@ -139,7 +142,7 @@ fn packed_telemetry_counted_in_a_capture_is_two_frames_a_sample() {
     let estimates = by_id.get(&0x1CFF_B180).copied().unwrap_or(0);
     let others: Vec<_> = by_id
         .keys()
-        .filter(|&&id| ![0x1CFF_B080, 0x1CFF_B180, HEARTBEAT_ID].contains(&id))
+        .filter(|&&id| ![0x1CFF_B080, 0x1CFF_B180, HEARTBEAT_ID, FAULT_EVENT_ID].contains(&id))
         .collect();
     assert!(others.is_empty(), "unexpected ids {others:08X?}");
     let samples = 10 * periods;
@@ -158,7 +161,8 @@ fn packed_telemetry_counted_in_a_capture_is_two_frames_a_sample() {
         "{paired} samples with both frames of {samples}"
     );
 
-    // The load of what was captured, worst case, against proto's calculator.
+    // The load of what was captured, worst case, against proto's calculator (which counts
+    // telemetry and heartbeats; a fault event or two in the window are within the margin).
     let seconds = periods as f64 * f64::from(heartbeat_ms) / 1000.0;
     let counted = worst_bits as f64 / seconds;
     let calc = f64::from(bus_load(100, ChannelMask::ALL, heartbeat_ms).bits_per_s_worst);
