@@ -92,9 +92,11 @@ fn packed_telemetry_counted_in_a_capture_is_two_frames_a_sample() {
     let iface = vcan("amb-p-packed");
     let dir = scratch("packed");
     let sim = Sim::start(iface.name(), &dir, 30.0, &[]);
-    // All seven channels at 100 Hz (set explicitly: the defaults are not this test's subject).
+    // All seven channels at 100 Hz, streamed without a session (set explicitly: the quiet
+    // defaults are not this test's subject).
     host_tool_ok(iface.name(), &["set", "telemetry_decimation", "100"]);
     host_tool_ok(iface.name(), &["set", "telemetry_channels", "127"]);
+    host_tool_ok(iface.name(), &["set", "telemetry_at_power_up", "true"]);
     let heartbeat_ms = common::get_number(iface.name(), "heartbeat_ms") as u32;
     assert_eq!(heartbeat_ms, 100, "this test counts per 100 ms heartbeat");
 
