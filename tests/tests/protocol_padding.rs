@@ -154,10 +154,15 @@ fn packed_telemetry_counted_in_a_capture_is_two_frames_a_sample() {
             "{n} {name} frames in {periods} heartbeat periods, expected {samples}"
         );
     }
-    let paired = seqs
+    // seq wraps at 256 within the window: per seq value, each measured frame pairs with an
+    // estimates frame.
+    let paired: usize = seqs
         .values()
-        .filter(|ids| ids.len() == 2 && ids[0] != ids[1])
-        .count();
+        .map(|ids| {
+            let m = ids.iter().filter(|&&id| id == 0x1CFF_B080).count();
+            m.min(ids.len() - m)
+        })
+        .sum();
     assert!(
         paired + 2 >= samples,
         "{paired} samples with both frames of {samples}"
