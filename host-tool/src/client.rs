@@ -136,16 +136,7 @@ impl<B: Bus> Client<B> {
     /// among the frames the caller receives next: [`Client::single_frame_response`] picks it
     /// out. For requests a receive loop repeats anyway (the session's keep-alive).
     pub fn send(&mut self, op: Op, what: &str) -> Result<u8> {
-        self.seq = self.seq.wrapping_add(1);
-        let seq = self.seq;
-        let mut buf = [0u8; REQUEST_MAX];
-        let payload = codec::encode_request(&Request { seq, op }, &mut buf).map_err(|e| {
-            self.bad(
-                what,
-                format!("request does not encode in {REQUEST_MAX} bytes: {e}"),
-            )
-        })?;
-        let payload = payload.to_vec();
+        let (seq, payload) = self.next_request(op, what)?;
         let tx = ids::request_id(self.node);
         isotp::send_single(&mut self.bus, tx, &payload, self.timeout).map_err(|e| {
             match self.attempt_error(e, what) {
@@ -170,16 +161,7 @@ impl<B: Bus> Client<B> {
     /// refusal by the node is `Error::Refused` naming `what`; no answer after every attempt is
     /// `Error::Silent`.
     pub fn request(&mut self, op: Op, what: &str) -> Result<Answer> {
-        self.seq = self.seq.wrapping_add(1);
-        let seq = self.seq;
-        let mut buf = [0u8; REQUEST_MAX];
-        let payload = codec::encode_request(&Request { seq, op }, &mut buf).map_err(|e| {
-            self.bad(
-                what,
-                format!("request does not encode in {REQUEST_MAX} bytes: {e}"),
-            )
-        })?;
-        let payload = payload.to_vec();
+        let (seq, payload) = self.next_request(op, what)?;
         let mut attempts = 1u32;
         loop {
             match self.attempt(seq, &payload, what) {
@@ -195,6 +177,20 @@ impl<B: Bus> Client<B> {
     }
 
     /// One sending of the request `seq` and the wait for its answer.
+    /// The next sequence number and `op` encoded with it as a single-frame payload.
+    fn next_request(&mut self, op: Op, what: &str) -> Result<(u8, Vec<u8>)> {
+        self.seq = self.seq.wrapping_add(1);
+        let seq = self.seq;
+        let mut buf = [0u8; REQUEST_MAX];
+        let payload = codec::encode_request(&Request { seq, op }, &mut buf).map_err(|e| {
+            self.bad(
+                what,
+                format!("request does not encode in {REQUEST_MAX} bytes: {e}"),
+            )
+        })?;
+        Ok((seq, payload.to_vec()))
+    }
+
     fn attempt(&mut self, seq: u8, payload: &[u8], what: &str) -> Result<Answer, Attempt> {
         let (tx, rx) = (ids::request_id(self.node), ids::response_id(self.node));
         isotp::send_single(&mut self.bus, tx, payload, self.timeout)
