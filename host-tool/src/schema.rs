@@ -98,9 +98,9 @@ fn state_signals(prefix: &str, at_bit: u32) -> Vec<Signal> {
             "a frame was dropped from the transmit queue",
         ),
         (
-            NodeState::FLAG_FAULT,
-            "fault",
-            "the controller reports an active fault",
+            NodeState::FLAG_LEVITATING_STABLE,
+            "levitating_stable",
+            "drive interlock: levitating, no fault, within the band about the setpoint",
         ),
         (
             NodeState::FLAG_SESSION,
@@ -360,7 +360,7 @@ mod tests {
             z: Channel::Displacement.encode(z_si as f32),
             i: I16Le(-2048),
             u: Channel::Command.encode(-1.2345),
-            state: NodeState::new(Mode::Dob, NodeState::FLAG_FAULT),
+            state: NodeState::new(Mode::Dob, NodeState::FLAG_LEVITATING_STABLE),
         });
         assert_eq!(bytes.len(), usize::from(m.dlc));
         assert_eq!(get(&m, "seq", &bytes), 200.0);
@@ -376,7 +376,7 @@ mod tests {
         );
         assert!((get(&m, "u", &bytes) + 1.2345).abs() < 1e-9);
         assert_eq!(get(&m, "mode", &bytes), Mode::Dob as u8 as f64);
-        assert_eq!(get(&m, "fault", &bytes), 1.0);
+        assert_eq!(get(&m, "levitating_stable", &bytes), 1.0);
         let e = message(&db, "AMB_telemetry_estimates");
         let bytes = encode(&Estimates {
             seq: 7,
@@ -409,7 +409,7 @@ mod tests {
         assert_eq!(get(&hb, "faults", &bytes), f64::from(0x8001u16));
         assert_eq!(get(&hb, "uptime", &bytes), 77.0);
         assert_eq!(get(&hb, "session", &bytes), 1.0, "bit 7");
-        assert_eq!(get(&hb, "fault", &bytes), 0.0);
+        assert_eq!(get(&hb, "levitating_stable", &bytes), 0.0);
     }
 
     /// The file parses, says J1939 for the database and every message, and its ids match the

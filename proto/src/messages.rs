@@ -114,8 +114,12 @@ impl NodeState {
     pub const FLAG_STORE_DEFAULTED: u8 = 1 << 4;
     /// A frame was dropped from the transmit queue since the last heartbeat.
     pub const FLAG_TX_OVERFLOW: u8 = 1 << 5;
-    /// The controller reports at least one active fault.
-    pub const FLAG_FAULT: u8 = 1 << 6;
+    /// The drive interlock: levitating and stable (`Controller::levitating_stable`: the
+    /// bearing levitates, no fault is latched and the rotor has held its band about the
+    /// setpoint for the dwell time; docs/control.md). A motor drive runs only while it is set;
+    /// the node sends a fault event in the step it falls, so a drive need not wait for the next
+    /// heartbeat. (Whether a fault is active is the fault bits beside it in every frame.)
+    pub const FLAG_LEVITATING_STABLE: u8 = 1 << 6;
     /// A host session is open (`OpenSession` … `CloseSession`): the comm timeout is armed.
     pub const FLAG_SESSION: u8 = 1 << 7;
 

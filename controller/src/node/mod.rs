@@ -94,6 +94,8 @@ pub struct Node<S: Storage> {
     flags: u8,
     last_faults: u16,
     last_flags: u8,
+    /// The drive interlock at the previous step (an event goes out when it falls).
+    last_stable: bool,
     next_heartbeat_us: Option<u64>,
     now_us: u64,
     inbox: Inbox,
@@ -146,6 +148,7 @@ impl<S: Storage> Node<S> {
             flags,
             last_faults: 0,
             last_flags: 0,
+            last_stable: false,
             next_heartbeat_us: None,
             now_us: 0,
             inbox: Inbox::default(),
@@ -211,8 +214,8 @@ impl<S: Storage> Node<S> {
         if self.tx.overflowed_since_heartbeat {
             flags |= NodeState::FLAG_TX_OVERFLOW;
         }
-        if !ctl.faults().is_empty() {
-            flags |= NodeState::FLAG_FAULT;
+        if ctl.levitating_stable() {
+            flags |= NodeState::FLAG_LEVITATING_STABLE;
         }
         if self.session.is_open() {
             flags |= NodeState::FLAG_SESSION;
@@ -221,14 +224,18 @@ impl<S: Storage> Node<S> {
     }
 
     /// Call after every control step: queues this step's telemetry (at the decimation and
-    /// channels of [`Node::telemetry`]) and a fault event when a fault or node flag rises. O(1).
+    /// channels of [`Node::telemetry`]) and a fault event when a fault or node flag rises or the drive interlock falls. O(1).
     pub fn after_step(&mut self, ctl: &Controller) {
         let faults = ctl.faults().bits();
         let raised = faults & !self.last_faults;
         let flags_raised = self.flags & !self.last_flags & EVENT_FLAGS;
+        let stable = ctl.levitating_stable();
+        // The drive interlock falling is news a drive must not wait a heartbeat for.
+        let interlock_fell = self.last_stable && !stable;
         self.last_faults = faults;
         self.last_flags = self.flags;
-        if raised != 0 || flags_raised != 0 {
+        self.last_stable = stable;
+        if raised != 0 || flags_raised != 0 || interlock_fell {
             let ev = FaultEvent {
                 raised: U16Le(raised),
                 active: U16Le(faults),

@@ -130,7 +130,7 @@ pub fn flag_names(state: NodeState) -> Vec<&'static str> {
         (NodeState::FLAG_FALLBACK, "fallback"),
         (NodeState::FLAG_STORE_DEFAULTED, "store_defaulted"),
         (NodeState::FLAG_TX_OVERFLOW, "tx_overflow"),
-        (NodeState::FLAG_FAULT, "fault"),
+        (NodeState::FLAG_LEVITATING_STABLE, "levitating_stable"),
         (NodeState::FLAG_SESSION, "session"),
     ]
     .into_iter()

@@ -139,3 +139,36 @@ fn the_interlock_parameter_follows_levitating_and_stable() {
         .step(Measurement::from_si(supervisor::STABLE_BAND_M * 1.5, 0.0));
     assert!(!b.ctl.levitating_stable());
 }
+
+#[test]
+fn the_interlock_flag_is_on_the_bus_and_its_fall_is_an_event() {
+    let has_interlock = |s: NodeState| s.has(NodeState::FLAG_LEVITATING_STABLE);
+    let mut b = landed(true);
+    b.steps(LIFT_STEPS);
+    b.sent();
+    let stable_after = supervisor::STABLE_SAMPLES as usize;
+    b.steps(stable_after + 2_000); // the dwell, then two heartbeat periods
+    let hb = heartbeats(&b.sent());
+    assert!(hb.len() >= 2, "{hb:?}");
+    assert!(
+        has_interlock(hb.last().unwrap().state),
+        "a stable rotor's heartbeat carries the interlock: {hb:?}"
+    );
+
+    // An excursion beyond the band: the interlock falls and a fault event says so at once.
+    b.ctl
+        .step(Measurement::from_si(supervisor::STABLE_BAND_M * 1.5, 0.0));
+    b.node.after_step(&b.ctl);
+    b.node.poll(&mut b.can, &mut b.ctl, b.t_us);
+    let events: Vec<FaultEvent> = b
+        .sent()
+        .iter()
+        .filter_map(|f| match codec::decode_broadcast(f) {
+            Ok((_, Broadcast::FaultEvent(e))) => Some(e),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(events.len(), 1, "one event the step it fell: {events:?}");
+    assert!(!has_interlock(events[0].state), "{events:?}");
+    assert_eq!(events[0].active.0, b.ctl.faults().bits());
+}

@@ -290,7 +290,10 @@ fn faults_read_and_clear() {
         panic!()
     };
     assert_eq!(f.faults.0, b.ctl.faults().bits());
-    assert!(f.state.has(NodeState::FLAG_FAULT));
+    assert!(
+        !f.state.has(NodeState::FLAG_LEVITATING_STABLE),
+        "no drive interlock with a fault latched"
+    );
     let Reply::Faults(f) = b.reply(Op::ClearFaults) else {
         panic!()
     };
