@@ -175,11 +175,7 @@ impl Assembler {
             ..Sample::new(counter, time)
         });
         for (k, c) in Channel::VALUES.into_iter().enumerate() {
-            let v = match b {
-                Broadcast::Measured(m) => m.value(c),
-                Broadcast::Estimates(e) => e.value(c),
-                _ => None,
-            };
+            let v = b.value(c);
             if v.is_some() {
                 s.values[k] = v;
             }

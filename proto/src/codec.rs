@@ -10,7 +10,7 @@ use crate::frame::{PADDED_LEN, pad};
 use crate::ids::{self, Kind, NodeId};
 use crate::isotp::{self, IsoTpError};
 use crate::messages::{FaultEvent, Heartbeat, Request, Response};
-use crate::telemetry::{Estimates, Measured, TelemetryFrame};
+use crate::telemetry::{Channel, Estimates, Measured, TelemetryFrame};
 
 /// Longest encoded request: every request is one ISO-TP single frame.
 pub const MAX_REQUEST_LEN: usize = isotp::SF_MAX;
@@ -167,6 +167,16 @@ impl Broadcast {
             Broadcast::FaultEvent(_) => Kind::FaultEvent,
             Broadcast::Measured(_) => Kind::Telemetry(TelemetryFrame::Measured),
             Broadcast::Estimates(_) => Kind::Telemetry(TelemetryFrame::Estimates),
+        }
+    }
+
+    /// The value of channel `c` this frame carries, in SI units (`None` when another frame of
+    /// the sample carries it, the node marked it not available, or this is no telemetry frame).
+    pub fn value(&self, c: Channel) -> Option<f32> {
+        match self {
+            Broadcast::Measured(m) => m.value(c),
+            Broadcast::Estimates(e) => e.value(c),
+            Broadcast::Heartbeat(_) | Broadcast::FaultEvent(_) => None,
         }
     }
 

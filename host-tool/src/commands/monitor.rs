@@ -130,11 +130,7 @@ fn watch<B: Bus>(
             match decode(node, &rx.frame) {
                 Ok(b @ (Broadcast::Measured(_) | Broadcast::Estimates(_))) => {
                     for (k, c) in Channel::VALUES.into_iter().enumerate() {
-                        let v = match b {
-                            Broadcast::Measured(m) => m.value(c),
-                            Broadcast::Estimates(e) => e.value(c),
-                            _ => None,
-                        };
+                        let v = b.value(c);
                         if v.is_some() {
                             view.values[k].1 = v;
                         }
