@@ -248,17 +248,7 @@ impl Bus for OtherProtocol {
             reply: proto::Reply::Info(info),
         };
         let bytes = postcard::to_allocvec(&resp).unwrap();
-        // As ISO-TP: a first frame and consecutive frames (sent without waiting for flow
-        // control: the host's receiver does not require the node to wait).
-        let id = proto::ids::response_id(NodeId::DEFAULT);
-        let mut first = vec![0x10 | (bytes.len() >> 8) as u8, bytes.len() as u8];
-        first.extend(&bytes[..6]);
-        self.pending.push_back(CanFrame::new(id, &first).unwrap());
-        for (i, chunk) in bytes[6..].chunks(7).enumerate() {
-            let mut cf = vec![0x20 | ((i + 1) & 0xF) as u8];
-            cf.extend(chunk);
-            self.pending.push_back(CanFrame::new(id, &cf).unwrap());
-        }
+        self.pending.extend(support::response_frames(&bytes));
         Ok(())
     }
     fn recv_until(&mut self, _deadline: Instant) -> Result<Option<Received>, TransportError> {

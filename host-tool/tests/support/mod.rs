@@ -332,26 +332,26 @@ impl OtherNode {
             _ => Reply::Error(ErrorCode::UnknownRequest),
         }
     }
+}
 
-    /// Sends `bytes` as ISO-TP without waiting for flow control (host-tool's receiver does
-    /// not require the sender to wait).
-    fn segment(&mut self, bytes: &[u8]) {
-        let id = proto::ids::response_id(NodeId::DEFAULT);
-        if bytes.len() <= 7 {
-            let mut sf = vec![bytes.len() as u8];
-            sf.extend(bytes);
-            self.pending.push_back(CanFrame::new(id, &sf).unwrap());
-            return;
-        }
-        let mut first = vec![0x10 | (bytes.len() >> 8) as u8, bytes.len() as u8];
-        first.extend(&bytes[..6]);
-        self.pending.push_back(CanFrame::new(id, &first).unwrap());
-        for (i, chunk) in bytes[6..].chunks(7).enumerate() {
-            let mut cf = vec![0x20 | ((i + 1) & 0xF) as u8];
-            cf.extend(chunk);
-            self.pending.push_back(CanFrame::new(id, &cf).unwrap());
-        }
+/// `bytes` as the default node's ISO-TP response frames, sent without waiting for flow control
+/// (host-tool's receiver does not require the sender to wait): a fake node's answer.
+pub fn response_frames(bytes: &[u8]) -> Vec<CanFrame> {
+    let id = proto::ids::response_id(NodeId::DEFAULT);
+    if bytes.len() <= 7 {
+        let mut sf = vec![bytes.len() as u8];
+        sf.extend(bytes);
+        return vec![CanFrame::new(id, &sf).unwrap()];
     }
+    let mut first = vec![0x10 | (bytes.len() >> 8) as u8, bytes.len() as u8];
+    first.extend(&bytes[..6]);
+    let mut frames = vec![CanFrame::new(id, &first).unwrap()];
+    for (i, chunk) in bytes[6..].chunks(7).enumerate() {
+        let mut cf = vec![0x20 | ((i + 1) & 0xF) as u8];
+        cf.extend(chunk);
+        frames.push(CanFrame::new(id, &cf).unwrap());
+    }
+    frames
 }
 
 impl Bus for OtherNode {
@@ -375,7 +375,7 @@ impl Bus for OtherNode {
         )
         .expect("response encodes")
         .to_vec();
-        self.segment(&bytes);
+        self.pending.extend(response_frames(&bytes));
         Ok(())
     }
     fn recv_until(&mut self, _deadline: Instant) -> Result<Option<Received>, TransportError> {

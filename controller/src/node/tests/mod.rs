@@ -95,6 +95,23 @@ impl Bench {
         std::mem::take(&mut self.can.tx)
     }
 
+    /// Sends `data` on the request id (node 0x80 from the host), steps once and returns the
+    /// data of the one response frame (asserted to be one).
+    fn single_exchange(&mut self, data: &[u8]) -> Vec<u8> {
+        self.sent();
+        self.can
+            .rx
+            .push_back(RawFrame::new(ext(0x18EF_80F9), data).unwrap());
+        self.step();
+        let resp: Vec<_> = self
+            .sent()
+            .into_iter()
+            .filter(|f| f.id() == ext(0x18EF_F980))
+            .collect();
+        assert_eq!(resp.len(), 1, "one response frame: {resp:?}");
+        resp[0].data().to_vec()
+    }
+
     /// Sends `op`, steps until the whole response arrived (answering flow control), returns
     /// the response payload. Other frames sent meanwhile are dropped.
     fn transact(&mut self, op: Op) -> Vec<u8> {

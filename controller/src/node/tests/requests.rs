@@ -66,20 +66,9 @@ fn catalogue_defaults_match_controller_defaults() {
 fn get_g_ob_exact_frames() {
     let mut b = Bench::new();
     b.steps(2);
-    b.sent();
     // The spec's example: cansend vcan0 18EF80F9#03010102
-    b.can
-        .rx
-        .push_back(RawFrame::new(ext(0x18EF_80F9), &[0x03, 0x01, 0x01, 0x02]).unwrap());
-    b.step();
-    let resp: Vec<_> = b
-        .sent()
-        .into_iter()
-        .filter(|f| f.id() == ext(0x18EF_F980))
-        .collect();
-    assert_eq!(resp.len(), 1);
     assert_eq!(
-        resp[0].data(),
+        b.single_exchange(&[0x03, 0x01, 0x01, 0x02]),
         [0x07, 0x01, 0x02, 0x02, 0x33, 0x33, 0x33, 0x3F]
     );
 }

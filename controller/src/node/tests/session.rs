@@ -279,20 +279,7 @@ fn telemetry_at_power_up_streams_the_stored_settings() {
 fn session_examples_exact_frames() {
     let mut b = Bench::new();
     b.steps(2);
-    let mut exchange = |data: &[u8]| -> Vec<u8> {
-        b.sent();
-        b.can
-            .rx
-            .push_back(RawFrame::new(ext(0x18EF_80F9), data).unwrap());
-        b.step();
-        let resp: Vec<_> = b
-            .sent()
-            .into_iter()
-            .filter(|f| f.id() == ext(0x18EF_F980))
-            .collect();
-        assert_eq!(resp.len(), 1);
-        resp[0].data().to_vec()
-    };
+    let mut exchange = |data: &[u8]| b.single_exchange(data);
     // cansend vcan0 18EF80F9#06070A78563412 and the rest as in the spec.
     let open = exchange(&[0x06, 0x07, 0x0A, 0x78, 0x56, 0x34, 0x12]);
     // Answers come padded to 8 bytes with 0xCC.
