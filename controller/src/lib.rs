@@ -10,6 +10,7 @@
 //! - [`pid`], [`dob`]: eq. 5; DOB A, DOB B and eq. 8.
 //! - [`Controller`]: modes, bumpless switching, atomic parameter swaps, supervision ([`Faults`]).
 //! - [`supervisor`]: landed, lift-off, levitating, landing; the "levitating and stable" interlock.
+//! - [`security`]: the node key's store and its provisioning (authenticated writes).
 //! - [`analysis`]: frequency responses, eq. 17, eq. 13-14, margins, estimate tracking (f64).
 //!
 //! ```
@@ -30,6 +31,7 @@ pub mod node;
 pub mod nominal;
 pub mod params;
 pub mod pid;
+pub mod security;
 pub mod supervisor;
 pub mod tf;
 pub mod units;

@@ -10,7 +10,7 @@
 //! protocol check), [`session`] (the host session of `monitor` and `log`), [`catalogue`] (parameters, parsing and range checks),
 //! [`node_catalogue`]/[`catalogue_cache`] (which catalogue a node serves: this build's when the
 //! schema hash matches, else cached by hash or read once), [`telemetry`],
-//! [`candump`], [`schema`]/[`dbc`] (the DBC generated from `proto`), and [`commands`].
+//! [`keys`] (node key files), [`candump`], [`schema`]/[`dbc`] (the DBC generated from `proto`), and [`commands`].
 //!
 //! # Exit status
 //! | code | meaning |
@@ -36,6 +36,7 @@ pub mod error;
 pub mod exit;
 pub mod gaps;
 pub mod isotp;
+pub mod keys;
 pub mod node_catalogue;
 pub mod output;
 pub mod schema;

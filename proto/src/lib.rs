@@ -9,11 +9,13 @@
 //! - [`telemetry`]: channels, the packed sample frames and the bus-load calculator.
 //! - [`catalogue`]: the parameter table; [`value`]: keys, types, values.
 //! - [`codec`]: messages to and from `embedded_can::Frame`s; [`isotp`]: ISO 15765-2.
+//! - [`auth`]: the node key, AES-128-CMAC and the authentication trailer of writes.
 //! - [`session`]: the host session's timing (keep-alive period);
 //! - [`schema`]: the compile-time schema hash; [`frame`]: [`RawFrame`], a plain frame value.
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
 
+pub mod auth;
 pub mod catalogue;
 pub mod codec;
 pub mod frame;
