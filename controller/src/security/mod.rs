@@ -17,6 +17,9 @@
 //! shared with the host so both sides compute the same bytes. A UDS SecurityAccess server
 //! answers with [`proto::auth::security_access_key`] under [`KeyStore::load`]'s key.
 
+pub mod guard;
+
+pub use guard::{AuthError, Guard, GuardState};
 pub use proto::auth::Key;
 
 /// Why a key could not be provisioned.
