@@ -25,6 +25,7 @@ pub mod messages;
 pub mod schema;
 pub mod session;
 pub mod telemetry;
+pub mod uds;
 pub mod value;
 pub mod wire;
 

@@ -15,6 +15,7 @@ pub mod settings;
 pub mod storage;
 pub mod telemetry;
 pub mod tx;
+pub mod uds;
 
 #[cfg(test)]
 mod tests;
@@ -102,6 +103,8 @@ pub struct Node<S: Storage> {
     session: Session,
     /// The first poll (power-up actions) has run.
     powered_up: bool,
+    /// The UDS server (vehicle diagnostics).
+    uds: uds::Uds,
 }
 
 impl<S: Storage> Node<S> {
@@ -154,6 +157,7 @@ impl<S: Storage> Node<S> {
             inbox: Inbox::default(),
             session: Session::default(),
             powered_up: false,
+            uds: uds::Uds::default(),
         }
     }
 
@@ -235,6 +239,9 @@ impl<S: Storage> Node<S> {
         self.last_faults = faults;
         self.last_flags = self.flags;
         self.last_stable = stable;
+        if raised & crate::Faults::CLEARANCE.bits() != 0 {
+            self.uds.note_touchdown();
+        }
         if raised != 0 || flags_raised != 0 || interlock_fell {
             let ev = FaultEvent {
                 raised: U16Le(raised),
@@ -294,11 +301,15 @@ impl<S: Storage> Node<S> {
         }
         self.check_comm_timeout(ctl);
         self.serve_inbox(ctl);
+        self.serve_uds(ctl);
         self.heartbeat(ctl);
         self.drain(can);
     }
 
     fn broadcast(&mut self, msg: &Broadcast) {
+        if !self.uds.comm().tx {
+            return; // switched off by UDS CommunicationControl
+        }
         let lane = match msg.kind() {
             Kind::Telemetry(_) => Lane::Telemetry,
             Kind::Heartbeat => Lane::Heartbeat,
@@ -315,8 +326,10 @@ impl<S: Storage> Node<S> {
         let (id, now_us) = (self.id, self.now_us);
         let responder = &mut self.responder;
         let aborts = &mut self.counters.isotp_aborts;
+        let diag = &mut self.uds;
         self.tx.drain(can, now_us, || {
             response_frame(responder, id, now_us, aborts)
+                .or_else(|| uds::consecutive_frame(diag, id, now_us))
         });
     }
 
@@ -373,6 +386,10 @@ impl<S: Storage> Node<S> {
         let Some(frame) = RawFrame::from_frame(f) else {
             return; // longer than classic CAN: not this protocol
         };
+        if let Some(target) = proto::uds::classify_request(frame.id(), self.id) {
+            self.on_uds_frame(&frame, target);
+            return;
+        }
         let addr = ids::classify(frame.id());
         let ours = matches!(addr, Some(a) if a.kind == Kind::Request && a.node == self.id);
         if !ours {
@@ -384,6 +401,9 @@ impl<S: Storage> Node<S> {
         if frame.is_remote_frame() {
             self.count_malformed();
             return;
+        }
+        if !self.uds.comm().rx {
+            return; // the project protocol's reception is off (UDS CommunicationControl)
         }
         match isotp::parse(frame.data()) {
             Ok(Pci::Single(payload)) => self.on_request(payload),
@@ -443,6 +463,9 @@ impl<S: Storage> Node<S> {
     }
 
     fn respond(&mut self, seq: u8, reply: Reply<'_>) {
+        if !self.uds.comm().tx {
+            return; // switched off by UDS CommunicationControl
+        }
         let mut buf = [0u8; MAX_RESPONSE_LEN];
         let Ok(bytes) = codec::encode_response(&Response { seq, reply }, &mut buf) else {
             return; // cannot happen: every response fits (checked by proto's tests)

@@ -155,7 +155,12 @@ impl<S: Storage> Node<S> {
         Ok(Value::U32(v).to_raw())
     }
 
-    fn write(&mut self, key: ParamId, raw: Raw, ctl: &mut Controller) -> Result<(), ErrorCode> {
+    pub(super) fn write(
+        &mut self,
+        key: ParamId,
+        raw: Raw,
+        ctl: &mut Controller,
+    ) -> Result<(), ErrorCode> {
         let outcome = (|| {
             let spec = catalogue::by_id(key).ok_or(ErrorCode::UnknownParam)?;
             if spec.access != Access::ReadWrite {

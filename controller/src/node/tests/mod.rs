@@ -7,6 +7,7 @@ mod requests;
 mod robustness;
 mod session;
 mod streams;
+mod uds;
 
 use std::collections::VecDeque;
 use std::vec::Vec;

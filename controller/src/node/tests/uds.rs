@@ -1,0 +1,434 @@
+//! The UDS server: addressing, padding, multi-frame both ways, every service's positive and
+//! negative responses, suppression rules, S3, and random requests changing nothing.
+
+use std::vec::Vec;
+
+use embedded_can::Frame;
+use proto::catalogue::id;
+use proto::isotp::{self, RxEvent};
+use proto::uds::{self, Response, did, parameter_did};
+use proto::*;
+
+use super::*;
+use crate::node::uds::ResetKind;
+
+const PHYS: u32 = 0x18DA_80F1;
+const FUNC: u32 = 0x18DB_33F1;
+const RESP: u32 = 0x18DA_F180;
+
+impl Bench {
+    /// Sends a UDS request (segmented with flow control as a tester does), steps until the
+    /// whole response arrived or `steps` passed, and returns it (`None`: no response). Asserts
+    /// every frame the node sent on the diagnostic response id is padded to 8 bytes.
+    fn uds_on(&mut self, id: u32, req: &[u8], steps: usize) -> Option<Vec<u8>> {
+        self.sent();
+        let mut tx = isotp::Sender::<64>::new();
+        tx.start(req).unwrap();
+        let mut out = [0u8; 8];
+        let mut rx = isotp::Receiver::<512>::new();
+        let mut got = None;
+        for _ in 0..steps {
+            while let Ok(Some(n)) = tx.poll(self.t_us, &mut out) {
+                // Tester frames unpadded: the node accepts both.
+                self.can
+                    .rx
+                    .push_back(RawFrame::new(ext(id), &out[..n]).unwrap());
+            }
+            self.step();
+            for f in self.sent() {
+                if f.id() != ext(RESP) {
+                    continue;
+                }
+                assert_eq!(f.data().len(), 8, "padded: {f:?}");
+                if let Ok(isotp::Pci::Flow(fc)) = isotp::parse(f.data()) {
+                    tx.on_flow_control(fc, self.t_us).unwrap();
+                    continue;
+                }
+                match rx.on_frame(f.data(), self.t_us).unwrap() {
+                    RxEvent::Complete(m) => got = Some(m.to_vec()),
+                    RxEvent::SendFlowControl(fc) => {
+                        let n = fc.encode(&mut out);
+                        self.can
+                            .rx
+                            .push_back(RawFrame::new(ext(PHYS), &out[..n]).unwrap());
+                    }
+                    RxEvent::InProgress => {}
+                }
+            }
+            if got.is_some() && tx.is_idle() {
+                break;
+            }
+        }
+        got
+    }
+
+    fn uds(&mut self, req: &[u8]) -> Vec<u8> {
+        self.uds_on(PHYS, req, 50).expect("a response")
+    }
+
+    fn extended(&mut self) {
+        assert_eq!(self.uds(&[0x10, 0x03])[0], 0x50);
+    }
+
+    fn unlocked(&mut self) {
+        self.extended();
+        self.node.uds.unlock_for_test(); // SecurityAccess (0x27) is not served yet
+    }
+}
+
+fn nrc(service: u8, code: u8) -> Vec<u8> {
+    vec![0x7F, service, code]
+}
+
+fn g_ob_record(v: f32) -> Vec<u8> {
+    let mut r = vec![0x2E];
+    r.extend(parameter_did(id::G_OB).to_be_bytes());
+    r.extend(v.to_bits().to_be_bytes());
+    r
+}
+
+#[test]
+fn session_control_bytes_and_timing() {
+    let mut b = Bench::new();
+    // The exact frame on the bus: padded single frame on 0x18DAF180.
+    b.sent();
+    b.can
+        .rx
+        .push_back(RawFrame::new(ext(PHYS), &[0x02, 0x10, 0x03]).unwrap());
+    b.step();
+    let frames: Vec<_> = b
+        .sent()
+        .into_iter()
+        .filter(|f| f.id() == ext(RESP))
+        .collect();
+    assert_eq!(frames.len(), 1);
+    assert_eq!(
+        frames[0].data(),
+        [0x06, 0x50, 0x03, 0x00, 0x32, 0x01, 0xF4, 0xCC]
+    );
+    assert_eq!(b.node.uds().session(), uds::Session::Extended);
+    assert_eq!(b.uds(&[0x22, 0xF1, 0x86]), [0x62, 0xF1, 0x86, 0x03]);
+    assert_eq!(b.uds(&[0x10, 0x02]), nrc(0x10, 0x12), "programming session");
+    assert_eq!(b.uds(&[0x10, 0x03, 0x00]), nrc(0x10, 0x13));
+    assert_eq!(b.uds(&[0x10]), nrc(0x10, 0x13));
+    // Suppressed positive response, still carried out.
+    assert_eq!(b.uds_on(PHYS, &[0x10, 0x81], 5), None);
+    assert_eq!(b.node.uds().session(), uds::Session::Default);
+}
+
+#[test]
+fn functional_requests_and_their_suppressed_nrcs() {
+    let mut b = Bench::new();
+    assert_eq!(b.uds_on(FUNC, &[0x3E, 0x00], 5), Some(vec![0x7E, 0x00]));
+    assert_eq!(b.uds_on(FUNC, &[0x3E, 0x80], 5), None);
+    // 0x11, 0x12, 0x31, 0x7F are not sent to functional requests...
+    assert_eq!(b.uds_on(FUNC, &[0x31, 0x01], 5), None);
+    assert_eq!(b.uds_on(FUNC, &[0x10, 0x02], 5), None);
+    assert_eq!(b.uds_on(FUNC, &[0x22, 0x12, 0x34], 5), None);
+    assert_eq!(b.uds_on(FUNC, &[0x2E, 0x40, 0x02, 0], 5), None);
+    // ... but the others are.
+    assert_eq!(
+        b.uds_on(FUNC, &[0x10, 0x03, 0x00], 5),
+        Some(nrc(0x10, 0x13))
+    );
+    // Physically the same requests are answered.
+    assert_eq!(b.uds(&[0x31, 0x01]), nrc(0x31, 0x11));
+    assert_eq!(b.uds(&[0x22, 0x12, 0x34]), nrc(0x22, 0x31));
+    // Another node's physical id is not ours.
+    assert_eq!(b.uds_on(0x18DA_81F1, &[0x3E, 0x00], 5), None);
+}
+
+#[test]
+fn s3_returns_to_default_unless_tester_present() {
+    let mut b = Bench::new();
+    b.extended();
+    // TesterPresent (suppressed, functional, as testers send it) every 2 s for 12 s.
+    for _ in 0..6 {
+        b.steps(20_000);
+        assert_eq!(b.uds_on(FUNC, &[0x3E, 0x80], 2), None);
+    }
+    assert_eq!(b.node.uds().session(), uds::Session::Extended);
+    b.steps(51_000); // 5.1 s of silence
+    assert_eq!(b.node.uds().session(), uds::Session::Default);
+    assert_eq!(b.uds(&[0x22, 0xF1, 0x86]), [0x62, 0xF1, 0x86, 0x01]);
+}
+
+#[test]
+fn read_identification_parameters_and_live_data() {
+    let mut b = Bench::new();
+    b.node.set_serial_number(b"SN-0042");
+    let sw = b.uds(&[0x22, 0xF1, 0x95]);
+    assert_eq!(&sw[..3], [0x62, 0xF1, 0x95]);
+    assert_eq!(
+        &sw[3..],
+        format!("{:8}", env!("CARGO_PKG_VERSION")).as_bytes()
+    );
+    // Several DIDs in one request: a multi-frame response, records in request order, an
+    // unknown DID left out.
+    let req = [
+        0x22, 0xF1, 0x87, 0xF1, 0x8C, 0xF1, 0x97, 0x40, 0x02, 0x40, 0x01, 0x12, 0x34, 0x41, 0x07,
+    ];
+    let resp = b.uds(&req);
+    let Ok(Response::Positive {
+        service: 0x22,
+        data,
+    }) = uds::parse_response(&resp)
+    else {
+        panic!("{resp:02X?}");
+    };
+    let recs: Vec<(u16, Vec<u8>)> = uds::records(data)
+        .map(|r| r.map(|(d, v)| (d, v.to_vec())).unwrap())
+        .collect();
+    let expect: Vec<(u16, Vec<u8>)> = vec![
+        (did::PART_NUMBER, b"AMB-AX-CDOB-01  ".to_vec()),
+        (did::SERIAL_NUMBER, b"SN-0042         ".to_vec()),
+        (did::SYSTEM_NAME, b"AXIAL AMB CDOB  ".to_vec()),
+        (0x4002, 0.7f32.to_bits().to_be_bytes().to_vec()),
+        (0x4001, vec![2]),
+        (
+            did::LIVE_BEARING_STATE,
+            vec![BearingState::Levitating as u8],
+        ),
+    ];
+    assert_eq!(recs, expect);
+    // Live data follow the controller.
+    let faults = b.uds(&[0x22, 0x41, 0x04, 0x41, 0x05]);
+    assert_eq!(faults[..5], [0x62, 0x41, 0x04, 0x00, 0x00]);
+    assert_eq!(&faults[5..7], [0x41, 0x05]);
+    assert_eq!(b.uds(&[0x22, 0xF1]), nrc(0x22, 0x13));
+    assert_eq!(b.uds(&[0x22]), nrc(0x22, 0x13));
+    let too_many: Vec<u8> = [0x22].into_iter().chain([0xF1, 0x86].repeat(17)).collect();
+    assert_eq!(b.uds(&too_many), nrc(0x22, 0x13));
+}
+
+#[test]
+fn multi_frame_request_gets_flow_control() {
+    let mut b = Bench::new();
+    b.sent();
+    // First frame of a 9-byte request: the node answers CTS, padded.
+    b.can.rx.push_back(
+        RawFrame::new(ext(PHYS), &[0x10, 0x09, 0x22, 0xF1, 0x86, 0xF1, 0x95, 0x41]).unwrap(),
+    );
+    b.step();
+    let fc: Vec<_> = b
+        .sent()
+        .into_iter()
+        .filter(|f| f.id() == ext(RESP))
+        .collect();
+    assert_eq!(fc.len(), 1);
+    assert_eq!(
+        fc[0].data(),
+        [0x30, 0x00, 0x00, 0xCC, 0xCC, 0xCC, 0xCC, 0xCC]
+    );
+    b.can
+        .rx
+        .push_back(RawFrame::new(ext(PHYS), &[0x21, 0x03, 0xCC, 0xCC]).unwrap());
+    b.step();
+    let first: Vec<_> = b
+        .sent()
+        .into_iter()
+        .filter(|f| f.id() == ext(RESP))
+        .collect();
+    // 62 F1 86 01 F1 95 <8 bytes> 41 03 02 = 17 bytes: a first frame.
+    assert_eq!(first[0].data()[..5], [0x10, 17, 0x62, 0xF1, 0x86]);
+    // A request longer than the server's buffer: flow control overflow.
+    b.can
+        .rx
+        .push_back(RawFrame::new(ext(PHYS), &[0x10, 0xFF, 0x22, 0, 0, 0, 0, 0]).unwrap());
+    b.step();
+    let fc: Vec<_> = b
+        .sent()
+        .into_iter()
+        .filter(|f| f.id() == ext(RESP))
+        .collect();
+    assert_eq!(fc[0].data()[..3], [0x32, 0x00, 0x00]);
+}
+
+#[test]
+fn write_needs_extended_session_and_security_and_validates() {
+    let mut b = Bench::new();
+    let before = *b.ctl.params();
+    assert_eq!(b.uds(&g_ob_record(0.5)), nrc(0x2E, 0x7F));
+    b.extended();
+    assert_eq!(b.uds(&g_ob_record(0.5)), nrc(0x2E, 0x33));
+    assert_eq!(*b.ctl.params(), before);
+    b.unlocked();
+    assert_eq!(b.uds(&g_ob_record(1.5)), nrc(0x2E, 0x31), "out of range");
+    assert_eq!(b.uds(&g_ob_record(f32::NAN)), nrc(0x2E, 0x31), "not finite");
+    assert_eq!(
+        b.uds(&[0x2E, 0x40, 0x02, 0x3F]),
+        nrc(0x2E, 0x13),
+        "short record"
+    );
+    // Read-only parameter, identification DID, unknown DID.
+    assert_eq!(b.uds(&[0x2E, 0x40, 0x23, 0, 0, 0, 1]), nrc(0x2E, 0x31));
+    assert_eq!(b.uds(&[0x2E, 0xF1, 0x87, 0x41]), nrc(0x2E, 0x31));
+    assert_eq!(*b.ctl.params(), before, "refused writes changed nothing");
+    assert_eq!(b.uds(&g_ob_record(0.5)), [0x6E, 0x40, 0x02]);
+    assert_eq!(b.ctl.params().g_ob, 0.5);
+    // Visible through the project protocol's Get: one store of parameters.
+    assert_eq!(b.get(id::G_OB), Value::F32(0.5));
+    // An enum parameter takes one byte; an index past its choices is refused.
+    assert_eq!(b.uds(&[0x2E, 0x40, 0x01, 0x00]), [0x6E, 0x40, 0x01]);
+    assert_eq!(b.ctl.params().mode, crate::Mode::Pid);
+    assert_eq!(b.uds(&[0x2E, 0x40, 0x01, 0x07]), nrc(0x2E, 0x31));
+}
+
+#[test]
+fn writes_share_the_polls_one_rebuild() {
+    let mut b = Bench::new();
+    b.unlocked();
+    b.sent();
+    // Two control writes in the same poll: the second waits for the next poll.
+    for v in [0.4f32, 0.3] {
+        let r = g_ob_record(v);
+        let mut f = vec![r.len() as u8];
+        f.extend(&r);
+        b.can.rx.push_back(RawFrame::new(ext(PHYS), &f).unwrap());
+    }
+    let positives = |b: &mut Bench| {
+        b.sent()
+            .iter()
+            .filter(|f| f.id() == ext(RESP) && f.data()[1] == 0x6E)
+            .count()
+    };
+    b.step();
+    assert_eq!(b.ctl.params().g_ob, 0.4);
+    assert_eq!(positives(&mut b), 1);
+    b.step();
+    assert_eq!(b.ctl.params().g_ob, 0.3);
+    assert_eq!(positives(&mut b), 1);
+}
+
+#[test]
+fn ecu_reset_only_when_landed() {
+    let mut b = Bench::new();
+    b.step();
+    assert_eq!(b.ctl.bearing_state(), BearingState::Levitating);
+    assert_eq!(b.uds(&[0x11, 0x01]), nrc(0x11, 0x22));
+    assert_eq!(b.node.take_reset(), None);
+    assert_eq!(b.uds(&[0x11, 0x02]), nrc(0x11, 0x12));
+    b.ctl.land();
+    for _ in 0..20_000 {
+        if b.ctl.bearing_state() == BearingState::Landed {
+            break;
+        }
+        b.step();
+    }
+    assert_eq!(b.ctl.bearing_state(), BearingState::Landed);
+    assert_eq!(b.uds(&[0x11, 0x01]), [0x51, 0x01]);
+    b.step();
+    assert_eq!(b.node.take_reset(), Some(ResetKind::Hard));
+    assert_eq!(b.node.take_reset(), None, "taken once");
+}
+
+#[test]
+fn communication_control_silences_broadcasts_not_the_loop() {
+    let mut b = Bench::new();
+    b.stream_stored();
+    assert_eq!(
+        b.uds(&[0x28, 0x03, 0x01]),
+        nrc(0x28, 0x7F),
+        "default session"
+    );
+    b.extended();
+    assert_eq!(b.uds(&[0x28, 0x03, 0x02]), nrc(0x28, 0x31), "NM only");
+    assert_eq!(b.uds(&[0x28, 0x07, 0x01]), nrc(0x28, 0x12));
+    assert_eq!(b.uds(&[0x28, 0x01, 0x01]), [0x68, 0x01]);
+    b.sent();
+    let counter = b.ctl.sample().counter;
+    b.steps(3000);
+    assert_eq!(b.ctl.sample().counter, counter + 3000, "the loop runs");
+    let others: Vec<_> = b
+        .sent()
+        .into_iter()
+        .filter(|f| f.id() != ext(RESP))
+        .collect();
+    assert!(
+        others.is_empty(),
+        "no broadcast while Tx is off: {:?}",
+        others.first()
+    );
+    // Back to the default session: communication on again.
+    assert_eq!(b.uds(&[0x10, 0x01])[0], 0x50);
+    b.steps(2000);
+    assert!(!heartbeats(&b.sent()).is_empty());
+    // Rx off: the project protocol's requests are not read.
+    b.extended();
+    assert_eq!(b.uds(&[0x28, 0x02, 0x01]), [0x68, 0x02]);
+    let f = codec::request_frame::<RawFrame>(
+        NODE,
+        &Request {
+            seq: 1,
+            op: Op::Info,
+        },
+    )
+    .unwrap();
+    assert_eq!(b.transact_frame(f), None);
+}
+
+#[test]
+fn control_dtc_setting() {
+    let mut b = Bench::new();
+    assert_eq!(b.uds(&[0x85, 0x02]), nrc(0x85, 0x7F));
+    b.extended();
+    assert_eq!(b.uds(&[0x85, 0x02]), [0xC5, 0x02]);
+    assert!(!b.node.uds().dtc_setting_on());
+    assert_eq!(b.uds(&[0x85, 0x01, 0x00, 0x00, 0x01]), nrc(0x85, 0x31));
+    assert_eq!(b.uds(&[0x85, 0x01, 0xFF, 0xFF, 0xFF]), [0xC5, 0x01]);
+    assert!(b.node.uds().dtc_setting_on());
+    assert_eq!(b.uds(&[0x85, 0x03]), nrc(0x85, 0x12));
+}
+
+#[test]
+fn a_full_queue_answers_busy() {
+    let mut b = Bench::new();
+    b.sent();
+    for _ in 0..crate::node::uds::REQUEST_QUEUE + 1 {
+        b.can
+            .rx
+            .push_back(RawFrame::new(ext(PHYS), &[0x02, 0x3E, 0x00]).unwrap());
+    }
+    b.step();
+    let resp: Vec<Vec<u8>> = b
+        .sent()
+        .into_iter()
+        .filter(|f| f.id() == ext(RESP))
+        .map(|f| f.data()[1..=f.data()[0] as usize].to_vec())
+        .collect();
+    assert_eq!(resp.iter().filter(|r| **r == [0x7E, 0x00]).count(), 4);
+    assert_eq!(resp.iter().filter(|r| **r == nrc(0x3E, 0x21)).count(), 1);
+}
+
+mod props {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(256))]
+        /// Any request: no panic, every answer parses back (a `62` into known records), and
+        /// nothing but the session byte changes without security.
+        #[test]
+        fn random_requests(req in proptest::collection::vec(any::<u8>(), 1..40),
+                           sid in prop::sample::select(vec![0x10u8, 0x11, 0x22, 0x2E, 0x28, 0x3E, 0x85, 0x19, 0x27])) {
+            let mut b = Bench::new();
+            let mut req = req;
+            req[0] = sid;
+            let params = *b.ctl.params();
+            if let Some(resp) = b.uds_on(PHYS, &req, 5) {
+                let parsed = uds::parse_response(&resp);
+                prop_assert!(parsed.is_ok(), "{resp:02X?}");
+                match parsed.unwrap() {
+                    Response::Positive { service, data } => {
+                        prop_assert_eq!(service, sid);
+                        if service == 0x22 {
+                            prop_assert!(uds::records(data).all(|r| r.is_ok()));
+                        }
+                    }
+                    Response::Negative { service, .. } => prop_assert_eq!(service, sid),
+                }
+            }
+            prop_assert_eq!(*b.ctl.params(), params);
+        }
+    }
+}
