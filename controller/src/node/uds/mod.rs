@@ -6,7 +6,7 @@
 //! **Contexts.** Everything here runs in the node's [`Node::poll`] (the background), never in
 //! the step: frames are reassembled by proto's ISO-TP [`Receiver`](isotp::Receiver) as they
 //! are read (part of the poll's `MAX_RX_PER_POLL` frames), complete requests wait in a queue
-//! of [`REQUEST_QUEUE`], and [`Node::serve_uds`] serves them in order after the project's own
+//! of [`REQUEST_QUEUE`], and the poll serves them in order after the project's own
 //! requests. A write of a control parameter (`2E`) rebuilds the coefficients and takes the
 //! poll's one rebuild ([`super::inbox`]); when it is spent the request waits for the next poll.
 //! Responses leave through proto's ISO-TP [`Sender`](isotp::Sender), paced by the tester's flow
