@@ -20,6 +20,7 @@ use vcan_sim::can_loop::{Clock, LoopStats, step_batch};
 use vcan_sim::cases::PlantCase;
 use vcan_sim::disturbance::{Disturbances, Injection, Signal};
 use vcan_sim::inproc_bus::InprocBus;
+use vcan_sim::integrator::Integrator;
 use vcan_sim::scenario::Scenario;
 use vcan_sim::sim::{SimConfig, Simulation};
 
@@ -71,7 +72,7 @@ fn run_loop(c: &mut Criterion) {
                     // As `vcan-sim run` builds it: centre, CDOB, no ramp, nothing recorded.
                     let mut scenario = Scenario::new(PlantCase::Centre, Mode::Cdob, f64::INFINITY);
                     scenario.ramp_s = 0.0;
-                    scenario.substeps = substeps;
+                    scenario.integrator = Integrator::Rk4 { substeps };
                     scenario.record_every = 0;
                     let sim = scenario.build().expect("shipped settings");
                     let node = Node::new(proto::NodeId::DEFAULT, MemStorage::default());

@@ -126,6 +126,24 @@ impl ImpactTrain {
         sum
     }
 
+    /// Mean and first moment over `[a, a + h]` (see [`Signal::moments`]).
+    pub fn moments(&self, a: f64, h: f64) -> (f64, f64) {
+        let d = self.spec.pulse_s;
+        let w = std::f64::consts::PI / d;
+        // pulses that started in (a - d, a + h)
+        let end = self.pulses.partition_point(|p| p.0 < a + h);
+        let (mut m0, mut m1) = (0.0, 0.0);
+        for &(t0, peak) in self.pulses[..end].iter().rev() {
+            if t0 + d <= a {
+                break;
+            }
+            let (p0, p1) = clipped_sine_moments(peak, w, 0.0, (t0, t0 + d), a, h);
+            m0 += p0;
+            m1 += p1;
+        }
+        (m0, m1)
+    }
+
     /// Scale every peak by `k`.
     pub fn scaled(mut self, k: f64) -> Self {
         for p in &mut self.pulses {
@@ -198,6 +216,30 @@ impl Signal {
         }
     }
 
+    /// Mean and first moment over `[a, a + h]`: `(1/h) ∫ w dt` and `(1/h) ∫ w (t − a)/h dt`,
+    /// exact (the integrator's affine fit, [`Disturbances::affine`]).
+    pub fn moments(&self, a: f64, h: f64) -> (f64, f64) {
+        match self {
+            Signal::Sine {
+                amplitude,
+                freq_hz,
+                phase_rad,
+                t0,
+            } => {
+                let w = 2.0 * std::f64::consts::PI * freq_hz;
+                clipped_sine_moments(*amplitude, w, *phase_rad, (*t0, f64::INFINITY), a, h)
+            }
+            Signal::Step { amplitude, t0 } => {
+                let lo = t0.clamp(a, a + h) - a;
+                (
+                    amplitude * (h - lo) / h,
+                    amplitude * (h * h - lo * lo) / (2.0 * h * h),
+                )
+            }
+            Signal::Impacts(train) => train.moments(a, h),
+        }
+    }
+
     /// The same signal scaled by `k`.
     pub fn scaled(self, k: f64) -> Self {
         match self {
@@ -250,6 +292,27 @@ impl Disturbances {
         &self.items
     }
 
+    /// The best affine fit (least squares) of every injection point over `[t0, t0 + h]`:
+    /// `(value at t0, change over the period)`, from the signals' exact moments. What the
+    /// exponential integrator holds the disturbance to within a period: exact for a constant
+    /// or a ramp, and the impulse and its centre of each period's part of a pulse are kept.
+    pub fn affine(&self, t0: f64, h: f64) -> (DisturbanceValue, DisturbanceValue) {
+        let (mut start, mut change) = (DisturbanceValue::default(), DisturbanceValue::default());
+        for (inj, s) in &self.items {
+            let (m0, m1) = s.moments(t0, h);
+            // w ≈ c0 + c1 τ (τ = (t − t0)/h): mean c0 + c1/2 = m0, first moment c0/2 + c1/3 = m1
+            let c1 = 12.0 * (m1 - 0.5 * m0);
+            let c0 = m0 - 0.5 * c1;
+            let (v, dv) = match inj {
+                Injection::RotorForce => (&mut start.rotor_force_n, &mut change.rotor_force_n),
+                Injection::Amplifier => (&mut start.amplifier_v, &mut change.amplifier_v),
+            };
+            *v += c0;
+            *dv += c1;
+        }
+        (start, change)
+    }
+
     /// Value of every injection point at `t`.
     pub fn value(&self, t: f64) -> DisturbanceValue {
         let mut d = DisturbanceValue::default();
@@ -261,6 +324,40 @@ impl Disturbances {
         }
         d
     }
+}
+
+/// Moments over `[a, a + h]` (see [`Signal::moments`]) of `amplitude · sin(w (t − on) + phase)`
+/// where `t ∈ [on, off)`, zero elsewhere: closed forms, so a pulse or a sine that starts or
+/// ends inside the interval is exact.
+fn clipped_sine_moments(
+    amplitude: f64,
+    w: f64,
+    phase: f64,
+    (on, off): (f64, f64),
+    a: f64,
+    h: f64,
+) -> (f64, f64) {
+    let lo = on.max(a);
+    let hi = off.min(a + h);
+    if hi <= lo {
+        return (0.0, 0.0);
+    }
+    let f = |t: f64| amplitude * (w * (t - on) + phase).sin();
+    if w * h < 1e-3 {
+        // slow enough for Simpson's rule on the clipped part (relative error (w h)^4 / 2880),
+        // and no division by a vanishing w
+        let mid = 0.5 * (lo + hi);
+        let len = hi - lo;
+        let m0 = len / 6.0 * (f(lo) + 4.0 * f(mid) + f(hi));
+        let m1 = len / 6.0 * (f(lo) * (lo - a) + 4.0 * f(mid) * (mid - a) + f(hi) * (hi - a));
+        return (m0 / h, m1 / (h * h));
+    }
+    let (s_lo, c_lo) = (w * (lo - on) + phase).sin_cos();
+    let (s_hi, c_hi) = (w * (hi - on) + phase).sin_cos();
+    // ∫ sin = −cos/w; ∫ (t − a) sin = −(t − a) cos/w + sin/w²
+    let m0 = (c_lo - c_hi) / w;
+    let m1 = ((lo - a) * c_lo - (hi - a) * c_hi) / w + (s_hi - s_lo) / (w * w);
+    (amplitude * m0 / h, amplitude * m1 / (h * h))
 }
 
 #[cfg(test)]
@@ -297,6 +394,79 @@ mod tests {
         assert!((train.value(t0 + 0.75e-3) - peak).abs() < 1e-12);
         assert_eq!(train.value(t0 + 1.6e-3), 0.0);
         assert!((train.clone().scaled(2.0).value(t0 + 0.75e-3) - 2.0 * peak).abs() < 1e-12);
+    }
+
+    /// The exact moments of every signal kind against a fine midpoint quadrature, on periods
+    /// where a sine starts, a step rises, and impact pulses start and end inside the period.
+    #[test]
+    fn moments_are_the_integrals_of_the_signal() {
+        let train = ImpactTrain::generate(
+            ImpactSpec {
+                rate_hz: 2000.0,
+                ..ImpactSpec::default()
+            },
+            0.0,
+            0.01,
+            9,
+        );
+        let signals = [
+            Signal::Sine {
+                amplitude: 0.7,
+                freq_hz: 50.0,
+                phase_rad: 0.4,
+                t0: 1.03e-3,
+            },
+            Signal::sine(1.3, 0.001, 0.0),
+            Signal::Step {
+                amplitude: 2.0,
+                t0: 1.07e-3,
+            },
+            Signal::Impacts(train),
+        ];
+        let h = 1e-4;
+        for s in &signals {
+            for k in 0..100 {
+                let a = k as f64 * h;
+                let n = 20_000;
+                let (mut m0, mut m1) = (0.0, 0.0);
+                for j in 0..n {
+                    let tau = (j as f64 + 0.5) / n as f64;
+                    let v = s.value(a + tau * h);
+                    m0 += v / n as f64;
+                    m1 += v * tau / n as f64;
+                }
+                let (e0, e1) = s.moments(a, h);
+                // the quadrature's own error at a jump or a kink: about 1/n of the signal
+                assert!((e0 - m0).abs() < 1e-4, "{s:?} at {a}: {e0} vs {m0}");
+                assert!((e1 - m1).abs() < 1e-4, "{s:?} at {a}: {e1} vs {m1}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_affine_fit_is_exact_for_a_ramp_and_keeps_the_mean() {
+        // a slow sine is locally a ramp: the fit's ends are its values
+        let d = Disturbances::single(Injection::RotorForce, Signal::sine(1.0, 0.01, 0.0));
+        let (t0, h) = (3.0, 1e-4);
+        let (w0, dw) = d.affine(t0, h);
+        // (to rounding: the change over the period is 6e-6 of the 0.19 N value)
+        assert!((w0.rotor_force_n - d.value(t0).rotor_force_n).abs() < 1e-10);
+        assert!(
+            (w0.rotor_force_n + dw.rotor_force_n - d.value(t0 + h).rotor_force_n).abs() < 1e-10
+        );
+        assert!(dw.rotor_force_n > 1e-6);
+        // a step halfway: mean 1/2, first moment 3/8 of the height
+        let d = Disturbances::single(
+            Injection::Amplifier,
+            Signal::Step {
+                amplitude: 1.0,
+                t0: 0.5e-4,
+            },
+        );
+        let (w0, dw) = d.affine(0.0, h);
+        assert!((w0.amplifier_v + 0.5 * dw.amplifier_v - 0.5).abs() < 1e-12);
+        assert!((0.5 * w0.amplifier_v + dw.amplifier_v / 3.0 - 0.375).abs() < 1e-12);
+        assert_eq!(w0.rotor_force_n, 0.0);
     }
 
     #[test]

@@ -1,5 +1,7 @@
 //! The continuous plant: rotor, bearing force, coil circuit with back-EMF behind a
-//! current-controlled amplifier, and the protective bearing; integrated by fixed-step RK4.
+//! current-controlled amplifier, and the protective bearing; integrated by fixed-step RK4 (the
+//! reference) or the exponential integrator of [`crate::exponential`]
+//! ([`crate::integrator::Integrator`]).
 //!
 //! State `x = [z, ż, i]` (m, m/s, A). Equations (SI):
 //! ```text
@@ -10,8 +12,12 @@
 //! `F_d` is the `rotor_force` disturbance, `d` the `amplifier` disturbance. The amplifier's
 //! chopper also limits the current to ±`current_limit_a`.
 
+use crate::disturbance::Disturbances;
+use crate::exponential::{ExponentialStepper, FALLBACK_SUBSTEPS, StepResult};
+use crate::integrator::Integrator;
 use crate::maps::BearingMaps;
 use crate::params::PlantParams;
+use crate::sim::CONTROL_PERIOD_S;
 
 /// Separation from the protective bearing after which a new contact counts as a new
 /// touchdown, m: a rotor leaving the bearing slowly (a lift-off) chatters on the contact
@@ -62,6 +68,8 @@ pub struct Plant {
     state: PlantState,
     in_contact: bool,
     contact: ContactReport,
+    integrator: Integrator,
+    exponential: Option<ExponentialStepper>,
 }
 
 impl Plant {
@@ -75,6 +83,8 @@ impl Plant {
             state: PlantState { z: z0, v: 0.0, i },
             in_contact: false,
             contact: ContactReport::default(),
+            integrator: Integrator::default(),
+            exponential: None,
         }
     }
 
@@ -95,7 +105,66 @@ impl Plant {
             state: PlantState { z, v: 0.0, i: 0.0 },
             in_contact: true,
             contact: ContactReport::default(),
+            integrator: Integrator::default(),
+            exponential: None,
         }
+    }
+
+    /// The same plant integrated by `integrator` in [`Plant::step_period`].
+    pub fn with_integrator(mut self, integrator: Integrator) -> Self {
+        self.integrator = integrator;
+        self.exponential = match integrator {
+            Integrator::Exponential => Some(ExponentialStepper::new(
+                CONTROL_PERIOD_S,
+                self.params.clearance_m,
+            )),
+            Integrator::Rk4 { .. } => None,
+        };
+        self
+    }
+
+    /// The exponential integrator with a period other than the control period (convergence
+    /// tests: [`Plant::step_period`] then steps by `period`).
+    #[cfg(test)]
+    pub(crate) fn with_exponential_period(mut self, period: f64) -> Self {
+        self.integrator = Integrator::Exponential;
+        self.exponential = Some(ExponentialStepper::new(period, self.params.clearance_m));
+        self
+    }
+
+    /// The integrator of [`Plant::step_period`].
+    pub fn integrator(&self) -> Integrator {
+        self.integrator
+    }
+
+    /// With the exponential integrator: `(periods stepped, of which integrated by the
+    /// reference RK4 because they were near a kink)`.
+    pub fn exponential_counts(&self) -> Option<(u64, u64)> {
+        self.exponential.as_ref().map(ExponentialStepper::counts)
+    }
+
+    /// Advance one control period (100 µs) from `t0` with the command `u` held, by the
+    /// plant's integrator, under the disturbances `dist`.
+    pub fn step_period(&mut self, t0: f64, u: f64, dist: &Disturbances) {
+        let Some(mut stepper) = self.exponential.take() else {
+            let substeps = match self.integrator {
+                Integrator::Rk4 { substeps } => substeps,
+                Integrator::Exponential => FALLBACK_SUBSTEPS,
+            };
+            self.advance(t0, CONTROL_PERIOD_S, substeps, u, &|t| dist.value(t));
+            return;
+        };
+        match stepper.step(self, t0, u, dist) {
+            StepResult::Done(s) => {
+                self.state = s;
+                self.track_contact();
+            }
+            StepResult::Fallback => {
+                let h = stepper.period();
+                self.advance(t0, h, FALLBACK_SUBSTEPS, u, &|t| dist.value(t));
+            }
+        }
+        self.exponential = Some(stepper);
     }
 
     /// The parameters.
@@ -116,6 +185,9 @@ impl Plant {
     /// Overwrite the state (tests, initial conditions).
     pub fn set_state(&mut self, s: PlantState) {
         self.state = s;
+        if let Some(e) = &mut self.exponential {
+            e.reset();
+        }
     }
 
     /// True while the rotor touches the protective bearing (until it has separated by
@@ -183,6 +255,9 @@ impl Plant {
         u: f64,
         dist: &impl Fn(f64) -> DisturbanceValue,
     ) {
+        if let Some(e) = &mut self.exponential {
+            e.reset();
+        }
         let h = dt / f64::from(substeps.max(1));
         let mut t = t0;
         // Each disturbance value is evaluated once: the midpoint serves k2 and k3, and the end

@@ -307,7 +307,9 @@ pub fn build_simulation(args: &RunArgs) -> Result<Simulation<Controller>, RunErr
     // nothing recorded: a long run must not grow memory.
     scenario.ramp_s = 0.0;
     scenario.start = args.start.start();
-    scenario.substeps = args.substeps;
+    scenario.integrator = crate::integrator::Integrator::Rk4 {
+        substeps: args.substeps,
+    };
     scenario.record_every = 0;
     scenario.build().map_err(RunError::Params)
 }

@@ -5,11 +5,12 @@ use controller::{Controller, Mode, ParamError, Params};
 
 use crate::cases::PlantCase;
 use crate::disturbance::Disturbances;
+use crate::integrator::Integrator;
 use crate::params::PlantParams;
 use crate::plant::ContactReport;
 use crate::recorder::Recorder;
 use crate::sensor::SensorNoise;
-use crate::sim::{DEFAULT_SUBSTEPS, SimConfig, Simulation, Start};
+use crate::sim::{SimConfig, Simulation, Start};
 
 /// A closed-loop run to make.
 #[derive(Debug, Clone)]
@@ -32,8 +33,8 @@ pub struct Scenario {
     pub record_every: u32,
     /// Model the coil's back-EMF (true: physical; false: the paper's eq. 1-4).
     pub back_emf: bool,
-    /// RK4 substeps of the plant per control step.
-    pub substeps: u32,
+    /// How the plant is integrated.
+    pub integrator: Integrator,
     /// The rotor starts at rest at the centre and the setpoint `z_ref` ramps to the case's
     /// offset over this time (s), with the law of `params.mode` in force from the start.
     ///
@@ -69,7 +70,7 @@ impl Scenario {
             seed: 0,
             record_every: 1,
             back_emf: true,
-            substeps: DEFAULT_SUBSTEPS,
+            integrator: Integrator::default(),
             ramp_s: RAMP_S,
             start: Start::Levitated,
         }
@@ -99,7 +100,7 @@ impl Scenario {
             z0: z_ref,
             noise: self.noise,
             noise_seed: self.seed,
-            substeps: self.substeps,
+            integrator: self.integrator,
             disturbances: self.disturbances.clone(),
             record_every: self.record_every,
         };

@@ -15,6 +15,7 @@
 use serde::Serialize;
 
 use crate::disturbance::Disturbances;
+use crate::integrator::Integrator;
 use crate::params::PlantParams;
 use crate::plant::{ContactReport, Plant, PlantState};
 use crate::recorder::{Record, Recorder};
@@ -22,8 +23,7 @@ use crate::sensor::{Codes, SensorNoise, Sensors};
 
 /// Control period, s.
 pub const CONTROL_PERIOD_S: f64 = 1.0 / 10_000.0;
-/// Default RK4 substeps per control period (10 µs each).
-pub const DEFAULT_SUBSTEPS: u32 = 10;
+pub use crate::integrator::DEFAULT_SUBSTEPS;
 
 /// Disturbance estimates and status a law reports after its step (volts at the amplifier input).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
@@ -80,8 +80,8 @@ pub struct SimConfig {
     pub noise: SensorNoise,
     /// Seed of the sensor noise.
     pub noise_seed: u64,
-    /// RK4 substeps per control period.
-    pub substeps: u32,
+    /// How the plant is integrated.
+    pub integrator: Integrator,
     /// Disturbances.
     pub disturbances: Disturbances,
     /// Record every `n`-th step (0: record nothing).
@@ -96,7 +96,7 @@ impl Default for SimConfig {
             z0: 0.0,
             noise: SensorNoise::default(),
             noise_seed: 0,
-            substeps: DEFAULT_SUBSTEPS,
+            integrator: Integrator::default(),
             disturbances: Disturbances::none(),
             record_every: 1,
         }
@@ -123,7 +123,6 @@ pub struct Simulation<C> {
     sensors: Sensors,
     law: C,
     disturbances: Disturbances,
-    substeps: u32,
     u_applied: f64,
     t: f64,
     steps: u64,
@@ -140,11 +139,11 @@ impl<C: ControlLaw> Simulation<C> {
                 Start::Levitated => Plant::new(config.plant, config.z0),
                 Start::LandedMinus => Plant::landed(config.plant, -1.0),
                 Start::LandedPlus => Plant::landed(config.plant, 1.0),
-            },
+            }
+            .with_integrator(config.integrator),
             sensors: Sensors::new(config.noise, config.noise_seed),
             law,
             disturbances: config.disturbances,
-            substeps: config.substeps.max(1),
             u_applied: 0.0,
             t: 0.0,
             steps: 0,
@@ -178,11 +177,8 @@ impl<C: ControlLaw> Simulation<C> {
                 faulted: r.faulted,
             });
         }
-        let dist = &self.disturbances;
         self.plant
-            .advance(t0, CONTROL_PERIOD_S, self.substeps, self.u_applied, &|t| {
-                dist.value(t)
-            });
+            .step_period(t0, self.u_applied, &self.disturbances);
         self.u_applied = u;
         self.steps += 1;
         self.t = self.steps as f64 * CONTROL_PERIOD_S;

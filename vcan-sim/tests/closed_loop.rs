@@ -4,6 +4,7 @@
 use controller::{Mode, Params};
 use vcan_sim::cases::PlantCase;
 use vcan_sim::disturbance::{Disturbances, Injection, Signal};
+use vcan_sim::integrator::Integrator;
 use vcan_sim::scenario::Scenario;
 use vcan_sim::sensor::SensorNoise;
 use vcan_sim::sim::{SimConfig, Simulation};
@@ -53,7 +54,7 @@ fn closed_loop_converges_against_a_finer_step() {
     let run = |substeps| {
         let config = SimConfig {
             noise: SensorNoise::NONE,
-            substeps,
+            integrator: Integrator::Rk4 { substeps },
             disturbances: Disturbances::single(Injection::RotorForce, Signal::sine(3.0, 50.0, 0.0)),
             ..SimConfig::default()
         };
@@ -84,6 +85,49 @@ fn closed_loop_converges_against_a_finer_step() {
     // as a small transient. So the closed-loop runs agree to the quantisation floor: 2 codes.
     let code = vcan_sim::sensor::VOLT_PER_LSB / vcan_sim::sensor::Z_SENSOR_V_PER_M;
     assert!(err < 2.0 * code, "max difference {err} m of {scale} m");
+}
+
+/// The exponential integrator in the loop with the real controller agrees with RK4 at 40
+/// substeps as closely as RK4 at its default 10 does: to the quantisation floor, 2 codes, on
+/// every sample (its own error on this motion is about 1e-4 of it, see the unit tests; the ADC
+/// turns any difference into an occasional one-code flip).
+#[test]
+fn exponential_integrator_agrees_with_the_reference_in_closed_loop() {
+    for (injection, amplitude) in [(Injection::RotorForce, 3.0), (Injection::Amplifier, 0.05)] {
+        let run = |integrator| {
+            let config = SimConfig {
+                noise: SensorNoise::NONE,
+                integrator,
+                disturbances: Disturbances::single(injection, Signal::sine(amplitude, 50.0, 0.0)),
+                ..SimConfig::default()
+            };
+            let mut sim = Simulation::new(
+                config,
+                controller::Controller::new(&Params {
+                    mode: Mode::Pid,
+                    ..Params::default()
+                })
+                .unwrap(),
+            );
+            sim.run_until(0.3);
+            let z: Vec<f64> = sim.recorder().records().iter().map(|r| r.z).collect();
+            (z, sim.plant().exponential_counts())
+        };
+        let (fast, counts) = run(Integrator::Exponential);
+        let (fine, _) = run(Integrator::Rk4 { substeps: 40 });
+        assert_eq!(counts, Some((3000, 0)), "no period near a kink");
+        let scale = fine.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let err = fast
+            .iter()
+            .zip(&fine)
+            .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+        assert!(scale > 10e-6, "the case must move the rotor: {scale}");
+        let code = vcan_sim::sensor::VOLT_PER_LSB / vcan_sim::sensor::Z_SENSOR_V_PER_M;
+        assert!(
+            err < 2.0 * code,
+            "{injection:?}: max difference {err} m of {scale} m"
+        );
+    }
 }
 
 #[test]

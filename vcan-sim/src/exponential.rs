@@ -1,0 +1,386 @@
+//! The exponential integrator ([`crate::integrator::Integrator::Exponential`]): one control
+//! period of the plant from one derivative evaluation.
+//!
+//! The plant `ẋ = f(x, u, w)` (`x = [z, ż, i]`, command `u`, disturbances
+//! `w = [F_d, d]`) is split, per 5 µm cell of `z`, into its linearisation at the cell's
+//! equilibrium (`z_c`, at rest, holding current `i₀(z_c)`) and a remainder:
+//! `ẋ = A x + B u + E w + r(t)`. Over a period `h`, with `u` held (zero-order hold, as the
+//! PWM does), `w` replaced by its least-squares affine fit `w₀ + Δw τ` (τ = (t − t_k)/h:
+//! [`crate::disturbance::Disturbances::affine`]) and `r` extrapolated linearly from its values
+//! at this period's start and the last one's (second-order exponential Adams–Bashforth,
+//! Cox–Matthews ETD2), the solution is exact:
+//! ```text
+//! x_{k+1} = x_k + Ψ₀ f(x_k, u, w₀) + Ψ₁ (E Δw + r_k − r_{k−1})
+//! Ψ₀ = ∫₀ʰ e^{A s} ds,   Ψ₁ = ∫₀ʰ e^{A (h − s)} s/h ds
+//! ```
+//! (`Φ x_k + Ψ₀ (B u + E w₀ + r_k)` is `x_k + Ψ₀ f(x_k)` since `Ψ₀ A = Φ − I`). `Φ`, `Ψ₀` and
+//! `Ψ₁` are blocks of one 9×9 matrix exponential (nalgebra's Padé), computed the first time the
+//! rotor enters a cell and kept.
+//!
+//! The stiff parts of the plant, the coil's `R_eff / L ≈ 5000 /s` (h·λ = 0.5) and the unstable
+//! 139 Hz pole, are in `A` and integrated exactly; the remainder (the current stiffness falling
+//! with |i|, `L` and `Kxz` varying inside a cell, the back-EMF's change with `Kiz`) is small
+//! and smooth. What is not smooth is not integrated here: a period that starts or ends within
+//! 5 µm (plus the distance covered in a period) of the protective bearing, or with the
+//! amplifier at its supply or current limit at either end, is redone by the reference RK4
+//! (10 substeps) and restarts the extrapolation.
+
+use nalgebra::{Matrix3, SMatrix, Vector3};
+
+use crate::disturbance::Disturbances;
+use crate::plant::{DisturbanceValue, Plant, PlantState};
+
+/// Width of a linearisation cell, m. `Kxz` has its kink at `z = 0`, a cell boundary.
+pub const CELL_M: f64 = 5e-6;
+/// Distance from the protective bearing inside which a period goes to the reference, m (on
+/// top of what the rotor covers in the period).
+pub const CONTACT_MARGIN_M: f64 = 5e-6;
+/// RK4 substeps of a period the exponential step does not take.
+pub const FALLBACK_SUBSTEPS: u32 = 10;
+
+/// The linearisation of one cell and its integrals over a period.
+#[derive(Debug, Clone)]
+struct Cell {
+    /// `∂f/∂x` at the cell's equilibrium.
+    a: Matrix3<f64>,
+    /// `∂f/∂u`.
+    b: Vector3<f64>,
+    /// `∂f/∂w` (columns: rotor force, amplifier voltage).
+    e: SMatrix<f64, 3, 2>,
+    psi0: Matrix3<f64>,
+    psi1: Matrix3<f64>,
+}
+
+/// The remainder at the start of the last exponential step, in that step's cell.
+#[derive(Debug, Clone, Copy)]
+struct History {
+    cell: usize,
+    /// When the period starts: the extrapolation holds only for the very next period.
+    t_next: f64,
+    r: Vector3<f64>,
+    /// What `r` was computed from, to recompute it in a new cell.
+    x: Vector3<f64>,
+    f: Vector3<f64>,
+    u: f64,
+    w0: DisturbanceValue,
+}
+
+/// The state of the exponential integrator of one plant.
+#[derive(Debug, Clone)]
+pub struct ExponentialStepper {
+    h: f64,
+    cells: Vec<Option<Box<Cell>>>,
+    history: Option<History>,
+    fallbacks: u64,
+    steps: u64,
+}
+
+/// Outcome of [`ExponentialStepper::step`].
+pub enum StepResult {
+    /// The state at the end of the period.
+    Done(PlantState),
+    /// The period is near a kink: integrate it with the reference.
+    Fallback,
+}
+
+fn vec(s: &PlantState) -> Vector3<f64> {
+    Vector3::new(s.z, s.v, s.i)
+}
+
+fn state(x: &Vector3<f64>) -> PlantState {
+    PlantState {
+        z: x[0],
+        v: x[1],
+        i: x[2],
+    }
+}
+
+impl ExponentialStepper {
+    /// A stepper for periods of `h` seconds on a plant whose clearance is `clearance_m`.
+    pub fn new(h: f64, clearance_m: f64) -> Self {
+        let n = 2 * (clearance_m / CELL_M).ceil() as usize;
+        Self {
+            h,
+            cells: vec![None; n],
+            history: None,
+            fallbacks: 0,
+            steps: 0,
+        }
+    }
+
+    /// The period, s.
+    pub fn period(&self) -> f64 {
+        self.h
+    }
+
+    /// Forget the extrapolation (after the state was set from outside).
+    pub fn reset(&mut self) {
+        self.history = None;
+    }
+
+    /// `(periods stepped, of which handed to the reference)`.
+    pub fn counts(&self) -> (u64, u64) {
+        (self.steps, self.fallbacks)
+    }
+
+    fn cell_index(&self, z: f64) -> Option<usize> {
+        let k = (z / CELL_M).floor() + (self.cells.len() / 2) as f64;
+        (k >= 0.0 && k < self.cells.len() as f64).then_some(k as usize)
+    }
+
+    fn cell(&mut self, plant: &Plant, k: usize) -> &Cell {
+        let z_c = (k as f64 - (self.cells.len() / 2) as f64 + 0.5) * CELL_M;
+        let h = self.h;
+        self.cells[k].get_or_insert_with(|| Box::new(linearise(plant, z_c, h)))
+    }
+
+    /// One period from `t0` with the command `u` held; [`StepResult::Fallback`] where the
+    /// period is near a kink (the caller integrates it with the reference and the
+    /// extrapolation restarts).
+    pub fn step(&mut self, plant: &Plant, t0: f64, u: f64, dist: &Disturbances) -> StepResult {
+        self.steps += 1;
+        let s = plant.state();
+        let p = plant.params();
+        let reach = p.clearance_m - CONTACT_MARGIN_M - s.v.abs() * self.h;
+        let amp_ok = |i: f64, d: f64| {
+            (p.k_amp * (u + d - p.k_is * i)).abs() < p.supply_v && i.abs() < p.current_limit_a
+        };
+        let (w0, dw) = dist.affine(t0, self.h);
+        let k = match self.cell_index(s.z) {
+            Some(k) if s.z.abs() < reach && !plant.in_contact() && amp_ok(s.i, w0.amplifier_v) => k,
+            _ => return self.fall_back(),
+        };
+        let x = vec(&s);
+        let f = vec(&plant.derivative(&s, u, w0));
+        let history = self.history;
+        let self_h = self.h;
+        let cell = self.cell(plant, k);
+        let r = f - cell.a * x - cell.b * u - cell.e * w(&w0);
+        let dr = match history {
+            Some(h) if (h.t_next - t0).abs() < 1e-3 * self_h => {
+                if h.cell == k {
+                    r - h.r
+                } else {
+                    r - (h.f - cell.a * h.x - cell.b * h.u - cell.e * w(&h.w0))
+                }
+            }
+            _ => Vector3::zeros(),
+        };
+        let x1 = x + cell.psi0 * f + cell.psi1 * (cell.e * w(&dw) + dr);
+        let end = state(&x1);
+        if !(end.z.abs() < reach && amp_ok(end.i, w0.amplifier_v + dw.amplifier_v)) {
+            return self.fall_back();
+        }
+        self.history = Some(History {
+            cell: k,
+            t_next: t0 + self.h,
+            r,
+            x,
+            f,
+            u,
+            w0,
+        });
+        StepResult::Done(end)
+    }
+
+    fn fall_back(&mut self) -> StepResult {
+        self.fallbacks += 1;
+        self.history = None;
+        StepResult::Fallback
+    }
+}
+
+fn w(d: &DisturbanceValue) -> nalgebra::Vector2<f64> {
+    nalgebra::Vector2::new(d.rotor_force_n, d.amplifier_v)
+}
+
+/// The plant linearised at rest at `z_c` with its holding current, by central differences of
+/// its derivative, and the period integrals of that linear system.
+fn linearise(plant: &Plant, z_c: f64, h: f64) -> Cell {
+    let p = plant.params();
+    let i_c = plant.maps().equilibrium_current(z_c);
+    // the command that holds i_c: k_amp (u − k_is i) = R i
+    let u_c = i_c * (p.k_is + p.resistance_ohm / p.k_amp);
+    let x_c = PlantState {
+        z: z_c,
+        v: 0.0,
+        i: i_c,
+    };
+    let no_w = DisturbanceValue::default();
+    let f = |s: PlantState, u: f64, d: DisturbanceValue| vec(&plant.derivative(&s, u, d));
+    // steps small against the cell and the current's scale, large against rounding
+    let (dz, dv, di, du, dd) = (1e-9, 1e-6, 1e-6, 1e-6, 1e-6);
+    let mut a = Matrix3::zeros();
+    let cols = [
+        PlantState {
+            z: dz,
+            ..PlantState::default()
+        },
+        PlantState {
+            v: dv,
+            ..PlantState::default()
+        },
+        PlantState {
+            i: di,
+            ..PlantState::default()
+        },
+    ];
+    for (j, (dx, step)) in cols.iter().zip([dz, dv, di]).enumerate() {
+        let plus = PlantState {
+            z: x_c.z + dx.z,
+            v: x_c.v + dx.v,
+            i: x_c.i + dx.i,
+        };
+        let minus = PlantState {
+            z: x_c.z - dx.z,
+            v: x_c.v - dx.v,
+            i: x_c.i - dx.i,
+        };
+        a.set_column(
+            j,
+            &((f(plus, u_c, no_w) - f(minus, u_c, no_w)) / (2.0 * step)),
+        );
+    }
+    let b = (f(x_c, u_c + du, no_w) - f(x_c, u_c - du, no_w)) / (2.0 * du);
+    let force = |n: f64| DisturbanceValue {
+        rotor_force_n: n,
+        amplifier_v: 0.0,
+    };
+    let volts = |v: f64| DisturbanceValue {
+        rotor_force_n: 0.0,
+        amplifier_v: v,
+    };
+    let mut e = SMatrix::<f64, 3, 2>::zeros();
+    e.set_column(
+        0,
+        &((f(x_c, u_c, force(dd)) - f(x_c, u_c, force(-dd))) / (2.0 * dd)),
+    );
+    e.set_column(
+        1,
+        &((f(x_c, u_c, volts(dd)) - f(x_c, u_c, volts(-dd))) / (2.0 * dd)),
+    );
+    // exp of [[A h, I h, 0], [0, 0, I], [0, 0, 0]]: blocks Φ, Ψ₀, Ψ₁ in its first block row
+    let mut g = SMatrix::<f64, 9, 9>::zeros();
+    g.fixed_view_mut::<3, 3>(0, 0).copy_from(&(a * h));
+    g.fixed_view_mut::<3, 3>(0, 3)
+        .copy_from(&(Matrix3::identity() * h));
+    g.fixed_view_mut::<3, 3>(3, 6)
+        .copy_from(&Matrix3::identity());
+    let m = g.exp();
+    Cell {
+        a,
+        b,
+        e,
+        psi0: m.fixed_view::<3, 3>(0, 3).into_owned(),
+        psi1: m.fixed_view::<3, 3>(0, 6).into_owned(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::disturbance::{Injection, Signal};
+    use crate::integrator::Integrator;
+    use crate::params::PlantParams;
+
+    const T: f64 = crate::sim::CONTROL_PERIOD_S;
+
+    /// The smooth large-motion case of the plant's RK4 convergence test (a PD on the true
+    /// state every 100 µs, a 3 N force at 300 rad/s, from 20 µm), run for `periods` of
+    /// 100 µs by `plant`'s integrator stepping `per_period` times per control period.
+    fn smooth_run(mut plant: Plant, per_period: u32, periods: u32) -> (PlantState, u64) {
+        plant.set_state(PlantState {
+            z: 20e-6,
+            v: 0.0,
+            i: 0.0,
+        });
+        let dist = Disturbances::single(
+            Injection::RotorForce,
+            Signal::Sine {
+                amplitude: 3.0,
+                freq_hz: 300.0 / (2.0 * std::f64::consts::PI),
+                phase_rad: 0.0,
+                t0: 0.0,
+            },
+        );
+        let h = T / f64::from(per_period);
+        for k in 0..periods {
+            let s = plant.state();
+            let u = -(1.2e4 * s.z + 15.0 * s.v) / 232.0 * 236.0 / 73.46;
+            for j in 0..per_period {
+                let t = f64::from(k) * T + f64::from(j) * h;
+                match plant.integrator() {
+                    Integrator::Exponential => plant.step_period(t, u, &dist),
+                    Integrator::Rk4 { substeps } => {
+                        plant.advance(t, h, substeps, u, &|t| dist.value(t))
+                    }
+                }
+            }
+        }
+        let fallbacks = plant.exponential_counts().map_or(0, |c| c.1);
+        (plant.state(), fallbacks)
+    }
+
+    /// Second order, and at the control period a ten-thousandth of the motion: the error
+    /// against RK4 with 80 substeps per period falls by about 4 each time the period halves.
+    #[test]
+    fn exponential_is_second_order_against_a_fine_reference() {
+        let params = PlantParams::paper();
+        let periods = 25;
+        let (fine, _) = smooth_run(
+            Plant::new(params.clone(), 0.0).with_integrator(Integrator::Rk4 { substeps: 80 }),
+            1,
+            periods,
+        );
+        assert!(
+            fine.z.abs() > 50e-6 && fine.z.abs() < 0.2e-3,
+            "a large motion clear of the bearing: {fine:?}"
+        );
+        let err = |n: u32| {
+            let p = Plant::new(params.clone(), 0.0).with_exponential_period(T / f64::from(n));
+            let (s, fallbacks) = smooth_run(p, n, periods);
+            assert_eq!(fallbacks, 0, "no kink on the way");
+            [
+                (s.z - fine.z).abs() / fine.z.abs(),
+                (s.v - fine.v).abs() / fine.v.abs(),
+                (s.i - fine.i).abs() / fine.i.abs(),
+            ]
+        };
+        let (e1, e2, e4) = (err(1), err(2), err(4));
+        for k in 0..3 {
+            assert!(e1[k] < 1e-3, "at 100 µs: {e1:?}");
+            assert!(
+                e2[k] < e1[k] / 3.0 && e4[k] < e2[k] / 3.0,
+                "second order: {e1:?} {e2:?} {e4:?}"
+            );
+        }
+        assert!(e1[0] < 2e-4, "z at 100 µs: {e1:?}");
+    }
+
+    /// A period on the protective bearing or at the amplifier's limits is the reference's,
+    /// to the bit: the landed rotor driven by +2 V (supply and current limit), and a rotor at
+    /// the centre under ±2 V commands (the supply limit, far from the bearing).
+    #[test]
+    fn a_period_near_a_kink_is_the_references() {
+        let params = PlantParams::paper();
+        let dist = Disturbances::none();
+        type Command = fn(u32) -> f64;
+        let cases: [(Plant, Command); 2] = [
+            (Plant::landed(params.clone(), 1.0), |_| 2.0),
+            (Plant::new(params.clone(), 0.0), |k| {
+                if k % 2 == 0 { 2.0 } else { -2.0 }
+            }),
+        ];
+        for (plant, command) in cases {
+            let mut fast = plant.clone().with_integrator(Integrator::Exponential);
+            let mut reference = plant;
+            for k in 0..20 {
+                let t = f64::from(k) * T;
+                fast.step_period(t, command(k), &dist);
+                reference.step_period(t, command(k), &dist);
+                assert_eq!(fast.state(), reference.state(), "period {k}");
+            }
+            assert_eq!(fast.exponential_counts(), Some((20, 20)));
+        }
+    }
+}
