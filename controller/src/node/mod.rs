@@ -33,7 +33,7 @@ use crate::{Controller, Params};
 use inbox::Inbox;
 pub use session::{Session, Telemetry};
 pub use settings::{NodeConfig, Settings};
-pub use storage::{MemStorage, Storage, StorageError};
+pub use storage::{MemStorage, PowerCut, Storage, StorageError};
 use tx::{Lane, TxQueues};
 
 /// Frames read from the driver per poll at most.
@@ -108,10 +108,11 @@ pub struct Node<S: Storage> {
 }
 
 impl<S: Storage> Node<S> {
-    /// A node with address `node_id`; reads the saved parameters from `storage` (applied to the
-    /// controller at the first [`Node::poll`], or use [`Node::boot_params`] to build it). An
-    /// empty store means factory defaults; a corrupt or unreadable one also means factory
-    /// defaults, and the `FLAG_STORE_DEFAULTED` flag says so.
+    /// A node with address `node_id`; reads the saved parameters from `storage` (the newest
+    /// valid of its two parameter slots, [`storage::slots`]; applied to the controller at the
+    /// first [`Node::poll`], or use [`Node::boot_params`] to build it). An empty store means
+    /// factory defaults; a corrupt or unreadable one also means factory defaults, and the
+    /// `FLAG_STORE_DEFAULTED` flag says so.
     pub fn new(node_id: NodeId, mut storage: S) -> Self {
         let mut flags = 0;
         let mut settings = Settings {
@@ -119,8 +120,8 @@ impl<S: Storage> Node<S> {
             config: NodeConfig::default(),
         };
         let mut buf = [0u8; storage::RECORD_MAX];
-        let boot = match storage.read(&mut buf) {
-            Ok(n) => match storage::decode_record(&buf[..n.min(buf.len())], |k, v| {
+        let boot = match storage::load_record(&mut storage, storage::RecordKind::Params, &mut buf) {
+            Ok(n) => match storage::decode_record(&buf[..n], |k, v| {
                 settings.set(k, v);
             }) {
                 Ok(()) => Some(settings.params),

@@ -8,7 +8,7 @@ use proto::{
 };
 
 use super::settings::{self, NodeConfig, Settings};
-use super::storage::{self, RecordError, Storage};
+use super::storage::{self, RecordError, RecordKind, Storage, StorageError};
 use super::{FIRMWARE_VERSION, Node};
 use crate::supervisor::Refusal;
 use crate::{Controller, Params};
@@ -230,8 +230,7 @@ impl<S: Storage> Node<S> {
             .filter(|p| p.persisted)
             .filter_map(|p| s.get(p.id).map(|v| (p.id, v.to_raw())));
         let n = storage::encode_record(entries, &mut buf);
-        self.storage
-            .write(&buf[..n])
+        storage::save_record(&mut self.storage, RecordKind::Params, &buf[..n])
             .map_err(|_| ErrorCode::StorageFailed)
     }
 
@@ -241,8 +240,9 @@ impl<S: Storage> Node<S> {
             node.counters.refused_writes = node.counters.refused_writes.wrapping_add(1);
             Err(e)
         };
-        let n = match self.storage.read(&mut buf) {
-            Ok(n) => n.min(buf.len()),
+        let n = match storage::load_record(&mut self.storage, RecordKind::Params, &mut buf) {
+            Ok(n) => n,
+            Err(StorageError::Corrupt) => return refused(self, ErrorCode::StorageCorrupt),
             Err(_) => return refused(self, ErrorCode::StorageFailed),
         };
         let mut s = Settings {

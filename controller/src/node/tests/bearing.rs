@@ -15,7 +15,7 @@ fn landed(levitate_at_power_up: bool) -> Bench {
         Value::Bool(levitate_at_power_up).to_raw(),
     )];
     let n = storage::encode_record(entries.into_iter(), &mut buf);
-    storage.data.extend_from_slice(&buf[..n]).unwrap();
+    storage::save_record(&mut storage, storage::RecordKind::Params, &buf[..n]).unwrap();
     let mut b = Bench::with_storage(storage);
     b.ctl = Controller::new(&b.node.boot_params()).unwrap().landed();
     b

@@ -2,6 +2,7 @@
 
 mod bearing;
 mod inbox;
+mod power_cut;
 mod priority;
 mod requests;
 mod robustness;

@@ -236,7 +236,7 @@ fn save_load_defaults() {
 
     // A corrupt store: defaults, the flag says so, load is refused and changes nothing.
     let mut bad = store;
-    bad.data[8] ^= 0x40;
+    bad.data[12 + 8] ^= 0x40; // in the payload of the one slot saved (page 0)
     let mut b3 = Bench::with_storage(bad);
     assert_eq!(b3.node.boot_params(), Params::default());
     assert_ne!(b3.node.flags() & NodeState::FLAG_STORE_DEFAULTED, 0);

@@ -1,5 +1,4 @@
-//! Non-volatile storage of the persisted parameters: a trait the target implements, an
-//! in-memory store for tests, and the checksummed, versioned record format.
+//! The parameter record: the payload of the [`RecordKind::Params`](super::RecordKind) slot.
 //!
 //! Record (little-endian): `"AMBP"`, format version (1 byte), entry count `n` (1 byte),
 //! `n` x (parameter key, 4 value bytes), CRC-32 (IEEE) of everything before it. Entries are
@@ -13,67 +12,6 @@ use proto::{Access, ParamId, Raw, Value};
 pub const RECORD_MAX: usize = 160;
 const MAGIC: &[u8; 4] = b"AMBP";
 const FORMAT_VERSION: u8 = 1;
-
-/// A failure of the storage medium.
-#[non_exhaustive]
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum StorageError {
-    /// Read or write failed.
-    Io,
-    /// The record does not fit the medium.
-    TooLarge,
-}
-
-impl core::fmt::Display for StorageError {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str(match self {
-            StorageError::Io => "storage read/write failed",
-            StorageError::TooLarge => "record does not fit the storage",
-        })
-    }
-}
-
-impl core::error::Error for StorageError {}
-
-/// Non-volatile storage for one parameter record (flash page, EEPROM, a file in the simulator).
-pub trait Storage {
-    /// Copies the stored record into `buf` and returns its length; `Ok(0)` if nothing is stored.
-    fn read(&mut self, buf: &mut [u8]) -> Result<usize, StorageError>;
-    /// Replaces the stored record with `record`.
-    fn write(&mut self, record: &[u8]) -> Result<(), StorageError>;
-}
-
-/// Storage in RAM (tests, or a target without non-volatile memory).
-#[derive(Debug, Clone, Default)]
-pub struct MemStorage {
-    /// The stored bytes (tests may corrupt them).
-    pub data: heapless::Vec<u8, RECORD_MAX>,
-    /// When set, every read and write fails with [`StorageError::Io`].
-    pub fail: bool,
-}
-
-impl Storage for MemStorage {
-    fn read(&mut self, buf: &mut [u8]) -> Result<usize, StorageError> {
-        if self.fail {
-            return Err(StorageError::Io);
-        }
-        let out = buf
-            .get_mut(..self.data.len())
-            .ok_or(StorageError::TooLarge)?;
-        out.copy_from_slice(&self.data);
-        Ok(self.data.len())
-    }
-
-    fn write(&mut self, record: &[u8]) -> Result<(), StorageError> {
-        if self.fail {
-            return Err(StorageError::Io);
-        }
-        self.data.clear();
-        self.data
-            .extend_from_slice(record)
-            .map_err(|_| StorageError::TooLarge)
-    }
-}
 
 /// Why a stored record was not used.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
