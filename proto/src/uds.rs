@@ -32,6 +32,11 @@ pub const POSITIVE_OFFSET: u8 = 0x40;
 /// Bit 7 of a sub-function byte: the client wants no positive response.
 pub const SUPPRESS_POSITIVE_RESPONSE: u8 = 0x80;
 
+/// Purpose byte of the node's SecurityAccess seeds in its key's CMAC input (beside
+/// [`crate::auth::TAG_REQUEST`] and [`crate::auth::TAG_SECURITY_ACCESS`]: a seed is never a
+/// valid tag of another purpose).
+pub const TAG_SEED: u8 = 0x03;
+
 /// P2 server: the node answers every request within this time, ms (in `50 xx` responses).
 pub const P2_SERVER_MS: u16 = 50;
 /// P2* server: the longest answer after a "response pending" NRC 0x78, ms (sent in 10 ms
@@ -497,6 +502,12 @@ mod tests {
         );
         assert_eq!(classify_request(id(0x18DA_81F1), node), None);
         assert_eq!(classify_request(id(0x18DA_F180), node), None);
+    }
+
+    #[test]
+    fn seed_purpose_is_its_own() {
+        assert_ne!(TAG_SEED, crate::auth::TAG_REQUEST);
+        assert_ne!(TAG_SEED, crate::auth::TAG_SECURITY_ACCESS);
     }
 
     #[test]

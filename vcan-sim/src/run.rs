@@ -62,6 +62,10 @@ pub struct RunArgs {
     /// File backing the node's non-volatile parameter storage.
     #[arg(long, default_value = "vcan-sim-params.bin")]
     pub store: PathBuf,
+    /// The node's provisioned AES-128 key (hex, a 0600 file as host-tool's `--key-file`):
+    /// UDS SecurityAccess answers under it. Without one nothing unlocks.
+    #[arg(long, value_name = "FILE")]
+    pub key_file: Option<PathBuf>,
     /// Control steps per batch between sleeps (10 = 1 ms).
     #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..=1000))]
     pub batch: u32,
@@ -230,6 +234,9 @@ pub enum RunError {
     /// The controller refused the scenario's parameters.
     #[error("controller parameters refused: {0:?}")]
     Params(ParamError),
+    /// The key file could not be read.
+    #[error("key file: {0}")]
+    Key(#[from] host_tool::keys::KeyFileError),
     /// The loop could not time its steps (it stops rather than report no overrun).
     #[error(transparent)]
     Clock(#[from] CpuClockError),
@@ -314,6 +321,16 @@ pub fn build_simulation(args: &RunArgs) -> Result<Simulation<Controller>, RunErr
     scenario.build().map_err(RunError::Params)
 }
 
+/// The node from its stored state, with its key, entropy for its seeds (the OS's, as a
+/// target's TRNG) and a serial number for UDS (`F18C`) made of the node id.
+fn start_node(node_id: NodeId, args: &RunArgs, key: Option<proto::auth::Key>) -> Node<FileStorage> {
+    let mut node = Node::new(node_id, FileStorage::new(&args.store));
+    node.set_serial_number(format!("SIM-NODE-{:03}", node_id.get()).as_bytes());
+    node.set_security_key(key);
+    node.add_entropy(&rand::random::<[u8; 16]>());
+    node
+}
+
 /// Runs until `stop` is set or `--duration` passes; returns what happened.
 pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError> {
     let node_id = NodeId::new(args.node).ok_or(RunError::NodeId(args.node))?;
@@ -328,7 +345,12 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
         })?;
     let mut sock = Counting::new(sock);
     let mut sim = build_simulation(args)?;
-    let mut node = Node::new(node_id, FileStorage::new(&args.store));
+    let key = args
+        .key_file
+        .as_deref()
+        .map(host_tool::keys::read_key_file)
+        .transpose()?;
+    let mut node = start_node(node_id, args, key.clone());
 
     let slack = Duration::from_secs_f64(args.slack_ms.max(0.0) / 1000.0);
     let mut pacer = Pacer::new(Duration::from_secs_f64(CONTROL_PERIOD_S), slack, !args.fast);
@@ -356,6 +378,16 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
         )?;
         k += u64::from(args.batch);
         pacer.after_batch(&timing);
+        if node.take_reset().is_some() {
+            // UDS ECUReset (accepted only when landed): the node and controller restart from
+            // the stored state, as after a power cycle; the plant goes on.
+            node = start_node(node_id, args, key.clone());
+            let model = *sim.law().model();
+            *sim.law_mut() = Controller::with_model(&node.boot_params(), &model)
+                .map_err(RunError::Params)?
+                .landed();
+            eprintln!("vcan-sim run: ECU reset at t={:.3} s", sim.time());
+        }
         if Instant::now() >= next_status {
             next_status += status_every.unwrap_or_default();
             let s = sim.law().sample();

@@ -243,6 +243,7 @@ impl<S: Storage> Node<S> {
         if raised & crate::Faults::CLEARANCE.bits() != 0 {
             self.uds.note_touchdown();
         }
+        self.uds.note_measurement(ctl.sample().z, ctl.sample().i);
         if raised != 0 || flags_raised != 0 || interlock_fell {
             let ev = FaultEvent {
                 raised: U16Le(raised),

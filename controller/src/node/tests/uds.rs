@@ -432,3 +432,113 @@ mod props {
         }
     }
 }
+
+mod security_access {
+    use super::*;
+    use crate::node::uds::{DELAY_US, SEED_LEN};
+    use proto::auth::{Key, security_access_key};
+
+    const KEY: [u8; 16] = *b"diag-test-key-01";
+
+    fn keyed() -> Bench {
+        let mut b = Bench::new();
+        b.node.set_security_key(Some(Key::from_bytes(KEY)));
+        b
+    }
+
+    fn seed(b: &mut Bench) -> Vec<u8> {
+        let r = b.uds(&[0x27, 0x01]);
+        assert_eq!(r[..2], [0x67, 0x01], "{r:02X?}");
+        assert_eq!(r.len(), 2 + SEED_LEN);
+        r[2..].to_vec()
+    }
+
+    fn send_key(b: &mut Bench, key: &[u8]) -> Vec<u8> {
+        let mut req = vec![0x27, 0x02];
+        req.extend(key);
+        b.uds(&req)
+    }
+
+    fn right_key(seed: &[u8]) -> [u8; 16] {
+        security_access_key(&Key::from_bytes(KEY), NODE, seed)
+    }
+
+    /// Past the power-up delay, in the extended session.
+    fn ready(b: &mut Bench) {
+        b.steps((DELAY_US / 100) as usize + 10);
+        b.extended();
+    }
+
+    #[test]
+    fn unlock_then_write_g_ob() {
+        let mut b = keyed();
+        assert_eq!(b.uds(&[0x27, 0x01]), nrc(0x27, 0x7F), "default session");
+        b.extended();
+        assert_eq!(b.uds(&[0x27, 0x01]), nrc(0x27, 0x37), "power-up delay");
+        ready(&mut b);
+        assert_eq!(
+            send_key(&mut b, &[0; 16]),
+            nrc(0x27, 0x24),
+            "key before seed"
+        );
+        let s1 = seed(&mut b);
+        let s2 = seed(&mut b);
+        assert_ne!(s1, s2, "a fresh seed every time");
+        assert_eq!(b.uds(&[0x27, 0x02, 1, 2]), nrc(0x27, 0x13));
+        let s3 = seed(&mut b);
+        assert_eq!(send_key(&mut b, &right_key(&s3)), [0x67, 0x02]);
+        assert_eq!(seed(&mut b), vec![0; SEED_LEN], "unlocked: the zero seed");
+        assert_eq!(b.uds(&g_ob_record(0.55)), [0x6E, 0x40, 0x02]);
+        assert_eq!(b.get(id::G_OB), Value::F32(0.55));
+        // A session change relocks.
+        b.extended();
+        assert_eq!(b.uds(&g_ob_record(0.6)), nrc(0x2E, 0x33));
+    }
+
+    #[test]
+    fn a_key_for_an_old_seed_or_another_node_fails() {
+        let mut b = keyed();
+        ready(&mut b);
+        let old = seed(&mut b);
+        let new = seed(&mut b);
+        assert_eq!(send_key(&mut b, &right_key(&old)), nrc(0x27, 0x35));
+        let _ = new;
+        let s = seed(&mut b);
+        let other = NodeId::new(0x81).unwrap();
+        let k = security_access_key(&Key::from_bytes(KEY), other, &s);
+        assert_eq!(send_key(&mut b, &k), nrc(0x27, 0x35));
+        assert!(!b.node.uds.state_unlocked());
+    }
+
+    #[test]
+    fn third_wrong_key_locks_out_and_a_reset_does_not_clear_it() {
+        let mut b = keyed();
+        ready(&mut b);
+        for expect in [0x35, 0x35, 0x36] {
+            seed(&mut b);
+            assert_eq!(send_key(&mut b, &[0xA5; 16]), nrc(0x27, expect));
+        }
+        assert_eq!(b.uds(&[0x27, 0x01]), nrc(0x27, 0x37));
+        b.steps((DELAY_US / 100) as usize * 4 / 10);
+        assert_eq!(b.uds(&[0x27, 0x01]), nrc(0x27, 0x37), "4 s later");
+        // A restart (what ECUReset or a power cycle does): still delayed.
+        let t = b.t_us;
+        b.node = Node::new(NODE, MemStorage::default());
+        b.node.set_security_key(Some(Key::from_bytes(KEY)));
+        b.t_us = t;
+        b.extended();
+        assert_eq!(b.uds(&[0x27, 0x01]), nrc(0x27, 0x37), "after the restart");
+        b.steps((DELAY_US / 100) as usize + 10);
+        b.extended();
+        let s = seed(&mut b);
+        assert_eq!(send_key(&mut b, &right_key(&s)), [0x67, 0x02]);
+    }
+
+    #[test]
+    fn no_key_provisioned_nothing_unlocks() {
+        let mut b = Bench::new();
+        ready(&mut b);
+        assert_eq!(b.uds(&[0x27, 0x01]), nrc(0x27, 0x22));
+        assert_eq!(send_key(&mut b, &[0; 16]), nrc(0x27, 0x24));
+    }
+}

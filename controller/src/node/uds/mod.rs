@@ -18,6 +18,7 @@
 //! access, communication control and DTC setting are all volatile and return to their
 //! power-up values when the session falls back to default (`10 01` or S3 expiry).
 
+mod security;
 mod services;
 mod state;
 
@@ -31,6 +32,7 @@ use proto::uds::{self, MAX_REQUEST_LEN, MAX_RESPONSE_LEN, Nrc, Target};
 use super::Node;
 use super::storage::Storage;
 use crate::Controller;
+pub use security::{DELAY_US, MAX_ATTEMPTS, SEED_LEN};
 use state::DiagState;
 pub use state::{CommControl, ResetKind};
 
@@ -75,6 +77,7 @@ pub struct Uds {
     /// Clearance (touchdown) faults raised since power-up.
     touchdowns: u32,
     reset: Option<ResetKind>,
+    guard: security::Guard,
 }
 
 impl Default for Uds {
@@ -88,6 +91,7 @@ impl Default for Uds {
             serial: *b"UNPROVISIONED   ",
             touchdowns: 0,
             reset: None,
+            guard: security::Guard::default(),
         }
     }
 }
@@ -119,10 +123,22 @@ impl Uds {
         self.touchdowns = self.touchdowns.wrapping_add(1);
     }
 
+    /// Mixes a step's measurement into the seed entropy pool (its noise bits). O(1).
+    pub(super) fn note_measurement(&mut self, z: f32, i: f32) {
+        self.guard
+            .mix(u64::from(z.to_bits()) << 32 | u64::from(i.to_bits()));
+    }
+
     /// Unlocks security as `27 01`/`27 02` would (tests of the services behind it).
     #[cfg(test)]
     pub(crate) fn unlock_for_test(&mut self) {
         self.state.unlocked = true;
+    }
+
+    /// Whether security is unlocked (tests).
+    #[cfg(test)]
+    pub(crate) fn state_unlocked(&self) -> bool {
+        self.state.unlocked
     }
 
     fn count_malformed(&mut self) {
@@ -219,6 +235,7 @@ impl<S: Storage> Node<S> {
     /// Serves the queued UDS requests in order (see the module docs for the bound).
     pub(super) fn serve_uds(&mut self, ctl: &mut Controller) {
         self.uds.state.expire(self.now_us);
+        self.arm_security_delay();
         while let Some(req) = self.uds.queue.front().cloned() {
             let mut out = [0u8; MAX_RESPONSE_LEN];
             let Some(outcome) = self.serve_uds_request(&req, ctl, &mut out) else {

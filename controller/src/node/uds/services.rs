@@ -23,7 +23,7 @@ pub const SOFTWARE_VERSION: &str = env!("CARGO_PKG_VERSION");
 
 /// What serving a request produced.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(super) enum Outcome {
+pub(crate) enum Outcome {
     /// A positive response of this many bytes in the output buffer.
     Positive(usize),
     /// Done, and the client asked for no positive response.
@@ -32,11 +32,11 @@ pub(super) enum Outcome {
     Negative(Nrc),
 }
 
-type Served = Result<Outcome, Nrc>;
+pub(super) type Served = Result<Outcome, Nrc>;
 
 /// The sub-function of a request of at least two bytes, without the suppress bit, and
 /// whether the suppress bit was set.
-fn sub_function(b: &[u8]) -> Result<(u8, bool), Nrc> {
+pub(super) fn sub_function(b: &[u8]) -> Result<(u8, bool), Nrc> {
     match b.get(1) {
         Some(&s) => Ok((
             s & !SUPPRESS_POSITIVE_RESPONSE,
@@ -46,7 +46,7 @@ fn sub_function(b: &[u8]) -> Result<(u8, bool), Nrc> {
     }
 }
 
-fn exact_len(b: &[u8], len: usize) -> Result<(), Nrc> {
+pub(super) fn exact_len(b: &[u8], len: usize) -> Result<(), Nrc> {
     if b.len() == len {
         Ok(())
     } else {
@@ -55,7 +55,7 @@ fn exact_len(b: &[u8], len: usize) -> Result<(), Nrc> {
 }
 
 /// A positive response `sid + 0x40, data..` (or none when suppressed).
-fn positive(out: &mut [u8], sid: u8, data: &[u8], suppress: bool) -> Served {
+pub(super) fn positive(out: &mut [u8], sid: u8, data: &[u8], suppress: bool) -> Served {
     if suppress {
         return Ok(Outcome::Suppressed);
     }
@@ -87,7 +87,8 @@ impl<S: Storage> Node<S> {
             0x3E => tester_present(b, out),
             0x22 => self.read_data(b, ctl, out),
             0x11 => self.ecu_reset(b, ctl, out),
-            0x2E | 0x28 | 0x85 if !extended => Err(Nrc::ServiceNotSupportedInActiveSession),
+            0x27 | 0x2E | 0x28 | 0x85 if !extended => Err(Nrc::ServiceNotSupportedInActiveSession),
+            0x27 => self.security_access(b, out),
             0x2E => self.write_data(b, ctl, out)?,
             0x28 => self.communication_control(b, out),
             0x85 => self.control_dtc_setting(b, out),

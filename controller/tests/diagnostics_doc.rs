@@ -1,0 +1,519 @@
+//! `docs/diagnostics.md` against the code: the tables (addressing, DIDs, NRCs) come from
+//! `proto::uds` and the catalogue, and every byte example is the real node's answer to the
+//! request it shows, produced here by running `controller::node::Node` on a mock bus. The
+//! blocks between `<!-- BEGIN GENERATED: name -->` and `<!-- END GENERATED: name -->` must
+//! match exactly; `UPDATE_SPEC=1 cargo test -p controller --test diagnostics_doc` rewrites
+//! them after a deliberate change.
+
+use std::collections::VecDeque;
+use std::fmt::Write as _;
+
+use controller::node::{MemStorage, Node};
+use controller::{Controller, Measurement};
+use embedded_can::nb::Can;
+use embedded_can::{ErrorKind, ExtendedId, Frame, Id};
+use proto::catalogue::CATALOGUE;
+use proto::isotp::{self, RxEvent};
+use proto::uds::{self, Encoding, did};
+use proto::{Access, NodeId, RawFrame};
+
+const DOC: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/diagnostics.md");
+
+#[derive(Default)]
+struct Bus {
+    rx: VecDeque<RawFrame>,
+    tx: Vec<RawFrame>,
+}
+
+impl Can for Bus {
+    type Frame = RawFrame;
+    type Error = ErrorKind;
+    fn transmit(&mut self, f: &RawFrame) -> nb::Result<Option<RawFrame>, ErrorKind> {
+        self.tx.push(*f);
+        Ok(None)
+    }
+    fn receive(&mut self) -> nb::Result<RawFrame, ErrorKind> {
+        self.rx.pop_front().ok_or(nb::Error::WouldBlock)
+    }
+}
+
+/// A node and a tester on a mock bus; records the diagnostic frames both ways.
+struct Tester {
+    node: Node<MemStorage>,
+    ctl: Controller,
+    bus: Bus,
+    t_us: u64,
+    log: Vec<RawFrame>,
+}
+
+fn ext(raw: u32) -> Id {
+    Id::Extended(ExtendedId::new(raw).unwrap())
+}
+
+fn raw_id(f: &RawFrame) -> u32 {
+    match f.id() {
+        Id::Extended(e) => e.as_raw(),
+        Id::Standard(s) => s.as_raw() as u32,
+    }
+}
+
+fn spaced(data: &[u8]) -> String {
+    data.iter()
+        .map(|b| format!("{b:02X}"))
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+fn node_id() -> NodeId {
+    NodeId::DEFAULT
+}
+
+impl Tester {
+    fn new() -> Self {
+        let mut node = Node::new(node_id(), MemStorage::default());
+        node.set_serial_number(b"AMB0000000000128");
+        let ctl = Controller::new(&node.boot_params()).unwrap();
+        let mut t = Tester {
+            node,
+            ctl,
+            bus: Bus::default(),
+            t_us: 0,
+            log: Vec::new(),
+        };
+        t.steps(10);
+        t
+    }
+
+    fn steps(&mut self, n: usize) {
+        for _ in 0..n {
+            self.ctl.step(Measurement::from_si(0.0, 0.0));
+            self.node.after_step(&self.ctl);
+            self.node.poll(&mut self.bus, &mut self.ctl, self.t_us);
+            self.t_us += 100;
+        }
+    }
+
+    fn send(&mut self, id: u32, data: &[u8]) {
+        let mut d = [0xCCu8; 8];
+        d[..data.len()].copy_from_slice(data);
+        let f = RawFrame::new(ext(id), &d).unwrap(); // the tester pads too (isotpsend -p CC)
+        self.log.push(f);
+        self.bus.rx.push_back(f);
+    }
+
+    /// One request, physical or functional; returns the response (None: none sent).
+    fn request(&mut self, to: u32, req: &[u8]) -> Option<Vec<u8>> {
+        self.log.clear();
+        self.bus.tx.clear();
+        let resp_id = uds::response_id(node_id()).as_raw();
+        let phys = uds::physical_request_id(node_id()).as_raw();
+        let mut tx = isotp::Sender::<64>::new();
+        tx.start(req).unwrap();
+        let mut rx = isotp::Receiver::<512>::new();
+        let mut out = [0u8; 8];
+        let mut got = None;
+        for _ in 0..50 {
+            while let Ok(Some(n)) = tx.poll(self.t_us, &mut out) {
+                self.send(to, &out[..n]);
+            }
+            self.steps(1);
+            for f in std::mem::take(&mut self.bus.tx) {
+                if raw_id(&f) != resp_id {
+                    continue;
+                }
+                self.log.push(f);
+                if let Ok(isotp::Pci::Flow(fc)) = isotp::parse(f.data()) {
+                    tx.on_flow_control(fc, self.t_us).unwrap();
+                    continue;
+                }
+                match rx.on_frame(f.data(), self.t_us).unwrap() {
+                    RxEvent::Complete(m) => got = Some(m.to_vec()),
+                    RxEvent::SendFlowControl(fc) => {
+                        let n = fc.encode(&mut out);
+                        self.send(phys, &out[..n]);
+                    }
+                    RxEvent::InProgress => {}
+                }
+            }
+            if got.is_some() && tx.is_idle() {
+                break;
+            }
+        }
+        got
+    }
+}
+
+/// A worked example: a title, the setup it needs, the request and the node's answer.
+struct Example {
+    title: &'static str,
+    setup: &'static [&'static [u8]],
+    functional: bool,
+    landed: bool,
+    request: &'static [u8],
+}
+
+const EXAMPLES: &[Example] = &[
+    Example {
+        title: "Extended session (P2 = 50 ms, P2* = 5 s)",
+        setup: &[],
+        functional: false,
+        landed: false,
+        request: &[0x10, 0x03],
+    },
+    Example {
+        title: "TesterPresent, functional, positive response suppressed",
+        setup: &[&[0x10, 0x03]],
+        functional: true,
+        landed: false,
+        request: &[0x3E, 0x80],
+    },
+    Example {
+        title: "Software version",
+        setup: &[],
+        functional: false,
+        landed: false,
+        request: &[0x22, 0xF1, 0x95],
+    },
+    Example {
+        title: "Several DIDs: part number, system name, g_ob (a multi-frame response)",
+        setup: &[],
+        functional: false,
+        landed: false,
+        request: &[0x22, 0xF1, 0x87, 0xF1, 0x97, 0x40, 0x02],
+    },
+    Example {
+        title: "Live data: displacement z and bearing state",
+        setup: &[],
+        functional: false,
+        landed: false,
+        request: &[0x22, 0x41, 0x00, 0x41, 0x07],
+    },
+    Example {
+        title: "Write g_ob = 0.5 in the default session: NRC 0x7F",
+        setup: &[],
+        functional: false,
+        landed: false,
+        request: &[0x2E, 0x40, 0x02, 0x3F, 0x00, 0x00, 0x00],
+    },
+    Example {
+        title: "Write g_ob = 0.5 in the extended session without security: NRC 0x33",
+        setup: &[&[0x10, 0x03]],
+        functional: false,
+        landed: false,
+        request: &[0x2E, 0x40, 0x02, 0x3F, 0x00, 0x00, 0x00],
+    },
+    Example {
+        title: "Hard reset while levitating: NRC 0x22",
+        setup: &[],
+        functional: false,
+        landed: false,
+        request: &[0x11, 0x01],
+    },
+    Example {
+        title: "Hard reset when landed",
+        setup: &[],
+        functional: false,
+        landed: true,
+        request: &[0x11, 0x01],
+    },
+    Example {
+        title: "Broadcasts off (communication control: enableRxAndDisableTx, normal messages)",
+        setup: &[&[0x10, 0x03]],
+        functional: false,
+        landed: false,
+        request: &[0x28, 0x01, 0x01],
+    },
+    Example {
+        title: "DTC setting off",
+        setup: &[&[0x10, 0x03]],
+        functional: false,
+        landed: false,
+        request: &[0x85, 0x02],
+    },
+    Example {
+        title: "A service the node does not serve: NRC 0x11",
+        setup: &[],
+        functional: false,
+        landed: false,
+        request: &[0x31, 0x01, 0xFF, 0x00],
+    },
+];
+
+fn gen_examples() -> String {
+    let phys = uds::physical_request_id(node_id()).as_raw();
+    let resp = uds::response_id(node_id()).as_raw();
+    let func = uds::FUNCTIONAL_REQUEST_ID.as_raw();
+    let mut s = String::new();
+    for ex in EXAMPLES {
+        let mut t = Tester::new();
+        for req in ex.setup {
+            t.request(phys, req).expect("setup answered");
+        }
+        if ex.landed {
+            t.ctl.land();
+            t.steps(20_000);
+            assert_eq!(t.ctl.bearing_state(), proto::BearingState::Landed);
+        }
+        let to = if ex.functional { func } else { phys };
+        let answer = t.request(to, ex.request);
+        writeln!(s, "#### `{}`: {}\n", spaced(ex.request), ex.title).unwrap();
+        s.push_str("```sh\n");
+        for req in ex.setup {
+            writeln!(
+                s,
+                "echo \"{}\" | isotpsend -s {phys:08X} -d {resp:08X} -p CC vcan0   # first",
+                spaced(req)
+            )
+            .unwrap();
+        }
+        writeln!(
+            s,
+            "echo \"{}\" | isotpsend -s {to:08X} -d {resp:08X} -p CC vcan0",
+            spaced(ex.request)
+        )
+        .unwrap();
+        match &answer {
+            Some(a) => writeln!(
+                s,
+                "# isotprecv -s {phys:08X} -d {resp:08X} -p CC vcan0 prints:\n{}",
+                spaced(a)
+            ),
+            None => writeln!(s, "# no response"),
+        }
+        .unwrap();
+        s.push_str("```\n\n```text\n");
+        for f in &t.log {
+            writeln!(
+                s,
+                "  vcan0  {:08X}   [{}]  {}",
+                raw_id(f),
+                f.data().len(),
+                spaced(f.data())
+            )
+            .unwrap();
+        }
+        s.push_str("```\n\n");
+    }
+    s
+}
+
+fn gen_addressing() -> String {
+    let n = node_id();
+    let mut s = String::from("| traffic | CAN id (29-bit) | from -> to |\n| --- | --- | --- |\n");
+    let rows = [
+        (
+            "physical request (and the tester's flow control)",
+            uds::physical_request_id(n).as_raw(),
+            format!(
+                "tester `0x{:02X}` -> node `0x{:02X}`",
+                uds::TESTER_ADDRESS,
+                n.get()
+            ),
+        ),
+        (
+            "response (and the node's flow control)",
+            uds::response_id(n).as_raw(),
+            format!(
+                "node `0x{:02X}` -> tester `0x{:02X}`",
+                n.get(),
+                uds::TESTER_ADDRESS
+            ),
+        ),
+        (
+            "functional request (single frames only)",
+            uds::FUNCTIONAL_REQUEST_ID.as_raw(),
+            format!(
+                "tester `0x{:02X}` -> all (`0x{:02X}`)",
+                uds::TESTER_ADDRESS,
+                uds::FUNCTIONAL_ADDRESS
+            ),
+        ),
+    ];
+    for (what, id, dir) in rows {
+        writeln!(s, "| {what} | `0x{id:08X}` | {dir} |").unwrap();
+    }
+    writeln!(
+        s,
+        "\nFor node id `nn` the ids are `0x18DAnnF1` and `0x18DAF1nn` (shown for the factory id \
+         `0x{:02X}`). Timing: P2 server {} ms, P2* server {} ms (the node never needs it: it \
+         sends no NRC 0x78), S3 server {} ms. Requests up to {} bytes, responses up to {} \
+         bytes, at most {} DIDs per `22`.",
+        n.get(),
+        uds::P2_SERVER_MS,
+        uds::P2_STAR_SERVER_MS,
+        uds::S3_SERVER_MS,
+        uds::MAX_REQUEST_LEN,
+        uds::MAX_RESPONSE_LEN,
+        uds::MAX_DIDS_PER_READ
+    )
+    .unwrap();
+    s
+}
+
+fn gen_dids() -> String {
+    let mut s = String::from(
+        "| DID | name | encoding | bytes | unit | access |\n| --- | --- | --- | --- | --- | --- |\n",
+    );
+    let row = |s: &mut String, d: u16, name: &str, e: Encoding, unit: &str, rw: bool| {
+        let unit = if unit.is_empty() { "-" } else { unit };
+        let access = if rw {
+            "read; write (`2E`: extended session, unlocked)"
+        } else {
+            "read"
+        };
+        writeln!(
+            s,
+            "| `{d:04X}` | {name} | {} | {} | {unit} | {access} |",
+            e.name(),
+            e.len()
+        )
+        .unwrap();
+    };
+    for f in did::IDENTIFICATION {
+        row(&mut s, f.did, f.name, f.encoding, f.unit, false);
+    }
+    for p in CATALOGUE {
+        row(
+            &mut s,
+            uds::parameter_did(p.id),
+            &format!("parameter `{}`", p.name),
+            Encoding::of_param(p.ty),
+            p.unit,
+            p.access == Access::ReadWrite,
+        );
+    }
+    for f in did::LIVE {
+        row(&mut s, f.did, f.name, f.encoding, f.unit, false);
+    }
+    s
+}
+
+fn gen_nrcs() -> String {
+    use proto::uds::Nrc;
+    let rows: &[(Nrc, &str)] = &[
+        (
+            Nrc::ServiceNotSupported,
+            "a service the node does not serve",
+        ),
+        (
+            Nrc::SubFunctionNotSupported,
+            "a sub-function the service does not have here (`10 02`, `11 02`, `3E 01`, ...)",
+        ),
+        (
+            Nrc::IncorrectMessageLengthOrInvalidFormat,
+            "wrong length; a `2E` record not the DID's length; more DIDs than allowed",
+        ),
+        (
+            Nrc::ResponseTooLong,
+            "a `22` answer longer than the response buffer",
+        ),
+        (
+            Nrc::BusyRepeatRequest,
+            "the request queue (a poll's worth) is full: nothing was done",
+        ),
+        (
+            Nrc::ConditionsNotCorrect,
+            "`11` while the rotor is not landed (a reset would drop it); `27 01` on a node without a provisioned key",
+        ),
+        (
+            Nrc::RequestSequenceError,
+            "`27 02` without a seed to answer (each seed answers one `27 02`)",
+        ),
+        (
+            Nrc::RequestOutOfRange,
+            "no known DID in a `22`; a `2E` of a DID that is not writable, or a value the catalogue refuses (out of range, not finite, no such choice); a `28`/`85` record not served",
+        ),
+        (Nrc::SecurityAccessDenied, "`2E` while security is locked"),
+        (
+            Nrc::InvalidKey,
+            "`27 02` with a wrong key (first and second in a row)",
+        ),
+        (
+            Nrc::ExceedNumberOfAttempts,
+            "`27 02`: the third wrong key in a row; the 10 s delay starts",
+        ),
+        (
+            Nrc::RequiredTimeDelayNotExpired,
+            "`27 01` within 10 s of a lockout or of power-up",
+        ),
+        (
+            Nrc::GeneralProgrammingFailure,
+            "the non-volatile store failed",
+        ),
+        (
+            Nrc::ServiceNotSupportedInActiveSession,
+            "`27`, `2E`, `28`, `85` in the default session",
+        ),
+    ];
+    let mut s =
+        String::from("| NRC | name | when | to functional requests |\n| --- | --- | --- | --- |\n");
+    for (nrc, when) in rows {
+        let code = *nrc as u8;
+        let functional = if uds::suppressed_for_functional(code) {
+            "not sent"
+        } else {
+            "sent"
+        };
+        writeln!(s, "| `{code:02X}` | {nrc:?} | {when} | {functional} |").unwrap();
+    }
+    s
+}
+
+fn sections() -> Vec<(&'static str, String)> {
+    vec![
+        ("addressing", gen_addressing()),
+        ("dids", gen_dids()),
+        ("nrcs", gen_nrcs()),
+        ("examples", gen_examples()),
+    ]
+}
+
+fn splice(doc: &str, name: &str, body: &str) -> Option<String> {
+    let begin = format!("<!-- BEGIN GENERATED: {name} -->\n");
+    let end = format!("<!-- END GENERATED: {name} -->");
+    let a = doc.find(&begin)? + begin.len();
+    let b = a + doc[a..].find(&end)?;
+    Some(format!("{}{}{}", &doc[..a], body, &doc[b..]))
+}
+
+#[test]
+fn diagnostics_doc_matches_code() {
+    let mut doc = std::fs::read_to_string(DOC).expect("docs/diagnostics.md");
+    let original = doc.clone();
+    for (name, body) in sections() {
+        doc = splice(&doc, name, &body)
+            .unwrap_or_else(|| panic!("docs/diagnostics.md lacks the generated section {name}"));
+    }
+    if std::env::var_os("UPDATE_SPEC").is_some() {
+        std::fs::write(DOC, &doc).unwrap();
+        return;
+    }
+    assert!(
+        doc == original,
+        "docs/diagnostics.md drifted from the code; rerun with UPDATE_SPEC=1 and review the diff"
+    );
+}
+
+/// The examples show the node's real answers: each answer parses, and an NRC example's
+/// title names its code.
+#[test]
+fn examples_answers_parse() {
+    let phys = uds::physical_request_id(node_id()).as_raw();
+    for ex in EXAMPLES
+        .iter()
+        .filter(|e| !e.functional && e.setup.is_empty() && !e.landed)
+    {
+        let mut t = Tester::new();
+        let answer = t.request(phys, ex.request).expect("answered");
+        match uds::parse_response(&answer).unwrap() {
+            uds::Response::Negative { nrc, .. } => {
+                assert!(
+                    ex.title.contains(&format!("NRC 0x{nrc:02X}")),
+                    "{}",
+                    ex.title
+                )
+            }
+            uds::Response::Positive { service, .. } => assert_eq!(service, ex.request[0]),
+        }
+    }
+}
