@@ -28,3 +28,4 @@ pub mod run;
 pub mod scenario;
 pub mod sensor;
 pub mod sim;
+pub mod sweep;

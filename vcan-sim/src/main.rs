@@ -28,6 +28,9 @@ enum Command {
     /// The design tables of `docs/control.md` (margins, eq. 17, eq. 13-14, tracking,
     /// rejection), from `controller::analysis`.
     ControlTables(ControlTablesArgs),
+    /// Monte-Carlo and grid sweeps of the closed loop from a TOML spec (docs/sweep.md):
+    /// runs.csv, summary.json, heatmaps; `--shard K/N` and `sweep merge` to spread it.
+    Sweep(vcan_sim::sweep::cli::SweepArgs),
 }
 
 #[derive(Args)]
@@ -63,6 +66,7 @@ struct PaperArgs {
 
 fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
+        Command::Sweep(a) => vcan_sim::sweep::cli::main(&a)?,
         Command::Run(a) => {
             vcan_sim::run::main(&a)?;
         }

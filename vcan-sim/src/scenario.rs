@@ -10,7 +10,7 @@ use crate::params::PlantParams;
 use crate::plant::ContactReport;
 use crate::recorder::Recorder;
 use crate::sensor::SensorNoise;
-use crate::sim::{SimConfig, Simulation, Start};
+use crate::sim::{SimConfig, Simulation, Start, StepReport};
 
 /// A closed-loop run to make.
 #[derive(Debug, Clone)]
@@ -49,6 +49,11 @@ pub struct Scenario {
     /// (landed, waiting for `enable`), [`Scenario::run`] enables it at once, and the lift-off
     /// of `controller::supervisor` brings the rotor to `z_ref` (no `ramp_s` ramp).
     pub start: Start,
+    /// The plant's parameters instead of the case's (the sweep's pumps); the case still gives
+    /// the operating position.
+    pub plant: Option<PlantParams>,
+    /// Gain error of the displacement sensor (1: nominal; see [`SimConfig::z_sensor_gain`]).
+    pub z_sensor_gain: f64,
 }
 
 /// Default setpoint ramp time of [`Scenario::ramp_s`], s.
@@ -73,6 +78,8 @@ impl Scenario {
             integrator: Integrator::default(),
             ramp_s: RAMP_S,
             start: Start::Levitated,
+            plant: None,
+            z_sensor_gain: 1.0,
         }
     }
 
@@ -95,7 +102,7 @@ impl Scenario {
             start: self.start,
             plant: PlantParams {
                 back_emf_scale: if self.back_emf { 1.0 } else { 0.0 },
-                ..self.case.params()
+                ..self.plant.clone().unwrap_or_else(|| self.case.params())
             },
             z0: z_ref,
             noise: self.noise,
@@ -103,12 +110,22 @@ impl Scenario {
             integrator: self.integrator,
             disturbances: self.disturbances.clone(),
             record_every: self.record_every,
+            z_sensor_gain: self.z_sensor_gain,
         };
         Ok(Simulation::new(config, ctl))
     }
 
     /// Run it to the end.
     pub fn run(&self) -> Result<Outcome, ParamError> {
+        self.run_observed(|_, _| {})
+    }
+
+    /// Run it to the end, handing every step's report and the controller after it to
+    /// `observe` (metrics computed on the fly, without recording).
+    pub fn run_observed(
+        &self,
+        mut observe: impl FnMut(&StepReport, &Controller),
+    ) -> Result<Outcome, ParamError> {
         let mut sim = self.build()?;
         if self.start.is_landed() {
             // a fresh controller has no fault latched: the enable cannot be refused
@@ -141,7 +158,8 @@ impl Scenario {
                 };
                 sim.law_mut().apply(&p)?;
             }
-            sim.step();
+            let report = sim.step();
+            observe(&report, sim.law());
             if faulted_at.is_none() && !sim.law().faults().is_empty() {
                 faulted_at = Some(sim.time());
             }

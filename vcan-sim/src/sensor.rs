@@ -83,6 +83,7 @@ pub struct Sensors {
     rng: ChaCha8Rng,
     z_normal: Option<Normal<f64>>,
     i_normal: Option<Normal<f64>>,
+    z_gain: f64,
 }
 
 impl Sensors {
@@ -94,7 +95,14 @@ impl Sensors {
             rng: ChaCha8Rng::seed_from_u64(seed),
             z_normal: normal(noise.z_volts_rms),
             i_normal: normal(noise.i_volts_rms),
+            z_gain: 1.0,
         }
+    }
+
+    /// The same sensors with a displacement-sensor gain error: it reads `gain · z`.
+    pub fn with_z_gain(mut self, gain: f64) -> Self {
+        self.z_gain = gain;
+        self
     }
 
     /// The noise levels.
@@ -107,7 +115,7 @@ impl Sensors {
         let nz = self.z_normal.map_or(0.0, |n| n.sample(&mut self.rng));
         let ni = self.i_normal.map_or(0.0, |n| n.sample(&mut self.rng));
         Codes {
-            z: volts_to_code(Z_SENSOR_OFFSET_V + z * Z_SENSOR_V_PER_M + nz),
+            z: volts_to_code(Z_SENSOR_OFFSET_V + self.z_gain * z * Z_SENSOR_V_PER_M + nz),
             i: volts_to_code(I_SENSOR_OFFSET_V + i * I_SENSOR_V_PER_A + ni),
         }
     }

@@ -86,6 +86,9 @@ pub struct SimConfig {
     pub disturbances: Disturbances,
     /// Record every `n`-th step (0: record nothing).
     pub record_every: u32,
+    /// Gain error of the displacement sensor: it reads `z_sensor_gain · z` (1: nominal), while
+    /// the controller converts codes with the nominal sensitivity.
+    pub z_sensor_gain: f64,
 }
 
 impl Default for SimConfig {
@@ -99,6 +102,7 @@ impl Default for SimConfig {
             integrator: Integrator::default(),
             disturbances: Disturbances::none(),
             record_every: 1,
+            z_sensor_gain: 1.0,
         }
     }
 }
@@ -141,7 +145,8 @@ impl<C: ControlLaw> Simulation<C> {
                 Start::LandedPlus => Plant::landed(config.plant, 1.0),
             }
             .with_integrator(config.integrator),
-            sensors: Sensors::new(config.noise, config.noise_seed),
+            sensors: Sensors::new(config.noise, config.noise_seed)
+                .with_z_gain(config.z_sensor_gain),
             law,
             disturbances: config.disturbances,
             u_applied: 0.0,
