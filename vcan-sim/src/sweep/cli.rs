@@ -213,7 +213,26 @@ fn report(
             }
         );
     }
-    if !summary.best_cells.is_empty() {
+    for h in &summary.heatmaps {
+        let of = h
+            .facet
+            .as_ref()
+            .map_or("all runs".to_owned(), |(a, v)| format!("{a} = {v}"));
+        if h.best.is_empty() {
+            println!("{of}: no ({}, {}) kept every run stable", h.x, h.y);
+        } else {
+            let best: Vec<String> = h
+                .best
+                .iter()
+                .map(|b| format!("{} = {}, {} = {}: {:.0} µm", h.x, b.x, h.y, b.y, b.pp_um))
+                .collect();
+            println!(
+                "{of}: every run stable, lowest p-p first: {}",
+                best.join("; ")
+            );
+        }
+    }
+    if summary.heatmaps.is_empty() && !summary.best_cells.is_empty() {
         println!("cells with every run stable, lowest worst-case p-p first:");
         for c in &summary.best_cells {
             let at: Vec<String> = c.at.iter().map(|(k, v)| format!("{k} = {v}")).collect();

@@ -86,6 +86,10 @@ pub fn write(
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
             (a.min(v), b.max(v))
         });
+    let name = match &data.facet {
+        Some((axis, value)) => format!("{name}, {axis} = {value}"),
+        None => name.to_owned(),
+    };
     let caption = match what {
         Quantity::StableFraction => format!("{name}: fraction of runs stable"),
         Quantity::PeakToPeak => {
@@ -106,7 +110,11 @@ pub fn write(
         .margin(12)
         .x_label_area_size(44)
         .y_label_area_size(72)
-        .build_cartesian_2d((0..nx).into_segmented(), (0..ny).into_segmented())
+        // a segmented 0..n-1 has the n segments 0..=n-1
+        .build_cartesian_2d(
+            (0..nx.saturating_sub(1)).into_segmented(),
+            (0..ny.saturating_sub(1)).into_segmented(),
+        )
         .map_err(|e| err(&e))?;
     let label = |labels: &[String], v: &SegmentValue<usize>| match v {
         SegmentValue::CenterOf(k) => labels.get(*k).cloned().unwrap_or_default(),

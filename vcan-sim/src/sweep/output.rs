@@ -2,7 +2,8 @@
 //!
 //! A folder holds `spec.toml` (the spec as given, byte for byte: what a merge checks the shards
 //! against), `runs.csv`, `summary.json`, and, when the spec has two grid axes,
-//! `stability.svg` and `pp.svg`. Everything but the copy of the spec is computed from the rows,
+//! `stability.svg` and `pp.svg` (and `stability-<value>.svg`, `pp-<value>.svg` per value of the
+//! heatmap's facet axis). Everything but the copy of the spec is computed from the rows,
 //! so a merge of shards writes what the whole run would have.
 
 use std::path::{Path, PathBuf};
@@ -48,12 +49,15 @@ pub fn write_outputs(
     body.push('\n');
     std::fs::write(&json, body).with_context(|| format!("writing {}", json.display()))?;
     files.push(json);
-    if let Some(h) = &summary.heatmap {
+    for h in &summary.heatmaps {
         for (file, what) in [
             (STABILITY_SVG, Quantity::StableFraction),
             (PP_SVG, Quantity::PeakToPeak),
         ] {
-            let path = dir.join(file);
+            let path = dir.join(match &h.facet {
+                None => file.to_owned(),
+                Some((_, value)) => file.replace(".svg", &format!("-{value}.svg")),
+            });
             heatmap::write(&path, &spec.name, h, what)?;
             files.push(path);
         }

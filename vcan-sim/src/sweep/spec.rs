@@ -151,6 +151,7 @@ struct RawDisturbance {
 struct RawHeatmap {
     x: String,
     y: String,
+    facet: Option<String>,
     pp_quantile: Option<f64>,
 }
 
@@ -181,6 +182,8 @@ pub struct Heatmap {
     pub x: &'static str,
     /// Axis up.
     pub y: &'static str,
+    /// A third axis: one pair of heatmaps per value of it, beside the pair over all runs.
+    pub facet: Option<&'static str>,
     /// Quantile of the stable runs' p-p a cell shows (1: the worst).
     pub pp_quantile: f64,
 }
@@ -360,17 +363,27 @@ impl Spec {
                 if x == y {
                     return Err(format!("heatmap: x and y are both `{x}`"));
                 }
+                let facet = h.facet.as_deref().map(find).transpose()?;
+                if facet.is_some_and(|f| f == x || f == y) {
+                    return Err("heatmap: the facet must be a third axis, not x or y".into());
+                }
                 let pp_quantile = h.pp_quantile.unwrap_or(1.0);
                 if !(0.0..=1.0).contains(&pp_quantile) {
                     return Err(format!(
                         "heatmap.pp_quantile = {pp_quantile}: give a quantile in [0, 1]"
                     ));
                 }
-                Some(Heatmap { x, y, pp_quantile })
+                Some(Heatmap {
+                    x,
+                    y,
+                    facet,
+                    pp_quantile,
+                })
             }
             None if axes.len() >= 2 => Some(Heatmap {
                 x: axes[axes.len() - 1].name,
                 y: axes[axes.len() - 2].name,
+                facet: None,
                 pp_quantile: 1.0,
             }),
             None => None,
@@ -542,6 +555,10 @@ mod tests {
             (
                 "[run]\nduration_s = 0.5\n[controller]\ng_ob = [0.0, 1.0]\n[heatmap]\nx = \"g_ob\"\ny = \"kp\"",
                 "heatmap axis `kp` is not a grid axis",
+            ),
+            (
+                "[run]\nduration_s = 0.5\n[controller]\ng_ob = [0.0, 1.0]\ntau_ms = [0.3, 0.4]\n[heatmap]\nx = \"g_ob\"\ny = \"tau_ms\"\nfacet = \"g_ob\"",
+                "the facet must be a third axis",
             ),
             (
                 "[run]\nduration_s = 0.5\n[disturbance]\nsine_freq_hz = 6000.0",

@@ -135,9 +135,23 @@ pub struct Worst {
     pub metrics: super::run::Metrics,
 }
 
-/// The heatmaps' data: per value of the two axes, the runs of every other axis together.
+/// A point of the heatmap where every run was stable.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Quiet {
+    /// Value across.
+    pub x: String,
+    /// Value up.
+    pub y: String,
+    /// The heatmap's p-p there, µm.
+    pub pp_um: f64,
+}
+
+/// The heatmaps' data: per value of the two axes, the runs of every other axis together
+/// (of one value of the facet axis, if any).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct HeatmapData {
+    /// The facet axis and its value these runs have (`None`: all runs).
+    pub facet: Option<(&'static str, String)>,
     /// Axis across.
     pub x: &'static str,
     /// Axis up.
@@ -152,6 +166,9 @@ pub struct HeatmapData {
     pub stable_fraction: Vec<Vec<Option<f64>>>,
     /// `pp_um[y][x]`, µm (`None`: no stable run).
     pub pp_um: Vec<Vec<Option<f64>>>,
+    /// Up to five points where every run was stable, lowest p-p first: the answer to "which
+    /// settings keep every pump stable and quiet".
+    pub best: Vec<Quiet>,
 }
 
 /// `summary.json`.
@@ -179,8 +196,8 @@ pub struct Summary {
     pub best_cells: Vec<Cell>,
     /// Every cell with at least one run done, in cell order.
     pub cells: Vec<Cell>,
-    /// The heatmaps' data.
-    pub heatmap: Option<HeatmapData>,
+    /// The heatmaps' data: over all runs, then per facet value.
+    pub heatmaps: Vec<HeatmapData>,
 }
 
 fn at(spec: &Spec, cell: u64) -> BTreeMap<&'static str, String> {
@@ -239,12 +256,33 @@ impl Summary {
             worst,
             best_cells: best,
             cells,
-            heatmap: heatmap(spec, rows),
+            heatmaps: heatmaps(spec, rows),
         }
     }
 }
 
-fn heatmap(spec: &Spec, rows: &[Row]) -> Option<HeatmapData> {
+fn heatmaps(spec: &Spec, rows: &[Row]) -> Vec<HeatmapData> {
+    let Some(h) = spec.heatmap.as_ref() else {
+        return Vec::new();
+    };
+    let mut out: Vec<HeatmapData> = heatmap(spec, rows.iter(), None).into_iter().collect();
+    if let Some(kf) = h.facet.and_then(|f| spec.axis_index(f)) {
+        let axis = &spec.axes[kf];
+        for (k, label) in axis.labels.iter().enumerate() {
+            let these = rows
+                .iter()
+                .filter(|r| spec.cell_coordinates(r.cell)[kf] == k);
+            out.extend(heatmap(spec, these, Some((axis.name, label.clone()))));
+        }
+    }
+    out
+}
+
+fn heatmap<'a>(
+    spec: &Spec,
+    rows: impl Iterator<Item = &'a Row>,
+    facet: Option<(&'static str, String)>,
+) -> Option<HeatmapData> {
     let h = spec.heatmap.as_ref()?;
     let (kx, ky) = (spec.axis_index(h.x)?, spec.axis_index(h.y)?);
     let (nx, ny) = (spec.axes[kx].labels.len(), spec.axes[ky].labels.len());
@@ -259,11 +297,41 @@ fn heatmap(spec: &Spec, rows: &[Row]) -> Option<HeatmapData> {
             pp[y][x].push(r.metrics.pp_um);
         }
     }
+    let x_labels = &spec.axes[kx].labels;
+    let y_labels = &spec.axes[ky].labels;
+    let pp_um: Vec<Vec<Option<f64>>> = pp
+        .into_iter()
+        .map(|row| {
+            row.into_iter()
+                .map(|mut v| {
+                    (!v.is_empty()).then(|| {
+                        v.sort_by(f64::total_cmp);
+                        quantile(&v, h.pp_quantile)
+                    })
+                })
+                .collect()
+        })
+        .collect();
+    let mut best: Vec<Quiet> = Vec::new();
+    for (y, row) in stable.iter().enumerate() {
+        for (x, &(n, s)) in row.iter().enumerate() {
+            if let Some(pp) = pp_um[y][x].filter(|_| n > 0 && s == n) {
+                best.push(Quiet {
+                    x: x_labels[x].clone(),
+                    y: y_labels[y].clone(),
+                    pp_um: pp,
+                });
+            }
+        }
+    }
+    best.sort_by(|a, b| a.pp_um.total_cmp(&b.pp_um));
+    best.truncate(5);
     Some(HeatmapData {
+        facet,
         x: h.x,
         y: h.y,
-        x_labels: spec.axes[kx].labels.clone(),
-        y_labels: spec.axes[ky].labels.clone(),
+        x_labels: x_labels.clone(),
+        y_labels: y_labels.clone(),
         pp_quantile: h.pp_quantile,
         stable_fraction: stable
             .iter()
@@ -273,19 +341,8 @@ fn heatmap(spec: &Spec, rows: &[Row]) -> Option<HeatmapData> {
                     .collect()
             })
             .collect(),
-        pp_um: pp
-            .into_iter()
-            .map(|row| {
-                row.into_iter()
-                    .map(|mut v| {
-                        (!v.is_empty()).then(|| {
-                            v.sort_by(f64::total_cmp);
-                            quantile(&v, h.pp_quantile)
-                        })
-                    })
-                    .collect()
-            })
-            .collect(),
+        pp_um,
+        best,
     })
 }
 
