@@ -37,7 +37,7 @@ pub struct RunArgs {
     /// The sweep's TOML spec (docs/sweep.md), e.g. examples/robustness.toml.
     #[arg(value_name = "SPEC")]
     pub spec: Option<PathBuf>,
-    /// Output folder [default: out/sweep/<spec name>, and .../shard-K-of-N for a shard].
+    /// Output folder [default: out/sweep/SPEC-STEM, and SPEC-STEM/shard-K-of-N for a shard].
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Worker threads [default: one per core]; the results do not depend on it.
