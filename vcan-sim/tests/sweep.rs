@@ -206,3 +206,35 @@ fn the_shipped_example_parses_and_answers_the_issue() {
     let h = spec.heatmap.unwrap();
     assert_eq!((h.x, h.y), ("g_ob", "tau_ms"));
 }
+
+#[test]
+fn docs_sweep_md_names_every_key() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/sweep.md");
+    let doc = std::fs::read_to_string(path).unwrap();
+    let keys = Param::ALL.iter().map(|i| i.key).chain([
+        "case",
+        "mode",
+        "injection",
+        "tau_ms",
+        "back_emf",
+        "duration_s",
+        "settle_s",
+        "runs_per_cell",
+        "seed",
+        "sensor_noise",
+        "facet",
+        "pp_quantile",
+    ]);
+    for key in keys {
+        assert!(
+            doc.contains(&format!("`{key}`")),
+            "docs/sweep.md does not name `{key}`"
+        );
+    }
+    for column in rows::header() {
+        assert!(
+            doc.contains(column),
+            "docs/sweep.md does not name the column {column}"
+        );
+    }
+}
