@@ -222,6 +222,7 @@ fn docs_sweep_md_names_every_key() {
         "runs_per_cell",
         "seed",
         "sensor_noise",
+        "integrator",
         "facet",
         "pp_quantile",
     ]);

@@ -32,7 +32,16 @@ pub enum RowsError {
 }
 
 /// Columns before the quantities.
-pub const LEAD_COLUMNS: [&str; 7] = ["index", "cell", "rep", "seed", "case", "mode", "injection"];
+pub const LEAD_COLUMNS: [&str; 8] = [
+    "index",
+    "cell",
+    "rep",
+    "seed",
+    "integrator",
+    "case",
+    "mode",
+    "injection",
+];
 /// Columns after the quantities: the run's metrics.
 pub const METRIC_COLUMNS: [&str; 7] = [
     "stable",

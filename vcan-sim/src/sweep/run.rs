@@ -17,6 +17,7 @@ use super::spec::Spec;
 use super::values::Named;
 use crate::cases::PlantCase;
 use crate::disturbance::{Disturbances, ImpactSpec, ImpactTrain, Injection, Signal};
+use crate::integrator::Integrator;
 use crate::params::{PlantParams, ThreePoint};
 use crate::scenario::Scenario;
 use crate::sensor::SensorNoise;
@@ -45,6 +46,8 @@ pub struct Point {
     pub rep: u32,
     /// The run's seed (from the sweep's seed and `rep`).
     pub seed: u64,
+    /// The plant's integrator.
+    pub integrator: Integrator,
     /// Plant case (operating position and current-stiffness model).
     pub case: PlantCase,
     /// Control law.
@@ -73,6 +76,7 @@ impl Point {
             cell,
             rep,
             seed,
+            integrator: spec.integrators[at("integrator")],
             case: spec.cases[at("case")],
             mode: spec.modes[at("mode")],
             injection: spec.injections[at("injection")],
@@ -186,6 +190,7 @@ impl Point {
             back_emf: spec.back_emf,
             plant: Some(self.plant()),
             z_sensor_gain: self.get(Param::SensorGain),
+            integrator: self.integrator,
             ..Scenario::new(self.case, self.mode, spec.duration_s)
         }
     }
@@ -266,8 +271,9 @@ pub fn run(spec: &Spec, point: &Point) -> Result<Metrics, controller::ParamError
 }
 
 /// The name of a point's categorical values, for the outputs.
-pub fn labels(point: &Point) -> [&'static str; 3] {
+pub fn labels(point: &Point) -> [&'static str; 4] {
     [
+        Named::name(point.integrator),
         Named::name(point.case),
         Named::name(point.mode),
         Named::name(point.injection),

@@ -32,6 +32,7 @@ use super::param::{Domain, Param, Section};
 use super::values::{Choice, Named, Values};
 use crate::cases::PlantCase;
 use crate::disturbance::Injection;
+use crate::integrator::Integrator;
 use crate::sim::CONTROL_PERIOD_S;
 
 /// Most runs one sweep may have.
@@ -66,6 +67,14 @@ impl Named for Mode {
         &[("pid", Mode::Pid), ("dob", Mode::Dob), ("cdob", Mode::Cdob)];
 }
 
+impl Named for Integrator {
+    const WHAT: &'static str = "integrator";
+    const ALL: &'static [(&'static str, Self)] = &[
+        ("rk4", Integrator::REFERENCE),
+        ("exponential", Integrator::Exponential),
+    ];
+}
+
 impl Named for Injection {
     const WHAT: &'static str = "injection point";
     const ALL: &'static [(&'static str, Self)] = &[
@@ -96,6 +105,7 @@ struct RawRun {
     runs_per_cell: Option<u32>,
     seed: Option<u64>,
     sensor_noise: Option<bool>,
+    integrator: Option<Choice<Integrator>>,
 }
 
 #[derive(Deserialize, Default)]
@@ -205,6 +215,9 @@ pub struct Spec {
     pub sensor_noise: bool,
     /// Model the coil's back-EMF.
     pub back_emf: bool,
+    /// Plant integrators.
+    #[serde(serialize_with = "names")]
+    pub integrators: Vec<Integrator>,
     /// Plant cases.
     #[serde(serialize_with = "names")]
     pub cases: Vec<PlantCase>,
@@ -319,11 +332,16 @@ impl Spec {
         let injections = d.injection.map_or(vec![Injection::RotorForce], |c| c.0);
 
         let mut axes = Vec::new();
+        let integrators = run.integrator.map_or(vec![Integrator::default()], |c| c.0);
         let mut push_choice = |name: &'static str, labels: Vec<String>| {
             if labels.len() > 1 {
                 axes.push(Axis { name, labels });
             }
         };
+        push_choice(
+            "integrator",
+            integrators.iter().map(|c| c.name().to_owned()).collect(),
+        );
         push_choice("case", cases.iter().map(|c| c.name().to_owned()).collect());
         push_choice("mode", modes.iter().map(|c| c.name().to_owned()).collect());
         push_choice(
@@ -397,6 +415,7 @@ impl Spec {
             seed: run.seed.unwrap_or(0),
             sensor_noise: run.sensor_noise.unwrap_or(true),
             back_emf: p.back_emf.unwrap_or(true),
+            integrators,
             cases,
             modes,
             injections,
