@@ -326,6 +326,10 @@ impl Disturbances {
     }
 }
 
+/// Largest `w h` for which [`clipped_sine_moments`] uses its midpoint series (truncation error
+/// below `x^10 / 10^8`, under 1e-14 relative there).
+const MIDPOINT_SERIES_MAX: f64 = 0.3;
+
 /// Moments over `[a, a + h]` (see [`Signal::moments`]) of `amplitude · sin(w (t − on) + phase)`
 /// where `t ∈ [on, off)`, zero elsewhere: closed forms, so a pulse or a sine that starts or
 /// ends inside the interval is exact.
@@ -343,6 +347,17 @@ fn clipped_sine_moments(
         return (0.0, 0.0);
     }
     let f = |t: f64| amplitude * (w * (t - on) + phase).sin();
+    if lo == a && hi == a + h && w * h <= MIDPOINT_SERIES_MAX {
+        // the whole period: one sin_cos at its middle and two even series in x = w h
+        let (s_mid, c_mid) = (w * (a + 0.5 * h - on) + phase).sin_cos();
+        let x2 = (w * h) * (w * h);
+        // S0 = (2/x) sin(x/2), S1 = ∫ σ sin(x σ) dσ over [-1/2, 1/2]
+        let s0 = 1.0 - x2 / 24.0 * (1.0 - x2 / 80.0 * (1.0 - x2 / 168.0 * (1.0 - x2 / 288.0)));
+        let s1 = w * h / 12.0
+            * (1.0 - x2 / 40.0 * (1.0 - x2 / 112.0 * (1.0 - x2 / 216.0 * (1.0 - x2 / 352.0))));
+        let m0 = amplitude * s_mid * s0;
+        return (m0, 0.5 * m0 + amplitude * c_mid * s1);
+    }
     if w * h < 1e-3 {
         // slow enough for Simpson's rule on the clipped part (relative error (w h)^4 / 2880),
         // and no division by a vanishing w

@@ -164,7 +164,19 @@ impl ExponentialStepper {
                     r - (h.f - cell.a * h.x - cell.b * h.u - cell.e * w(&h.w0))
                 }
             }
-            _ => Vector3::zeros(),
+            // no last period to extrapolate from (the start, or after the reference took a
+            // period): predict the end with the remainder held, and interpolate the remainder
+            // between the start and the predicted end instead (Cox–Matthews ETD2RK, second
+            // order too, one more derivative evaluation)
+            _ => {
+                let x_end = x + cell.psi0 * f + cell.psi1 * (cell.e * w(&dw));
+                let w_end = DisturbanceValue {
+                    rotor_force_n: w0.rotor_force_n + dw.rotor_force_n,
+                    amplifier_v: w0.amplifier_v + dw.amplifier_v,
+                };
+                let f_end = vec(&plant.derivative(&state(&x_end), u, w_end));
+                f_end - cell.a * x_end - cell.b * u - cell.e * w(&w_end) - r
+            }
         };
         let x1 = x + cell.psi0 * f + cell.psi1 * (cell.e * w(&dw) + dr);
         let end = state(&x1);
@@ -196,6 +208,8 @@ fn w(d: &DisturbanceValue) -> nalgebra::Vector2<f64> {
 
 /// The plant linearised at rest at `z_c` with its holding current, by central differences of
 /// its derivative, and the period integrals of that linear system.
+#[cold]
+#[inline(never)]
 fn linearise(plant: &Plant, z_c: f64, h: f64) -> Cell {
     let p = plant.params();
     let i_c = plant.maps().equilibrium_current(z_c);

@@ -53,3 +53,21 @@ impl Default for Integrator {
         Self::REFERENCE
     }
 }
+
+/// The integrator as a command-line choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum IntegratorChoice {
+    /// RK4 with 10 substeps per period: the reference.
+    Rk4,
+    /// The exponential integrator.
+    Exponential,
+}
+
+impl From<IntegratorChoice> for Integrator {
+    fn from(c: IntegratorChoice) -> Self {
+        match c {
+            IntegratorChoice::Rk4 => Integrator::REFERENCE,
+            IntegratorChoice::Exponential => Integrator::Exponential,
+        }
+    }
+}

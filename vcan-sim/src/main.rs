@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand};
+use vcan_sim::integrator::{Integrator, IntegratorChoice};
 use vcan_sim::report::{PaperOptions, compute};
 
 #[derive(Parser)]
@@ -62,6 +63,13 @@ struct PaperArgs {
     /// No progress bars.
     #[arg(long, short)]
     quiet: bool,
+    /// How the plant is integrated (the exponential integrator agrees with the RK4 reference
+    /// within the tolerances of docs/plant.md).
+    #[arg(long, value_enum, default_value_t = IntegratorChoice::Exponential)]
+    integrator: IntegratorChoice,
+    /// RK4 substeps per 100 µs period with `--integrator rk4` (the reference is 10).
+    #[arg(long, default_value_t = vcan_sim::integrator::DEFAULT_SUBSTEPS, value_parser = clap::value_parser!(u32).range(1..=100))]
+    substeps: u32,
 }
 
 fn run() -> anyhow::Result<()> {
@@ -95,6 +103,12 @@ fn run() -> anyhow::Result<()> {
             let report = compute(PaperOptions {
                 seeds: a.seeds.into(),
                 quiet: a.quiet,
+                integrator: match a.integrator {
+                    IntegratorChoice::Rk4 => Integrator::Rk4 {
+                        substeps: a.substeps,
+                    },
+                    IntegratorChoice::Exponential => Integrator::Exponential,
+                },
             });
             if a.json {
                 println!("{}", serde_json::to_string(&report)?);

@@ -69,7 +69,8 @@ pub struct Plant {
     in_contact: bool,
     contact: ContactReport,
     integrator: Integrator,
-    exponential: Option<ExponentialStepper>,
+    // boxed: taken out and put back every period, a pointer moves, not the stepper
+    exponential: Option<Box<ExponentialStepper>>,
 }
 
 impl Plant {
@@ -114,10 +115,10 @@ impl Plant {
     pub fn with_integrator(mut self, integrator: Integrator) -> Self {
         self.integrator = integrator;
         self.exponential = match integrator {
-            Integrator::Exponential => Some(ExponentialStepper::new(
+            Integrator::Exponential => Some(Box::new(ExponentialStepper::new(
                 CONTROL_PERIOD_S,
                 self.params.clearance_m,
-            )),
+            ))),
             Integrator::Rk4 { .. } => None,
         };
         self
@@ -128,7 +129,10 @@ impl Plant {
     #[cfg(test)]
     pub(crate) fn with_exponential_period(mut self, period: f64) -> Self {
         self.integrator = Integrator::Exponential;
-        self.exponential = Some(ExponentialStepper::new(period, self.params.clearance_m));
+        self.exponential = Some(Box::new(ExponentialStepper::new(
+            period,
+            self.params.clearance_m,
+        )));
         self
     }
 
@@ -140,7 +144,7 @@ impl Plant {
     /// With the exponential integrator: `(periods stepped, of which integrated by the
     /// reference RK4 because they were near a kink)`.
     pub fn exponential_counts(&self) -> Option<(u64, u64)> {
-        self.exponential.as_ref().map(ExponentialStepper::counts)
+        self.exponential.as_ref().map(|e| e.counts())
     }
 
     /// Advance one control period (100 µs) from `t0` with the command `u` held, by the

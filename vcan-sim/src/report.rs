@@ -7,14 +7,21 @@ use controller::Params;
 use serde::Serialize;
 
 use crate::disturbance::{ImpactSpec, Injection};
+use crate::experiments::RunOptions;
 use crate::experiments::impacts::{self, ImpactRow};
 use crate::experiments::pid_check::{self, PidReport};
 use crate::experiments::rejection::{self, Fig13, RejectionRow};
 use crate::experiments::sensitivity::{self, SensitivityRow};
 use crate::experiments::stability::{self, StabilityRow};
 use crate::experiments::tracking::{self, TrackingRow};
+use crate::integrator::Integrator;
 use crate::plot::{Axes, PlotError, Series, plot};
 use crate::sensor::SensorNoise;
+
+/// The integrator `vcan-sim paper` uses by default: the exponential one, whose figures agree
+/// with the RK4 reference's within the tolerances of `docs/plant.md`
+/// (`tests/integrator_accuracy.rs`), about ten times faster.
+pub const PAPER_INTEGRATOR: Integrator = Integrator::Exponential;
 
 /// Options of a paper run.
 #[derive(Debug, Clone, Copy)]
@@ -23,6 +30,8 @@ pub struct PaperOptions {
     pub seeds: usize,
     /// No progress bars.
     pub quiet: bool,
+    /// The plant's integrator.
+    pub integrator: Integrator,
 }
 
 impl Default for PaperOptions {
@@ -30,6 +39,7 @@ impl Default for PaperOptions {
         Self {
             seeds: 3,
             quiet: false,
+            integrator: PAPER_INTEGRATOR,
         }
     }
 }
@@ -110,13 +120,17 @@ struct Traces {
 /// Compute everything.
 pub fn compute(opts: PaperOptions) -> PaperReport {
     let seeds: Vec<u64> = (1..=opts.seeds.max(3) as u64).collect();
+    let run = RunOptions {
+        quiet: opts.quiet,
+        integrator: opts.integrator,
+    };
     let shipped = Params::default();
     let pid = pid_check::check(pid_check::gains(&shipped));
     let sens = sensitivity::table();
     let fits = crate::experiments::fig12_fit::fits();
-    let tracking_all = tracking::table(&tracking::settings(&fits), opts.quiet);
+    let tracking_all = tracking::table(&tracking::settings(&fits), run);
     let tracking_rows: Vec<TrackingRow> = tracking_all.iter().map(|(r, _)| r.clone()).collect();
-    let rejection = rejection::table(opts.quiet);
+    let rejection = rejection::table(run);
     let fig13 = Injection::ALL
         .iter()
         .map(|&inj| {
@@ -124,14 +138,14 @@ pub fn compute(opts: PaperOptions) -> PaperReport {
                 .iter()
                 .find(|r| r.injection == inj)
                 .map_or(0.0, |r| r.amplitude);
-            rejection::fig13(inj, a)
+            rejection::fig13(inj, a, opts.integrator)
         })
         .collect();
-    let stability = stability::table(opts.quiet);
+    let stability = stability::table(run);
     let mut impact_rows = Vec::new();
     let mut impact_traces = Vec::new();
     for inj in Injection::ALL {
-        let (rows, traces) = impacts::table(inj, &seeds, opts.quiet);
+        let (rows, traces) = impacts::table(inj, &seeds, run);
         impact_rows.extend(rows);
         impact_traces.push((inj, traces));
     }
@@ -144,7 +158,7 @@ pub fn compute(opts: PaperOptions) -> PaperReport {
         rejection_50hz: rejection,
         stability,
         impacts: impact_rows,
-        impacts_pulse_ablation: impacts::pulse_ablation(opts.quiet),
+        impacts_pulse_ablation: impacts::pulse_ablation(run),
         fig13,
         settings: Settings {
             sensor_noise: SensorNoise::default(),

@@ -60,10 +60,16 @@ pub struct Codes {
     pub i: u16,
 }
 
-/// Volts to a clamped 12-bit code.
+/// Volts to a clamped 12-bit code (to the nearest, halves away from zero: `f64::round`).
 pub fn volts_to_code(v: f64) -> u16 {
-    let c = (v / VOLT_PER_LSB).round();
-    c.clamp(0.0, f64::from(ADC_CODES - 1)) as u16
+    let x = v / VOLT_PER_LSB;
+    // `round` without its libm call: for x ≥ 0.5, x + 0.5 rounds (if at all) to a value of the
+    // same integer part, so truncating it is `x.round()`; below 0.5 (and NaN) it is code 0.
+    if x >= 0.5 {
+        (x + 0.5).min(f64::from(ADC_CODES - 1)) as u16
+    } else {
+        0
+    }
 }
 
 /// Displacement that a code stands for, m (the inverse of the sensor line, at the code's centre).
@@ -146,6 +152,21 @@ mod tests {
         assert_eq!(volts_to_code(-1.0), 0);
         assert_eq!(volts_to_code(5.0), 4095);
         assert!((code_to_i(s.sample(0.0, 0.3).i) - 0.3).abs() < VOLT_PER_LSB);
+    }
+
+    /// The libm-free rounding is `f64::round` clamped, on every half-code and its neighbours
+    /// and beyond both ends of the range.
+    #[test]
+    fn volts_to_code_rounds_like_f64_round() {
+        let reference = |v: f64| (v / VOLT_PER_LSB).round().clamp(0.0, 4095.0) as u16;
+        for k in -4..=8200 {
+            let x = f64::from(k) * 0.5;
+            for x in [x.next_down(), x, x.next_up(), x + 0.123] {
+                let v = x * VOLT_PER_LSB;
+                assert_eq!(volts_to_code(v), reference(v), "{x} codes");
+            }
+        }
+        assert_eq!(volts_to_code(f64::NAN), 0);
     }
 
     #[test]

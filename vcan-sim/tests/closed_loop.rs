@@ -158,8 +158,11 @@ fn an_insufficient_gain_is_reported_unstable() {
 
 #[test]
 fn fig13_cdob_reduces_the_50_hz_vibration() {
-    let a = vcan_sim::experiments::rejection::calibrate(Injection::Amplifier, true);
-    let f = vcan_sim::experiments::rejection::fig13(Injection::Amplifier, a);
+    let a = vcan_sim::experiments::rejection::calibrate(
+        Injection::Amplifier,
+        vcan_sim::experiments::RunOptions::quiet(Integrator::default()),
+    );
+    let f = vcan_sim::experiments::rejection::fig13(Injection::Amplifier, a, Integrator::default());
     let (before, after) = (f.pp_before_um.unwrap(), f.pp_after_um.unwrap());
     assert!((before - 200.0).abs() < 10.0, "{before}");
     assert!(after < 0.5 * before, "{before} -> {after}");

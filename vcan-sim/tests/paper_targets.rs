@@ -4,7 +4,10 @@
 use controller::Mode;
 use vcan_sim::cases::PlantCase;
 use vcan_sim::disturbance::Injection;
-use vcan_sim::experiments::{pid_check, rejection, sensitivity, stability, tracking};
+use vcan_sim::experiments::{RunOptions, pid_check, rejection, sensitivity, stability, tracking};
+
+/// Quiet, with the integrator `vcan-sim paper` uses.
+const QUIET: RunOptions = RunOptions::quiet(vcan_sim::report::PAPER_INTEGRATOR);
 
 #[test]
 fn eq17_peak_is_1_61_at_g_ob_0_and_falls_to_g_ob_0_7() {
@@ -37,7 +40,7 @@ fn pid_phase_margin_at_least_25_degrees_on_the_centre_plant() {
 #[test]
 fn tracking_at_5_hz_amplifier_injection_is_within_2_percent_and_2_degrees() {
     let settings = tracking::settings(&[]);
-    let rows = tracking::table(&settings, true);
+    let rows = tracking::table(&settings, QUIET);
     let at5: Vec<_> = rows
         .iter()
         .map(|(r, _)| r)
@@ -53,7 +56,7 @@ fn tracking_at_5_hz_amplifier_injection_is_within_2_percent_and_2_degrees() {
 
 #[test]
 fn amplifier_injection_at_centre_dob_and_cdob_within_25_um_where_pid_gives_200() {
-    let a = rejection::calibrate(Injection::Amplifier, true);
+    let a = rejection::calibrate(Injection::Amplifier, QUIET);
     let run = |mode| {
         let s = vcan_sim::scenario::Scenario {
             disturbances: vcan_sim::disturbance::Disturbances::single(
@@ -142,7 +145,7 @@ fn the_papers_80_hz_figures_are_reached_by_eq_8_16_and_in_closed_loop() {
     }
     // the closed loop with the real controller at the settings found
     let settings: Vec<_> = [untuned, tuned].iter().map(tracking::setting_of).collect();
-    let rows: Vec<_> = tracking::table(&settings, true)
+    let rows: Vec<_> = tracking::table(&settings, QUIET)
         .into_iter()
         .map(|(r, _)| r)
         .collect();

@@ -175,7 +175,10 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> 
             "bus: SocketCAN `{i}` (node and host on two sockets, loop paced to the wall clock)"
         )?,
     }
-    let amplitude = rejection::calibrate(args.injection, true);
+    let amplitude = rejection::calibrate(
+        args.injection,
+        crate::experiments::RunOptions::quiet(crate::integrator::Integrator::default()),
+    );
     writeln!(
         out,
         "50 Hz disturbance, {} ({:.4} {}, scaled so PID gives {} µm p-p); the host switches to CDOB at {} s\n",

@@ -5,6 +5,7 @@
 use controller::Mode;
 use serde::Serialize;
 
+use super::RunOptions;
 use super::runner::{progress, run_all};
 use super::{MeanStd, SETTLE_S};
 use crate::cases::PlantCase;
@@ -88,8 +89,8 @@ fn stats(v: &[Option<f64>]) -> Option<MeanStd> {
 /// to the target is taken if it reaches 80 % of it (near the paper's amplitudes the coil current
 /// reaches the 0.4 A limit and p-p grows steeply with the scale). `None` when no reference
 /// gets there; the unit train is used then.
-pub fn calibrate(injection: Injection, seeds: &[u64], quiet: bool) -> (f64, Option<Mode>) {
-    let pb = progress(8 * seeds.len() * CALIBRATION.len(), "calibrate", quiet);
+pub fn calibrate(injection: Injection, seeds: &[u64], run: RunOptions) -> (f64, Option<Mode>) {
+    let pb = progress(8 * seeds.len() * CALIBRATION.len(), "calibrate", run.quiet);
     for (mode, target) in CALIBRATION {
         let (mut scale, mut stable_scale) = (1.0, None::<f64>);
         let mut best: Option<(f64, f64)> = None; // (scale, mean)
@@ -98,7 +99,7 @@ pub fn calibrate(injection: Injection, seeds: &[u64], quiet: bool) -> (f64, Opti
                 .iter()
                 .map(|&k| scenario(injection, 0, mode, k, scale))
                 .collect();
-            match stats(&run_all(&s, &pb, |_, o| pp(&o))) {
+            match stats(&run_all(&s, run.integrator, &pb, |_, o| pp(&o))) {
                 Some(m) if m.mean > 0.0 => {
                     if best.is_none_or(|b| (m.mean - target).abs() < (b.1 - target).abs()) {
                         best = Some((scale, m.mean));
@@ -133,9 +134,20 @@ pub type Trace = Vec<(f64, f64)>;
 pub fn table(
     injection: Injection,
     seeds: &[u64],
-    quiet: bool,
+    run: RunOptions,
 ) -> (Vec<ImpactRow>, Vec<[Trace; 3]>) {
-    let (scale, reference) = calibrate(injection, seeds, quiet);
+    table_at(injection, seeds, calibrate(injection, seeds, run), run)
+}
+
+/// [`table`] at a given calibration `(scale of the unit train, method it was scaled on)`: the
+/// same impacts under another integrator (the calibration is a discontinuous function of the
+/// runs: it stops within 2 % of its target).
+pub fn table_at(
+    injection: Injection,
+    seeds: &[u64],
+    (scale, reference): (f64, Option<Mode>),
+    run: RunOptions,
+) -> (Vec<ImpactRow>, Vec<[Trace; 3]>) {
     let mut scenarios = Vec::new();
     for &off in &OFFSETS_UM {
         for mode in Mode::ALL {
@@ -144,9 +156,9 @@ pub fn table(
             }
         }
     }
-    let pb = progress(scenarios.len(), "impacts", quiet);
+    let pb = progress(scenarios.len(), "impacts", run.quiet);
     let first = seeds[0];
-    let out = run_all(&scenarios, &pb, |s, o| {
+    let out = run_all(&scenarios, run.integrator, &pb, |s, o| {
         let trace = (s.seed == first).then(|| {
             o.recorder
                 .records()
@@ -207,7 +219,7 @@ pub struct PulseRow {
 
 /// Does the ranking of the methods depend on the impacts' frequency content? The same impulse
 /// per impact delivered over 1.5, 5 and 10 ms, at the centre, both injections.
-pub fn pulse_ablation(quiet: bool) -> Vec<PulseRow> {
+pub fn pulse_ablation(run: RunOptions) -> Vec<PulseRow> {
     let mut jobs = Vec::new();
     for injection in Injection::ALL {
         for &pulse in &ABLATION_PULSES_S {
@@ -236,8 +248,8 @@ pub fn pulse_ablation(quiet: bool) -> Vec<PulseRow> {
             }
         })
         .collect();
-    let pb = progress(scenarios.len(), "pulses", quiet);
-    let pps = run_all(&scenarios, &pb, |_, o| pp(&o));
+    let pb = progress(scenarios.len(), "pulses", run.quiet);
+    let pps = run_all(&scenarios, run.integrator, &pb, |_, o| pp(&o));
     pb.finish_and_clear();
     let n = ABLATION_SEEDS.len();
     let mut rows = Vec::new();

@@ -15,7 +15,27 @@ pub mod tracking;
 use serde::Serialize;
 
 use crate::disturbance::Injection;
+use crate::integrator::Integrator;
 use crate::params::PlantParams;
+
+/// How an experiment runs its scenarios.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RunOptions {
+    /// No progress bars.
+    pub quiet: bool,
+    /// The plant's integrator in every run.
+    pub integrator: Integrator,
+}
+
+impl RunOptions {
+    /// Quiet, with `integrator`.
+    pub const fn quiet(integrator: Integrator) -> Self {
+        Self {
+            quiet: true,
+            integrator,
+        }
+    }
+}
 
 /// Disturbances start after this settling time (the integrator takes up the bias at offsets), s.
 pub const SETTLE_S: f64 = 0.3;

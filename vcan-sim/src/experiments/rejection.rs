@@ -4,10 +4,12 @@
 use controller::{Mode, Params};
 use serde::Serialize;
 
+use super::RunOptions;
 use super::SETTLE_S;
 use super::runner::{progress, run_all};
 use crate::cases::PlantCase;
 use crate::disturbance::{Disturbances, Injection, Signal};
+use crate::integrator::Integrator;
 use crate::recorder::Record;
 use crate::scenario::Scenario;
 
@@ -52,15 +54,15 @@ fn pp(o: &crate::scenario::Outcome) -> Option<f64> {
 
 /// Amplitude that makes PID give [`PID_TARGET_PP_UM`] at the centre within 0.5 % (up to six
 /// secant iterations: the plant is mildly nonlinear).
-pub fn calibrate(injection: Injection, quiet: bool) -> f64 {
+pub fn calibrate(injection: Injection, run: RunOptions) -> f64 {
     let mut a = match injection {
         Injection::Amplifier => 0.05,
         Injection::RotorForce => 2.0,
     };
-    let pb = progress(6, "calibrate", quiet);
+    let pb = progress(6, "calibrate", run.quiet);
     for _ in 0..6 {
         let s = [scenario(PlantCase::Centre, Mode::Pid, injection, a)];
-        let p = run_all(&s, &pb, |_, o| pp(&o))[0].unwrap_or(f64::NAN);
+        let p = run_all(&s, run.integrator, &pb, |_, o| pp(&o))[0].unwrap_or(f64::NAN);
         if p.is_finite() && p > 0.0 {
             if (p / PID_TARGET_PP_UM - 1.0).abs() < 0.005 {
                 break;
@@ -75,18 +77,18 @@ pub fn calibrate(injection: Injection, quiet: bool) -> f64 {
 }
 
 /// The table for both injections, the calibrated amplitudes.
-pub fn table(quiet: bool) -> Vec<RejectionRow> {
+pub fn table(run: RunOptions) -> Vec<RejectionRow> {
     let mut rows = Vec::new();
     for injection in Injection::ALL {
-        let a = calibrate(injection, quiet);
+        let a = calibrate(injection, run);
         let mut scenarios = Vec::new();
         for case in PlantCase::POSITIONS {
             for mode in Mode::ALL {
                 scenarios.push(scenario(case, mode, injection, a));
             }
         }
-        let pb = progress(scenarios.len(), "50 Hz", quiet);
-        let pps = run_all(&scenarios, &pb, |_, o| pp(&o));
+        let pb = progress(scenarios.len(), "50 Hz", run.quiet);
+        let pps = run_all(&scenarios, run.integrator, &pb, |_, o| pp(&o));
         pb.finish_and_clear();
         for (k, case) in PlantCase::POSITIONS.iter().enumerate() {
             rows.push(RejectionRow {
@@ -133,11 +135,14 @@ pub fn fig13_scenario(injection: Injection, amplitude: f64) -> Scenario {
     }
 }
 
-/// Run Fig. 13.
-pub fn fig13(injection: Injection, amplitude: f64) -> Fig13 {
-    let o = fig13_scenario(injection, amplitude)
-        .run()
-        .expect("shipped settings are valid");
+/// Run Fig. 13 with the plant integrated by `integrator`.
+pub fn fig13(injection: Injection, amplitude: f64, integrator: Integrator) -> Fig13 {
+    let o = Scenario {
+        integrator,
+        ..fig13_scenario(injection, amplitude)
+    }
+    .run()
+    .expect("shipped settings are valid");
     let pp = |a: f64, b: f64| o.stable().then(|| o.recorder.z_pp(a, b) * 1e6);
     let trace = o
         .recorder

@@ -2,6 +2,7 @@
 
 use indicatif::{ProgressBar, ProgressStyle};
 
+use crate::integrator::Integrator;
 use crate::scenario::{Outcome, Scenario};
 
 /// A progress bar for `n` runs (hidden when stderr is not a terminal or `quiet`).
@@ -18,10 +19,12 @@ pub fn progress(n: usize, label: &str, quiet: bool) -> ProgressBar {
     pb
 }
 
-/// Run every scenario and map its outcome with `f`, in parallel; results in input order.
-/// A scenario whose settings the controller refuses is a bug in the experiment: it panics.
+/// Run every scenario with the plant integrated by `integrator` and map its outcome with `f`,
+/// in parallel; results in input order. A scenario whose settings the controller refuses is a
+/// bug in the experiment: it panics.
 pub fn run_all<T: Send>(
     scenarios: &[Scenario],
+    integrator: Integrator,
     pb: &ProgressBar,
     f: impl Fn(&Scenario, Outcome) -> T + Sync,
 ) -> Vec<T> {
@@ -37,9 +40,12 @@ pub fn run_all<T: Send>(
                 loop {
                     let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                     let Some(sc) = scenarios.get(k) else { break };
-                    let outcome = sc
-                        .run()
-                        .unwrap_or_else(|e| panic!("scenario {k} refused by the controller: {e}"));
+                    let outcome = Scenario {
+                        integrator,
+                        ..sc.clone()
+                    }
+                    .run()
+                    .unwrap_or_else(|e| panic!("scenario {k} refused by the controller: {e}"));
                     let v = f(sc, outcome);
                     results.lock().unwrap_or_else(|e| e.into_inner())[k] = Some(v);
                     pb.inc(1);

@@ -5,6 +5,7 @@
 use controller::Mode;
 use serde::Serialize;
 
+use super::RunOptions;
 use super::SETTLE_S;
 use super::runner::{progress, run_all};
 use crate::cases::PlantCase;
@@ -128,7 +129,7 @@ fn rms_error(w: &[crate::recorder::Record], setpoint_m: f64) -> f64 {
 }
 
 /// The table.
-pub fn table(quiet: bool) -> Vec<StabilityRow> {
+pub fn table(run: RunOptions) -> Vec<StabilityRow> {
     let mut scenarios = Vec::new();
     for case in PlantCase::ALL {
         for mode in Mode::ALL {
@@ -145,8 +146,10 @@ pub fn table(quiet: bool) -> Vec<StabilityRow> {
         };
         scenarios.push(s);
     }
-    let pb = progress(scenarios.len(), "stability", quiet);
-    let ok = run_all(&scenarios, &pb, |sc, o| settled(&o, sc.case.offset_m()));
+    let pb = progress(scenarios.len(), "stability", run.quiet);
+    let ok = run_all(&scenarios, run.integrator, &pb, |sc, o| {
+        settled(&o, sc.case.offset_m())
+    });
     pb.finish_and_clear();
     PlantCase::ALL
         .iter()

@@ -4,6 +4,7 @@
 use controller::{Mode, Params};
 use serde::Serialize;
 
+use super::RunOptions;
 use super::fig12_fit::{self, Constraint, Fit};
 use super::runner::{progress, run_all};
 use super::{SETTLE_S, dec, volts_equivalent};
@@ -148,7 +149,7 @@ fn measure(setting: &Setting, injection: Injection, f: f64, o: &Outcome) -> (Tra
 }
 
 /// The table (every setting, both frequencies, both injections) and the traces.
-pub fn table(settings: &[Setting], quiet: bool) -> Vec<(TrackingRow, Trace)> {
+pub fn table(settings: &[Setting], run: RunOptions) -> Vec<(TrackingRow, Trace)> {
     let mut jobs = Vec::new();
     for injection in Injection::ALL {
         for f in FREQS_HZ {
@@ -158,8 +159,8 @@ pub fn table(settings: &[Setting], quiet: bool) -> Vec<(TrackingRow, Trace)> {
         }
     }
     let scenarios: Vec<Scenario> = jobs.iter().map(|(s, i, f)| scenario(s, *i, *f)).collect();
-    let pb = progress(scenarios.len(), "tracking", quiet);
-    let out = run_all(&scenarios, &pb, |_, o| o);
+    let pb = progress(scenarios.len(), "tracking", run.quiet);
+    let out = run_all(&scenarios, run.integrator, &pb, |_, o| o);
     pb.finish_and_clear();
     jobs.iter()
         .zip(out)
