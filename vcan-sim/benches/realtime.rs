@@ -1,7 +1,13 @@
-//! Real-time factor of the simulator: simulated time per wall-clock time, with the real
-//! controller in PID, DOB and CDOB mode (plant RK4 with 10 substeps, sensor noise on, 50 Hz
-//! disturbance, recording on). Throughput is in control steps per second; the real-time factor
-//! is that divided by 10 000.
+//! Real-time factor of the simulator: simulated time per wall-clock (and per CPU) time, with
+//! the real controller in the loop in PID, DOB and CDOB mode, sensor noise on, a 50 Hz
+//! disturbance, each plant integrator in the same run: the RK4 reference (10 substeps) and the
+//! exponential integrator, every step recorded; and the exponential integrator with nothing
+//! recorded (`CDOB/exponential_unrecorded`). Throughput is in control steps per second; the
+//! real-time factor is that divided by 10 000.
+//!
+//! `simulate_0.1s` is measured on the wall clock (criterion's default), `simulate_0.1s_cpu` the
+//! same runs on the benchmark thread's CPU clock (`CLOCK_THREAD_CPUTIME_ID`): on a shared
+//! machine the wall clock also counts the time other processes hold the core.
 //!
 //! `run_loop_0.1s`: the loop of `vcan-sim run` as it runs (`can_loop::step_batch`: plant,
 //! controller, the CAN node's `after_step` and a poll every step on an idle in-process bus,
@@ -14,7 +20,8 @@ use std::hint::black_box;
 
 use controller::node::{MemStorage, Node};
 use controller::{Controller, Mode, Params};
-use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use criterion::measurement::{Measurement, ValueFormatter};
+use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main};
 use vcan_sim::can_count::Counting;
 use vcan_sim::can_loop::{Clock, LoopStats, step_batch};
 use vcan_sim::cases::PlantCase;
@@ -26,28 +33,108 @@ use vcan_sim::sim::{SimConfig, Simulation};
 
 const STEPS: u64 = 1000; // 0.1 s simulated
 
-fn realtime(c: &mut Criterion) {
-    let mut g = c.benchmark_group("simulate_0.1s");
+/// The benchmark thread's CPU time, in nanoseconds.
+struct ThreadCpuTime;
+
+fn thread_cpu_ns() -> u64 {
+    let t = nix::time::clock_gettime(nix::time::ClockId::CLOCK_THREAD_CPUTIME_ID)
+        .expect("the thread CPU clock");
+    t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64
+}
+
+impl Measurement for ThreadCpuTime {
+    type Intermediate = u64;
+    type Value = u64;
+    fn start(&self) -> u64 {
+        thread_cpu_ns()
+    }
+    fn end(&self, start: u64) -> u64 {
+        thread_cpu_ns() - start
+    }
+    fn add(&self, a: &u64, b: &u64) -> u64 {
+        a + b
+    }
+    fn zero(&self) -> u64 {
+        0
+    }
+    fn to_f64(&self, v: &u64) -> f64 {
+        *v as f64
+    }
+    fn formatter(&self) -> &dyn ValueFormatter {
+        &CpuNanos
+    }
+}
+
+/// Formats CPU nanoseconds as criterion formats wall time.
+struct CpuNanos;
+
+impl ValueFormatter for CpuNanos {
+    fn scale_values(&self, typical: f64, values: &mut [f64]) -> &'static str {
+        let (div, unit) = if typical < 1e3 {
+            (1.0, "ns cpu")
+        } else if typical < 1e6 {
+            (1e3, "µs cpu")
+        } else if typical < 1e9 {
+            (1e6, "ms cpu")
+        } else {
+            (1e9, "s cpu")
+        };
+        values.iter_mut().for_each(|v| *v /= div);
+        unit
+    }
+    fn scale_throughputs(&self, _typical: f64, t: &Throughput, values: &mut [f64]) -> &'static str {
+        let n = match t {
+            Throughput::Elements(n) | Throughput::Bytes(n) | Throughput::BytesDecimal(n) => *n,
+            _ => 1,
+        } as f64;
+        values.iter_mut().for_each(|v| *v = n * 1e9 / *v);
+        "elem/s cpu"
+    }
+    fn scale_for_machines(&self, _values: &mut [f64]) -> &'static str {
+        "ns cpu"
+    }
+}
+
+fn simulation(mode: Mode, integrator: Integrator, record_every: u32) -> Simulation<Controller> {
+    let config = SimConfig {
+        integrator,
+        record_every,
+        disturbances: Disturbances::single(Injection::Amplifier, Signal::sine(0.05, 50.0, 0.0)),
+        ..SimConfig::default()
+    };
+    Simulation::new(
+        config,
+        Controller::new(&Params {
+            mode,
+            ..Params::default()
+        })
+        .expect("shipped settings"),
+    )
+}
+
+fn simulate<M: Measurement>(mut g: BenchmarkGroup<'_, M>) {
     g.throughput(Throughput::Elements(STEPS));
+    let mut cases: Vec<(Mode, Integrator, u32, &str)> = Vec::new();
     for mode in Mode::ALL {
-        g.bench_function(mode.name(), |b| {
+        cases.push((mode, Integrator::REFERENCE, 1, "rk4_10"));
+        cases.push((mode, Integrator::Exponential, 1, "exponential"));
+    }
+    cases.push((
+        Mode::Cdob,
+        Integrator::Exponential,
+        0,
+        "exponential_unrecorded",
+    ));
+    for (mode, integrator, record_every, name) in cases {
+        g.bench_function(format!("{}/{name}", mode.name()), |b| {
             b.iter_batched(
                 || {
-                    let config = SimConfig {
-                        disturbances: Disturbances::single(
-                            Injection::Amplifier,
-                            Signal::sine(0.05, 50.0, 0.0),
-                        ),
-                        ..SimConfig::default()
-                    };
-                    Simulation::new(
-                        config,
-                        Controller::new(&Params {
-                            mode,
-                            ..Params::default()
-                        })
-                        .expect("shipped settings"),
-                    )
+                    // the cells the rotor visits are linearised before the timed steps
+                    let mut sim = simulation(mode, integrator, record_every);
+                    for _ in 0..STEPS {
+                        sim.step();
+                    }
+                    sim
                 },
                 |mut sim| {
                     for _ in 0..STEPS {
@@ -60,6 +147,14 @@ fn realtime(c: &mut Criterion) {
         });
     }
     g.finish();
+}
+
+fn realtime(c: &mut Criterion) {
+    simulate(c.benchmark_group("simulate_0.1s"));
+}
+
+fn realtime_cpu(c: &mut Criterion<ThreadCpuTime>) {
+    simulate(c.benchmark_group("simulate_0.1s_cpu"));
 }
 
 fn run_loop(c: &mut Criterion) {
@@ -108,4 +203,9 @@ criterion_group! {
     config = Criterion::default();
     targets = realtime, run_loop
 }
-criterion_main!(benches);
+criterion_group! {
+    name = cpu_benches;
+    config = Criterion::default().with_measurement(ThreadCpuTime);
+    targets = realtime_cpu
+}
+criterion_main!(benches, cpu_benches);
