@@ -78,6 +78,25 @@ impl PlantCase {
         }
     }
 
+    /// The plant linearised at the case's rest point (its offset, the equilibrium current): the
+    /// local slopes of the simulated force map, in the form `controller::analysis` takes.
+    pub fn operating_point(self) -> controller::nominal::PhysicalParams {
+        let p = self.params();
+        let maps = crate::maps::BearingMaps::new(&p);
+        let z0 = self.offset_m();
+        let i0 = maps.equilibrium_current(z0);
+        let (hz, hi) = (1e-8, 1e-6);
+        controller::nominal::PhysicalParams {
+            mass: p.mass_kg,
+            kxz: (maps.force(z0 + hz, i0) - maps.force(z0 - hz, i0)) / (2.0 * hz),
+            kiz: (maps.force(z0, i0 + hi) - maps.force(z0, i0 - hi)) / (2.0 * hi),
+            inductance: maps.inductance(z0),
+            resistance: p.resistance_ohm,
+            k_amp: p.k_amp,
+            k_is: p.k_is,
+        }
+    }
+
     /// The case with offset `offset_um` µm (0, −100 or +100) and small-signal `Kiz`.
     pub fn at_offset_um(offset_um: i32) -> Option<PlantCase> {
         match offset_um {
@@ -86,5 +105,23 @@ impl PlantCase {
             100 => Some(PlantCase::Plus100um),
             _ => None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn operating_points_are_the_tabulated_slopes() {
+        let p = PlantCase::Centre.operating_point();
+        assert!((p.kxz - 65.58e3).abs() < 1.0, "{}", p.kxz);
+        assert!((p.kiz - 73.46).abs() < 1e-3, "{}", p.kiz);
+        // the unstable pole sqrt(Kxz/m) near 139 Hz
+        let pole_hz = (p.kxz / p.mass).sqrt() / (2.0 * std::f64::consts::PI);
+        assert!((pole_hz - 139.0).abs() < 0.5, "{pole_hz}");
+        let q = PlantCase::Plus100um04A.operating_point();
+        assert!((q.kiz - 43.39).abs() < 0.5, "{}", q.kiz);
+        assert_eq!(q.inductance, 45.76e-3);
     }
 }

@@ -16,7 +16,6 @@ pub mod fit;
 pub mod glue;
 pub mod inproc_bus;
 pub mod integrator;
-pub mod linear;
 pub mod maps;
 pub mod markdown;
 pub mod params;

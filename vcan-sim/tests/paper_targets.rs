@@ -195,63 +195,31 @@ fn the_papers_80_hz_figures_are_reached_by_eq_8_16_and_in_closed_loop() {
 }
 
 #[test]
-fn pid_margins_agree_with_the_controllers_own_analysis_on_all_six_plants() {
-    // two independent implementations: vcan-sim's (continuous plant, ZOH and delay as factors,
-    // a dense grid) and controller::analysis (exact ZOH discretisation, crossings bisected)
-    use controller::analysis::{DiscretePlant, pid_margins};
-    let p = controller::Params::default();
-    let pid = controller::pid::PidCoeffs::new(
-        p.kp.into(),
-        p.ki.into(),
-        p.kd.into(),
-        p.kf.into(),
-        controller::filter::SAMPLE_PERIOD,
-    )
-    .unwrap();
+fn pid_margins_on_all_six_plants() {
+    // controller::analysis (exact ZOH discretisation, crossings bisected) on each case's
+    // operating point, as the report prints them
+    let gains = pid_check::gains(&controller::Params::default());
     for case in PlantCase::ALL {
-        let lin = vcan_sim::linear::LinearPlant::of_case(case);
-        let theirs = pid_margins(
-            &pid,
-            &DiscretePlant::new(&lin.physical(), true, controller::filter::SAMPLE_PERIOD),
-        );
-        let ours = vcan_sim::linear::margins(&pid_check::gains(&p), &lin);
+        let m = pid_check::margins(&gains, case);
         let name = case.name();
         assert!(
-            (theirs.phase_margin_deg - ours.phase_margin_deg).abs() < 0.1,
-            "{name}: {theirs:?} vs {ours:?}"
+            m.gain_margin_up_db.is_some_and(|up| up > 3.0),
+            "{name}: {m:?}"
         );
-        assert!(
-            (theirs.crossover_hz / ours.crossover_hz - 1.0).abs() < 0.005,
-            "{name}: {theirs:?} vs {ours:?}"
-        );
-        assert!(
-            ours.gain_margin_up_db
-                .is_some_and(|up| (theirs.gain_margin_db - up).abs() < 0.05),
-            "{name}: {theirs:?} vs {ours:?}"
-        );
-        assert!(
-            (theirs.sensitivity_peak / ours.sensitivity_peak - 1.0).abs() < 0.001,
-            "{name}: {theirs:?} vs {ours:?}"
-        );
-        // the 0.4 A plants at ±0.1 mm: both find the PID loop unstable (negative phase margin
-        // at a crossover below the 139 Hz pole, no lower gain margin), as the docs print
+        // the 0.4 A plants at ±0.1 mm: the PID loop is unstable (negative phase margin at a
+        // crossover below the 139 Hz pole, no lower gain margin), as the docs print
         let low_gain = matches!(case, PlantCase::Minus100um04A | PlantCase::Plus100um04A);
         if low_gain {
             assert!(
-                ours.phase_margin_deg < 0.0 && ours.crossover_hz < 50.0,
-                "{name}: {ours:?}"
+                m.phase_margin_deg < 0.0 && m.crossover_hz < 50.0,
+                "{name}: {m:?}"
             );
-            assert!(
-                ours.gain_margin_down_db.is_none()
-                    && theirs.lower_gain_margin_db == f64::NEG_INFINITY,
-                "{name}: {theirs:?} vs {ours:?}"
-            );
+            assert!(m.gain_margin_down_db.is_none(), "{name}: {m:?}");
         } else {
-            assert!(ours.phase_margin_deg >= 25.0, "{name}: {ours:?}");
+            assert!(m.phase_margin_deg >= 25.0, "{name}: {m:?}");
             assert!(
-                ours.gain_margin_down_db
-                    .is_some_and(|down| (theirs.lower_gain_margin_db - down).abs() < 0.05),
-                "{name}: {theirs:?} vs {ours:?}"
+                m.gain_margin_down_db.is_some_and(|d| d < 0.0),
+                "{name}: {m:?}"
             );
         }
     }

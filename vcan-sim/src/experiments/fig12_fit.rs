@@ -14,7 +14,7 @@
 use num_complex::Complex64;
 use serde::Serialize;
 
-use crate::linear::{g_la, g_lb};
+use controller::dob::{g_la, g_lb};
 
 /// Frequency of the figures, Hz.
 pub const FREQ_HZ: f64 = 80.0;
@@ -108,8 +108,8 @@ pub struct Fit {
 
 /// Ideal estimate `d_hat/d = g G_LA(tau_a) + (1 − g) G_LB(tau_b)` at `f` Hz.
 pub fn ideal_estimate(g_ob: f64, tau_a: f64, tau_b: f64, f: f64) -> Complex64 {
-    let s = Complex64::new(0.0, 2.0 * std::f64::consts::PI * f);
-    g_ob * g_la(tau_a, s) + (1.0 - g_ob) * g_lb(tau_b, s)
+    let w = 2.0 * std::f64::consts::PI * f;
+    g_ob * g_la(tau_a).freq(w) + (1.0 - g_ob) * g_lb(tau_b).freq(w)
 }
 
 /// The allowed time-constant range, as natural logs.
@@ -122,15 +122,17 @@ fn log_tau_range() -> (f64, f64) {
 fn best_taus(figure: &Figure, g_ob: f64, equal: bool) -> (f64, f64, f64) {
     let (lo, hi) = log_tau_range();
     let target = figure.complex();
-    let s = Complex64::new(0.0, 2.0 * std::f64::consts::PI * FREQ_HZ);
+    let w = 2.0 * std::f64::consts::PI * FREQ_HZ;
     let miss = |x: f64, y: f64| {
         let y = if equal { x } else { y };
-        (g_ob * g_la(x.exp(), s) + (1.0 - g_ob) * g_lb(y.exp(), s) - target).norm()
+        (g_ob * g_la(x.exp()).freq(w) + (1.0 - g_ob) * g_lb(y.exp()).freq(w) - target).norm()
     };
     let at = |k: usize| lo + (hi - lo) * k as f64 / (GRID - 1) as f64;
-    let a: Vec<Complex64> = (0..GRID).map(|k| g_ob * g_la(at(k).exp(), s)).collect();
+    let a: Vec<Complex64> = (0..GRID)
+        .map(|k| g_ob * g_la(at(k).exp()).freq(w))
+        .collect();
     let b: Vec<Complex64> = (0..GRID)
-        .map(|k| (1.0 - g_ob) * g_lb(at(k).exp(), s))
+        .map(|k| (1.0 - g_ob) * g_lb(at(k).exp()).freq(w))
         .collect();
     let mut best = (f64::INFINITY, lo, lo);
     for (i, ai) in a.iter().enumerate() {

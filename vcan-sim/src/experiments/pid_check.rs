@@ -1,11 +1,60 @@
 //! The PID of eq. 5 (the controller's shipped gains) checked on the six plants: margins of the
-//! loop with the zero-order hold and the one-sample computation delay.
+//! loop with the zero-order hold and the one-sample computation delay, by
+//! `controller::analysis` (the controller's own Tustin PID on the exactly discretised plant,
+//! linearised at each case's operating point).
 
 use controller::Params;
+use controller::analysis::{DiscretePlant, pid_margins};
+use controller::filter::SAMPLE_PERIOD;
+use controller::pid::PidCoeffs;
 use serde::Serialize;
 
 use crate::cases::PlantCase;
-use crate::linear::{LinearPlant, Margins, PidGains, margins};
+
+/// PID gains of eq. 5: `kp (1 + 1/(ki s) + kd s/(kf s + 1))`, `kp` in V/m, times in s.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct PidGains {
+    /// Proportional gain, V/m.
+    pub kp: f64,
+    /// Integral time, s.
+    pub ki: f64,
+    /// Derivative time, s.
+    pub kd: f64,
+    /// Derivative filter time constant, s.
+    pub kf: f64,
+}
+
+/// Stability margins of a loop.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Margins {
+    /// Phase margin at the (highest) gain crossover, degrees.
+    pub phase_margin_deg: f64,
+    /// Gain crossover, Hz.
+    pub crossover_hz: f64,
+    /// Upper gain margin (how much the gain may grow), dB; `None` if no phase crossover above.
+    pub gain_margin_up_db: Option<f64>,
+    /// Lower gain margin (how much the gain may shrink: the unstable plant needs a minimum
+    /// gain), dB, negative; `None` if no phase crossover below the gain crossover.
+    pub gain_margin_down_db: Option<f64>,
+    /// Peak of the sensitivity `|1/(1+L)|`.
+    pub sensitivity_peak: f64,
+}
+
+/// Margins of `pid` on the plant of `case`.
+pub fn margins(pid: &PidGains, case: PlantCase) -> Margins {
+    let coeffs = PidCoeffs::new(pid.kp, pid.ki, pid.kd, pid.kf, SAMPLE_PERIOD)
+        .expect("the report's PID gains are valid");
+    let plant = DiscretePlant::new(&case.operating_point(), true, SAMPLE_PERIOD);
+    let m = pid_margins(&coeffs, &plant);
+    let finite = |db: f64| db.is_finite().then_some(db);
+    Margins {
+        phase_margin_deg: m.phase_margin_deg,
+        crossover_hz: m.crossover_hz,
+        gain_margin_up_db: finite(m.gain_margin_db),
+        gain_margin_down_db: finite(m.lower_gain_margin_db),
+        sensitivity_peak: m.sensitivity_peak,
+    }
+}
 
 /// Margins on one plant.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -56,7 +105,7 @@ pub fn check(pid: PidGains) -> PidReport {
         .iter()
         .map(|&c| PlantMargins {
             plant: c.name(),
-            margins: margins(&pid, &LinearPlant::of_case(c)),
+            margins: margins(&pid, c),
         })
         .collect();
     let centre = plants[0].margins;

@@ -2,7 +2,10 @@
 
 use serde::Serialize;
 
-use crate::linear::{sensitivity_eq17, sensitivity_eq17_peak};
+use controller::analysis::{sensitivity_eq17, sensitivity_peak};
+
+/// Top of the frequency range `controller::analysis::peak` searches, Hz.
+const PEAK_SEARCH_MAX_HZ: f64 = 1e6;
 
 /// `g_ob` values of the report.
 pub const G_OB: [f64; 5] = [0.0, 0.3, 0.5, 0.7, 1.0];
@@ -29,8 +32,9 @@ pub struct SensitivityRow {
 pub fn table() -> Vec<SensitivityRow> {
     G_OB.iter()
         .map(|&g_ob| {
-            let (peak, peak_hz) = sensitivity_eq17_peak(g_ob, TAU, TAU);
-            let resonant = peak_hz < 0.99 * crate::linear::EQ17_SWEEP_MAX_HZ;
+            let peak = sensitivity_peak(g_ob, TAU, TAU);
+            let (peak, peak_hz) = (peak.value, peak.hz);
+            let resonant = peak_hz < 0.99 * PEAK_SEARCH_MAX_HZ;
             SensitivityRow {
                 g_ob,
                 tau_a: TAU,
@@ -49,8 +53,8 @@ pub fn curves() -> Vec<(f64, Vec<(f64, f64)>)> {
             let pts = (0..400)
                 .map(|k| {
                     let f = 1.0 * 1e5f64.powf(f64::from(k) / 399.0);
-                    let s = num_complex::Complex64::new(0.0, 2.0 * std::f64::consts::PI * f);
-                    (f, sensitivity_eq17(g, TAU, TAU, s).norm())
+                    let w = 2.0 * std::f64::consts::PI * f;
+                    (f, sensitivity_eq17(g, TAU, TAU, w).norm())
                 })
                 .collect();
             (g, pts)

@@ -161,8 +161,8 @@ pub fn table(run: RunOptions) -> Vec<StabilityRow> {
             cdob: ok[4 * k + 2],
             pid_alternative: ok[4 * k + 3],
             linear_tabulated: linear(&controller::nominal::PhysicalParams::SIX[k].1),
-            linear_operating_point: linear(&crate::linear::LinearPlant::of_case(*c).physical()),
-            eq13_14: eq13_14(&crate::linear::LinearPlant::of_case(*c).physical()),
+            linear_operating_point: linear(&c.operating_point()),
+            eq13_14: eq13_14(&c.operating_point()),
         })
         .collect()
 }
