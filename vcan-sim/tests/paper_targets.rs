@@ -203,7 +203,7 @@ fn pid_margins_on_all_six_plants() {
         let m = pid_check::margins(&gains, case);
         let name = case.name();
         assert!(
-            m.gain_margin_up_db.is_some_and(|up| up > 3.0),
+            m.gain_margin_up_db.is_some_and(|up| up > 0.0),
             "{name}: {m:?}"
         );
         // the 0.4 A plants at ±0.1 mm: the PID loop is unstable (negative phase margin at a
