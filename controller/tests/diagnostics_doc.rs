@@ -149,6 +149,8 @@ struct Example {
     setup: &'static [&'static [u8]],
     functional: bool,
     landed: bool,
+    /// A host session opened with the project protocol, then no keep-alive for 1.5 s.
+    comm_timeout: bool,
     request: &'static [u8],
 }
 
@@ -158,6 +160,7 @@ const EXAMPLES: &[Example] = &[
         setup: &[],
         functional: false,
         landed: false,
+        comm_timeout: false,
         request: &[0x10, 0x03],
     },
     Example {
@@ -165,6 +168,7 @@ const EXAMPLES: &[Example] = &[
         setup: &[&[0x10, 0x03]],
         functional: true,
         landed: false,
+        comm_timeout: false,
         request: &[0x3E, 0x80],
     },
     Example {
@@ -172,6 +176,7 @@ const EXAMPLES: &[Example] = &[
         setup: &[],
         functional: false,
         landed: false,
+        comm_timeout: false,
         request: &[0x22, 0xF1, 0x95],
     },
     Example {
@@ -179,6 +184,7 @@ const EXAMPLES: &[Example] = &[
         setup: &[],
         functional: false,
         landed: false,
+        comm_timeout: false,
         request: &[0x22, 0xF1, 0x87, 0xF1, 0x97, 0x40, 0x02],
     },
     Example {
@@ -186,6 +192,7 @@ const EXAMPLES: &[Example] = &[
         setup: &[],
         functional: false,
         landed: false,
+        comm_timeout: false,
         request: &[0x22, 0x41, 0x00, 0x41, 0x07],
     },
     Example {
@@ -193,6 +200,7 @@ const EXAMPLES: &[Example] = &[
         setup: &[],
         functional: false,
         landed: false,
+        comm_timeout: false,
         request: &[0x2E, 0x40, 0x02, 0x3F, 0x00, 0x00, 0x00],
     },
     Example {
@@ -200,6 +208,7 @@ const EXAMPLES: &[Example] = &[
         setup: &[&[0x10, 0x03]],
         functional: false,
         landed: false,
+        comm_timeout: false,
         request: &[0x2E, 0x40, 0x02, 0x3F, 0x00, 0x00, 0x00],
     },
     Example {
@@ -207,6 +216,7 @@ const EXAMPLES: &[Example] = &[
         setup: &[],
         functional: false,
         landed: false,
+        comm_timeout: false,
         request: &[0x11, 0x01],
     },
     Example {
@@ -214,6 +224,7 @@ const EXAMPLES: &[Example] = &[
         setup: &[],
         functional: false,
         landed: true,
+        comm_timeout: false,
         request: &[0x11, 0x01],
     },
     Example {
@@ -221,6 +232,7 @@ const EXAMPLES: &[Example] = &[
         setup: &[&[0x10, 0x03]],
         functional: false,
         landed: false,
+        comm_timeout: false,
         request: &[0x28, 0x01, 0x01],
     },
     Example {
@@ -228,13 +240,63 @@ const EXAMPLES: &[Example] = &[
         setup: &[&[0x10, 0x03]],
         functional: false,
         landed: false,
+        comm_timeout: false,
         request: &[0x85, 0x02],
+    },
+    Example {
+        title: "Every supported DTC with its status, at power-up",
+        setup: &[],
+        functional: false,
+        landed: false,
+        comm_timeout: false,
+        request: &[0x19, 0x0A],
+    },
+    Example {
+        title: "DTCs by status mask 2F (failed, pending, confirmed) after a comm timeout",
+        setup: &[],
+        functional: false,
+        landed: false,
+        comm_timeout: true,
+        request: &[0x19, 0x02, 0x2F],
+    },
+    Example {
+        title: "Number of DTCs with testFailed after a comm timeout",
+        setup: &[],
+        functional: false,
+        landed: false,
+        comm_timeout: true,
+        request: &[0x19, 0x01, 0x01],
+    },
+    Example {
+        title: "Snapshots (first, latest) of the comm-timeout DTC U1100-87",
+        setup: &[],
+        functional: false,
+        landed: false,
+        comm_timeout: true,
+        request: &[0x19, 0x04, 0xD1, 0x00, 0x87, 0xFF],
+    },
+    Example {
+        title: "Extended data (occurrence, aging) of U1100-87",
+        setup: &[],
+        functional: false,
+        landed: false,
+        comm_timeout: true,
+        request: &[0x19, 0x06, 0xD1, 0x00, 0x87, 0xFF],
+    },
+    Example {
+        title: "Clear without security: NRC 0x33",
+        setup: &[&[0x10, 0x03]],
+        functional: false,
+        landed: false,
+        comm_timeout: false,
+        request: &[0x14, 0xFF, 0xFF, 0xFF],
     },
     Example {
         title: "A service the node does not serve: NRC 0x11",
         setup: &[],
         functional: false,
         landed: false,
+        comm_timeout: false,
         request: &[0x31, 0x01, 0xFF, 0x00],
     },
 ];
@@ -249,6 +311,27 @@ fn gen_examples() -> String {
         for req in ex.setup {
             t.request(phys, req).expect("setup answered");
         }
+        let mut timeout_lines = Vec::new();
+        if ex.comm_timeout {
+            let open = proto::codec::request_frame::<RawFrame>(
+                node_id(),
+                &proto::Request {
+                    seq: 1,
+                    op: proto::Op::OpenSession {
+                        token: proto::U32Le(0xD1A6),
+                    },
+                },
+            )
+            .unwrap();
+            t.bus.rx.push_back(open);
+            t.steps(15_000);
+            let hex: String = open.data().iter().map(|b| format!("{b:02X}")).collect();
+            timeout_lines.push(format!(
+                "cansend vcan0 {:08X}#{hex}   # first",
+                raw_id(&open)
+            ));
+            timeout_lines.push("sleep 1.5   # first".to_owned());
+        }
         if ex.landed {
             t.ctl.land();
             t.steps(20_000);
@@ -258,6 +341,9 @@ fn gen_examples() -> String {
         let answer = t.request(to, ex.request);
         writeln!(s, "#### `{}`: {}\n", spaced(ex.request), ex.title).unwrap();
         s.push_str("```sh\n");
+        for line in &timeout_lines {
+            writeln!(s, "{line}").unwrap();
+        }
         for req in ex.setup {
             writeln!(
                 s,
@@ -459,10 +545,65 @@ fn gen_nrcs() -> String {
     s
 }
 
+fn gen_dtcs() -> String {
+    use proto::uds::dtc::DTCS;
+    let mut s = String::from(
+        "| DTC | bytes | SPN | FMI | meaning | sets it | the test passes when |\n| --- | --- | --- | --- | --- | --- | --- |\n",
+    );
+    for d in DTCS {
+        writeln!(
+            s,
+            "| {} | `{}` | {} | {} | {} | {} | {} |",
+            d.display(),
+            spaced(&d.bytes()),
+            d.spn,
+            d.fmi,
+            d.name,
+            d.sets,
+            d.passes
+        )
+        .unwrap();
+    }
+    s
+}
+
+fn gen_dtc_status() -> String {
+    use proto::uds::dtc::{self as d, STATUS_BITS};
+    let mut s = String::from("| bit | mask | name |\n| --- | --- | --- |\n");
+    for (bit, name) in STATUS_BITS.iter().enumerate() {
+        writeln!(s, "| {bit} | `{:02X}` | {name} |", 1u8 << bit).unwrap();
+    }
+    writeln!(
+        s,
+        "\nStatus availability mask `{:02X}`. After a clear and at the first power-up: `{:02X}`. \
+         Confirmed in the {}nd operation cycle with a failure; aged out after {} completed \
+         cycles in a row without one. Snapshot records `{:02X}` (first failure) and `{:02X}` \
+         (most recent), each the DIDs {} in that order; extended data records `{:02X}` \
+         (occurrence counter: cycles with a failure) and `{:02X}` (aging counter), one byte each.",
+        d::AVAILABILITY_MASK,
+        d::STATUS_AFTER_CLEAR,
+        d::CONFIRM_CYCLES,
+        d::AGING_CYCLES,
+        d::SNAPSHOT_FIRST,
+        d::SNAPSHOT_LATEST,
+        d::SNAPSHOT_DIDS
+            .iter()
+            .map(|x| format!("`{x:04X}`"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        d::EXT_OCCURRENCE,
+        d::EXT_AGING,
+    )
+    .unwrap();
+    s
+}
+
 fn sections() -> Vec<(&'static str, String)> {
     vec![
         ("addressing", gen_addressing()),
         ("dids", gen_dids()),
+        ("dtcs", gen_dtcs()),
+        ("dtc-status", gen_dtc_status()),
         ("nrcs", gen_nrcs()),
         ("examples", gen_examples()),
     ]
@@ -501,7 +642,7 @@ fn examples_answers_parse() {
     let phys = uds::physical_request_id(node_id()).as_raw();
     for ex in EXAMPLES
         .iter()
-        .filter(|e| !e.functional && e.setup.is_empty() && !e.landed)
+        .filter(|e| !e.functional && e.setup.is_empty() && !e.landed && !e.comm_timeout)
     {
         let mut t = Tester::new();
         let answer = t.request(phys, ex.request).expect("answered");

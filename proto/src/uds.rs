@@ -6,6 +6,8 @@
 //! The service ids and negative response codes (NRCs) are those of the `automotive_diag` crate
 //! ([`Service`], [`Nrc`]); this module adds what the standard leaves to the ECU.
 
+pub mod dtc;
+
 use embedded_can::{ExtendedId, Id};
 
 pub use automotive_diag::uds::{UdsCommand as Service, UdsError as Nrc};

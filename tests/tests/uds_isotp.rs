@@ -5,6 +5,8 @@
 //!   (its setup lines first, from the default session), gets the documented answer or, where
 //!   the document says so, none; the hard reset restarts the simulated node, which answers
 //!   again from the default session;
+//! - SecurityAccess unlocks a `2E` of g_ob that `host-tool get` sees, three wrong keys lock out
+//!   (a DTC), and after the delay an unlock clears the DTC memory with `14 FF FF FF`;
 //! - TesterPresent (functional, suppressed, sent with `cansend`) keeps the extended session
 //!   past S3, and without it the node is back in the default session after S3 (5 s).
 //!
@@ -22,8 +24,9 @@ use vcan_tests::{Background, DEFAULT_TIMEOUT, receivers, run_ok, vcan, wait_for_
 const DOC: &str = include_str!("../../docs/diagnostics.md");
 const PHYS: &str = "18DA80F1";
 const RESP: &str = "18DAF180";
-/// Live-data DIDs whose f32 value moves with the plant: compared by length only.
-const MOVING: [[u8; 2]; 3] = [[0x41, 0x00], [0x41, 0x01], [0x41, 0x02]];
+/// Live-data DIDs whose value moves with the plant and the clock (z, i, d_hat, uptime):
+/// compared by length only, in `62` records and in `59 04` snapshots.
+const MOVING: [[u8; 2]; 4] = [[0x41, 0x00], [0x41, 0x01], [0x41, 0x02], [0x41, 0x05]];
 
 /// One example of the document.
 #[derive(Debug)]
@@ -139,15 +142,24 @@ fn record_lengths() -> Vec<(u16, usize)> {
         .collect()
 }
 
-/// `62` answers compared record by record, the moving live-data values by length only.
+/// `62` answers and `59 04` snapshots compared record by record, the moving values by length
+/// only.
 fn same_answer(got: &[u8], want: &[u8]) -> bool {
-    if got.len() != want.len() || want.first() != Some(&0x62) {
-        return got == want;
+    let start = match want {
+        [0x62, ..] => 1,
+        [0x59, 0x04, ..] => 6,
+        _ => return got == want,
+    };
+    if got.len() != want.len() {
+        return false;
     }
     let lengths = record_lengths();
     let mut masked = got.to_vec();
-    let mut i = 1;
+    let mut i = start;
     while i + 2 <= want.len() {
+        if want[0] == 0x59 && (i - start) % (2 + 5 * 2 + 17) == 0 {
+            i += 2; // a snapshot's record number and DID count
+        }
         let did = u16::from_be_bytes([want[i], want[i + 1]]);
         let Some(&(_, len)) = lengths.iter().find(|(d, _)| *d == did) else {
             return false;
@@ -179,11 +191,13 @@ fn document_examples_run_as_written() {
             });
         }
         for cmd in &ex.setup {
-            assert!(
-                t.exchange(cmd, DEFAULT_TIMEOUT).is_some(),
-                "{}: {cmd}",
-                ex.title
-            );
+            if cmd.starts_with("echo ") {
+                let answer = t.exchange(cmd, DEFAULT_TIMEOUT);
+                assert!(answer.is_some(), "{}: {cmd}", ex.title);
+            } else {
+                let cmd = t.for_iface(cmd);
+                run_ok(Command::new("sh").args(["-c", &cmd]), DEFAULT_TIMEOUT);
+            }
         }
         let wait = if ex.expect.is_some() {
             DEFAULT_TIMEOUT
@@ -241,7 +255,7 @@ fn tester_present_keeps_the_session_past_s3() {
 }
 
 #[test]
-fn security_access_unlocks_a_write_and_locks_out_after_three_wrong_keys() {
+fn security_access_unlocks_a_write_locks_out_and_clears_dtcs() {
     use proto::auth::{Key, security_access_key};
     use std::os::unix::fs::OpenOptionsExt;
 
@@ -300,4 +314,22 @@ fn security_access_unlocks_a_write_and_locks_out_after_three_wrong_keys() {
         assert_eq!(t.request(&wrong), [0x7F, 0x27, nrc]);
     }
     assert_eq!(t.request("27 01"), [0x7F, 0x27, 0x37]);
+    // The lockout is a DTC (P1A21-00: 1A 21 00), failed this cycle.
+    assert_eq!(
+        t.request("19 02 2F"),
+        [0x59, 0x02, 0xFF, 0x1A, 0x21, 0x00, 0x27]
+    );
+    // After the delay: unlock, and clear the DTC memory.
+    vcan_tests::wait_until("a seed after the lockout", Duration::from_secs(40), || {
+        t.request("10 03");
+        t.request("27 01")[0] == 0x67
+    });
+    let seed = t.request("27 01");
+    let answer = security_access_key(&Key::from_bytes(secret), node, &seed[2..]);
+    assert_eq!(
+        t.request(&format!("27 02 {}", spaced(&answer))),
+        [0x67, 0x02]
+    );
+    assert_eq!(t.request("14 FF FF FF"), [0x54]);
+    assert_eq!(t.request("19 02 2F"), [0x59, 0x02, 0xFF]);
 }

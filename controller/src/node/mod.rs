@@ -141,6 +141,7 @@ impl<S: Storage> Node<S> {
         } else {
             settings.config
         };
+        let uds = uds::Uds::boot(&mut storage);
         Node {
             id: node_id,
             storage,
@@ -158,7 +159,7 @@ impl<S: Storage> Node<S> {
             inbox: Inbox::default(),
             session: Session::default(),
             powered_up: false,
-            uds: uds::Uds::default(),
+            uds,
         }
     }
 

@@ -410,7 +410,7 @@ mod props {
         /// nothing but the session byte changes without security.
         #[test]
         fn random_requests(req in proptest::collection::vec(any::<u8>(), 1..40),
-                           sid in prop::sample::select(vec![0x10u8, 0x11, 0x22, 0x2E, 0x28, 0x3E, 0x85, 0x19, 0x27])) {
+                           sid in prop::sample::select(vec![0x10u8, 0x11, 0x14, 0x22, 0x2E, 0x28, 0x3E, 0x85, 0x19, 0x27])) {
             let mut b = Bench::new();
             let mut req = req;
             req[0] = sid;
@@ -540,5 +540,175 @@ mod security_access {
         ready(&mut b);
         assert_eq!(b.uds(&[0x27, 0x01]), nrc(0x27, 0x22));
         assert_eq!(send_key(&mut b, &[0; 16]), nrc(0x27, 0x24));
+    }
+}
+
+mod dtc_memory {
+    use super::*;
+    use crate::node::uds::dtc::RECORD_LEN;
+    use proto::uds::dtc::{self as d, DTCS};
+
+    const CLEARANCE: [u8; 3] = [0x1A, 0x11, 0x00];
+
+    /// Steps with the rotor measured at `z` (m) until the clearance fault latches.
+    fn touchdown(b: &mut Bench) {
+        for _ in 0..100 {
+            b.ctl.step(Measurement::from_si(0.29e-3, 0.0));
+            b.node.after_step(&b.ctl);
+            b.node.poll(&mut b.can, &mut b.ctl, b.t_us);
+            b.t_us += 100;
+        }
+        assert_ne!(b.ctl.faults().bits() & d::fault_bit::CLEARANCE, 0);
+        b.steps(10);
+    }
+
+    fn listed(resp: &[u8]) -> Vec<([u8; 3], u8)> {
+        assert_eq!(resp[..3], [0x59, 0x02, 0xFF], "{resp:02X?}");
+        resp[3..]
+            .chunks_exact(4)
+            .map(|c| ([c[0], c[1], c[2]], c[3]))
+            .collect()
+    }
+
+    #[test]
+    fn dtc_fault_bits_are_the_controllers() {
+        use crate::Faults;
+        let pairs = [
+            (d::fault_bit::SENSOR_RANGE, Faults::SENSOR_RANGE),
+            (d::fault_bit::CLEARANCE, Faults::CLEARANCE),
+            (d::fault_bit::NON_FINITE, Faults::NON_FINITE),
+            (d::fault_bit::SATURATION, Faults::SATURATION),
+            (d::fault_bit::CURRENT_SENSOR, Faults::CURRENT_SENSOR),
+            (d::fault_bit::LIFTOFF, Faults::LIFTOFF),
+        ];
+        for (bit, fault) in pairs {
+            assert_eq!(bit, fault.bits());
+        }
+    }
+
+    #[test]
+    fn fault_sets_a_dtc_with_snapshot_and_counters() {
+        let mut b = Bench::new();
+        b.steps(5);
+        assert_eq!(
+            b.uds(&[0x19, 0x02, 0x2F]),
+            [0x59, 0x02, 0xFF],
+            "none failed yet"
+        );
+        // Mask FF also lists the DTCs whose test has not run (status 0x50): the comm timeout
+        // (no session yet) and the security lockout (no key tried).
+        let untested = listed(&b.uds(&[0x19, 0x02, 0xFF]));
+        assert_eq!(
+            untested,
+            vec![([0xD1, 0x00, 0x87], 0x50), ([0x1A, 0x21, 0x00], 0x50)]
+        );
+        assert_eq!(
+            b.uds(&[0x19, 0x01, 0x01]),
+            [0x59, 0x01, 0xFF, 0x01, 0x00, 0x00]
+        );
+        touchdown(&mut b);
+        let list = listed(&b.uds(&[0x19, 0x02, 0x2F]));
+        assert_eq!(list, vec![(CLEARANCE, 0x27)], "TF, TFTOC, pending, TFSLC");
+        assert_eq!(
+            b.uds(&[0x19, 0x01, 0x01]),
+            [0x59, 0x01, 0xFF, 0x01, 0x00, 0x01]
+        );
+        // Snapshot: first and latest, each 5 DIDs.
+        let snap = b.uds(&[0x19, 0x04, 0x1A, 0x11, 0x00, 0xFF]);
+        assert_eq!(snap[..6], [0x59, 0x04, 0x1A, 0x11, 0x00, 0x27]);
+        assert_eq!(
+            snap[6..10],
+            [0x01, 0x05, 0x41, 0x00],
+            "record 1, 5 DIDs, z first"
+        );
+        let z = f32::from_bits(u32::from_be_bytes(snap[10..14].try_into().unwrap()));
+        assert!(z > 0.27e-3, "z at the touchdown: {z}");
+        assert_eq!(snap.len(), 6 + 2 * (2 + 5 * 2 + d::SNAPSHOT_DATA_LEN));
+        assert_eq!(
+            b.uds(&[0x19, 0x06, 0x1A, 0x11, 0x00, 0xFF]),
+            [0x59, 0x06, 0x1A, 0x11, 0x00, 0x27, 0x01, 0x01, 0x02, 0x00]
+        );
+        let all = b.uds(&[0x19, 0x0A]);
+        assert_eq!(all.len(), 3 + 4 * DTCS.len());
+        assert_eq!(
+            b.uds(&[0x19, 0x04, 0x12, 0x34, 0x56, 0x01]),
+            nrc(0x19, 0x31)
+        );
+        assert_eq!(
+            b.uds(&[0x19, 0x04, 0x1A, 0x11, 0x00, 0x03]),
+            nrc(0x19, 0x31)
+        );
+        assert_eq!(b.uds(&[0x19, 0x03]), nrc(0x19, 0x12));
+        assert_eq!(b.uds(&[0x19, 0x02]), nrc(0x19, 0x13));
+    }
+
+    #[test]
+    fn clear_needs_security_and_clears_the_fault_too() {
+        let mut b = Bench::new();
+        touchdown(&mut b);
+        assert_eq!(b.uds(&[0x14, 0xFF, 0xFF, 0xFF]), nrc(0x14, 0x7F));
+        b.extended();
+        assert_eq!(b.uds(&[0x14, 0xFF, 0xFF, 0xFF]), nrc(0x14, 0x33));
+        b.unlocked();
+        assert_eq!(b.uds(&[0x14, 0x00, 0x00, 0x01]), nrc(0x14, 0x31));
+        assert_eq!(b.uds(&[0x14, 0xFF, 0xFF, 0xFF]), [0x54]);
+        assert_eq!(
+            b.ctl.faults().bits(),
+            0,
+            "the latched fault is cleared with it"
+        );
+        b.steps(5);
+        assert_eq!(b.uds(&[0x19, 0x02, 0x2F]), [0x59, 0x02, 0xFF]);
+        assert!(b.node.dtcs().entries().iter().all(|e| e.first.is_none()));
+    }
+
+    #[test]
+    fn dtc_setting_off_freezes_status() {
+        let mut b = Bench::new();
+        b.extended();
+        assert_eq!(b.uds(&[0x85, 0x02]), [0xC5, 0x02]);
+        touchdown(&mut b);
+        assert_eq!(b.uds(&[0x19, 0x02, 0x01]), [0x59, 0x02, 0xFF]);
+        assert_eq!(b.uds(&[0x85, 0x01]), [0xC5, 0x01]);
+        b.steps(2);
+        assert_eq!(listed(&b.uds(&[0x19, 0x02, 0x01])).len(), 1);
+    }
+
+    #[test]
+    fn survives_a_restart_and_confirms_in_the_second_failing_cycle() {
+        let mut b = Bench::new();
+        touchdown(&mut b);
+        b.steps(20_000); // past the save interval: saved
+        let restart = |b: &mut Bench| {
+            let storage = b.node.storage().clone();
+            let t = b.t_us;
+            *b = Bench::with_storage(storage);
+            b.t_us = t;
+            b.steps(5);
+        };
+        restart(&mut b);
+        // New cycle: the fault is gone (a fresh controller); pending from the last cycle.
+        let list = listed(&b.uds(&[0x19, 0x02, 0x2F]));
+        assert_eq!(list, vec![(CLEARANCE, d::PENDING | d::FAILED_SINCE_CLEAR)]);
+        touchdown(&mut b);
+        let list = listed(&b.uds(&[0x19, 0x02, 0x2F]));
+        assert_eq!(
+            list,
+            vec![(CLEARANCE, 0xAF)],
+            "confirmed, warning indicator"
+        );
+        assert_eq!(
+            b.uds(&[0x19, 0x06, 0x1A, 0x11, 0x00, 0x01]),
+            [0x59, 0x06, 0x1A, 0x11, 0x00, 0xAF, 0x01, 0x02],
+            "two occurrences"
+        );
+        let mut rec = [0u8; RECORD_LEN];
+        b.node.dtcs().encode(&mut rec);
+        let mut flash = MemStorage::default();
+        assert_eq!(
+            storage::save_record(&mut flash, storage::RecordKind::Dtc, &rec),
+            Ok(()),
+            "the record fits its storage slot"
+        );
     }
 }

@@ -18,6 +18,8 @@
 //! access, communication control and DTC setting are all volatile and return to their
 //! power-up values when the session falls back to default (`10 01` or S3 expiry).
 
+pub mod dtc;
+mod read_dtc;
 mod security;
 mod services;
 mod state;
@@ -78,6 +80,7 @@ pub struct Uds {
     touchdowns: u32,
     reset: Option<ResetKind>,
     guard: security::Guard,
+    dtcs: dtc::DtcMemory,
 }
 
 impl Default for Uds {
@@ -92,11 +95,20 @@ impl Default for Uds {
             touchdowns: 0,
             reset: None,
             guard: security::Guard::default(),
+            dtcs: dtc::DtcMemory::default(),
         }
     }
 }
 
 impl Uds {
+    /// The server at power-up, its DTC memory read from `storage`.
+    pub(super) fn boot<S: Storage>(storage: &mut S) -> Uds {
+        Uds {
+            dtcs: dtc::DtcMemory::boot(storage),
+            ..Uds::default()
+        }
+    }
+
     /// Whether the node's broadcasts (heartbeat, fault events, telemetry) and the project
     /// protocol's responses may go out (`28`: communication control).
     pub fn comm(&self) -> CommControl {
@@ -236,6 +248,8 @@ impl<S: Storage> Node<S> {
     pub(super) fn serve_uds(&mut self, ctl: &mut Controller) {
         self.uds.state.expire(self.now_us);
         self.arm_security_delay();
+        self.update_dtcs(ctl);
+        self.save_dtcs_if_due();
         while let Some(req) = self.uds.queue.front().cloned() {
             let mut out = [0u8; MAX_RESPONSE_LEN];
             let Some(outcome) = self.serve_uds_request(&req, ctl, &mut out) else {

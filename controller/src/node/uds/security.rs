@@ -42,6 +42,10 @@ pub(crate) struct Guard {
     delay_until_us: Option<u64>,
     counter: u32,
     pool: u64,
+    /// End of a lockout delay after too many wrong keys (µs; not the power-up delay).
+    lockout_until: Option<u64>,
+    /// A key was tried in this operation cycle (the lockout's test has run).
+    tried: bool,
 }
 
 impl Default for Guard {
@@ -53,6 +57,8 @@ impl Default for Guard {
             delay_until_us: None,
             counter: 0,
             pool: 0x6A09_E667_F3BC_C908,
+            lockout_until: None,
+            tried: false,
         }
     }
 }
@@ -63,6 +69,16 @@ impl Guard {
         self.pool = (self.pool ^ word)
             .wrapping_mul(0x9E37_79B9_7F4A_7C15)
             .rotate_left(29);
+    }
+
+    /// The lockout DTC's test: failing during a lockout, passing once keys were tried
+    /// without one, not run before.
+    pub fn lockout_result(&self, now_us: u64) -> Option<bool> {
+        if self.lockout_until.is_some_and(|t| now_us < t) {
+            Some(true)
+        } else {
+            self.tried.then_some(false)
+        }
     }
 
     fn delay_active(&mut self, now_us: u64) -> bool {
@@ -118,12 +134,14 @@ impl<S: Storage> Node<S> {
                     .seed
                     .take()
                     .ok_or(Nrc::RequestSequenceError)?;
+                self.uds.guard.tried = true;
                 let node = self.id.get();
                 let right = self.uds.guard.key.as_ref().is_some_and(|k| {
                     k.verify_cmac(&[&[TAG_SECURITY_ACCESS, node], &seed], &b[2..])
                 });
                 if right {
                     self.uds.guard.attempts = 0;
+                    self.uds.guard.lockout_until = None;
                     self.uds.state.unlocked = true;
                     return positive(out, 0x27, &[0x02], suppress);
                 }
@@ -132,6 +150,7 @@ impl<S: Storage> Node<S> {
                 if g.attempts >= MAX_ATTEMPTS {
                     g.attempts = 0;
                     g.delay_until_us = Some(self.now_us + DELAY_US);
+                    g.lockout_until = g.delay_until_us;
                     return Err(Nrc::ExceedNumberOfAttempts);
                 }
                 Err(Nrc::InvalidKey)

@@ -87,7 +87,11 @@ impl<S: Storage> Node<S> {
             0x3E => tester_present(b, out),
             0x22 => self.read_data(b, ctl, out),
             0x11 => self.ecu_reset(b, ctl, out),
-            0x27 | 0x2E | 0x28 | 0x85 if !extended => Err(Nrc::ServiceNotSupportedInActiveSession),
+            0x19 => self.read_dtc_information(b, out),
+            0x14 | 0x27 | 0x2E | 0x28 | 0x85 if !extended => {
+                Err(Nrc::ServiceNotSupportedInActiveSession)
+            }
+            0x14 => self.clear_diagnostic_information(b, ctl, out),
             0x27 => self.security_access(b, out),
             0x2E => self.write_data(b, ctl, out)?,
             0x28 => self.communication_control(b, out),
