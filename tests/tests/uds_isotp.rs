@@ -10,7 +10,10 @@
 //! - TesterPresent (functional, suppressed, sent with `cansend`) keeps the extended session
 //!   past S3, and without it the node is back in the default session after S3 (5 s).
 //!
-//! The wire facts checked here are written out from the document, not taken from `proto`.
+//! Requests outside the document's examples go through a kernel ISO-TP socket
+//! (`socketcan-isotp`, the same kernel stack can-utils uses, without two processes per request
+//! under CPU emulation). The wire facts checked here are written out from the document, not
+//! taken from `proto` (except the SecurityAccess key, `proto::auth`'s CMAC).
 
 #[path = "host_tool_common/mod.rs"]
 mod common;
@@ -19,6 +22,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use common::{Sim, host_tool_ok, scratch};
+use socketcan_isotp::{ExtendedId, IsoTpSocket};
 use vcan_tests::{Background, DEFAULT_TIMEOUT, receivers, run_ok, vcan, wait_for_receivers};
 
 const DOC: &str = include_str!("../../docs/diagnostics.md");
@@ -115,10 +119,26 @@ impl Tester {
         (!text.trim().is_empty()).then(|| hex_bytes(&text))
     }
 
+    /// A request through a kernel ISO-TP socket (the same kernel stack as can-utils, without
+    /// starting two processes per request: the VM emulates the CPU).
     fn request(&self, bytes: &str) -> Vec<u8> {
-        let cmd = format!("echo \"{bytes}\" | isotpsend -s {PHYS} -d {RESP} -p CC vcan0");
-        self.exchange(&cmd, DEFAULT_TIMEOUT)
-            .unwrap_or_else(|| panic!("no answer to {bytes}"))
+        let id = |hex: &str| ExtendedId::new(u32::from_str_radix(hex, 16).unwrap()).unwrap();
+        let mut socket =
+            IsoTpSocket::open_with_opts(&self.iface, id(RESP), id(PHYS), None, None, None)
+                .unwrap_or_else(|e| panic!("kernel ISO-TP socket on {}: {e}", self.iface));
+        socket.set_nonblocking(true).expect("non-blocking");
+        socket.write(&hex_bytes(bytes)).expect("ISO-TP write");
+        let start = Instant::now();
+        loop {
+            match socket.read() {
+                Ok(answer) => return answer.to_vec(),
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                    assert!(start.elapsed() < DEFAULT_TIMEOUT, "no answer to {bytes}");
+                    std::thread::sleep(Duration::from_millis(2));
+                }
+                Err(e) => panic!("ISO-TP read after {bytes}: {e}"),
+            }
+        }
     }
 
     fn cansend(&self, frame: &str) {

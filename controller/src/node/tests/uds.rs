@@ -496,6 +496,28 @@ mod security_access {
     }
 
     #[test]
+    fn seeds_differ_even_within_one_poll() {
+        let mut b = keyed();
+        ready(&mut b);
+        b.sent();
+        for _ in 0..2 {
+            b.can
+                .rx
+                .push_back(RawFrame::new(ext(PHYS), &[0x02, 0x27, 0x01]).unwrap());
+        }
+        b.step(); // both served at the same clock
+        b.step(); // the first response's flow-control wait is superseded: nothing more
+        let firsts: Vec<Vec<u8>> = b
+            .sent()
+            .into_iter()
+            .filter(|f| f.id() == ext(RESP) && f.data()[0] == 0x10)
+            .map(|f| f.data()[4..8].to_vec())
+            .collect();
+        assert_eq!(firsts.len(), 2, "two first frames");
+        assert_ne!(firsts[0], firsts[1], "two seeds at the same clock");
+    }
+
+    #[test]
     fn a_key_for_an_old_seed_or_another_node_fails() {
         let mut b = keyed();
         ready(&mut b);
@@ -711,4 +733,56 @@ mod dtc_memory {
             "the record fits its storage slot"
         );
     }
+}
+
+/// 10,000 random frames on the diagnostic ids (physical and functional, any length and
+/// bytes) while levitating: the control parameters, the bearing state, the faults and the
+/// store stay as they were, no poll reads more than its frame bound, and the loop runs every
+/// step.
+#[test]
+fn ten_thousand_random_diagnostic_frames_change_nothing() {
+    let mut b = Bench::new();
+    b.steps(10);
+    let params = *b.ctl.params();
+    let store = b.node.storage().data;
+    let mut x = 0x1234_5678_u32;
+    let mut rnd = move || {
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        x
+    };
+    let counter = b.ctl.sample().counter;
+    let mut sent = 0;
+    while sent < 10_000 {
+        let burst = 1 + rnd() as usize % 24; // sometimes more than a poll reads
+        for _ in 0..burst {
+            let mut d = [0u8; 8];
+            d.iter_mut().for_each(|v| *v = rnd() as u8);
+            let id = if rnd() % 2 == 0 { PHYS } else { FUNC };
+            let len = rnd() as usize % 9;
+            b.can
+                .rx
+                .push_back(RawFrame::new(ext(id), &d[..len]).unwrap());
+            sent += 1;
+        }
+        let before = b.can.rx.len();
+        b.step();
+        assert!(
+            before - b.can.rx.len() <= MAX_RX_PER_POLL,
+            "frame bound per poll"
+        );
+    }
+    while !b.can.rx.is_empty() {
+        b.step();
+    }
+    assert_eq!(*b.ctl.params(), params);
+    assert_eq!(b.ctl.bearing_state(), BearingState::Levitating);
+    assert_eq!(b.ctl.faults().bits(), 0);
+    assert_eq!(b.node.storage().data, store, "nothing written");
+    assert_eq!(
+        b.ctl.sample().counter - counter,
+        b.t_us as u32 / 100 - 10,
+        "every step ran"
+    );
 }
