@@ -252,6 +252,14 @@ const EXAMPLES: &[Example] = &[
         request: &[0x19, 0x0A],
     },
     Example {
+        title: "DTCs by status mask FF after a comm timeout (the untested lockout DTC shows 50)",
+        setup: &[],
+        functional: false,
+        landed: false,
+        comm_timeout: true,
+        request: &[0x19, 0x02, 0xFF],
+    },
+    Example {
         title: "DTCs by status mask 2F (failed, pending, confirmed) after a comm timeout",
         setup: &[],
         functional: false,
