@@ -9,6 +9,7 @@
 //! a valid request from the host to this node; everything else is counted.
 
 pub mod inbox;
+pub mod j1939;
 mod serve;
 pub mod session;
 pub mod settings;
@@ -105,6 +106,8 @@ pub struct Node<S: Storage> {
     powered_up: bool,
     /// The UDS server (vehicle diagnostics).
     uds: uds::Uds,
+    /// J1939 address claiming.
+    j1939: j1939::J1939,
 }
 
 impl<S: Storage> Node<S> {
@@ -160,6 +163,7 @@ impl<S: Storage> Node<S> {
             session: Session::default(),
             powered_up: false,
             uds,
+            j1939: j1939::J1939::new(node_id.get()),
         }
     }
 
@@ -306,12 +310,13 @@ impl<S: Storage> Node<S> {
         self.serve_inbox(ctl);
         self.serve_uds(ctl);
         self.heartbeat(ctl);
+        self.poll_j1939();
         self.drain(can);
     }
 
     fn broadcast(&mut self, msg: &Broadcast) {
-        if !self.uds.comm().tx {
-            return; // switched off by UDS CommunicationControl
+        if !self.uds.comm().tx || !self.j1939.may_transmit() {
+            return; // switched off by UDS CommunicationControl, or the J1939 address lost
         }
         let lane = match msg.kind() {
             Kind::Telemetry(_) => Lane::Telemetry,
@@ -389,6 +394,9 @@ impl<S: Storage> Node<S> {
         let Some(frame) = RawFrame::from_frame(f) else {
             return; // longer than classic CAN: not this protocol
         };
+        if self.on_j1939_frame(&frame) {
+            return;
+        }
         if let Some(target) = proto::uds::classify_request(frame.id(), self.id) {
             self.on_uds_frame(&frame, target);
             return;
@@ -466,8 +474,8 @@ impl<S: Storage> Node<S> {
     }
 
     fn respond(&mut self, seq: u8, reply: Reply<'_>) {
-        if !self.uds.comm().tx {
-            return; // switched off by UDS CommunicationControl
+        if !self.uds.comm().tx || !self.j1939.may_transmit() {
+            return; // switched off by UDS CommunicationControl, or the J1939 address lost
         }
         let mut buf = [0u8; MAX_RESPONSE_LEN];
         let Ok(bytes) = codec::encode_response(&Response { seq, reply }, &mut buf) else {

@@ -2,6 +2,7 @@
 
 mod bearing;
 mod inbox;
+mod j1939;
 mod power_cut;
 mod priority;
 mod requests;

@@ -322,9 +322,11 @@ fn displaced_frames_are_requeued_not_lost() {
     let mut ctl = Controller::new(&Params::default()).unwrap();
     let mut can = DisplacingCan::default();
     ctl.step(Measurement::from_si(0.0, 0.0));
-    node.poll(&mut can, &mut ctl, 0); // first heartbeat, now in the mailbox
+    // Power-up (the J1939 address claim and the first heartbeat) on a plain bus.
+    node.poll(&mut MockCan::default(), &mut ctl, 0);
+    node.poll(&mut can, &mut ctl, 100_000); // second heartbeat, now in the mailbox
     assert_eq!(can.tx.len(), 1);
-    node.poll(&mut can, &mut ctl, 100_000); // second heartbeat displaces the first
+    node.poll(&mut can, &mut ctl, 200_000); // third heartbeat displaces the second
     // Each transmit displaces the previous frame, which is queued again: the node never
     // loses it, and stops at its per-poll budget instead of spinning.
     assert_eq!(can.tx.len(), 1 + tx::MAX_TX_PER_POLL);

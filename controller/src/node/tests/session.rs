@@ -175,10 +175,13 @@ fn power_up_with_defaults_sends_only_the_heartbeat() {
     let frames = b.sent();
     let hb = heartbeats(&frames);
     assert_eq!(hb.len(), 30, "a 100 ms heartbeat");
+    // And the J1939 address claim of power-up (PGN 60928 from the node's address).
+    let claims = frames.iter().filter(|f| f.id() == ext(0x18EE_FF80)).count();
+    assert_eq!(claims, 1, "one address claim");
     assert_eq!(
         frames.len(),
-        hb.len(),
-        "nothing but the heartbeat: {frames:?}"
+        hb.len() + claims,
+        "nothing but the heartbeat and the address claim: {frames:?}"
     );
 }
 

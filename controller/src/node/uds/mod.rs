@@ -271,6 +271,9 @@ impl<S: Storage> Node<S> {
     /// Starts a response (a new one supersedes a multi-frame response in flight); NRCs that
     /// ISO 14229-1 withholds from functional requests are dropped here.
     fn send_uds(&mut self, target: Target, bytes: &[u8]) {
+        if !self.j1939.may_transmit() {
+            return; // the address was lost in J1939 address claiming
+        }
         if let [uds::NEGATIVE_RESPONSE, _, nrc] = bytes {
             if target == Target::Functional && uds::suppressed_for_functional(*nrc) {
                 return;
@@ -287,6 +290,11 @@ impl<S: Storage> Node<S> {
                 self.push_uds_frame(&mut out, n);
             }
         }
+    }
+
+    /// Abandons the UDS response in flight.
+    pub(super) fn abort_uds_response(&mut self) {
+        self.uds.tx.abort();
     }
 
     fn push_uds_frame(&mut self, out: &mut [u8; PADDED_LEN], n: usize) {

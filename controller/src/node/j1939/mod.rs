@@ -1,0 +1,219 @@
+//! J1939 network management: the node's address claim (SAE J1939-81).
+//!
+//! The node's source address is its node id, which it claims at power-up with an Address
+//! Claimed message (PGN 60928, `0x18EEFF_nn`, its 64-bit NAME little-endian). It answers a
+//! Request (PGN 59904) for PGN 60928, global or to its address, with its claim. When another
+//! ECU claims the same address, the lower NAME keeps it: with a lower NAME the node claims
+//! again; with a higher one it sends Cannot Claim Address (the claim from the null address
+//! `0xFE`) and from then on sends nothing from that address (no heartbeat, events,
+//! telemetry or responses) until a power-up, while the control loop goes on untouched. The
+//! node has a fixed address (not arbitrary-address capable), so it does not look for another.
+//!
+//! Runs in the poll: one frame in, at most one frame out, O(1).
+//!
+//! Not done yet: DM1/DM2/DM11 (`docs/diagnostics.md`).
+
+use embedded_can::{ExtendedId, Frame, Id};
+use proto::RawFrame;
+use proto::frame::{PADDED_LEN, pad};
+
+use super::Node;
+use super::storage::Storage;
+use super::tx::Lane;
+
+/// PGN of Address Claimed / Cannot Claim Address.
+pub const PGN_ADDRESS_CLAIMED: u32 = 60_928;
+/// PGN of Request.
+pub const PGN_REQUEST: u32 = 59_904;
+/// The null address (Cannot Claim Address is sent from it).
+pub const NULL_ADDRESS: u8 = 0xFE;
+/// The global address.
+pub const GLOBAL_ADDRESS: u8 = 0xFF;
+/// Priority of network-management messages.
+pub const PRIORITY: u8 = 6;
+
+/// The node's J1939 NAME, field by field (J1939-81 §4.1.1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Name {
+    /// Identity number (21 bits): unique among the manufacturer's ECUs of this function.
+    pub identity: u32,
+    /// Manufacturer code (11 bits).
+    pub manufacturer: u16,
+    /// ECU instance (3 bits).
+    pub ecu_instance: u8,
+    /// Function instance (5 bits).
+    pub function_instance: u8,
+    /// Function (8 bits).
+    pub function: u8,
+    /// Vehicle system (7 bits).
+    pub vehicle_system: u8,
+    /// Vehicle system instance (4 bits).
+    pub vehicle_system_instance: u8,
+    /// Industry group (3 bits).
+    pub industry_group: u8,
+    /// Arbitrary address capable.
+    pub arbitrary_address_capable: bool,
+}
+
+impl Name {
+    /// The pump's NAME: identity number = the node id (so pumps on one bus differ), the
+    /// manufacturer code left at 0 until one is assigned, function 0x82 (in the
+    /// manufacturer-defined function range of industry group 0), industry group 0 (global),
+    /// fixed address.
+    pub const fn pump(node_id: u8) -> Name {
+        Name {
+            identity: node_id as u32,
+            manufacturer: 0,
+            ecu_instance: 0,
+            function_instance: 0,
+            function: 0x82,
+            vehicle_system: 0,
+            vehicle_system_instance: 0,
+            industry_group: 0,
+            arbitrary_address_capable: false,
+        }
+    }
+
+    /// The 64-bit NAME.
+    pub const fn to_u64(self) -> u64 {
+        (self.identity as u64 & 0x1F_FFFF)
+            | (self.manufacturer as u64 & 0x7FF) << 21
+            | (self.ecu_instance as u64 & 0x7) << 32
+            | (self.function_instance as u64 & 0x1F) << 35
+            | (self.function as u64) << 40
+            | (self.vehicle_system as u64 & 0x7F) << 49
+            | (self.vehicle_system_instance as u64 & 0xF) << 56
+            | (self.industry_group as u64 & 0x7) << 60
+            | (self.arbitrary_address_capable as u64) << 63
+    }
+}
+
+/// The address-claim state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Claim {
+    /// Not claimed yet (before the first poll).
+    Unclaimed,
+    /// Claimed and held.
+    Held,
+    /// Lost to a lower NAME: the node sends nothing from its address.
+    Lost,
+}
+
+/// The J1939 state the node keeps.
+#[derive(Debug, Clone, Copy)]
+pub struct J1939 {
+    name: u64,
+    claim: Claim,
+    /// A claim (or Cannot Claim) to send at this poll.
+    send: bool,
+}
+
+impl J1939 {
+    /// For node `node_id` with the pump's [`Name`].
+    pub fn new(node_id: u8) -> J1939 {
+        J1939 {
+            name: Name::pump(node_id).to_u64(),
+            claim: Claim::Unclaimed,
+            send: false,
+        }
+    }
+
+    /// The claim state.
+    pub fn claim(&self) -> Claim {
+        self.claim
+    }
+
+    /// The NAME.
+    pub fn name(&self) -> u64 {
+        self.name
+    }
+
+    /// Whether the node may send from its address.
+    pub fn may_transmit(&self) -> bool {
+        self.claim != Claim::Lost
+    }
+}
+
+const fn pdu1_id(pf: u8, da: u8, sa: u8) -> u32 {
+    (PRIORITY as u32) << 26 | (pf as u32) << 16 | (da as u32) << 8 | sa as u32
+}
+
+impl<S: Storage> Node<S> {
+    /// The J1939 state.
+    pub fn j1939(&self) -> &J1939 {
+        &self.j1939
+    }
+
+    /// A J1939 network-management frame (Request or Address Claimed), if `frame` is one;
+    /// `true` when it was (consumed).
+    pub(super) fn on_j1939_frame(&mut self, frame: &RawFrame) -> bool {
+        let Id::Extended(id) = frame.id() else {
+            return false;
+        };
+        let raw = id.as_raw() & 0x03FF_FFFF; // priority ignored
+        let (pf, ps, sa) = ((raw >> 16) as u8, (raw >> 8) as u8, raw as u8);
+        if raw >> 24 != 0 {
+            return false; // data page or extended data page: not these PGNs
+        }
+        let ours = self.id.get();
+        match pf {
+            0xEA if ps == ours || ps == GLOBAL_ADDRESS => {
+                // Request: 3-byte PGN, little-endian.
+                if let [a, b, c, ..] = frame.data()
+                    && u32::from_le_bytes([*a, *b, *c, 0]) == PGN_ADDRESS_CLAIMED
+                {
+                    self.j1939.send = true;
+                }
+                true
+            }
+            0xEE if sa == ours && !frame.is_remote_frame() => {
+                let Ok(theirs) = <[u8; 8]>::try_from(frame.data()) else {
+                    return true; // not a NAME: ignored
+                };
+                let theirs = u64::from_le_bytes(theirs);
+                if theirs == self.j1939.name {
+                    return true; // our own claim, echoed
+                }
+                if theirs < self.j1939.name && self.j1939.claim != Claim::Lost {
+                    self.j1939.claim = Claim::Lost;
+                    self.silence();
+                }
+                self.j1939.send = true;
+                true
+            }
+            _ => false,
+        }
+    }
+
+    /// Drops every frame waiting to go out from the lost address and the responses in flight.
+    fn silence(&mut self) {
+        let overflow = self.tx.overflow;
+        self.tx = super::tx::TxQueues::default();
+        self.tx.overflow = overflow;
+        self.responder.abort();
+        self.abort_uds_response();
+    }
+
+    /// Claims at the first poll, answers requests and contention (at most one frame).
+    pub(super) fn poll_j1939(&mut self) {
+        if self.j1939.claim == Claim::Unclaimed {
+            self.j1939.claim = Claim::Held;
+            self.j1939.send = true;
+        }
+        if !core::mem::take(&mut self.j1939.send) {
+            return;
+        }
+        let sa = match self.j1939.claim {
+            Claim::Lost => NULL_ADDRESS,
+            _ => self.id.get(),
+        };
+        let id = pdu1_id(0xEE, GLOBAL_ADDRESS, sa);
+        let mut data = [0u8; PADDED_LEN];
+        data.copy_from_slice(&self.j1939.name.to_le_bytes());
+        if let Some(ext) = ExtendedId::new(id)
+            && let Some(f) = RawFrame::new(Id::Extended(ext), pad(&mut data, 8))
+        {
+            self.tx.push(f, Lane::Event);
+        }
+    }
+}
