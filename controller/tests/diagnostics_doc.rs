@@ -606,8 +606,54 @@ fn gen_dtc_status() -> String {
     s
 }
 
+fn gen_j1939() -> String {
+    use controller::node::j1939::{NULL_ADDRESS, Name, PGN_ADDRESS_CLAIMED, PGN_REQUEST};
+    let n = node_id().get();
+    let name = Name::pump(n);
+    let mut s = String::from("| field | bits | value |\n| --- | --- | --- |\n");
+    let rows: [(&str, &str, u32); 9] = [
+        ("identity number (the node id)", "0-20", name.identity),
+        (
+            "manufacturer code (none assigned yet)",
+            "21-31",
+            name.manufacturer.into(),
+        ),
+        ("ECU instance", "32-34", name.ecu_instance.into()),
+        ("function instance", "35-39", name.function_instance.into()),
+        ("function", "40-47", name.function.into()),
+        ("vehicle system", "49-55", name.vehicle_system.into()),
+        (
+            "vehicle system instance",
+            "56-59",
+            name.vehicle_system_instance.into(),
+        ),
+        ("industry group", "60-62", name.industry_group.into()),
+        (
+            "arbitrary address capable",
+            "63",
+            name.arbitrary_address_capable.into(),
+        ),
+    ];
+    for (field, bits, value) in rows {
+        writeln!(s, "| {field} | {bits} | `0x{value:X}` |").unwrap();
+    }
+    let claim = 0x18EE_FF00 | u32::from(n);
+    let bytes = spaced(&name.to_u64().to_le_bytes());
+    writeln!(
+        s,
+        "\nNAME of node `0x{n:02X}`: `0x{:016X}`. Address Claimed (PGN {PGN_ADDRESS_CLAIMED}): \
+         `{claim:08X}` with the NAME little-endian, `{bytes}`; Cannot Claim Address: \
+         `18EEFF{NULL_ADDRESS:02X}`, the same data. A Request (PGN {PGN_REQUEST}) for it: \
+         `18EAFFsa` (global) or `18EA{n:02X}sa` with data `00 EE 00`.",
+        name.to_u64()
+    )
+    .unwrap();
+    s
+}
+
 fn sections() -> Vec<(&'static str, String)> {
     vec![
+        ("j1939", gen_j1939()),
         ("addressing", gen_addressing()),
         ("dids", gen_dids()),
         ("dtcs", gen_dtcs()),
