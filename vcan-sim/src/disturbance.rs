@@ -313,6 +313,45 @@ impl Disturbances {
         (start, change)
     }
 
+    /// [`Disturbances::affine`] for successive periods, a sine's `sin_cos` carried from one
+    /// period to the next in `cache` (to the rounding of its phase, about 1e-12 of the
+    /// amplitude after 20 s).
+    pub fn affine_cached(
+        &self,
+        t0: f64,
+        h: f64,
+        cache: &mut PhasorCache,
+    ) -> (DisturbanceValue, DisturbanceValue) {
+        let (mut start, mut change) = (DisturbanceValue::default(), DisturbanceValue::default());
+        for (k, (inj, s)) in self.items.iter().enumerate() {
+            let (m0, m1) = match s {
+                Signal::Sine {
+                    amplitude,
+                    freq_hz,
+                    phase_rad,
+                    t0: on,
+                } if t0 >= *on
+                    && 2.0 * std::f64::consts::PI * freq_hz * h <= MIDPOINT_SERIES_MAX =>
+                {
+                    let w = 2.0 * std::f64::consts::PI * freq_hz;
+                    let theta = w * (t0 + 0.5 * h - on) + phase_rad;
+                    let (mid, series) = cache.sin_cos(k, w, h, theta);
+                    whole_period_moments(*amplitude, series, mid)
+                }
+                _ => s.moments(t0, h),
+            };
+            let c1 = 12.0 * (m1 - 0.5 * m0);
+            let c0 = m0 - 0.5 * c1;
+            let (v, dv) = match inj {
+                Injection::RotorForce => (&mut start.rotor_force_n, &mut change.rotor_force_n),
+                Injection::Amplifier => (&mut start.amplifier_v, &mut change.amplifier_v),
+            };
+            *v += c0;
+            *dv += c1;
+        }
+        (start, change)
+    }
+
     /// Value of every injection point at `t`.
     pub fn value(&self, t: f64) -> DisturbanceValue {
         let mut d = DisturbanceValue::default();
@@ -323,6 +362,86 @@ impl Disturbances {
             }
         }
         d
+    }
+}
+
+/// The two series of [`whole_period_moments`] for a phase step `x = w h`
+/// (`x ≤` [`MIDPOINT_SERIES_MAX`]): `S0 = (2/x) sin(x/2)` and `S1 = ∫ σ sin(x σ) dσ` over
+/// `[-1/2, 1/2]`.
+fn midpoint_series(x: f64) -> (f64, f64) {
+    let x2 = x * x;
+    let s0 = 1.0 - x2 / 24.0 * (1.0 - x2 / 80.0 * (1.0 - x2 / 168.0 * (1.0 - x2 / 288.0)));
+    let s1 =
+        x / 12.0 * (1.0 - x2 / 40.0 * (1.0 - x2 / 112.0 * (1.0 - x2 / 216.0 * (1.0 - x2 / 352.0))));
+    (s0, s1)
+}
+
+/// Moments of `amplitude · sin(θ)` over a whole period, from `(sin θ_m, cos θ_m)` at its
+/// middle and the period's [`midpoint_series`].
+fn whole_period_moments(
+    amplitude: f64,
+    (s0, s1): (f64, f64),
+    (s_mid, c_mid): (f64, f64),
+) -> (f64, f64) {
+    let m0 = amplitude * s_mid * s0;
+    (m0, 0.5 * m0 + amplitude * c_mid * s1)
+}
+
+/// Periods a [`PhasorCache`] rotates a sine's phasor before it evaluates `sin_cos` afresh (the
+/// rotation's rounding grows by about an ulp per period).
+const PHASOR_RESYNC: u32 = 256;
+
+/// One sine's phasor at the middle of the next period.
+#[derive(Debug, Clone, Copy)]
+struct Phasor {
+    w: f64,
+    h: f64,
+    theta_next: f64,
+    sin_cos: (f64, f64),
+    step: (f64, f64),
+    series: (f64, f64),
+    age: u32,
+}
+
+/// `(sin θ, cos θ)` of each sine of a [`Disturbances`] at successive period middles, by
+/// rotating the last one by the period's phase step instead of a `sin_cos` each period: what
+/// [`Disturbances::affine_cached`] keeps between periods. A phase that is not the expected next
+/// one (another signal, a skipped period) is evaluated afresh.
+#[derive(Debug, Clone, Default)]
+pub struct PhasorCache {
+    slots: Vec<Option<Phasor>>,
+}
+
+impl PhasorCache {
+    /// `((sin θ, cos θ), midpoint_series(w h))` of sine `item` at phase `theta`.
+    fn sin_cos(&mut self, item: usize, w: f64, h: f64, theta: f64) -> ((f64, f64), (f64, f64)) {
+        if self.slots.len() <= item {
+            self.slots.resize(item + 1, None);
+        }
+        let slot = &mut self.slots[item];
+        if let Some(p) = slot
+            && p.w == w
+            && p.h == h
+            && p.age < PHASOR_RESYNC
+            && (theta - p.theta_next).abs() <= 1e-9 * theta.abs().max(1.0)
+        {
+            let ((s, c), (sd, cd)) = (p.sin_cos, p.step);
+            p.sin_cos = (s * cd + c * sd, c * cd - s * sd);
+            p.theta_next = theta + w * h;
+            p.age += 1;
+            return (p.sin_cos, p.series);
+        }
+        let sin_cos = theta.sin_cos();
+        *slot = Some(Phasor {
+            w,
+            h,
+            theta_next: theta + w * h,
+            sin_cos,
+            step: (w * h).sin_cos(),
+            series: midpoint_series(w * h),
+            age: 0,
+        });
+        (sin_cos, midpoint_series(w * h))
     }
 }
 
@@ -348,15 +467,8 @@ fn clipped_sine_moments(
     }
     let f = |t: f64| amplitude * (w * (t - on) + phase).sin();
     if lo == a && hi == a + h && w * h <= MIDPOINT_SERIES_MAX {
-        // the whole period: one sin_cos at its middle and two even series in x = w h
-        let (s_mid, c_mid) = (w * (a + 0.5 * h - on) + phase).sin_cos();
-        let x2 = (w * h) * (w * h);
-        // S0 = (2/x) sin(x/2), S1 = ∫ σ sin(x σ) dσ over [-1/2, 1/2]
-        let s0 = 1.0 - x2 / 24.0 * (1.0 - x2 / 80.0 * (1.0 - x2 / 168.0 * (1.0 - x2 / 288.0)));
-        let s1 = w * h / 12.0
-            * (1.0 - x2 / 40.0 * (1.0 - x2 / 112.0 * (1.0 - x2 / 216.0 * (1.0 - x2 / 352.0))));
-        let m0 = amplitude * s_mid * s0;
-        return (m0, 0.5 * m0 + amplitude * c_mid * s1);
+        let mid = (w * (a + 0.5 * h - on) + phase).sin_cos();
+        return whole_period_moments(amplitude, midpoint_series(w * h), mid);
     }
     if w * h < 1e-3 {
         // slow enough for Simpson's rule on the clipped part (relative error (w h)^4 / 2880),
@@ -456,6 +568,32 @@ mod tests {
                 assert!((e1 - m1).abs() < 1e-4, "{s:?} at {a}: {e1} vs {m1}");
             }
         }
+    }
+
+    /// The cached phasor gives the uncached fit to 5e-12 of the amplitude over 100 000
+    /// periods (a 50 Hz and an 80 Hz sine, the second starting late), and follows a jump to
+    /// 20 s. (The phase itself, about 6000 rad at 20 s, is only known to its ulp, 1e-12.)
+    #[test]
+    fn cached_affine_fit_equals_the_uncached() {
+        let mut d = Disturbances::single(Injection::Amplifier, Signal::sine(0.7, 50.0, 0.0));
+        d.push(Injection::RotorForce, Signal::sine(3.0, 80.0, 0.05));
+        let mut cache = PhasorCache::default();
+        let h = 1e-4;
+        let mut worst = 0.0f64;
+        for k in (0..100_000).chain(200_000..200_010) {
+            let t0 = k as f64 * h;
+            let (a0, a1) = d.affine(t0, h);
+            let (c0, c1) = d.affine_cached(t0, h, &mut cache);
+            for (x, y) in [
+                (a0.amplifier_v / 0.7, c0.amplifier_v / 0.7),
+                (a1.amplifier_v / 0.7, c1.amplifier_v / 0.7),
+                (a0.rotor_force_n / 3.0, c0.rotor_force_n / 3.0),
+                (a1.rotor_force_n / 3.0, c1.rotor_force_n / 3.0),
+            ] {
+                worst = worst.max((x - y).abs());
+            }
+        }
+        assert!(worst < 5e-12, "{worst}");
     }
 
     #[test]

@@ -27,7 +27,7 @@
 
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
-use crate::disturbance::Disturbances;
+use crate::disturbance::{Disturbances, PhasorCache};
 use crate::plant::{DisturbanceValue, Plant, PlantState};
 
 /// Width of a linearisation cell, m. `Kxz` has its kink at `z = 0`, a cell boundary.
@@ -71,6 +71,7 @@ pub struct ExponentialStepper {
     h: f64,
     cells: Vec<Option<Box<Cell>>>,
     history: Option<History>,
+    phasors: PhasorCache,
     fallbacks: u64,
     steps: u64,
 }
@@ -103,6 +104,7 @@ impl ExponentialStepper {
             h,
             cells: vec![None; n],
             history: None,
+            phasors: PhasorCache::default(),
             fallbacks: 0,
             steps: 0,
         }
@@ -124,7 +126,8 @@ impl ExponentialStepper {
     }
 
     fn cell_index(&self, z: f64) -> Option<usize> {
-        let k = (z / CELL_M).floor() + (self.cells.len() / 2) as f64;
+        let k = z / CELL_M + (self.cells.len() / 2) as f64;
+        // truncation is `floor` for k ≥ 0 (and no libm call)
         (k >= 0.0 && k < self.cells.len() as f64).then_some(k as usize)
     }
 
@@ -145,7 +148,7 @@ impl ExponentialStepper {
         let amp_ok = |i: f64, d: f64| {
             (p.k_amp * (u + d - p.k_is * i)).abs() < p.supply_v && i.abs() < p.current_limit_a
         };
-        let (w0, dw) = dist.affine(t0, self.h);
+        let (w0, dw) = dist.affine_cached(t0, self.h, &mut self.phasors);
         let k = match self.cell_index(s.z) {
             Some(k) if s.z.abs() < reach && !plant.in_contact() && amp_ok(s.i, w0.amplifier_v) => k,
             _ => return self.fall_back(),
