@@ -1,51 +1,24 @@
 //! Signal measures: least-squares sinusoid fit and peak-to-peak.
 
+use nalgebra::{Matrix3, Vector3};
 use num_complex::Complex64;
 
 /// Least-squares fit of `c + a sin(wt) + b cos(wt)` to `(t, y)`; returns the phasor
-/// `A e^{jφ}` with `y ≈ c + A sin(wt + φ)`.
+/// `A e^{jφ}` with `y ≈ c + A sin(wt + φ)` (zero when the samples cannot determine it).
 pub fn fit_sine(t: &[f64], y: &[f64], freq_hz: f64) -> Complex64 {
     let w = 2.0 * std::f64::consts::PI * freq_hz;
-    // normal equations of the 3-parameter model
-    let mut m = [[0.0f64; 3]; 3];
-    let mut r = [0.0f64; 3];
+    // normal equations of the 3-parameter model, solved by Cholesky (they are symmetric and,
+    // for samples spanning more than a few degrees of phase, positive definite)
+    let mut m = Matrix3::zeros();
+    let mut r = Vector3::zeros();
     for (&tk, &yk) in t.iter().zip(y) {
-        let phi = [(w * tk).sin(), (w * tk).cos(), 1.0];
-        for i in 0..3 {
-            r[i] += phi[i] * yk;
-            for j in 0..3 {
-                m[i][j] += phi[i] * phi[j];
-            }
-        }
+        let phi = Vector3::new((w * tk).sin(), (w * tk).cos(), 1.0);
+        r += phi * yk;
+        m += phi * phi.transpose();
     }
-    let x = solve3(m, r);
+    let x = m.cholesky().map_or_else(Vector3::zeros, |c| c.solve(&r));
     // a sin + b cos = A sin(wt + φ), A e^{jφ} = a + j b
     Complex64::new(x[0], x[1])
-}
-
-fn solve3(mut m: [[f64; 3]; 3], mut r: [f64; 3]) -> [f64; 3] {
-    for c in 0..3 {
-        let p = (c..3)
-            .max_by(|&a, &b| m[a][c].abs().total_cmp(&m[b][c].abs()))
-            .unwrap_or(c);
-        m.swap(c, p);
-        r.swap(c, p);
-        let d = m[c][c];
-        if d == 0.0 {
-            return [0.0; 3];
-        }
-        for row in 0..3 {
-            if row != c {
-                let f = m[row][c] / d;
-                let pivot = m[c];
-                for (x, p) in m[row].iter_mut().zip(pivot) {
-                    *x -= f * p;
-                }
-                r[row] -= f * r[c];
-            }
-        }
-    }
-    [r[0] / m[0][0], r[1] / m[1][1], r[2] / m[2][2]]
 }
 
 /// Peak-to-peak of `y` (0 for an empty slice).
@@ -87,5 +60,16 @@ mod tests {
         assert!((peak_to_peak(&y) - 3.4).abs() < 1e-3);
         let (m, s) = mean_std(&[1.0, 2.0, 3.0]);
         assert_eq!((m, s), (2.0, 1.0));
+    }
+
+    #[test]
+    fn a_degenerate_fit_is_zero() {
+        // every sample at the same phase: sin, cos and the constant are not separable
+        let t = [0.0, 0.01, 0.02];
+        assert_eq!(
+            fit_sine(&t, &[1.0, 1.0, 1.0], 100.0),
+            Complex64::new(0.0, 0.0)
+        );
+        assert_eq!(fit_sine(&[], &[], 50.0), Complex64::new(0.0, 0.0));
     }
 }
