@@ -3,11 +3,14 @@
 //! `SetMode`, `Defaults`), each of which would rebuild every coefficient: every poll reads
 //! sixteen of them, rebuilds once and queues or refuses the rest. This is the CAN work a 10 kHz
 //! step can meet at worst from the bus; compare it with the 100 µs period and with the step's
-//! own cost.
+//! own cost. Each iteration is one period: the loop's step (untimed setup: `Realtime::step`,
+//! which also installs the tuning the last poll queued) and the timed `Node::poll`, which reads
+//! that step's report (telemetry and fault events) and serves the bus.
 #![allow(missing_docs)] // criterion's macros generate undocumented items
+use controller::link::Link;
 use controller::node::{MAX_RX_PER_POLL, MemStorage, Node};
-use controller::{Controller, Params};
-use criterion::{Criterion, criterion_group, criterion_main};
+use controller::{Controller, Measurement, Params};
+use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
 use embedded_can::{ErrorKind, Frame, nb::Can};
 use proto::catalogue::id;
 use proto::ids::{self, NodeId};
@@ -97,7 +100,9 @@ fn bench_poll(c: &mut Criterion) {
         ("poll_sixteen_writes", write_frames(node_id)),
     ];
     for (name, frames) in cases {
-        let mut ctl = Controller::new(&Params::default()).expect("shipped params are valid");
+        let ctl = Controller::new(&Params::default()).expect("shipped params are valid");
+        let mut link = Link::new();
+        let (mut rt, mut bg) = link.split(ctl);
         let mut node = Node::new(node_id, MemStorage::default());
         let empty = frames.is_empty();
         let mut bus = EndlessRx {
@@ -107,11 +112,18 @@ fn bench_poll(c: &mut Criterion) {
         };
         let mut now_us = 0u64;
         c.bench_function(name, |b| {
-            b.iter(|| {
-                now_us += 100;
-                node.after_step(&ctl);
-                node.poll(black_box(&mut bus), &mut ctl, now_us);
-            })
+            // one step before each poll, as in the loop (per iteration: a batch of steps
+            // would queue a batch of reports for the first poll)
+            b.iter_batched(
+                || {
+                    rt.step(Measurement::from_si(0.0, 0.0));
+                },
+                |()| {
+                    now_us += 100;
+                    node.poll(black_box(&mut bus), &mut bg, now_us);
+                },
+                BatchSize::PerIteration,
+            )
         });
         let n = node.counters();
         match name {

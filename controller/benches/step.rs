@@ -1,8 +1,11 @@
 //! Step time of the controller (host): in each mode near the centre (the every-step path), on
 //! the clearance path (every step beyond the trip: fault, reset, observers restarted at rest)
 //! and on the first step after a retune (the replaced observers run once, the new ones restart
-//! at rest, the integrator absorbs both differences).
+//! at rest, the integrator absorbs both differences); and the interrupt's entry point,
+//! `Realtime::step` (the step plus the link: changes applied, report published), with no change
+//! waiting and with a tuning waiting to be installed.
 #![allow(missing_docs)] // criterion's macros generate undocumented items
+use controller::link::Link;
 use controller::units::AdcCode;
 use controller::{Controller, Measurement, Mode, Params};
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
@@ -75,5 +78,53 @@ fn bench_after_retune(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_centre, bench_clearance, bench_after_retune);
+fn bench_realtime(c: &mut Criterion) {
+    let mut link = Link::new();
+    let ctl = Controller::new(&Params::default()).expect("shipped params are valid");
+    let (mut rt, mut bg) = link.split(ctl);
+    let mut k = 0u32;
+    // The background reads each report back, so the queue never fills (a full one drops).
+    c.bench_function("realtime_step", |b| {
+        b.iter(|| {
+            k = k.wrapping_add(1);
+            let u = rt.step(black_box(noisy(k, 0.0)));
+            black_box(bg.next_report());
+            u
+        })
+    });
+    let p = Params::default();
+    let tunings = [
+        bg.prepare(&Params {
+            tau_b: p.tau_b * 1.5,
+            ..p
+        })
+        .expect("valid retune"),
+        bg.prepare(&p).expect("shipped params are valid"),
+    ];
+    c.bench_function("realtime_step_installing", |b| {
+        b.iter_batched(
+            || {
+                while bg.next_report().is_some() {}
+                k = k.wrapping_add(1);
+                bg.install(tunings[(k % 2) as usize]).expect("room");
+                noisy(k, 0.0)
+            },
+            |m| black_box(rt.step(black_box(m))),
+            BatchSize::PerIteration,
+        )
+    });
+    assert_eq!(
+        rt.controller().params(),
+        tunings[(k % 2) as usize].params(),
+        "every iteration installed the tuning queued before it"
+    );
+}
+
+criterion_group!(
+    benches,
+    bench_centre,
+    bench_clearance,
+    bench_after_retune,
+    bench_realtime
+);
 criterion_main!(benches);

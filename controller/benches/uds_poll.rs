@@ -4,6 +4,7 @@
 //! diagnostic ids, and the idle poll (which runs the DTC tests every time).
 //! Run with the step: `cargo bench -p controller --bench step --bench uds_poll`.
 #![allow(missing_docs)] // criterion's macros generate undocumented items
+use controller::link::Link;
 use controller::node::{MAX_RX_PER_POLL, MemStorage, Node};
 use controller::{Controller, Measurement};
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -92,16 +93,18 @@ fn bench(c: &mut Criterion) {
     ];
     for (name, batch) in cases {
         let mut node = Node::new(node_id, MemStorage::default());
-        let mut ctl = Controller::new(&node.boot_params()).unwrap();
+        let ctl = Controller::new(&node.boot_params()).unwrap();
+        let mut link = Link::new();
+        let (mut rt, mut bg) = link.split(ctl);
         let mut bus = Bus { batch, next: 0 };
         let mut t_us = 0u64;
         c.bench_function(name, |b| {
             b.iter(|| {
-                ctl.step(black_box(Measurement::from_si(1e-6, 0.0)));
-                node.after_step(&ctl);
+                // the interrupt's step, then the background's poll (which reads its report)
+                rt.step(black_box(Measurement::from_si(1e-6, 0.0)));
                 bus.next = 0;
                 t_us += 1000; // a poll every ms: no response is still in flight
-                node.poll(&mut bus, &mut ctl, t_us);
+                node.poll(&mut bus, &mut bg, t_us);
             })
         });
     }

@@ -9,6 +9,8 @@
 //! - [`filter`]: Tustin second-order sections, coefficients apart from state.
 //! - [`pid`], [`dob`]: eq. 5; DOB A, DOB B and eq. 8.
 //! - [`Controller`]: modes, bumpless switching, atomic parameter swaps, supervision ([`Faults`]).
+//! - [`link`]: the controller split for a target: [`link::Realtime`] (the 10 kHz interrupt) and
+//!   [`link::Background`] (where [`node::Node`] runs), joined by lock-free queues.
 //! - [`supervisor`]: landed, lift-off, levitating, landing; the "levitating and stable" interlock.
 //! - [`security`]: the node key's store and its provisioning (authenticated writes).
 //! - [`analysis`]: frequency responses, eq. 17, eq. 13-14, margins, estimate tracking (f64).
@@ -27,6 +29,7 @@ mod controller;
 pub mod dob;
 pub mod faults;
 pub mod filter;
+pub mod link;
 pub mod node;
 pub mod nominal;
 pub mod params;

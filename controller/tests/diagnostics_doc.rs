@@ -8,6 +8,7 @@
 use std::collections::VecDeque;
 use std::fmt::Write as _;
 
+use controller::link::{Background, Link, Realtime};
 use controller::node::{MemStorage, Node};
 use controller::{Controller, Measurement};
 use embedded_can::nb::Can;
@@ -40,7 +41,10 @@ impl Can for Bus {
 /// A node and a tester on a mock bus; records the diagnostic frames both ways.
 struct Tester {
     node: Node<MemStorage>,
-    ctl: Controller,
+    /// The controller's interrupt half and its background half (on a leaked link: a test's
+    /// few kilobytes), split as on the target.
+    rt: Realtime<'static>,
+    bg: Background<'static>,
     bus: Bus,
     t_us: u64,
     log: Vec<RawFrame>,
@@ -73,9 +77,11 @@ impl Tester {
         let mut node = Node::new(node_id(), MemStorage::default());
         node.set_serial_number(b"AMB0000000000128");
         let ctl = Controller::new(&node.boot_params()).unwrap();
+        let (rt, bg) = Box::leak(Box::new(Link::new())).split(ctl);
         let mut t = Tester {
             node,
-            ctl,
+            rt,
+            bg,
             bus: Bus::default(),
             t_us: 0,
             log: Vec::new(),
@@ -86,9 +92,8 @@ impl Tester {
 
     fn steps(&mut self, n: usize) {
         for _ in 0..n {
-            self.ctl.step(Measurement::from_si(0.0, 0.0));
-            self.node.after_step(&self.ctl);
-            self.node.poll(&mut self.bus, &mut self.ctl, self.t_us);
+            self.rt.step(Measurement::from_si(0.0, 0.0));
+            self.node.poll(&mut self.bus, &mut self.bg, self.t_us);
             self.t_us += 100;
         }
     }
@@ -341,9 +346,12 @@ fn gen_examples() -> String {
             timeout_lines.push("sleep 1.5   # first".to_owned());
         }
         if ex.landed {
-            t.ctl.land();
+            t.bg.land().unwrap();
             t.steps(20_000);
-            assert_eq!(t.ctl.bearing_state(), proto::BearingState::Landed);
+            assert_eq!(
+                t.rt.controller().bearing_state(),
+                proto::BearingState::Landed
+            );
         }
         let to = if ex.functional { func } else { phys };
         let answer = t.request(to, ex.request);

@@ -76,7 +76,7 @@ fn a_get_with_this_builds_schema_costs_info_and_one_get_per_name() {
     let mut c = client();
     params::set(&mut c, &Writes::parse(&["kp=2100".into()]).unwrap()).unwrap();
     assert_eq!(c.bus_mut().conversation().len(), info_cost + 2);
-    assert_eq!(c.bus_mut().ctl.params().kp, 2100.0);
+    assert_eq!(c.bus_mut().in_force().params().kp, 2100.0);
 }
 
 #[test]
@@ -101,7 +101,7 @@ fn values_come_back_in_the_order_given_and_writes_apply_in_order() {
         [id::KD.0, id::KP.0, id::MODE.0],
         "sent in the order given"
     );
-    let p = c.bus_mut().ctl.params();
+    let p = c.bus_mut().in_force().params();
     assert_eq!(
         (p.kd, p.kp, p.mode),
         (0.0012, 2100.0, controller::Mode::Pid)

@@ -94,7 +94,7 @@ fn set_get_and_refusals_change_nothing() {
         "refused writes changed g_ob"
     );
     assert!(
-        (f64::from(c.bus_mut().ctl.params().g_ob) - 0.3).abs() < 1e-6,
+        (f64::from(c.bus_mut().in_force().params().g_ob) - 0.3).abs() < 1e-6,
         "the controller runs the new g_ob"
     );
 }
@@ -103,7 +103,7 @@ fn set_get_and_refusals_change_nothing() {
 fn mode_save_load_defaults_and_faults() {
     let mut c = client();
     params::mode(&mut c, proto::Mode::Pid).unwrap();
-    assert_eq!(c.bus_mut().ctl.params().mode, controller::Mode::Pid);
+    assert_eq!(c.bus_mut().in_force().params().mode, controller::Mode::Pid);
     set(&mut c, "g_ob", "0.25").unwrap();
     assert_eq!(c.request(Op::Save, "save").unwrap(), Answer::Done);
     set(&mut c, "g_ob", "0.9").unwrap();
@@ -352,7 +352,7 @@ fn enable_and_land_report_the_bearing_state_and_refusals_exit_3() {
     );
     assert_eq!(e.exit(), host_tool::exit::Exit::Refused);
     assert_eq!(
-        c.bus_mut().ctl.bearing_state(),
+        c.bus_mut().in_force().bearing_state(),
         controller::BearingState::Landing,
         "the refusal changed nothing"
     );

@@ -88,7 +88,7 @@ fn a_retry_carries_the_same_sequence_number_and_the_node_serves_it_again() {
     assert_eq!(sets[0], sets[1], "the retry is the same request, same seq");
     // The node served both (it keeps no record of seq numbers) and the state is that of one.
     assert_eq!(c.bus_mut().node.counters().rx_requests, before + 2);
-    assert_eq!(c.bus_mut().ctl.params().g_ob, 0.4);
+    assert_eq!(c.bus_mut().in_force().params().g_ob, 0.4);
 }
 
 #[test]

@@ -10,20 +10,21 @@
 //! machine the wall clock also counts the time other processes hold the core.
 //!
 //! `run_loop_0.1s`: the loop of `vcan-sim run` as it runs (`can_loop::step_batch`: plant,
-//! controller, the CAN node's `after_step` and a poll every step on an idle in-process bus,
-//! each step and poll timed on the thread's CPU clock; nothing recorded), with 2 RK4 substeps
-//! (what the vcan tests use) and 10 (the default).
+//! the controller's interrupt half `Realtime::step` and a `Node::poll` with its background half
+//! every step on an idle in-process bus, each step and poll timed on the thread's CPU clock;
+//! nothing recorded), with 2 RK4 substeps (what the vcan tests use) and 10 (the default).
 
 #![allow(missing_docs)] // criterion_group! generates an undocumented fn
 
 use std::hint::black_box;
 
+use controller::link::Link;
 use controller::node::{MemStorage, Node};
 use controller::{Controller, Mode, Params};
 use criterion::measurement::{Measurement, ValueFormatter};
 use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main};
 use vcan_sim::can_count::Counting;
-use vcan_sim::can_loop::{Clock, LoopStats, step_batch};
+use vcan_sim::can_loop::{Board, Clock, LoopStats, step_batch};
 use vcan_sim::cases::PlantCase;
 use vcan_sim::disturbance::{Disturbances, Injection, Signal};
 use vcan_sim::inproc_bus::InprocBus;
@@ -175,20 +176,16 @@ fn run_loop(c: &mut Criterion) {
                     let can = Counting::new(bus.endpoint("node", 64));
                     (sim, node, can, bus)
                 },
-                |(mut sim, mut node, mut can, bus)| {
+                |(sim, node, mut can, bus)| {
                     let mut stats = LoopStats::default();
                     let steps = u32::try_from(STEPS).unwrap();
-                    let t = step_batch(
-                        &mut sim,
-                        &mut node,
-                        &mut can,
-                        steps,
-                        1,
-                        Clock::Simulated,
-                        &mut stats,
-                    )
-                    .expect("the thread CPU clock");
+                    let mut link = Link::new();
+                    let mut board = Board::new(sim, node, &mut link);
+                    let t =
+                        step_batch(&mut board, &mut can, steps, 1, Clock::Simulated, &mut stats)
+                            .expect("the thread CPU clock");
                     black_box(t);
+                    let (sim, node) = board.into_parts();
                     (sim, node, can, bus)
                 },
                 criterion::BatchSize::LargeInput,

@@ -1,11 +1,13 @@
 //! The simulated pump's 10 kHz loop with its CAN node beside the controller, as `vcan-sim run`
-//! and `vcan-sim demo` both drive it: plant and controller step, [`Node::after_step`] after
-//! every step, [`Node::poll`] on the driver every few steps, each step timed on the thread's
-//! CPU clock ([`crate::can_pace`]). Pacing is the caller's business.
+//! and `vcan-sim demo` both drive it, split as on the target ([`controller::link`]): the plant
+//! and the interrupt's half ([`Realtime::step`]: queued changes, step, report) every step,
+//! [`Node::poll`] with the background's half on the driver every few steps, each step timed on
+//! the thread's CPU clock ([`crate::can_pace`]). Pacing is the caller's business.
 
 use std::time::{Duration, Instant};
 
 use controller::Controller;
+use controller::link::{Background, Link, Realtime};
 use controller::node::{Node, Storage};
 use embedded_can::nb::Can;
 
@@ -46,29 +48,66 @@ pub struct LoopStats {
     pub max_poll_cpu: Duration,
 }
 
+/// The simulated pump's controller board with its plant: the plant and the interrupt's half of
+/// the controller in one [`Simulation`], the background's half and the CAN node beside them.
+pub struct Board<'a, S: Storage> {
+    /// The plant with the interrupt's half as its law.
+    pub sim: Simulation<Realtime<'a>>,
+    /// The background's half, which the node is polled with.
+    pub background: Background<'a>,
+    /// The CAN node.
+    pub node: Node<S>,
+}
+
+impl<'a, S: Storage> Board<'a, S> {
+    /// Splits `sim`'s controller on `link`: the interrupt's half stays in the loop, the
+    /// background's goes beside `node`.
+    pub fn new(sim: Simulation<Controller>, node: Node<S>, link: &'a mut Link) -> Self {
+        let mut background = None;
+        let sim = sim.map_law(|ctl| {
+            let (realtime, bg) = link.split(ctl);
+            background = Some(bg);
+            realtime
+        });
+        Self {
+            sim,
+            background: background.expect("map_law calls its closure"),
+            node,
+        }
+    }
+
+    /// The controller in the loop (the simulator's own view, for its records and summaries).
+    pub fn controller(&self) -> &Controller {
+        self.sim.law().controller()
+    }
+
+    /// Joins the halves again: the simulation with its controller, and the node.
+    pub fn into_parts(self) -> (Simulation<Controller>, Node<S>) {
+        (self.sim.map_law(Realtime::into_controller), self.node)
+    }
+}
+
 /// One `Node::poll` on `can` without a step (also what a loop does while it holds).
 pub fn poll_node<S: Storage, C: Can>(
-    sim: &mut Simulation<Controller>,
-    node: &mut Node<S>,
+    board: &mut Board<'_, S>,
     can: &mut Counting<C>,
     clock: Clock,
     stats: &mut LoopStats,
 ) -> Result<(), CpuClockError> {
     let before = thread_cpu_time()?;
-    timed_poll(sim, node, can, clock, stats, before).map(|_| ())
+    timed_poll(board, can, clock, stats, before).map(|_| ())
 }
 
 /// Polls the node; `before` is the CPU time read just before. Returns the CPU time after.
 fn timed_poll<S: Storage, C: Can>(
-    sim: &mut Simulation<Controller>,
-    node: &mut Node<S>,
+    board: &mut Board<'_, S>,
     can: &mut Counting<C>,
     clock: Clock,
     stats: &mut LoopStats,
     before: Duration,
 ) -> Result<Duration, CpuClockError> {
-    let now_us = clock.now_us(sim.steps());
-    node.poll(can, sim.law_mut(), now_us);
+    let now_us = clock.now_us(board.sim.steps());
+    board.node.poll(can, &mut board.background, now_us);
     can.end_poll();
     let after = thread_cpu_time()?;
     stats.max_poll_cpu = stats.max_poll_cpu.max(after.saturating_sub(before));
@@ -77,10 +116,9 @@ fn timed_poll<S: Storage, C: Can>(
 
 /// Runs `n` control steps, polling the node every `poll_every` steps (counted from the start
 /// of the simulation, so batches of any size poll at the same steps), and times each step
-/// (plant, controller, `after_step`) and each poll on the thread's CPU clock.
+/// (plant and `Realtime::step`) and each poll on the thread's CPU clock.
 pub fn step_batch<S: Storage, C: Can>(
-    sim: &mut Simulation<Controller>,
-    node: &mut Node<S>,
+    board: &mut Board<'_, S>,
     can: &mut Counting<C>,
     n: u32,
     poll_every: u32,
@@ -91,15 +129,18 @@ pub fn step_batch<S: Storage, C: Can>(
     let mut timing = BatchTiming::default();
     let mut step_start = thread_cpu_time()?;
     for _ in 0..n {
-        let r = sim.step();
-        if sim.law().bearing_state() == controller::BearingState::Levitating {
+        let r = board.sim.step();
+        if board.controller().bearing_state() == controller::BearingState::Levitating {
             stats.max_abs_z = stats.max_abs_z.max(r.state.z.abs());
-            stats.levitating_at_s.get_or_insert(sim.time());
+            stats.levitating_at_s.get_or_insert(board.sim.time());
         }
-        node.after_step(sim.law());
         let before_poll = thread_cpu_time()?;
-        let step_end = if sim.steps().is_multiple_of(u64::from(poll_every.max(1))) {
-            timed_poll(sim, node, can, clock, stats, before_poll)?
+        let step_end = if board
+            .sim
+            .steps()
+            .is_multiple_of(u64::from(poll_every.max(1)))
+        {
+            timed_poll(board, can, clock, stats, before_poll)?
         } else {
             before_poll
         };
@@ -135,32 +176,26 @@ mod tests {
 
     #[test]
     fn a_batch_times_every_step_and_its_polls() {
-        let mut sim = crate::scenario::Scenario::new(
+        let sim = crate::scenario::Scenario::new(
             crate::cases::PlantCase::Centre,
             controller::Mode::Cdob,
             1.0,
         )
         .build()
         .expect("shipped settings");
-        let mut node = Node::new(
+        let node = Node::new(
             proto::NodeId::DEFAULT,
             controller::node::MemStorage::default(),
         );
+        let mut link = Link::new();
+        let mut board = Board::new(sim, node, &mut link);
         let bus = crate::inproc_bus::InprocBus::new();
         let mut can = Counting::new(bus.endpoint("node", 64));
         let mut stats = LoopStats::default();
-        let t = step_batch(
-            &mut sim,
-            &mut node,
-            &mut can,
-            20,
-            1,
-            Clock::Simulated,
-            &mut stats,
-        )
-        .expect("the thread CPU clock");
+        let t = step_batch(&mut board, &mut can, 20, 1, Clock::Simulated, &mut stats)
+            .expect("the thread CPU clock");
         assert_eq!(t.steps, 20);
-        assert_eq!(sim.steps(), 20);
+        assert_eq!(board.sim.steps(), 20);
         // Real work was measured: the batch and its longest step took CPU time, the longest
         // step at most the batch, and the polls (one per step) were timed too.
         assert!(t.cpu > Duration::ZERO, "{t:?}");

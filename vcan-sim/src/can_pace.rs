@@ -6,7 +6,7 @@
 //! ahead and then waits.
 //!
 //! - An **overrun** is a step whose own CPU time (`CLOCK_THREAD_CPUTIME_ID`: plant, controller
-//!   and `Node::after_step`, the work of the target's sample interrupt) exceeds the control
+//!   and `Realtime::step`, the work of the target's sample interrupt) exceeds the control
 //!   period: on the target that step would still be running when the next sample arrives.
 //!   Each step is held to its own 100 µs, not a batch to the sum of its steps, so one slow
 //!   step among fast ones counts.
@@ -97,7 +97,7 @@ pub struct Pacer {
 /// Counters of a paced run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 pub struct PaceStats {
-    /// Steps whose own CPU time exceeded the control period (plant, controller, `after_step`).
+    /// Steps whose own CPU time exceeded the control period (plant and `Realtime::step`).
     pub overruns: u64,
     /// Node polls whose CPU time exceeded one period (background work on the target).
     pub long_polls: u64,
@@ -109,7 +109,7 @@ pub struct PaceStats {
     pub max_lag_us: u64,
     /// Largest CPU time of one batch, µs.
     pub max_batch_cpu_us: u64,
-    /// Largest CPU time of one step (plant, controller, `after_step`; its poll apart), µs.
+    /// Largest CPU time of one step (plant and `Realtime::step`; its poll apart), µs.
     pub max_step_cpu_us: u64,
     /// Times the schedule was re-anchored after a stall.
     pub reanchors: u64,

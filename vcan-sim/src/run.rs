@@ -13,6 +13,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use controller::link::Link;
 use controller::node::{Counters, Node};
 use controller::{Controller, Mode, ParamError};
 use proto::NodeId;
@@ -20,7 +21,7 @@ use serde::Serialize;
 use socketcan::{CanSocket, Socket};
 
 use crate::can_count::Counting;
-use crate::can_loop::{Clock, LoopStats, step_batch};
+use crate::can_loop::{Board, Clock, LoopStats, step_batch};
 use crate::can_pace::{CpuClockError, PaceStats, Pacer};
 use crate::can_storage::FileStorage;
 use crate::cases::PlantCase;
@@ -344,13 +345,15 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
             source,
         })?;
     let mut sock = Counting::new(sock);
-    let mut sim = build_simulation(args)?;
+    let sim = build_simulation(args)?;
     let key = args
         .key_file
         .as_deref()
         .map(host_tool::keys::read_key_file)
         .transpose()?;
-    let mut node = start_node(node_id, args, key.clone());
+    let node = start_node(node_id, args, key.clone());
+    let mut link = Link::new();
+    let mut board = Board::new(sim, node, &mut link);
 
     let slack = Duration::from_secs_f64(args.slack_ms.max(0.0) / 1000.0);
     let mut pacer = Pacer::new(Duration::from_secs_f64(CONTROL_PERIOD_S), slack, !args.fast);
@@ -373,38 +376,41 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
     );
     while !stop.load(Ordering::Relaxed) && end_steps.is_none_or(|n| k < n) {
         let (batch, every) = (args.batch, args.poll_every);
-        let timing = step_batch(
-            &mut sim, &mut node, &mut sock, batch, every, clock, &mut stats,
-        )?;
+        let timing = step_batch(&mut board, &mut sock, batch, every, clock, &mut stats)?;
         k += u64::from(args.batch);
         pacer.after_batch(&timing);
-        if node.take_reset().is_some() {
+        if board.node.take_reset().is_some() {
             // UDS ECUReset (accepted only when landed): the node and controller restart from
-            // the stored state, as after a power cycle; the plant goes on.
-            node = start_node(node_id, args, key.clone());
+            // the stored state, as after a power cycle (a fresh split: nothing queued either
+            // way survives); the plant goes on.
+            let (mut sim, _) = board.into_parts();
+            let node = start_node(node_id, args, key.clone());
             let model = *sim.law().model();
             *sim.law_mut() = Controller::with_model(&node.boot_params(), &model)
                 .map_err(RunError::Params)?
                 .landed();
             eprintln!("vcan-sim run: ECU reset at t={:.3} s", sim.time());
+            board = Board::new(sim, node, &mut link);
         }
         if Instant::now() >= next_status {
             next_status += status_every.unwrap_or_default();
-            let s = sim.law().sample();
+            let (sim, ctl) = (&board.sim, board.controller());
+            let s = ctl.sample();
             eprintln!(
                 "t={:.1} s  z={:+.2} um  i={:+.3} A  {}  mode={}  overruns={} late={}  flags=0x{:02X}",
                 sim.time(),
                 f64::from(s.z) * 1e6,
                 s.i,
-                sim.law().bearing_state().name(),
+                ctl.bearing_state().name(),
                 s.mode.name(),
                 pacer.stats().overruns,
                 pacer.stats().late,
-                node.flags()
+                board.node.flags()
             );
         }
     }
-    let s = sim.law().sample();
+    let (sim, node, ctl) = (&board.sim, &board.node, board.controller());
+    let s = ctl.sample();
     let counters: Counters = node.counters();
     Ok(RunSummary {
         steps: sim.steps(),
@@ -417,14 +423,14 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
         rx_frames: sock.rx_total,
         max_abs_z_m: stats.max_abs_z,
         levitating_at_s: stats.levitating_at_s,
-        bearing_state: sim.law().bearing_state().name().to_owned(),
+        bearing_state: ctl.bearing_state().name().to_owned(),
         final_z_m: sim.plant().state().z,
         touchdowns: u64::from(sim.contact().touchdowns),
         node: NodeCounters {
             counters: format!("{counters:?}"),
         },
         mode: s.mode.name().to_owned(),
-        flags: node.state(sim.law()).0,
+        flags: node.state(&board.background).0,
     })
 }
 

@@ -8,9 +8,11 @@
 //!    the samples of step `k` is written to the PWM at the start of step `k + 1`).
 //!
 //! The law is generic ([`ControlLaw`]) so the loop can be tested on its own; in the product it
-//! is the real `controller::Controller` (see `crate::glue`). Between steps, the caller may
-//! reach the law ([`Simulation::law_mut`]): the SocketCAN bridge polls the controller's CAN
-//! node there.
+//! is the real controller (see `crate::glue`): a `controller::Controller` the caller owns
+//! outright (the paper's experiments change its parameters between steps through
+//! [`Simulation::law_mut`]), or, with the CAN node beside it, the interrupt's half
+//! `controller::link::Realtime` as on the target ([`Simulation::map_law`] moves the controller
+//! into it; the node reaches it only through the link).
 
 use serde::Serialize;
 
@@ -228,9 +230,26 @@ impl<C: ControlLaw> Simulation<C> {
         &self.law
     }
 
-    /// The law, mutably (between steps: parameter changes, mode switches, CAN polling).
+    /// The law, mutably (between steps: parameter changes, mode switches).
     pub fn law_mut(&mut self) -> &mut C {
         &mut self.law
+    }
+
+    /// The same loop, state and record with the law replaced by `f(law)` (e.g. a controller
+    /// moved into the interrupt's half of its link, and back).
+    pub fn map_law<D: ControlLaw>(self, f: impl FnOnce(C) -> D) -> Simulation<D> {
+        Simulation {
+            plant: self.plant,
+            sensors: self.sensors,
+            law: f(self.law),
+            disturbances: self.disturbances,
+            u_applied: self.u_applied,
+            t: self.t,
+            steps: self.steps,
+            record_every: self.record_every,
+            recorder: self.recorder,
+            contact_total: self.contact_total,
+        }
     }
 
     /// The disturbances, mutably (change them between steps).

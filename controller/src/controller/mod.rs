@@ -23,14 +23,15 @@
 //! DC gain, built with the coefficients), so their start-up transient never reaches the
 //! command or the integrator.
 //!
-//! **Atomic parameter changes.** [`Controller::apply`] validates and builds every coefficient
-//! first and only then swaps them in; with `&mut self` no step can observe a half-applied set.
-//! The two halves are separate for a target that splits the work by context:
-//! [`Controller::prepare`] (`&self`: validation, f64, `tan` prewarps) makes a [`Tuning`] in the
-//! background, [`Controller::install`] swaps it in at a period boundary under a short lock
-//! (copies and two comparisons). No path of [`Controller::step`] does f64 arithmetic or a
-//! division: what the step needs (the DC gains of its restart at rest included) is computed
-//! when the coefficients are built.
+//! **Atomic parameter changes.** [`Tuning::new`] validates and builds every coefficient (f64,
+//! `tan` prewarps, divisions: the background context's work); [`Controller::install`] swaps a
+//! finished one in between two steps (copies and two comparisons), so no step observes a
+//! half-applied set. On a target the two run in different contexts: [`crate::link`] carries the
+//! tuning from the background to the interrupt, which installs it at the next period boundary.
+//! [`Controller::apply`] does both at once, for callers with no such split (the simulator's
+//! paper experiments). No path of [`Controller::step`] does f64 arithmetic or a division: what
+//! the step needs (the DC gains of its restart at rest included) is computed when the
+//! coefficients are built.
 
 use crate::dob::{Estimates, ObserverCoeffs, ObserverState};
 use crate::faults::{self, Faults};
@@ -142,7 +143,7 @@ impl Controller {
             params,
             model,
             coeffs,
-        } = Tuning::build(params, model)?;
+        } = Tuning::new(params, model)?;
         Ok(Self {
             params,
             model,
@@ -191,6 +192,21 @@ impl Controller {
         }
     }
 
+    /// The bearing's state machine (copied into every [`crate::link::Report`]).
+    pub(crate) fn supervisor(&self) -> Supervisor {
+        self.supervisor
+    }
+
+    /// The tuning in force (tests compare it with what was queued).
+    #[cfg(test)]
+    pub(crate) fn tuning(&self) -> Tuning {
+        Tuning {
+            params: self.params,
+            model: self.model,
+            coeffs: self.coeffs,
+        }
+    }
+
     /// Landed, lift-off, levitating or landing.
     pub fn bearing_state(&self) -> BearingState {
         self.supervisor.state()
@@ -202,22 +218,18 @@ impl Controller {
     }
 
     /// Validates `params`, builds every coefficient, then swaps them in for the next step
-    /// ([`Controller::prepare`] then [`Controller::install`]). On `Err` nothing changes.
+    /// ([`Tuning::new`] then [`Controller::install`]). On `Err` nothing changes. A convenience
+    /// for callers that own the controller outright (the simulator's paper experiments): the
+    /// CAN node builds in the background and hands the tuning over through [`crate::link`].
     pub fn apply(&mut self, params: &Params) -> Result<(), ParamError> {
-        let tuning = self.prepare(params)?;
+        let tuning = Tuning::new(params, &self.model)?;
         self.install(tuning);
         Ok(())
     }
 
-    /// Validates `params` and builds every coefficient for this controller's nominal model,
-    /// changing nothing: the expensive half of [`Controller::apply`] (f64, `tan` prewarps,
-    /// divisions), for a context other than the 10 kHz one.
-    pub fn prepare(&self, params: &Params) -> Result<Tuning, ParamError> {
-        Tuning::build(params, &self.model)
-    }
-
     /// Swaps in a finished [`Tuning`] for the next step: copies and two comparisons, no
-    /// build. The step after it is bumpless as after [`Controller::apply`].
+    /// build (what [`crate::link::Realtime`] does at a period boundary). The step after it is
+    /// bumpless as after [`Controller::apply`].
     pub fn install(&mut self, tuning: Tuning) {
         let Tuning {
             params,

@@ -453,10 +453,10 @@ fn install_of_an_earlier_prepared_tuning_equals_apply() {
         a.step(m(k));
     }
     let mut b = a.clone();
-    let tuning = b.prepare(&q).unwrap();
+    let tuning = Tuning::new(&q, b.model()).unwrap();
     assert_eq!(tuning.params(), &q);
-    assert!(b.prepare(&Params { kp: f32::NAN, ..q }).is_err());
-    // Prepared (`&self`: it cannot change b), installed 50 steps later.
+    assert!(Tuning::new(&Params { kp: f32::NAN, ..q }, b.model()).is_err());
+    // Prepared apart from b, installed 50 steps later.
     for k in 0..50 {
         a.step(m(k));
         b.step(m(k));

@@ -1,10 +1,11 @@
 //! Tunings: every coefficient the step needs, built from a parameter set outside the loop.
 //!
-//! Which context computes what: [`Controller::prepare`](super::Controller::prepare) validates the
-//! parameters and builds the coefficients (f64, `tan` prewarps, divisions: the background
-//! context's work) into a [`Tuning`]; [`Controller::install`](super::Controller::install) swaps
-//! a finished one in between two steps (a copy of a few hundred bytes and two comparisons: what
-//! a 10 kHz interrupt can afford under a short lock). The step never builds anything.
+//! Which context computes what: [`Tuning::new`] validates the parameters and builds the
+//! coefficients (f64, `tan` prewarps, divisions: the background context's work, e.g.
+//! [`crate::link::Background::prepare`]); [`Controller::install`](super::Controller::install)
+//! swaps a finished one in between two steps (a copy of a few hundred bytes and two
+//! comparisons: what a 10 kHz interrupt affords, done by [`crate::link::Realtime::step`]). The
+//! step never builds anything.
 
 use crate::dob::ObserverCoeffs;
 use crate::filter::SAMPLE_PERIOD;
@@ -57,7 +58,7 @@ impl Coefficients {
 }
 
 /// A validated parameter set with every coefficient built for one nominal model: ready to be
-/// installed between two steps. Made by [`Controller::prepare`](super::Controller::prepare).
+/// installed between two steps.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Tuning {
     pub(super) params: Params,
@@ -66,8 +67,9 @@ pub struct Tuning {
 }
 
 impl Tuning {
-    /// Validates `params` and builds every coefficient for `model`.
-    pub(super) fn build(params: &Params, model: &NominalModel) -> Result<Self, ParamError> {
+    /// Validates `params` and builds every coefficient for `model` (f64: not for the 10 kHz
+    /// context).
+    pub fn new(params: &Params, model: &NominalModel) -> Result<Self, ParamError> {
         Ok(Self {
             params: *params,
             model: *model,
@@ -78,5 +80,10 @@ impl Tuning {
     /// The parameters it was built from.
     pub fn params(&self) -> &Params {
         &self.params
+    }
+
+    /// The nominal model it was built for.
+    pub fn model(&self) -> &NominalModel {
+        &self.model
     }
 }

@@ -2,12 +2,12 @@
 //! number of frames.
 //!
 //! A write to a control parameter (`Set` of one, `SetMode`, `Load`, `Defaults`) rebuilds every
-//! coefficient ([`Controller::prepare`](crate::Controller::prepare): f64, `tan` prewarps), some
-//! tens of microseconds on the target; the other requests cost about as much as an error reply.
-//! So a poll does at most one rebuild: requests are served in the order they arrived, and when
-//! the next one needs a rebuild and this poll's is spent (by an earlier request, the boot
-//! parameters or the comm-timeout fallback), it and everything behind it wait for the next
-//! poll. The queue holds [`REQUEST_QUEUE`] requests; one more is refused at once with
+//! coefficient ([`Background::prepare`](crate::link::Background::prepare): f64, `tan`
+//! prewarps), some tens of microseconds on the target; the other requests cost about as much as
+//! an error reply. So a poll does at most one rebuild: requests are served in the order they
+//! arrived, and when the next one needs a rebuild and this poll's is spent (by an earlier
+//! request, the boot parameters or the comm-timeout fallback) or the loop has not yet installed
+//! the tuning queued before, it and everything behind it wait for the next poll. The queue holds [`REQUEST_QUEUE`] requests; one more is refused at once with
 //! [`ErrorCode::Busy`](proto::ErrorCode::Busy) and changes nothing. A poll therefore reads at most
 //! `MAX_RX_PER_POLL` frames, serves at most `REQUEST_QUEUE` requests and rebuilds at most once,
 //! however many frames arrive.
@@ -45,9 +45,10 @@ pub struct Inbox {
 }
 
 impl Inbox {
-    /// A new poll: its one rebuild is available again.
-    pub fn start_poll(&mut self) {
-        self.rebuilt = false;
+    /// A new poll: its one rebuild is available again if `rebuild_possible` (no tuning still
+    /// waiting for the loop).
+    pub fn start_poll(&mut self, rebuild_possible: bool) {
+        self.rebuilt = !rebuild_possible;
     }
 
     /// Queues a request behind the others; gives it back if the queue is full.

@@ -1,12 +1,26 @@
 //! The controller's CAN node: serves the protocol of [`proto`], streams telemetry, sends the
 //! heartbeat and watches the host session.
 //!
-//! Generic over `embedded_can::nb::Can`; `no_std`, fixed-capacity queues, no heap. The loop
-//! calls [`Node::after_step`] after every control step (O(1): at most one telemetry sample
-//! and one fault event queued) and [`Node::poll`] whenever it has time (bounded: at most
-//! [`MAX_RX_PER_POLL`] frames read and [`tx::MAX_TX_PER_POLL`] written; `WouldBlock` just ends
-//! the work for this poll). Nothing received can panic the node or change state unless it is
-//! a valid request from the host to this node; everything else is counted.
+//! Generic over `embedded_can::nb::Can`; `no_std`, fixed-capacity queues, no heap.
+//!
+//! **Which context runs what.** The node is the background half of the controller: it runs in
+//! the idle loop (or wherever the caller has time), never in the 10 kHz interrupt, and never
+//! touches the [`Controller`](crate::Controller), which [`crate::link::Realtime`] owns. The
+//! caller calls [`Node::poll`] with the [`Background`] end of the [`link`](crate::link):
+//! 1. it reads the reports the loop published since the last poll (at most
+//!    [`link::REPORT_CAPACITY`](crate::link::REPORT_CAPACITY)) and for each queues that step's
+//!    telemetry and a fault event when a fault or node flag rose or the drive interlock fell;
+//! 2. it reads at most [`MAX_RX_PER_POLL`] frames and serves the requests among them, with at
+//!    most one coefficient rebuild (validation and f64 filter design, here in the background) per
+//!    poll; a change to the controller (a tuning, `Enable`, `Land`, `ClearFaults`) is queued for
+//!    the loop's next period boundary and answered at once from the background's copy of the
+//!    parameters and its live view, a full change queue answers `Busy`;
+//! 3. it sends the heartbeat, expires a silent host's session, and writes at most
+//!    [`tx::MAX_TX_PER_POLL`] frames (`WouldBlock` just ends the work for this poll).
+//!
+//! The largest thing the interrupt ever waits for because of the node: nothing (the link's
+//! queues are wait-free). Nothing received can panic the node or change state unless it is a
+//! valid request from the host to this node; everything else is counted.
 
 pub mod inbox;
 pub mod j1939;
@@ -30,7 +44,8 @@ use proto::isotp::{self, FlowControl, Pci};
 use proto::{Broadcast, FaultEvent, Heartbeat, NodeState, RawFrame, Reply, Response};
 use proto::{U16Le, U32Le};
 
-use crate::{Controller, Params};
+use crate::Params;
+use crate::link::{Background, Report};
 use inbox::Inbox;
 pub use session::{Session, Telemetry};
 pub use settings::{NodeConfig, Settings};
@@ -218,42 +233,48 @@ impl<S: Storage> Node<S> {
         &self.storage
     }
 
-    /// Mode and flags as on the wire.
-    pub fn state(&self, ctl: &Controller) -> NodeState {
+    /// Mode and flags as on the wire, for the background's live view.
+    pub fn state(&self, bg: &Background<'_>) -> NodeState {
+        self.state_of(bg.latest())
+    }
+
+    /// Mode and flags as on the wire after the step of `report`.
+    fn state_of(&self, report: &Report) -> NodeState {
         let mut flags = self.flags;
         if self.tx.overflowed_since_heartbeat {
             flags |= NodeState::FLAG_TX_OVERFLOW;
         }
-        if ctl.levitating_stable() {
+        if report.levitating_stable() {
             flags |= NodeState::FLAG_LEVITATING_STABLE;
         }
         if self.session.is_open() {
             flags |= NodeState::FLAG_SESSION;
         }
-        NodeState::new(ctl.sample().mode, flags)
+        NodeState::new(report.sample.mode, flags)
     }
 
-    /// Call after every control step: queues this step's telemetry (at the decimation and
-    /// channels of [`Node::telemetry`]) and a fault event when a fault or node flag rises or the drive interlock falls. O(1).
-    pub fn after_step(&mut self, ctl: &Controller) {
-        let faults = ctl.faults().bits();
-        let raised = faults & !self.last_faults;
+    /// One step's report: queues its telemetry (at the decimation and channels of
+    /// [`Node::telemetry`]) and a fault event when a fault or node flag rose or the drive
+    /// interlock fell since the last report seen (reports dropped in between included: the
+    /// report carries their faults and interlock). O(1).
+    fn on_report(&mut self, report: &Report) {
+        let faults = report.faults().bits();
+        let raised = (faults | report.faults_since.bits()) & !self.last_faults;
         let flags_raised = self.flags & !self.last_flags & EVENT_FLAGS;
-        let stable = ctl.levitating_stable();
         // The drive interlock falling is news a drive must not wait a heartbeat for.
-        let interlock_fell = self.last_stable && !stable;
+        let interlock_fell = self.last_stable && !report.stable_throughout;
         self.last_faults = faults;
         self.last_flags = self.flags;
-        self.last_stable = stable;
+        self.last_stable = report.levitating_stable();
         if raised & crate::Faults::CLEARANCE.bits() != 0 {
             self.uds.note_touchdown();
         }
-        self.uds.note_measurement(ctl.sample().z, ctl.sample().i);
+        self.uds.note_measurement(report.sample.z, report.sample.i);
         if raised != 0 || flags_raised != 0 || interlock_fell {
             let ev = FaultEvent {
                 raised: U16Le(raised),
                 active: U16Le(faults),
-                state: self.state(ctl),
+                state: self.state_of(report),
             };
             self.broadcast(&Broadcast::FaultEvent(ev));
         }
@@ -267,37 +288,49 @@ impl<S: Storage> Node<S> {
         // `seq` steps by one per sample, and a host that knows the decimation and any one
         // recent counter (the `sample_counter` parameter) knows every sample's step.
         let decimation = stream.decimation.max(1);
-        let counter = ctl.sample().counter;
+        let counter = report.sample.counter;
         if !counter.is_multiple_of(decimation) {
             return;
         }
         let seq = (counter / decimation) as u8;
-        let state = self.state(ctl);
-        for msg in telemetry::sample_frames(ctl.sample(), mask, seq, state) {
+        let state = self.state_of(report);
+        for msg in telemetry::sample_frames(&report.sample, mask, seq, state) {
             self.broadcast(&msg);
         }
     }
 
-    /// Reads and serves received frames, sends the heartbeat, expires a silent host's
-    /// session (the comm timeout), and
-    /// hands queued frames to the driver. Bounded work; never blocks. `now_us` is a monotonic
-    /// clock since start (the uptime).
-    pub fn poll<C: Can>(&mut self, can: &mut C, ctl: &mut Controller, now_us: u64) {
+    /// Reads the loop's reports (telemetry, fault events), reads and serves received frames
+    /// (changes to the controller go to the loop through `bg`), sends the heartbeat, expires a
+    /// silent host's session (the comm timeout), and hands queued frames to the driver. Bounded
+    /// work; never blocks. `now_us` is a monotonic clock since start (the uptime).
+    pub fn poll<C: Can>(&mut self, can: &mut C, bg: &mut Background<'_>, now_us: u64) {
         self.now_us = now_us;
-        self.inbox.start_poll();
-        if let Some(p) = self.boot.take()
-            && ctl.params() != &p
-            && self.inbox.take_rebuild()
-            && ctl.apply(&p).is_err()
+        for _ in 0..crate::link::REPORT_CAPACITY {
+            match bg.next_report() {
+                Some(report) => self.on_report(&report),
+                None => break,
+            }
+        }
+        self.inbox.start_poll(!bg.install_pending());
+        if let Some(p) = self.boot
+            && bg.params() != &p
         {
-            self.flags |= NodeState::FLAG_STORE_DEFAULTED;
+            if self.inbox.take_rebuild() {
+                self.boot = None;
+                let installed = bg.prepare(&p).map(|t| bg.install(t));
+                if !matches!(installed, Ok(Ok(()))) {
+                    self.flags |= NodeState::FLAG_STORE_DEFAULTED;
+                }
+            }
+        } else {
+            self.boot = None;
         }
         if !self.powered_up {
             self.powered_up = true;
             // A pump ECU expects the bearing to levitate at key-on; a latched fault keeps it
             // landed (the heartbeat shows why) until a host clears it and enables.
             if self.config.levitate_at_power_up {
-                let _ = ctl.enable();
+                let _ = bg.enable();
             }
         }
         for _ in 0..MAX_RX_PER_POLL {
@@ -306,10 +339,10 @@ impl<S: Storage> Node<S> {
                 Err(_) => break, // WouldBlock: nothing more now; a bus error: try next poll
             }
         }
-        self.check_comm_timeout(ctl);
-        self.serve_inbox(ctl);
-        self.serve_uds(ctl);
-        self.heartbeat(ctl);
+        self.check_comm_timeout(bg);
+        self.serve_inbox(bg);
+        self.serve_uds(bg);
+        self.heartbeat(bg);
         self.poll_j1939();
         self.drain(can);
     }
@@ -341,7 +374,7 @@ impl<S: Storage> Node<S> {
         });
     }
 
-    fn heartbeat(&mut self, ctl: &Controller) {
+    fn heartbeat(&mut self, bg: &Background<'_>) {
         let period = self.config.heartbeat_ms as u64 * 1000;
         let due = match self.next_heartbeat_us {
             None => true,
@@ -357,8 +390,8 @@ impl<S: Storage> Node<S> {
         self.next_heartbeat_us = Some(next);
         let hb = Heartbeat {
             protocol_version: proto::PROTOCOL_VERSION,
-            state: self.state(ctl),
-            faults: U16Le(ctl.faults().bits()),
+            state: self.state(bg),
+            faults: U16Le(bg.faults().bits()),
             uptime_s: U32Le(self.uptime_s()),
         };
         self.tx.overflowed_since_heartbeat = false;
@@ -371,7 +404,7 @@ impl<S: Storage> Node<S> {
 
     /// The comm timeout: armed only while a host session is open, it fires when the host
     /// sent no keep-alive for `comm_timeout_ms`. The session ends (its telemetry with it).
-    fn check_comm_timeout(&mut self, ctl: &mut Controller) {
+    fn check_comm_timeout(&mut self, bg: &mut Background<'_>) {
         let timeout = self.config.comm_timeout_ms as u64 * 1000;
         if !self.session.is_expired(self.now_us, timeout) {
             return;
@@ -383,8 +416,8 @@ impl<S: Storage> Node<S> {
         self.flags |= NodeState::FLAG_COMM_TIMEOUT;
         self.counters.comm_timeouts = self.counters.comm_timeouts.wrapping_add(1);
         if self.config.comm_fallback {
-            let baseline = settings::safe_baseline(ctl.params());
-            if ctl.apply(&baseline).is_ok() {
+            let baseline = settings::safe_baseline(bg.params());
+            if bg.prepare(&baseline).map(|t| bg.install(t)) == Ok(Ok(())) {
                 self.flags |= NodeState::FLAG_FALLBACK;
             }
         }
@@ -465,10 +498,10 @@ impl<S: Storage> Node<S> {
     }
 
     /// Serves waiting requests in order, at most one coefficient rebuild per poll ([`inbox`]).
-    fn serve_inbox(&mut self, ctl: &mut Controller) {
+    fn serve_inbox(&mut self, bg: &mut Background<'_>) {
         while let Some(req) = self.inbox.next_to_serve() {
             self.counters.rx_requests = self.counters.rx_requests.wrapping_add(1);
-            let reply = self.serve(req.op, ctl);
+            let reply = self.serve(req.op, bg);
             self.respond(req.seq, reply);
         }
     }

@@ -1,5 +1,8 @@
 //! Serving requests. A refused request changes nothing: every write is validated against the
-//! catalogue, built into a complete new parameter set, and only then applied atomically.
+//! catalogue, built into a complete new parameter set and a complete [`Tuning`](crate::Tuning)
+//! (here, in the background), and only then queued for the loop, which installs it atomically
+//! at its next period boundary. Live values (bearing state, faults, the sample counter) come
+//! from the background's live view of the loop ([`Background::latest`]).
 
 use proto::catalogue::{self, CATALOGUE, id};
 use proto::{
@@ -10,11 +13,12 @@ use proto::{
 use super::settings::{self, NodeConfig, Settings};
 use super::storage::{self, RecordError, RecordKind, Storage, StorageError};
 use super::{FIRMWARE_VERSION, Node};
+use crate::Params;
+use crate::link::{Background, EnableError};
 use crate::supervisor::Refusal;
-use crate::{Controller, Params};
 
 impl<S: Storage> Node<S> {
-    pub(super) fn serve(&mut self, op: Op, ctl: &mut Controller) -> Reply<'static> {
+    pub(super) fn serve(&mut self, op: Op, bg: &mut Background<'_>) -> Reply<'static> {
         let result = match op {
             Op::Info => Ok(Reply::Info(InfoReply {
                 protocol_version: proto::PROTOCOL_VERSION,
@@ -23,39 +27,41 @@ impl<S: Storage> Node<S> {
                 node_id: self.id.get(),
                 param_count: CATALOGUE.len() as u8,
                 uptime_s: U32Le(self.uptime_s()),
-                state: self.state(ctl),
+                state: self.state(bg),
             })),
-            Op::Get { id } => self.read(id, ctl).map(|raw| Reply::Value { id, raw }),
-            Op::Set { id, raw } => self.write(id, raw, ctl).map(|()| self.value_reply(id, ctl)),
+            Op::Get { id } => self.read(id, bg).map(|raw| Reply::Value { id, raw }),
+            Op::Set { id, raw } => self.write(id, raw, bg).map(|()| self.value_reply(id, bg)),
             Op::SetMode(m) => {
                 let raw = Value::Enum(m as u8).to_raw();
-                self.write(id::MODE, raw, ctl)
-                    .map(|()| self.value_reply(id::MODE, ctl))
+                self.write(id::MODE, raw, bg)
+                    .map(|()| self.value_reply(id::MODE, bg))
             }
             Op::Describe { index } => match CATALOGUE.get(index as usize) {
                 Some(spec) => {
-                    let value = self.read(spec.id, ctl).unwrap_or_default();
+                    let value = self.read(spec.id, bg).unwrap_or_default();
                     Ok(Reply::Descriptor(spec.descriptor(index, value)))
                 }
                 None => Err(ErrorCode::IndexOutOfRange),
             },
-            Op::Save => self.save(ctl).map(|()| Reply::Done),
-            Op::Load => self.load(ctl).map(|()| Reply::Done),
+            Op::Save => self.save(bg).map(|()| Reply::Done),
+            Op::Load => self.load(bg).map(|()| Reply::Done),
             Op::Defaults => {
                 let s = Settings {
                     params: Params::default(),
                     config: NodeConfig::default(),
                 };
-                self.commit(s, true, ctl).map(|()| Reply::Done)
+                self.commit(s, true, bg).map(|()| Reply::Done)
             }
-            Op::ReadFaults => Ok(self.faults_reply(ctl)),
-            Op::ClearFaults => {
-                ctl.clear_faults();
-                self.flags &= !(NodeState::FLAG_COMM_TIMEOUT
-                    | NodeState::FLAG_FALLBACK
-                    | NodeState::FLAG_STORE_DEFAULTED);
-                Ok(self.faults_reply(ctl))
-            }
+            Op::ReadFaults => Ok(self.faults_reply(bg)),
+            Op::ClearFaults => bg
+                .clear_faults()
+                .map(|()| {
+                    self.flags &= !(NodeState::FLAG_COMM_TIMEOUT
+                        | NodeState::FLAG_FALLBACK
+                        | NodeState::FLAG_STORE_DEFAULTED);
+                    self.faults_reply(bg)
+                })
+                .map_err(|_| ErrorCode::Busy),
             Op::OpenSession { token } => {
                 let before = self.telemetry();
                 let opened = self.session.open(token.0, self.now_us, before);
@@ -69,17 +75,18 @@ impl<S: Storage> Node<S> {
                 let closed = self.session.close(token.0);
                 closed.map(|()| Reply::Done)
             }
-            Op::Enable => ctl
+            Op::Enable => bg
                 .enable()
-                .map(|()| self.value_reply(id::BEARING_STATE, ctl))
-                .map_err(|refusal| match refusal {
-                    Refusal::FaultLatched => ErrorCode::FaultLatched,
+                .map(|()| self.value_reply(id::BEARING_STATE, bg))
+                .map_err(|e| match e {
+                    EnableError::Refused(Refusal::FaultLatched) => ErrorCode::FaultLatched,
+                    EnableError::QueueFull => ErrorCode::Busy,
                     _ => ErrorCode::StateConflict,
                 }),
-            Op::Land => {
-                ctl.land();
-                Ok(self.value_reply(id::BEARING_STATE, ctl))
-            }
+            Op::Land => bg
+                .land()
+                .map(|()| self.value_reply(id::BEARING_STATE, bg))
+                .map_err(|_| ErrorCode::Busy),
             // `Op` is non-exhaustive: a request this firmware does not know.
             _ => Err(ErrorCode::UnknownRequest),
         };
@@ -92,30 +99,30 @@ impl<S: Storage> Node<S> {
         })
     }
 
-    fn faults_reply(&self, ctl: &Controller) -> Reply<'static> {
+    fn faults_reply(&self, bg: &Background<'_>) -> Reply<'static> {
         Reply::Faults(FaultsReply {
-            faults: U16Le(ctl.faults().bits()),
-            state: self.state(ctl),
+            faults: U16Le(bg.faults().bits()),
+            state: self.state(bg),
         })
     }
 
-    fn value_reply(&self, id: ParamId, ctl: &Controller) -> Reply<'static> {
+    fn value_reply(&self, id: ParamId, bg: &Background<'_>) -> Reply<'static> {
         Reply::Value {
             id,
-            raw: self.read(id, ctl).unwrap_or_default(),
+            raw: self.read(id, bg).unwrap_or_default(),
         }
     }
 
-    fn settings(&self, ctl: &Controller) -> Settings {
+    fn settings(&self, bg: &Background<'_>) -> Settings {
         Settings {
-            params: *ctl.params(),
+            params: *bg.params(),
             config: self.config,
         }
     }
 
     /// The current value of parameter `key`; a session-scoped telemetry setting reads the
     /// session's while one is open.
-    pub(super) fn read(&self, key: ParamId, ctl: &Controller) -> Result<Raw, ErrorCode> {
+    pub(super) fn read(&self, key: ParamId, bg: &Background<'_>) -> Result<Raw, ErrorCode> {
         catalogue::by_id(key).ok_or(ErrorCode::UnknownParam)?;
         if let Some(t) = self.session.telemetry() {
             match key {
@@ -124,14 +131,14 @@ impl<S: Storage> Node<S> {
                 _ => {}
             }
         }
-        if let Some(v) = self.settings(ctl).get(key) {
+        if let Some(v) = self.settings(bg).get(key) {
             return Ok(v.to_raw());
         }
         if key == id::BEARING_STATE {
-            return Ok(Value::Enum(ctl.bearing_state() as u8).to_raw());
+            return Ok(Value::Enum(bg.bearing_state() as u8).to_raw());
         }
         if key == id::LEVITATING_STABLE {
-            return Ok(Value::Bool(ctl.levitating_stable()).to_raw());
+            return Ok(Value::Bool(bg.levitating_stable()).to_raw());
         }
         let c = self.counters();
         let [major, minor, patch] = FIRMWARE_VERSION;
@@ -140,8 +147,8 @@ impl<S: Storage> Node<S> {
             id::SCHEMA_HASH => proto::SCHEMA_HASH,
             id::FIRMWARE_VERSION => (major as u32) << 16 | (minor as u32) << 8 | patch as u32,
             id::UPTIME_S => self.uptime_s(),
-            id::SAMPLE_COUNTER => ctl.sample().counter,
-            id::FAULTS => ctl.faults().bits() as u32,
+            id::SAMPLE_COUNTER => bg.sample().counter,
+            id::FAULTS => bg.faults().bits() as u32,
             id::RX_REQUESTS => c.rx_requests,
             id::RX_MALFORMED => c.rx_malformed,
             id::RX_UNKNOWN => c.rx_unknown,
@@ -159,7 +166,7 @@ impl<S: Storage> Node<S> {
         &mut self,
         key: ParamId,
         raw: Raw,
-        ctl: &mut Controller,
+        bg: &mut Background<'_>,
     ) -> Result<(), ErrorCode> {
         let outcome = (|| {
             let spec = catalogue::by_id(key).ok_or(ErrorCode::UnknownParam)?;
@@ -170,14 +177,14 @@ impl<S: Storage> Node<S> {
             if settings::is_session_scoped(key) && self.session.is_open() {
                 return Ok(None);
             }
-            let mut s = self.settings(ctl);
+            let mut s = self.settings(bg);
             if !s.set(key, v) {
                 return Err(ErrorCode::InvalidValue);
             }
             Ok(Some((s, settings::is_control(key))))
         })();
         match outcome {
-            Ok(Some((s, control))) => self.commit(s, control, ctl),
+            Ok(Some((s, control))) => self.commit(s, control, bg),
             Ok(None) => {
                 // Validated above: a telemetry setting of the open session.
                 self.set_session_telemetry(key, raw);
@@ -200,17 +207,25 @@ impl<S: Storage> Node<S> {
         }
     }
 
-    /// Makes `s` the settings in force: the controller's part through `Controller::apply`
-    /// (atomic), then the node's. On `Err` nothing changed.
+    /// Makes `s` the settings in force: the controller's part built here and queued for the
+    /// loop's next period boundary (installed there atomically), then the node's. On `Err`
+    /// nothing changed: `Rejected` when the parameters do not build, `Busy` when the change
+    /// queue is full.
     fn commit(
         &mut self,
         s: Settings,
         control: bool,
-        ctl: &mut Controller,
+        bg: &mut Background<'_>,
     ) -> Result<(), ErrorCode> {
-        if control && s.params != *ctl.params() && ctl.apply(&s.params).is_err() {
-            self.counters.refused_writes = self.counters.refused_writes.wrapping_add(1);
-            return Err(ErrorCode::Rejected);
+        if control && s.params != *bg.params() {
+            let queued = match bg.prepare(&s.params) {
+                Ok(tuning) => bg.install(tuning).map_err(|_| ErrorCode::Busy),
+                Err(_) => Err(ErrorCode::Rejected),
+            };
+            if let Err(e) = queued {
+                self.counters.refused_writes = self.counters.refused_writes.wrapping_add(1);
+                return Err(e);
+            }
         }
         if control {
             self.flags &= !NodeState::FLAG_FALLBACK; // the host has taken over again
@@ -222,8 +237,8 @@ impl<S: Storage> Node<S> {
         Ok(())
     }
 
-    fn save(&mut self, ctl: &Controller) -> Result<(), ErrorCode> {
-        let s = self.settings(ctl);
+    fn save(&mut self, bg: &Background<'_>) -> Result<(), ErrorCode> {
+        let s = self.settings(bg);
         let mut buf = [0u8; storage::RECORD_MAX];
         let entries = CATALOGUE
             .iter()
@@ -234,7 +249,7 @@ impl<S: Storage> Node<S> {
             .map_err(|_| ErrorCode::StorageFailed)
     }
 
-    fn load(&mut self, ctl: &mut Controller) -> Result<(), ErrorCode> {
+    fn load(&mut self, bg: &mut Background<'_>) -> Result<(), ErrorCode> {
         let mut buf = [0u8; storage::RECORD_MAX];
         let refused = |node: &mut Self, e| {
             node.counters.refused_writes = node.counters.refused_writes.wrapping_add(1);
@@ -252,7 +267,7 @@ impl<S: Storage> Node<S> {
         match storage::decode_record(&buf[..n], |k, v| {
             s.set(k, v);
         }) {
-            Ok(()) => self.commit(s, true, ctl),
+            Ok(()) => self.commit(s, true, bg),
             Err(RecordError::Empty) => refused(self, ErrorCode::StorageEmpty),
             Err(RecordError::Corrupt) => refused(self, ErrorCode::StorageCorrupt),
         }

@@ -1,6 +1,6 @@
 //! Packing a controller sample into the telemetry frames of `proto::telemetry`: which value
-//! goes into which field, at which scale. Runs in [`super::Node::after_step`] (the sample
-//! context): six scalings by constants and roundings, no loop over more than two frames.
+//! goes into which field, at which scale. Runs in [`super::Node::poll`] once per step's report
+//! (the background): six scalings by constants and roundings, no loop over more than two frames.
 
 use proto::telemetry::{
     self, Channel, ChannelMask, Estimates, Measured, STATUS_NOT_AVAILABLE, TelemetryFrame,

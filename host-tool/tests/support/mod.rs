@@ -6,6 +6,7 @@
 use std::collections::VecDeque;
 use std::time::{Duration, Instant, SystemTime};
 
+use controller::link::{Background, Link, Realtime};
 use controller::node::{MemStorage, Node};
 use controller::units::AdcCode;
 use controller::{Controller, Measurement, Params};
@@ -61,8 +62,10 @@ impl embedded_can::nb::Can for NodeSide<'_> {
 
 /// A node and its controller, stepped whenever the host waits for a frame.
 pub struct Loopback {
-    /// The controller.
-    pub ctl: Controller,
+    /// The controller's interrupt half (the loop).
+    pub rt: Realtime<'static>,
+    /// The controller's background half, which the node is polled with.
+    pub bg: Background<'static>,
     /// The CAN node.
     pub node: Node<MemStorage>,
     to_node: VecDeque<CanFrame>,
@@ -86,8 +89,12 @@ impl Default for Loopback {
 impl Loopback {
     /// The factory node 0x80 with default parameters.
     pub fn new() -> Self {
+        let ctl = Controller::new(&Params::default()).expect("default params build");
+        // leaked: a test's few kilobytes, for halves that live as long as the bench
+        let (rt, bg) = Box::leak(Box::new(Link::new())).split(ctl);
         Self {
-            ctl: Controller::new(&Params::default()).expect("default params build"),
+            rt,
+            bg,
             node: Node::new(NodeId::DEFAULT, MemStorage::default()),
             to_node: VecDeque::new(),
             to_host: VecDeque::new(),
@@ -96,6 +103,16 @@ impl Loopback {
             log: Vec::new(),
             loss: None,
         }
+    }
+
+    /// The loop's controller after one more step without a poll: what the node queued
+    /// is in force from the next period boundary.
+    pub fn in_force(&mut self) -> &Controller {
+        self.rt.step(Measurement {
+            z_code: AdcCode::MID,
+            i_code: AdcCode::MID,
+        });
+        self.rt.controller()
     }
 
     fn lose(&mut self, dir: Dir, frame: &CanFrame) -> bool {
@@ -116,8 +133,7 @@ impl Loopback {
             i_code: AdcCode::MID,
         };
         for _ in 0..10 {
-            self.ctl.step(m);
-            self.node.after_step(&self.ctl);
+            self.rt.step(m);
             self.now_us += 100;
             let mut sent = VecDeque::new();
             self.node.poll(
@@ -125,7 +141,7 @@ impl Loopback {
                     rx: &mut self.to_node,
                     tx: &mut sent,
                 },
-                &mut self.ctl,
+                &mut self.bg,
                 self.now_us,
             );
             for f in sent {

@@ -12,11 +12,12 @@ use std::thread;
 use std::time::{Duration, Instant};
 
 use controller::Controller;
+use controller::link::Link;
 use controller::node::{MemStorage, Node};
 use socketcan::{CanSocket, Socket};
 
 use crate::can_count::Counting;
-use crate::can_loop::{Clock, LoopStats, poll_node, step_batch};
+use crate::can_loop::{Board, Clock, LoopStats, poll_node, step_batch};
 use crate::can_pace::{CpuClockError, PaceStats, Pacer};
 use crate::sim::{CONTROL_PERIOD_S, Simulation};
 
@@ -82,26 +83,30 @@ impl PumpThread {
 }
 
 fn pump(
-    mut sim: Simulation<Controller>,
-    mut node: Node<MemStorage>,
+    sim: Simulation<Controller>,
+    node: Node<MemStorage>,
     sock: CanSocket,
     end_steps: u64,
     stop: &AtomicBool,
 ) -> Result<Pump, CpuClockError> {
+    // the thread's own link: the controller is split for the run, joined again at its end
+    let mut link = Link::new();
+    let mut board = Board::new(sim, node, &mut link);
     let mut can = Counting::new(sock);
     let start = Instant::now();
     let clock = Clock::Wall(start);
     let mut stats = LoopStats::default();
     let mut pacer = Pacer::new(Duration::from_secs_f64(CONTROL_PERIOD_S), SLACK, true);
-    while sim.steps() < end_steps && !stop.load(Ordering::Relaxed) {
-        let n = BATCH.min(u32::try_from(end_steps - sim.steps()).unwrap_or(BATCH));
-        let timing = step_batch(&mut sim, &mut node, &mut can, n, 1, clock, &mut stats)?;
+    while board.sim.steps() < end_steps && !stop.load(Ordering::Relaxed) {
+        let n = BATCH.min(u32::try_from(end_steps - board.sim.steps()).unwrap_or(BATCH));
+        let timing = step_batch(&mut board, &mut can, n, 1, clock, &mut stats)?;
         pacer.after_batch(&timing);
     }
     while !stop.load(Ordering::Relaxed) {
-        poll_node(&mut sim, &mut node, &mut can, clock, &mut stats)?;
+        poll_node(&mut board, &mut can, clock, &mut stats)?;
         thread::sleep(Duration::from_millis(1));
     }
+    let (sim, node) = board.into_parts();
     Ok(Pump {
         sim,
         node,

@@ -1,22 +1,21 @@
 //! The demo on the in-process bus, in one thread and in virtual time: the simulated pump
 //! advances while the host waits for a frame. The host's [`Bus`] is this loop itself: when its
-//! receive queue is empty, `recv_until` runs the next control step (plant, controller,
-//! `Node::after_step`, `Node::poll` on the node's endpoint) and looks again. The run is
-//! deterministic, and the host sees the node as it would at 10 kHz on an idle bus: a request
-//! sent after sample `k` is served in the poll that follows step `k + 1`.
+//! receive queue is empty, `recv_until` runs the next control step (plant and the interrupt's
+//! half, then `Node::poll` with the background's half on the node's endpoint) and looks again.
+//! The run is deterministic, and the host sees the node as it would at 10 kHz on an idle bus: a
+//! request sent after sample `k` is served in the poll that follows step `k + 1`, and a change
+//! it makes is in force from step `k + 2` (the next period boundary).
 
 use std::time::Instant;
 
-use controller::Controller;
-use controller::node::{MemStorage, Node};
+use controller::node::MemStorage;
 use host_tool::transport::{Bus, Received, TransportError};
 use socketcan::CanFrame;
 
 use crate::can_count::Counting;
-use crate::can_loop::{Clock, LoopStats, poll_node, step_batch};
+use crate::can_loop::{Board, Clock, LoopStats, poll_node, step_batch};
 use crate::can_pace::CpuClockError;
 use crate::inproc_bus::{Endpoint, InprocBus};
-use crate::sim::Simulation;
 
 /// Receive queue of the host's endpoint, frames (a small socket buffer).
 pub const HOST_QUEUE: usize = 1024;
@@ -24,11 +23,9 @@ pub const HOST_QUEUE: usize = 1024;
 pub const NODE_QUEUE: usize = 64;
 
 /// The simulated pump and its node on an in-process bus, driven by the host's reads.
-pub struct Lockstep {
-    /// The simulation (recorder included).
-    pub sim: Simulation<Controller>,
-    /// The controller's CAN node.
-    pub node: Node<MemStorage>,
+pub struct Lockstep<'a> {
+    /// The simulation (recorder included), the background's half and the node.
+    pub board: Board<'a, MemStorage>,
     /// The node's endpoint, counted per poll.
     pub node_end: Counting<Endpoint>,
     host_end: Endpoint,
@@ -37,14 +34,13 @@ pub struct Lockstep {
     pub stats: LoopStats,
 }
 
-impl Lockstep {
-    /// Puts `node` (beside `sim`'s controller) and a host endpoint on a new in-process bus; the
-    /// simulation stops stepping after `end_steps` (the node keeps answering).
-    pub fn new(sim: Simulation<Controller>, node: Node<MemStorage>, end_steps: u64) -> Self {
+impl<'a> Lockstep<'a> {
+    /// Puts the board's node and a host endpoint on a new in-process bus; the simulation stops
+    /// stepping after `end_steps` (the node keeps answering).
+    pub fn new(board: Board<'a, MemStorage>, end_steps: u64) -> Self {
         let bus = InprocBus::new();
         Self {
-            sim,
-            node,
+            board,
             node_end: Counting::new(bus.endpoint("node", NODE_QUEUE)),
             host_end: bus.endpoint("inproc", HOST_QUEUE),
             end_steps,
@@ -58,7 +54,7 @@ impl Lockstep {
     }
 }
 
-impl Bus for Lockstep {
+impl Bus for Lockstep<'_> {
     fn iface(&self) -> &str {
         self.host_end.iface()
     }
@@ -80,20 +76,19 @@ impl Bus for Lockstep {
                     time: std::time::SystemTime::now(),
                 }));
             }
-            let (sim, node, can) = (&mut self.sim, &mut self.node, &mut self.node_end);
+            let (board, can) = (&mut self.board, &mut self.node_end);
             let iface = self.host_end.iface();
             let clock_failed = |e: CpuClockError| TransportError::Io {
                 iface: iface.to_owned(),
                 action: "timing the simulated pump's step",
                 source: std::io::Error::from(e.0),
             };
-            if sim.steps() < self.end_steps {
-                step_batch(sim, node, can, 1, 1, Clock::Simulated, &mut self.stats)
+            if board.sim.steps() < self.end_steps {
+                step_batch(board, can, 1, 1, Clock::Simulated, &mut self.stats)
                     .map_err(clock_failed)?;
             } else {
                 // The run is over; the node still answers (its clock stands still).
-                poll_node(sim, node, can, Clock::Simulated, &mut self.stats)
-                    .map_err(clock_failed)?;
+                poll_node(board, can, Clock::Simulated, &mut self.stats).map_err(clock_failed)?;
                 if self.host_end.stats().queued == 0 {
                     if Instant::now() >= deadline {
                         return Ok(None);

@@ -20,11 +20,13 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use controller::Mode;
+use controller::link::Link;
 use controller::node::{Counters, MemStorage, Node};
 use host_tool::client::Client;
 use host_tool::transport::{Bus, CanBus};
 use proto::NodeId;
 
+use crate::can_loop::Board;
 use crate::disturbance::Injection;
 use crate::experiments::rejection::{self, FIG13_DURATION_S, FIG13_SWITCH_S};
 use crate::recorder::Recorder;
@@ -209,8 +211,10 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> 
     let timeout = Duration::from_secs(1);
     let ran = match sockets {
         None => {
+            let mut link = Link::new();
+            let board = Board::new(sim, node, &mut link);
             let mut client = Client::new(
-                Tap::new(lockstep::Lockstep::new(sim, node, end_steps), node_id),
+                Tap::new(lockstep::Lockstep::new(board, end_steps), node_id),
                 node_id,
                 timeout,
             );
@@ -228,13 +232,13 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> 
                     host_dropped: dropped,
                     node_received: ls.node_end.rx_total,
                     node_dropped: Some(node_end.dropped),
-                    node_tx_overflow: ls.node.counters().tx_overflow,
+                    node_tx_overflow: ls.board.node.counters().tx_overflow,
                 },
-                node: ls.node.counters(),
-                touchdowns: ls.sim.contact().touchdowns,
+                node: ls.board.node.counters(),
+                touchdowns: ls.board.sim.contact().touchdowns,
                 levitating_at_s: ls.stats.levitating_at_s,
-                faults: ls.sim.law().faults().to_string(),
-                recorder: ls.sim.take_recorder(),
+                faults: ls.board.controller().faults().to_string(),
+                recorder: ls.board.sim.take_recorder(),
                 log,
                 host,
                 pacing: None,

@@ -17,7 +17,8 @@ fn landed(levitate_at_power_up: bool) -> Bench {
     let n = storage::encode_record(entries.into_iter(), &mut buf);
     storage::save_record(&mut storage, storage::RecordKind::Params, &buf[..n]).unwrap();
     let mut b = Bench::with_storage(storage);
-    b.ctl = Controller::new(&b.node.boot_params()).unwrap().landed();
+    let ctl = Controller::new(&b.node.boot_params()).unwrap().landed();
+    b.set_controller(ctl);
     b
 }
 
@@ -47,16 +48,16 @@ const LIFT_STEPS: usize = (supervisor::ARM_SAMPLES + supervisor::LIFT_RAMP_SAMPL
 #[test]
 fn power_up_lifts_off_unless_the_saved_setting_says_wait() {
     let mut b = landed(true);
-    b.step();
-    assert_eq!(b.ctl.bearing_state(), BearingState::LiftOff);
+    b.step(); // the first poll queues the lift-off: in force from the next step
+    assert_eq!(b.boundary().bearing_state(), BearingState::LiftOff);
     b.steps(LIFT_STEPS);
     assert_eq!(bearing_state(&mut b), BearingState::Levitating);
-    assert!(b.ctl.faults().is_empty(), "{:?}", b.ctl.faults());
+    assert!(b.ctl().faults().is_empty(), "{:?}", b.ctl().faults());
 
     let mut b = landed(false);
     b.steps(LIFT_STEPS);
     assert_eq!(bearing_state(&mut b), BearingState::Landed);
-    assert_eq!(b.ctl.sample().u, 0.0, "coil off");
+    assert_eq!(b.ctl().sample().u, 0.0, "coil off");
     assert_eq!(
         b.get(catalogue::id::LEVITATE_AT_POWER_UP),
         Value::Bool(false)
@@ -69,7 +70,7 @@ fn enable_is_refused_with_a_latched_fault_and_changes_nothing() {
     b.steps(10);
     // a displacement sensor at its rail latches SENSOR_RANGE
     for _ in 0..20 {
-        b.ctl.step(Measurement {
+        b.interrupt(Measurement {
             z_code: crate::units::AdcCode::saturating(0),
             i_code: Measurement::from_si(0.0, 0.0).i_code,
         });
@@ -80,7 +81,7 @@ fn enable_is_refused_with_a_latched_fault_and_changes_nothing() {
         Err(ErrorCode::FaultLatched)
     );
     assert_eq!(bearing_state(&mut b), BearingState::Landed);
-    assert_eq!(b.ctl.sample().u, 0.0);
+    assert_eq!(b.ctl().sample().u, 0.0);
     assert_eq!(b.node.counters().refused_writes, refused, "not a write");
     b.reply(Op::ClearFaults);
     assert_eq!(state_reply(b.reply(Op::Enable)), Ok(BearingState::LiftOff));
@@ -102,15 +103,15 @@ fn land_sets_down_and_enable_is_refused_while_landing() {
         state_reply(b.reply(Op::Enable)),
         Err(ErrorCode::StateConflict)
     );
-    assert_eq!(b.ctl.bearing_state(), BearingState::Landing);
+    assert_eq!(b.boundary().bearing_state(), BearingState::Landing);
     // Land while landing: no change
     assert_eq!(state_reply(b.reply(Op::Land)), Ok(BearingState::Landing));
     // the bench's rotor stays at the centre, so it does not follow the landing ramp: once it
     // is 0.1 mm off for 20 ms the landing fails (LIFTOFF) and the coil goes off
     b.steps(supervisor::LAND_RAMP_SAMPLES as usize);
     assert_eq!(state_reply(b.reply(Op::Land)), Ok(BearingState::Landed));
-    assert_eq!(b.ctl.sample().u, 0.0);
-    assert_eq!(b.ctl.faults(), crate::Faults::LIFTOFF);
+    assert_eq!(b.ctl().sample().u, 0.0);
+    assert_eq!(b.ctl().faults(), crate::Faults::LIFTOFF);
     b.reply(Op::ClearFaults);
     // a land request before the rotor has left the bearing switches the coil off at once
     assert_eq!(state_reply(b.reply(Op::Enable)), Ok(BearingState::LiftOff));
@@ -123,21 +124,20 @@ fn the_interlock_parameter_follows_levitating_and_stable() {
     let mut b = landed(true);
     let stable_after = LIFT_STEPS + supervisor::STABLE_SAMPLES as usize;
     b.steps(LIFT_STEPS);
-    assert_eq!(b.ctl.bearing_state(), BearingState::Levitating);
+    assert_eq!(b.ctl().bearing_state(), BearingState::Levitating);
     assert!(!stable(&mut b), "no interlock before the dwell");
     b.steps(stable_after - LIFT_STEPS);
     assert!(stable(&mut b));
-    assert!(b.ctl.levitating_stable());
+    assert!(b.ctl().levitating_stable());
     // a landing request drops it at once
     b.reply(Op::Land);
     assert!(!stable(&mut b));
     // an excursion beyond the band drops it too
     let mut b = landed(true);
     b.steps(stable_after + 1);
-    assert!(b.ctl.levitating_stable());
-    b.ctl
-        .step(Measurement::from_si(supervisor::STABLE_BAND_M * 1.5, 0.0));
-    assert!(!b.ctl.levitating_stable());
+    assert!(b.ctl().levitating_stable());
+    b.interrupt(Measurement::from_si(supervisor::STABLE_BAND_M * 1.5, 0.0));
+    assert!(!b.ctl().levitating_stable());
 }
 
 #[test]
@@ -156,10 +156,8 @@ fn the_interlock_flag_is_on_the_bus_and_its_fall_is_an_event() {
     );
 
     // An excursion beyond the band: the interlock falls and a fault event says so at once.
-    b.ctl
-        .step(Measurement::from_si(supervisor::STABLE_BAND_M * 1.5, 0.0));
-    b.node.after_step(&b.ctl);
-    b.node.poll(&mut b.can, &mut b.ctl, b.t_us);
+    b.interrupt(Measurement::from_si(supervisor::STABLE_BAND_M * 1.5, 0.0));
+    b.poll();
     let events: Vec<FaultEvent> = b
         .sent()
         .iter()
@@ -170,5 +168,5 @@ fn the_interlock_flag_is_on_the_bus_and_its_fall_is_an_event() {
         .collect();
     assert_eq!(events.len(), 1, "one event the step it fell: {events:?}");
     assert!(!has_interlock(events[0].state), "{events:?}");
-    assert_eq!(events[0].active.0, b.ctl.faults().bits());
+    assert_eq!(events[0].active.0, b.ctl().faults().bits());
 }

@@ -1,5 +1,5 @@
 //! One coefficient rebuild per poll: valid writes queued, served in order, refused when the
-//! queue is full.
+//! queue is full; a rebuild also waits until the loop has installed the one before.
 
 use std::vec::Vec;
 
@@ -51,9 +51,9 @@ fn value_reply(key: ParamId, v: Value) -> String {
     )
 }
 
+/// One control period: the loop's step (installing what the last poll queued), then a poll.
 fn poll(b: &mut Bench) -> Vec<(u8, String)> {
-    b.node.poll(&mut b.can, &mut b.ctl, b.t_us);
-    b.t_us += 100;
+    b.step();
     responses(&b.sent())
 }
 
@@ -76,7 +76,12 @@ fn sixteen_writes_in_one_poll_are_applied_one_per_poll_in_order() {
         [(1, value_reply(id::KP, Value::F32(kp(1))))],
         "one write served in the first poll"
     );
-    assert_eq!(b.ctl.params().kp, kp(1));
+    assert_eq!(b.bg.params().kp, kp(1), "queued");
+    assert_eq!(
+        b.ctl().params().kp,
+        Params::default().kp,
+        "not before the next step"
+    );
     b.can.rx.push_back(request(17, Op::Get { id: id::KP }));
     for k in 2..=16 {
         let mut want = vec![(k, value_reply(id::KP, Value::F32(kp(k))))];
@@ -85,7 +90,11 @@ fn sixteen_writes_in_one_poll_are_applied_one_per_poll_in_order() {
             want.push((17, value_reply(id::KP, Value::F32(kp(16)))));
         }
         assert_eq!(poll(&mut b), want, "poll {k}");
-        assert_eq!(b.ctl.params().kp, kp(k), "poll {k}");
+        assert_eq!(
+            b.ctl().params().kp,
+            kp(k - 1),
+            "installed at the step before poll {k}"
+        );
     }
     assert!(poll(&mut b).is_empty());
     assert_eq!(b.node.counters().rx_requests, 17);
@@ -124,5 +133,30 @@ fn a_full_queue_refuses_with_busy_and_changes_nothing() {
         served.extend(poll(&mut b).into_iter().map(|(s, _)| s));
     }
     assert_eq!(served, (3..=17).collect::<Vec<u8>>());
-    assert_eq!(b.ctl.params().kp, kp(17));
+    assert_eq!(b.ctl().params().kp, kp(17));
+}
+
+#[test]
+fn a_rebuild_waits_until_the_loop_has_installed_the_one_before() {
+    let mut b = Bench::new();
+    b.steps(2);
+    b.sent();
+    b.can.rx.push_back(set_kp(1, kp(1)));
+    b.can.rx.push_back(set_kp(2, kp(2)));
+    assert_eq!(poll(&mut b).len(), 1, "one rebuild per poll");
+    // Polls with no step in between (a fast idle loop): the first tuning has not reached the
+    // loop, so the second write waits rather than queue a second tuning behind it.
+    for _ in 0..3 {
+        b.poll();
+        assert!(responses(&b.sent()).is_empty());
+    }
+    assert!(b.bg.install_pending());
+    assert_eq!(b.ctl().params().kp, Params::default().kp);
+    assert_eq!(
+        poll(&mut b),
+        [(2, value_reply(id::KP, Value::F32(kp(2))))],
+        "served once the loop has stepped"
+    );
+    assert_eq!(b.ctl().params().kp, kp(1));
+    assert_eq!(b.boundary().params().kp, kp(2));
 }

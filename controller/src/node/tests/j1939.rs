@@ -66,14 +66,14 @@ fn a_higher_name_is_answered_a_lower_one_wins_and_the_loop_goes_on() {
     assert_eq!(claims(&frames, CANNOT_CLAIM), vec![ours]);
     assert_eq!(frames.len(), 1, "nothing else: {frames:?}");
     assert_eq!(b.node.j1939().claim(), Claim::Lost);
-    let counter = b.ctl.sample().counter;
+    let counter = b.ctl().sample().counter;
     b.steps(5_000);
     assert!(
         b.sent().is_empty(),
         "no heartbeat, telemetry or answer from a lost address"
     );
-    assert_eq!(b.ctl.sample().counter, counter + 5_000, "the loop runs");
-    assert_eq!(b.ctl.bearing_state(), BearingState::Levitating);
+    assert_eq!(b.ctl().sample().counter, counter + 5_000, "the loop runs");
+    assert_eq!(b.ctl().bearing_state(), BearingState::Levitating);
     // A request for the claim now gets Cannot Claim.
     b.can
         .rx

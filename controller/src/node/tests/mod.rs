@@ -1,6 +1,7 @@
 //! Host-side tests of the node with a mock `embedded_can::nb::Can`.
 
 mod bearing;
+mod boundary;
 mod inbox;
 mod j1939;
 mod power_cut;
@@ -22,6 +23,7 @@ use proto::isotp::{self, RxEvent};
 use proto::*;
 
 use super::*;
+use crate::link::{Background, Link, Realtime};
 use crate::{Controller, Measurement};
 
 /// A bus with a receive queue for the node and a record of what it sent.
@@ -55,8 +57,16 @@ const NODE: NodeId = match NodeId::new(0x80) {
     None => unreachable!(),
 };
 
+/// The two halves of `ctl` on a link of their own (leaked: a test's few kilobytes).
+fn split(ctl: Controller) -> (Realtime<'static>, Background<'static>) {
+    std::boxed::Box::leak(std::boxed::Box::new(Link::new())).split(ctl)
+}
+
+/// The node beside a controller, as on the target: `rt` is the interrupt's half, `bg` the
+/// background's, which the node is polled with.
 struct Bench {
-    ctl: Controller,
+    rt: Realtime<'static>,
+    bg: Background<'static>,
     node: Node<MemStorage>,
     can: MockCan,
     t_us: u64,
@@ -70,9 +80,10 @@ impl Bench {
 
     fn with_storage(storage: MemStorage) -> Self {
         let node = Node::new(NODE, storage);
-        let ctl = Controller::new(&node.boot_params()).unwrap();
+        let (rt, bg) = split(Controller::new(&node.boot_params()).unwrap());
         Bench {
-            ctl,
+            rt,
+            bg,
             node,
             can: MockCan::default(),
             t_us: 0,
@@ -80,11 +91,37 @@ impl Bench {
         }
     }
 
+    /// Replaces the controller (a fresh split: nothing queued, nothing reported).
+    fn set_controller(&mut self, ctl: Controller) {
+        (self.rt, self.bg) = split(ctl);
+    }
+
+    /// The loop's controller (what is in force).
+    fn ctl(&self) -> &Controller {
+        self.rt.controller()
+    }
+
+    /// One control step of the interrupt with measurement `m`, no poll.
+    fn interrupt(&mut self, m: Measurement) {
+        self.rt.step(m);
+    }
+
+    /// The next period boundary without a poll (the loop steps between polls): what was queued
+    /// is in force after it. Returns the loop's controller.
+    fn boundary(&mut self) -> &Controller {
+        self.interrupt(Measurement::from_si(0.0, 0.0));
+        self.rt.controller()
+    }
+
+    /// A poll at the bench's clock.
+    fn poll(&mut self) {
+        self.node.poll(&mut self.can, &mut self.bg, self.t_us);
+    }
+
     /// One 100 µs control step followed by a poll.
     fn step(&mut self) {
-        self.ctl.step(Measurement::from_si(0.0, 0.0));
-        self.node.after_step(&self.ctl);
-        self.node.poll(&mut self.can, &mut self.ctl, self.t_us);
+        self.interrupt(Measurement::from_si(0.0, 0.0));
+        self.poll();
         self.t_us += 100;
     }
 

@@ -153,7 +153,7 @@ fn multi_frame_responses_cost_no_heartbeat_and_no_fault_event() {
     /// A fault event must be on the bus this soon after the step that raised it.
     const FAULT_EVENT_DEADLINE_US: u64 = 1_000;
     let mut node = Node::new(NODE, MemStorage::default());
-    let mut ctl = Controller::new(&node.boot_params()).unwrap();
+    let (mut rt, mut bg) = split(Controller::new(&node.boot_params()).unwrap());
     let mut can = MailboxCan::default();
     let mut host = LoopingHost::new();
     host.request(&mut can, 0);
@@ -170,7 +170,7 @@ fn multi_frame_responses_cost_no_heartbeat_and_no_fault_event() {
     for k in 0..steps {
         let t_us = k * 100;
         if k % FAULT_EVERY == FAULT_EVERY - 1 {
-            ctl.clear_faults();
+            bg.clear_faults().unwrap(); // applied at the next step, before it runs
         }
         let m = if k % FAULT_EVERY == 0 && k > 0 {
             raised_at.push(t_us);
@@ -178,9 +178,8 @@ fn multi_frame_responses_cost_no_heartbeat_and_no_fault_event() {
         } else {
             centre
         };
-        ctl.step(m);
-        node.after_step(&ctl);
-        node.poll(&mut can, &mut ctl, t_us);
+        rt.step(m);
+        node.poll(&mut can, &mut bg, t_us);
         // the frame that wins arbitration is on the bus by the end of this period
         if let Some(f) = can.tick() {
             match codec::decode_broadcast(&f) {

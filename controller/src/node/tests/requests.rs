@@ -83,9 +83,14 @@ fn set_applies_and_refused_writes_change_nothing() {
             raw: Value::F32(0.5).to_raw()
         }
     );
-    assert_eq!(b.ctl.params().g_ob, 0.5);
+    assert_eq!(b.ctl().params().g_ob, Params::default().g_ob, "queued");
+    assert_eq!(
+        b.boundary().params().g_ob,
+        0.5,
+        "in force from the next step"
+    );
     assert_eq!(b.get(id::G_OB), Value::F32(0.5));
-    let before = (*b.ctl.params(), *b.node.config());
+    let before = (*b.ctl().params(), *b.node.config());
     let cases = [
         (id::G_OB, Value::F32(1.5).to_raw(), ErrorCode::OutOfRange),
         (
@@ -125,7 +130,7 @@ fn set_applies_and_refused_writes_change_nothing() {
             "{key:?}"
         );
         assert_eq!(
-            (*b.ctl.params(), *b.node.config()),
+            (*b.ctl().params(), *b.node.config()),
             before,
             "{key:?} changed something"
         );
@@ -167,12 +172,12 @@ fn mode_switch() {
             raw: Value::Enum(0).to_raw()
         }
     );
-    assert_eq!(b.ctl.params().mode, CtlMode::Pid);
+    assert_eq!(b.boundary().params().mode, CtlMode::Pid);
     assert!(matches!(
         b.set(id::MODE, Value::Enum(1)),
         Reply::Value { .. }
     ));
-    assert_eq!(b.ctl.params().mode, CtlMode::Dob);
+    assert_eq!(b.boundary().params().mode, CtlMode::Dob);
 }
 
 #[test]
@@ -215,13 +220,17 @@ fn save_load_defaults() {
     b.set(id::G_OB, Value::F32(0.3));
     b.set(id::TELEMETRY_DECIMATION, Value::U32(20));
     assert_eq!(b.reply(Op::Load), Reply::Error(ErrorCode::StorageEmpty));
-    assert_eq!(b.ctl.params().g_ob, 0.3, "a refused load changes nothing");
+    assert_eq!(
+        b.boundary().params().g_ob,
+        0.3,
+        "a refused load changes nothing"
+    );
     assert_eq!(b.reply(Op::Save), Reply::Done);
     b.set(id::G_OB, Value::F32(0.9));
     assert_eq!(b.reply(Op::Load), Reply::Done);
-    assert_eq!(b.ctl.params().g_ob, 0.3);
+    assert_eq!(b.boundary().params().g_ob, 0.3);
     assert_eq!(b.reply(Op::Defaults), Reply::Done);
-    assert_eq!(*b.ctl.params(), Params::default());
+    assert_eq!(*b.boundary().params(), Params::default());
     assert_eq!(*b.node.config(), NodeConfig::default());
 
     // A node started from the saved store runs the saved values.
@@ -229,9 +238,14 @@ fn save_load_defaults() {
     let mut b2 = Bench::with_storage(store.clone());
     assert_eq!(b2.node.boot_params().g_ob, 0.3);
     assert_eq!(b2.node.config().telemetry_decimation, 20);
-    b2.ctl = Controller::new(&Params::default()).unwrap();
+    b2.set_controller(Controller::new(&Params::default()).unwrap());
     b2.step();
-    assert_eq!(b2.ctl.params().g_ob, 0.3, "applied at the first poll");
+    assert_eq!(b2.ctl().params().g_ob, Params::default().g_ob);
+    assert_eq!(
+        b2.boundary().params().g_ob,
+        0.3,
+        "queued at the first poll, in force from the next step"
+    );
     assert_eq!(b2.node.flags() & NodeState::FLAG_STORE_DEFAULTED, 0);
 
     // A corrupt store: defaults, the flag says so, load is refused and changes nothing.
@@ -252,7 +266,7 @@ fn save_load_defaults() {
     assert!(hb.state.has(NodeState::FLAG_STORE_DEFAULTED));
     b3.set(id::G_OB, Value::F32(0.2));
     assert_eq!(b3.reply(Op::Load), Reply::Error(ErrorCode::StorageCorrupt));
-    assert_eq!(b3.ctl.params().g_ob, 0.2);
+    assert_eq!(b3.boundary().params().g_ob, 0.2);
 
     // A failing medium.
     let mut b4 = Bench::with_storage(MemStorage {
@@ -268,17 +282,16 @@ fn faults_read_and_clear() {
     let mut b = Bench::new();
     // Drive the displacement sensor to its rail: the controller latches SENSOR_RANGE.
     for _ in 0..50 {
-        b.ctl.step(Measurement {
+        b.interrupt(Measurement {
             z_code: crate::units::AdcCode::saturating(0),
             i_code: Measurement::from_si(0.0, 0.0).i_code,
         });
-        b.node.after_step(&b.ctl);
     }
-    assert!(!b.ctl.faults().is_empty());
+    assert!(!b.ctl().faults().is_empty());
     let Reply::Faults(f) = b.reply(Op::ReadFaults) else {
         panic!()
     };
-    assert_eq!(f.faults.0, b.ctl.faults().bits());
+    assert_eq!(f.faults.0, b.ctl().faults().bits());
     assert!(
         !f.state.has(NodeState::FLAG_LEVITATING_STABLE),
         "no drive interlock with a fault latched"
@@ -287,7 +300,7 @@ fn faults_read_and_clear() {
         panic!()
     };
     assert_eq!(f.faults.0, 0);
-    assert!(b.ctl.faults().is_empty());
+    assert!(b.boundary().faults().is_empty());
 }
 
 #[test]
@@ -296,13 +309,12 @@ fn fault_event_on_rising_fault() {
     b.steps(3);
     b.sent();
     for _ in 0..50 {
-        b.ctl.step(Measurement {
+        b.interrupt(Measurement {
             z_code: crate::units::AdcCode::saturating(0),
             i_code: Measurement::from_si(0.0, 0.0).i_code,
         });
-        b.node.after_step(&b.ctl);
     }
-    b.node.poll(&mut b.can, &mut b.ctl, b.t_us);
+    b.poll();
     let events: Vec<_> = b
         .sent()
         .into_iter()
@@ -312,6 +324,6 @@ fn fault_event_on_rising_fault() {
     let (_, Broadcast::FaultEvent(ev)) = codec::decode_broadcast(&events[0]).unwrap() else {
         panic!()
     };
-    assert_eq!(ev.active.0, b.ctl.faults().bits());
+    assert_eq!(ev.active.0, b.ctl().faults().bits());
     assert_ne!(ev.raised.0, 0);
 }

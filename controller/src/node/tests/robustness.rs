@@ -172,7 +172,7 @@ fn ten_thousand_random_frames_change_no_parameter() {
     b.set(id::MODE, Value::Enum(1));
     b.set(id::TELEMETRY_DECIMATION, Value::U32(7));
     b.steps(10);
-    let before = (*b.ctl.params(), *b.node.config());
+    let before = (*b.ctl().params(), *b.node.config());
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
     let (mut sent, mut skipped) = (0, 0);
     while sent < 10_000 {
@@ -214,7 +214,7 @@ fn ten_thousand_random_frames_change_no_parameter() {
         }
     }
     b.steps(100);
-    assert_eq!((*b.ctl.params(), *b.node.config()), before);
+    assert_eq!((*b.ctl().params(), *b.node.config()), before);
     let c = b.node.counters();
     assert!(
         c.rx_malformed + c.rx_unknown + c.rx_foreign + c.rx_requests > 5_000,
@@ -273,7 +273,7 @@ fn poll_work_is_bounded() {
         let f = RawFrame::new(ext(0x18FF_A000 | (i % 200)), &[0; 8]).unwrap();
         b.can.rx.push_back(f);
     }
-    b.node.poll(&mut b.can, &mut b.ctl, 0);
+    b.poll();
     assert_eq!(
         b.can.rx.len(),
         1000 - MAX_RX_PER_POLL,
@@ -283,11 +283,11 @@ fn poll_work_is_bounded() {
     b.stream_stored();
     b.set(id::TELEMETRY_DECIMATION, Value::U32(1));
     b.sent();
-    b.ctl.step(Measurement::from_si(0.0, 0.0));
     for _ in 0..tx::MAX_TX_PER_POLL {
-        b.node.after_step(&b.ctl); // two telemetry frames each: twice what a poll may write
+        // two telemetry frames each: twice what a poll may write
+        b.interrupt(Measurement::from_si(0.0, 0.0));
     }
-    b.node.poll(&mut b.can, &mut b.ctl, b.t_us);
+    b.poll();
     assert_eq!(
         b.sent().len(),
         tx::MAX_TX_PER_POLL,
@@ -319,14 +319,14 @@ impl Can for DisplacingCan {
 #[test]
 fn displaced_frames_are_requeued_not_lost() {
     let mut node = Node::new(NODE, MemStorage::default());
-    let mut ctl = Controller::new(&Params::default()).unwrap();
+    let (mut rt, mut bg) = split(Controller::new(&Params::default()).unwrap());
     let mut can = DisplacingCan::default();
-    ctl.step(Measurement::from_si(0.0, 0.0));
+    rt.step(Measurement::from_si(0.0, 0.0));
     // Power-up (the J1939 address claim and the first heartbeat) on a plain bus.
-    node.poll(&mut MockCan::default(), &mut ctl, 0);
-    node.poll(&mut can, &mut ctl, 100_000); // second heartbeat, now in the mailbox
+    node.poll(&mut MockCan::default(), &mut bg, 0);
+    node.poll(&mut can, &mut bg, 100_000); // second heartbeat, now in the mailbox
     assert_eq!(can.tx.len(), 1);
-    node.poll(&mut can, &mut ctl, 200_000); // third heartbeat displaces the second
+    node.poll(&mut can, &mut bg, 200_000); // third heartbeat displaces the second
     // Each transmit displaces the previous frame, which is queued again: the node never
     // loses it, and stops at its per-poll budget instead of spinning.
     assert_eq!(can.tx.len(), 1 + tx::MAX_TX_PER_POLL);

@@ -49,8 +49,8 @@ fn requests_outside_a_session_never_arm_the_comm_timeout() {
     b.steps(50_000); // 5 s after the last one-shot request
     assert!(!comm_timeout(&b), "a one-shot set armed the comm timeout");
     assert_eq!(b.node.counters().comm_timeouts, 0);
-    assert_eq!(b.ctl.params().kp, 3000.0, "the write stays in force");
-    assert_eq!(b.ctl.params().mode, CtlMode::Cdob, "no fallback");
+    assert_eq!(b.ctl().params().kp, 3000.0, "the write stays in force");
+    assert_eq!(b.ctl().params().mode, CtlMode::Cdob, "no fallback");
     let frames = b.sent();
     assert!(
         !frames
@@ -111,8 +111,8 @@ fn a_silent_session_raises_the_comm_timeout_and_keeps_parameters() {
     assert_eq!(events.len(), 1, "one fault event for the timeout");
     assert!(events[0].state.has(NodeState::FLAG_COMM_TIMEOUT));
     assert!(!b.node.session_open(), "the session ended");
-    assert_eq!(b.ctl.params().g_ob, 0.4, "last valid parameters kept");
-    assert_eq!(b.ctl.params().mode, CtlMode::Cdob);
+    assert_eq!(b.ctl().params().g_ob, 0.4, "last valid parameters kept");
+    assert_eq!(b.ctl().params().mode, CtlMode::Cdob);
     assert_eq!(b.node.counters().comm_timeouts, 1);
     assert_eq!(b.keep_alive(TOKEN), Reply::Error(ErrorCode::NoSession));
     // Flag latched until cleared; the expired session fires once.
@@ -138,7 +138,7 @@ fn a_silent_session_with_fallback_switches_to_the_safe_baseline() {
     );
     b.steps(200);
     assert_ne!(b.node.flags() & NodeState::FLAG_FALLBACK, 0);
-    let p = *b.ctl.params();
+    let p = *b.ctl().params();
     assert_eq!(p.mode, CtlMode::Pid);
     assert_eq!(p.kp, Params::default().kp);
     assert_eq!(p.z_ref, 50e-6, "setpoint kept: no jump");

@@ -66,10 +66,9 @@ fn telemetry_values_are_the_controller_sample() {
         b.set(id::TELEMETRY_DECIMATION, Value::U32(1));
         b.set(id::TELEMETRY_CHANNELS, Value::U32(mask));
         b.sent();
-        b.ctl.step(Measurement::from_si(50e-6, 0.1));
-        b.node.after_step(&b.ctl);
-        b.node.poll(&mut b.can, &mut b.ctl, b.t_us);
-        let s = *b.ctl.sample();
+        b.interrupt(Measurement::from_si(50e-6, 0.1));
+        b.poll();
+        let s = *b.ctl().sample();
         let mask = ChannelMask(mask);
         let mut seen = 0;
         let mut seqs = Vec::new();

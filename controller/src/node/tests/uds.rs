@@ -247,11 +247,11 @@ fn multi_frame_request_gets_flow_control() {
 #[test]
 fn write_needs_extended_session_and_security_and_validates() {
     let mut b = Bench::new();
-    let before = *b.ctl.params();
+    let before = *b.ctl().params();
     assert_eq!(b.uds(&g_ob_record(0.5)), nrc(0x2E, 0x7F));
     b.extended();
     assert_eq!(b.uds(&g_ob_record(0.5)), nrc(0x2E, 0x33));
-    assert_eq!(*b.ctl.params(), before);
+    assert_eq!(*b.ctl().params(), before);
     b.unlocked();
     assert_eq!(b.uds(&g_ob_record(1.5)), nrc(0x2E, 0x31), "out of range");
     assert_eq!(b.uds(&g_ob_record(f32::NAN)), nrc(0x2E, 0x31), "not finite");
@@ -263,14 +263,14 @@ fn write_needs_extended_session_and_security_and_validates() {
     // Read-only parameter, identification DID, unknown DID.
     assert_eq!(b.uds(&[0x2E, 0x40, 0x23, 0, 0, 0, 1]), nrc(0x2E, 0x31));
     assert_eq!(b.uds(&[0x2E, 0xF1, 0x87, 0x41]), nrc(0x2E, 0x31));
-    assert_eq!(*b.ctl.params(), before, "refused writes changed nothing");
+    assert_eq!(*b.ctl().params(), before, "refused writes changed nothing");
     assert_eq!(b.uds(&g_ob_record(0.5)), [0x6E, 0x40, 0x02]);
-    assert_eq!(b.ctl.params().g_ob, 0.5);
+    assert_eq!(b.boundary().params().g_ob, 0.5);
     // Visible through the project protocol's Get: one store of parameters.
     assert_eq!(b.get(id::G_OB), Value::F32(0.5));
     // An enum parameter takes one byte; an index past its choices is refused.
     assert_eq!(b.uds(&[0x2E, 0x40, 0x01, 0x00]), [0x6E, 0x40, 0x01]);
-    assert_eq!(b.ctl.params().mode, crate::Mode::Pid);
+    assert_eq!(b.boundary().params().mode, crate::Mode::Pid);
     assert_eq!(b.uds(&[0x2E, 0x40, 0x01, 0x07]), nrc(0x2E, 0x31));
 }
 
@@ -293,29 +293,31 @@ fn writes_share_the_polls_one_rebuild() {
             .count()
     };
     b.step();
-    assert_eq!(b.ctl.params().g_ob, 0.4);
+    assert_eq!(b.bg.params().g_ob, 0.4, "queued for the loop");
     assert_eq!(positives(&mut b), 1);
     b.step();
-    assert_eq!(b.ctl.params().g_ob, 0.3);
+    assert_eq!(b.ctl().params().g_ob, 0.4, "in force from the step after");
+    assert_eq!(b.bg.params().g_ob, 0.3);
     assert_eq!(positives(&mut b), 1);
+    assert_eq!(b.boundary().params().g_ob, 0.3);
 }
 
 #[test]
 fn ecu_reset_only_when_landed() {
     let mut b = Bench::new();
     b.step();
-    assert_eq!(b.ctl.bearing_state(), BearingState::Levitating);
+    assert_eq!(b.ctl().bearing_state(), BearingState::Levitating);
     assert_eq!(b.uds(&[0x11, 0x01]), nrc(0x11, 0x22));
     assert_eq!(b.node.take_reset(), None);
     assert_eq!(b.uds(&[0x11, 0x02]), nrc(0x11, 0x12));
-    b.ctl.land();
+    b.bg.land().unwrap();
     for _ in 0..20_000 {
-        if b.ctl.bearing_state() == BearingState::Landed {
+        if b.ctl().bearing_state() == BearingState::Landed {
             break;
         }
         b.step();
     }
-    assert_eq!(b.ctl.bearing_state(), BearingState::Landed);
+    assert_eq!(b.ctl().bearing_state(), BearingState::Landed);
     assert_eq!(b.uds(&[0x11, 0x01]), [0x51, 0x01]);
     b.step();
     assert_eq!(b.node.take_reset(), Some(ResetKind::Hard));
@@ -336,9 +338,9 @@ fn communication_control_silences_broadcasts_not_the_loop() {
     assert_eq!(b.uds(&[0x28, 0x07, 0x01]), nrc(0x28, 0x12));
     assert_eq!(b.uds(&[0x28, 0x01, 0x01]), [0x68, 0x01]);
     b.sent();
-    let counter = b.ctl.sample().counter;
+    let counter = b.ctl().sample().counter;
     b.steps(3000);
-    assert_eq!(b.ctl.sample().counter, counter + 3000, "the loop runs");
+    assert_eq!(b.ctl().sample().counter, counter + 3000, "the loop runs");
     let others: Vec<_> = b
         .sent()
         .into_iter()
@@ -414,7 +416,7 @@ mod props {
             let mut b = Bench::new();
             let mut req = req;
             req[0] = sid;
-            let params = *b.ctl.params();
+            let params = *b.ctl().params();
             if let Some(resp) = b.uds_on(PHYS, &req, 5) {
                 let parsed = uds::parse_response(&resp);
                 prop_assert!(parsed.is_ok(), "{resp:02X?}");
@@ -428,7 +430,7 @@ mod props {
                     Response::Negative { service, .. } => prop_assert_eq!(service, sid),
                 }
             }
-            prop_assert_eq!(*b.ctl.params(), params);
+            prop_assert_eq!(*b.boundary().params(), params);
         }
     }
 }
@@ -575,12 +577,11 @@ mod dtc_memory {
     /// Steps with the rotor measured at `z` (m) until the clearance fault latches.
     fn touchdown(b: &mut Bench) {
         for _ in 0..100 {
-            b.ctl.step(Measurement::from_si(0.29e-3, 0.0));
-            b.node.after_step(&b.ctl);
-            b.node.poll(&mut b.can, &mut b.ctl, b.t_us);
+            b.interrupt(Measurement::from_si(0.29e-3, 0.0));
+            b.poll();
             b.t_us += 100;
         }
-        assert_ne!(b.ctl.faults().bits() & d::fault_bit::CLEARANCE, 0);
+        assert_ne!(b.ctl().faults().bits() & d::fault_bit::CLEARANCE, 0);
         b.steps(10);
     }
 
@@ -675,9 +676,9 @@ mod dtc_memory {
         assert_eq!(b.uds(&[0x14, 0x00, 0x00, 0x01]), nrc(0x14, 0x31));
         assert_eq!(b.uds(&[0x14, 0xFF, 0xFF, 0xFF]), [0x54]);
         assert_eq!(
-            b.ctl.faults().bits(),
+            b.boundary().faults().bits(),
             0,
-            "the latched fault is cleared with it"
+            "the latched fault is cleared with it (at the next step)"
         );
         b.steps(5);
         assert_eq!(b.uds(&[0x19, 0x02, 0x2F]), [0x59, 0x02, 0xFF]);
@@ -743,7 +744,7 @@ mod dtc_memory {
 fn ten_thousand_random_diagnostic_frames_change_nothing() {
     let mut b = Bench::new();
     b.steps(10);
-    let params = *b.ctl.params();
+    let params = *b.ctl().params();
     let store = b.node.storage().data;
     let mut x = 0x1234_5678_u32;
     let mut rnd = move || {
@@ -752,7 +753,7 @@ fn ten_thousand_random_diagnostic_frames_change_nothing() {
         x ^= x << 5;
         x
     };
-    let counter = b.ctl.sample().counter;
+    let counter = b.ctl().sample().counter;
     let mut sent = 0;
     while sent < 10_000 {
         let burst = 1 + rnd() as usize % 24; // sometimes more than a poll reads
@@ -776,12 +777,12 @@ fn ten_thousand_random_diagnostic_frames_change_nothing() {
     while !b.can.rx.is_empty() {
         b.step();
     }
-    assert_eq!(*b.ctl.params(), params);
-    assert_eq!(b.ctl.bearing_state(), BearingState::Levitating);
-    assert_eq!(b.ctl.faults().bits(), 0);
+    assert_eq!(*b.ctl().params(), params);
+    assert_eq!(b.ctl().bearing_state(), BearingState::Levitating);
+    assert_eq!(b.ctl().faults().bits(), 0);
     assert_eq!(b.node.storage().data, store, "nothing written");
     assert_eq!(
-        b.ctl.sample().counter - counter,
+        b.ctl().sample().counter - counter,
         b.t_us as u32 / 100 - 10,
         "every step ran"
     );

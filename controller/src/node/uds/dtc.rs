@@ -23,7 +23,7 @@ use proto::uds::dtc::{
     TEST_FAILED_THIS_CYCLE, WARNING_INDICATOR,
 };
 
-use crate::Controller;
+use crate::link::Background;
 use crate::node::Node;
 use crate::node::storage::{self, RecordKind, Storage};
 
@@ -280,19 +280,19 @@ impl<S: Storage> Node<S> {
 
     /// Runs every DTC's test against the state now (each poll; nothing while `85 02` holds
     /// DTC setting off).
-    pub(super) fn update_dtcs(&mut self, ctl: &Controller) {
+    pub(super) fn update_dtcs(&mut self, bg: &Background<'_>) {
         if !self.uds.state.dtc_setting_on {
             return;
         }
-        let s = ctl.sample();
+        let s = bg.sample();
         let snapshot = Snapshot {
             z: s.z,
             i: s.i,
             mode: s.mode as u8,
-            g_ob: ctl.params().g_ob,
+            g_ob: bg.params().g_ob,
             uptime_s: self.uptime_s(),
         };
-        let faults = ctl.faults().bits();
+        let faults = bg.faults().bits();
         let lockout = self.uds.guard.lockout_result(self.now_us);
         for (spec, e) in DTCS.iter().zip(self.uds.dtcs.entries.iter_mut()) {
             let result = match spec.source {

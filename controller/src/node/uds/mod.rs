@@ -33,7 +33,7 @@ use proto::uds::{self, MAX_REQUEST_LEN, MAX_RESPONSE_LEN, Nrc, Target};
 
 use super::Node;
 use super::storage::Storage;
-use crate::Controller;
+use crate::link::Background;
 pub use security::{DELAY_US, MAX_ATTEMPTS, SEED_LEN};
 use state::DiagState;
 pub use state::{CommControl, ResetKind};
@@ -245,14 +245,14 @@ impl<S: Storage> Node<S> {
     }
 
     /// Serves the queued UDS requests in order (see the module docs for the bound).
-    pub(super) fn serve_uds(&mut self, ctl: &mut Controller) {
+    pub(super) fn serve_uds(&mut self, bg: &mut Background<'_>) {
         self.uds.state.expire(self.now_us);
         self.arm_security_delay();
-        self.update_dtcs(ctl);
+        self.update_dtcs(bg);
         self.save_dtcs_if_due();
         while let Some(req) = self.uds.queue.front().cloned() {
             let mut out = [0u8; MAX_RESPONSE_LEN];
-            let Some(outcome) = self.serve_uds_request(&req, ctl, &mut out) else {
+            let Some(outcome) = self.serve_uds_request(&req, bg, &mut out) else {
                 return; // waits for the next poll's rebuild
             };
             self.uds.queue.pop_front();

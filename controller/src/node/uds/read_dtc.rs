@@ -10,7 +10,7 @@ use proto::uds::{MAX_RESPONSE_LEN, Nrc, POSITIVE_OFFSET};
 
 use super::dtc::Entry;
 use super::services::{Outcome, Served, exact_len};
-use crate::Controller;
+use crate::link::Background;
 use crate::node::Node;
 use crate::node::storage::Storage;
 
@@ -138,7 +138,7 @@ impl<S: Storage> Node<S> {
     pub(super) fn clear_diagnostic_information(
         &mut self,
         b: &[u8],
-        ctl: &mut Controller,
+        bg: &mut Background<'_>,
         out: &mut [u8],
     ) -> Served {
         exact_len(b, 4)?;
@@ -148,7 +148,7 @@ impl<S: Storage> Node<S> {
         if !self.uds.state.unlocked {
             return Err(Nrc::SecurityAccessDenied);
         }
-        let _ = self.serve(Op::ClearFaults, ctl);
+        let _ = self.serve(Op::ClearFaults, bg);
         self.uds.dtcs.clear();
         out[0] = 0x14 + POSITIVE_OFFSET;
         Ok(Outcome::Positive(1))

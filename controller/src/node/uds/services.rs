@@ -10,7 +10,7 @@ use proto::{Access, BearingState, ErrorCode};
 
 use super::Request;
 use super::state::ResetKind;
-use crate::Controller;
+use crate::link::Background;
 use crate::node::storage::Storage;
 use crate::node::{Node, settings};
 
@@ -76,7 +76,7 @@ impl<S: Storage> Node<S> {
     pub(super) fn serve_uds_request(
         &mut self,
         req: &Request,
-        ctl: &mut Controller,
+        bg: &mut Background<'_>,
         out: &mut [u8; MAX_RESPONSE_LEN],
     ) -> Option<Outcome> {
         let b = &req.bytes[..];
@@ -85,15 +85,15 @@ impl<S: Storage> Node<S> {
         let served = match sid {
             0x10 => self.session_control(b, out),
             0x3E => tester_present(b, out),
-            0x22 => self.read_data(b, ctl, out),
-            0x11 => self.ecu_reset(b, ctl, out),
+            0x22 => self.read_data(b, bg, out),
+            0x11 => self.ecu_reset(b, bg, out),
             0x19 => self.read_dtc_information(b, out),
             0x14 | 0x27 | 0x2E | 0x28 | 0x85 if !extended => {
                 Err(Nrc::ServiceNotSupportedInActiveSession)
             }
-            0x14 => self.clear_diagnostic_information(b, ctl, out),
+            0x14 => self.clear_diagnostic_information(b, bg, out),
             0x27 => self.security_access(b, out),
-            0x2E => self.write_data(b, ctl, out)?,
+            0x2E => self.write_data(b, bg, out)?,
             0x28 => self.communication_control(b, out),
             0x85 => self.control_dtc_setting(b, out),
             _ => Err(Nrc::ServiceNotSupported),
@@ -126,7 +126,7 @@ impl<S: Storage> Node<S> {
 
     /// `11`: ECUReset, hard (01) and soft (03); refused while the rotor is off its bearing,
     /// which a reset would drop it onto.
-    fn ecu_reset(&mut self, b: &[u8], ctl: &Controller, out: &mut [u8]) -> Served {
+    fn ecu_reset(&mut self, b: &[u8], bg: &Background<'_>, out: &mut [u8]) -> Served {
         let (sub, suppress) = sub_function(b)?;
         let kind = match sub {
             0x01 => ResetKind::Hard,
@@ -134,7 +134,7 @@ impl<S: Storage> Node<S> {
             _ => return Err(Nrc::SubFunctionNotSupported),
         };
         exact_len(b, 2)?;
-        if ctl.bearing_state() != BearingState::Landed {
+        if bg.bearing_state() != BearingState::Landed {
             return Err(Nrc::ConditionsNotCorrect);
         }
         self.uds.reset = Some(kind);
@@ -185,7 +185,7 @@ impl<S: Storage> Node<S> {
 
     /// `22`: ReadDataByIdentifier of up to `MAX_DIDS_PER_READ` DIDs; unknown ones are left
     /// out, none known is NRC 0x31.
-    fn read_data(&self, b: &[u8], ctl: &Controller, out: &mut [u8; MAX_RESPONSE_LEN]) -> Served {
+    fn read_data(&self, b: &[u8], bg: &Background<'_>, out: &mut [u8; MAX_RESPONSE_LEN]) -> Served {
         let ids = &b[1..];
         if ids.is_empty() || !ids.len().is_multiple_of(2) || ids.len() / 2 > MAX_DIDS_PER_READ {
             return Err(Nrc::IncorrectMessageLengthOrInvalidFormat);
@@ -201,7 +201,7 @@ impl<S: Storage> Node<S> {
                 return Err(Nrc::ResponseTooLong);
             };
             slot[..2].copy_from_slice(pair);
-            if !self.read_record(d, kind, ctl, &mut slot[2..]) {
+            if !self.read_record(d, kind, bg, &mut slot[2..]) {
                 continue;
             }
             n += 2 + len;
@@ -214,12 +214,12 @@ impl<S: Storage> Node<S> {
     }
 
     /// Fills `rec` (exactly the DID's length) with its current value; `false` if it has none.
-    fn read_record(&self, d: u16, kind: DidKind, ctl: &Controller, rec: &mut [u8]) -> bool {
-        let s = ctl.sample();
+    fn read_record(&self, d: u16, kind: DidKind, bg: &Background<'_>, rec: &mut [u8]) -> bool {
+        let s = bg.sample();
         let f32_be = |rec: &mut [u8], v: f32| rec.copy_from_slice(&v.to_bits().to_be_bytes());
         match kind {
             DidKind::Parameter(spec) => {
-                let Ok(raw) = self.read(spec.id, ctl) else {
+                let Ok(raw) = self.read(spec.id, bg) else {
                     return false;
                 };
                 let mut buf = [0u8; 4];
@@ -236,10 +236,10 @@ impl<S: Storage> Node<S> {
                 did::LIVE_I => f32_be(rec, s.i),
                 did::LIVE_D_HAT => f32_be(rec, s.d_hat),
                 did::LIVE_MODE => rec[0] = s.mode as u8,
-                did::LIVE_FAULTS => rec.copy_from_slice(&ctl.faults().bits().to_be_bytes()),
+                did::LIVE_FAULTS => rec.copy_from_slice(&bg.faults().bits().to_be_bytes()),
                 did::LIVE_UPTIME => rec.copy_from_slice(&self.uptime_s().to_be_bytes()),
                 did::LIVE_TOUCHDOWNS => rec.copy_from_slice(&self.uds.touchdowns.to_be_bytes()),
-                did::LIVE_BEARING_STATE => rec[0] = ctl.bearing_state() as u8,
+                did::LIVE_BEARING_STATE => rec[0] = bg.bearing_state() as u8,
                 _ => return false,
             },
         }
@@ -248,9 +248,9 @@ impl<S: Storage> Node<S> {
     }
 
     /// `2E`: WriteDataByIdentifier of a read-write catalogue parameter, through the project
-    /// protocol's own write (catalogue validation, then one atomic apply). `None`: a control
+    /// protocol's own write (catalogue validation, then one tuning queued for the loop). `None`: a control
     /// parameter and this poll's rebuild is spent.
-    fn write_data(&mut self, b: &[u8], ctl: &mut Controller, out: &mut [u8]) -> Option<Served> {
+    fn write_data(&mut self, b: &[u8], bg: &mut Background<'_>, out: &mut [u8]) -> Option<Served> {
         if b.len() < 4 {
             return Some(Err(Nrc::IncorrectMessageLengthOrInvalidFormat));
         }
@@ -268,7 +268,7 @@ impl<S: Storage> Node<S> {
         if settings::is_control(spec.id) && !self.inbox.take_rebuild() {
             return None;
         }
-        Some(match self.write(spec.id, raw, ctl) {
+        Some(match self.write(spec.id, raw, bg) {
             Ok(()) => positive(out, 0x2E, &b[1..3], false),
             Err(ErrorCode::StorageFailed) => Err(Nrc::GeneralProgrammingFailure),
             Err(_) => Err(Nrc::RequestOutOfRange),
