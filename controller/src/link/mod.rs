@@ -4,7 +4,7 @@
 //! On a microcontroller the step runs in the sample interrupt and everything else (requests,
 //! building new coefficients, storage) in the idle loop; the two cannot share
 //! `&mut Controller`. So the [`Controller`] moves into [`Realtime`], and the two halves talk
-//! through two lock-free single-producer single-consumer queues (`heapless::spsc`):
+//! through three lock-free single-producer single-consumer queues (`heapless::spsc`):
 //!
 //! ```text
 //!   background (idle loop)                          interrupt (10 kHz)
@@ -31,9 +31,10 @@
 //!
 //! **What the interrupt waits for:** nothing. The queues are wait-free on either side (an
 //! atomic load and store per operation); the interrupt's work per step is at most one tuning
-//! copy and [`CHANGE_CAPACITY`] small changes, the step and one report copy. `tools/step-asm-check` walks [`Realtime::step`]'s machine
-//! code on `thumbv7em-none-eabihf`: no division, no f64, no libm, no panic, and none of the
-//! coefficient builders is reachable from it.
+//! copy and [`CHANGE_CAPACITY`] small changes, the step and one report copy.
+//! `tools/step-asm-check` walks [`Realtime::step`]'s machine code on `thumbv7em-none-eabihf`:
+//! no division, no f64, no libm, no panic, and none of the coefficient builders is reachable
+//! from it.
 //!
 //! **A `'static` split without `unsafe` in this crate.** [`Link::split`] borrows the link for
 //! as long as the halves live. In a test or the simulator the link is a local. On a target it

@@ -214,3 +214,11 @@ fn a_dropped_report_is_counted_and_loses_no_fault_edge_or_interlock_fall() {
         "the gap is reported once"
     );
 }
+
+#[test]
+fn both_halves_can_move_to_another_context() {
+    // what a firmware needs to put `Realtime` in an interrupt's resource
+    fn send<T: Send>() {}
+    send::<Realtime<'static>>();
+    send::<Background<'static>>();
+}
