@@ -197,14 +197,16 @@ mod tests {
         assert_eq!(t.steps, 20);
         assert_eq!(board.sim.steps(), 20);
         // Real work was measured: the batch and its longest step took CPU time, the longest
-        // step at most the batch, and the polls (one per step) were timed too.
+        // step at most the batch, and the polls (one per step) were timed too and counted in
+        // the batch. (A poll may take longer than a step: since the split it reads the step's
+        // report, and the first one does the power-up's work.)
         assert!(t.cpu > Duration::ZERO, "{t:?}");
         assert!(
             t.longest_step > Duration::ZERO && t.longest_step <= t.cpu,
             "{t:?}"
         );
         assert!(
-            stats.max_poll_cpu > Duration::ZERO && stats.max_poll_cpu <= t.longest_step,
+            stats.max_poll_cpu > Duration::ZERO && stats.max_poll_cpu + t.longest_step <= t.cpu,
             "{stats:?} {t:?}"
         );
     }
