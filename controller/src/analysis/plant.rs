@@ -126,6 +126,20 @@ impl DiscretePlant {
         }
     }
 
+    /// The sampled state matrix `Ad` (states `[z, z', i]`): for a time-domain realisation
+    /// such as the firmware image's virtual rotor.
+    pub fn state_matrix(&self) -> [[f64; 3]; 3] {
+        self.ad
+    }
+
+    /// The sampled input column `Bd` of `input`.
+    pub fn input_column(&self, input: Injection) -> [f64; 3] {
+        match input {
+            Injection::Amplifier => self.bd[0],
+            Injection::RotorForce => self.bd[1],
+        }
+    }
+
     /// The sampled transfer function from `input` to `output`, as a ratio of polynomials in `z`
     /// (Faddeev-LeVerrier: `adj(zI - A) = z² I + z (A + c2 I) + (A² + c2 A + c1 I)`).
     pub fn tf(&self, input: Injection, output: Output) -> Tf {
