@@ -1,6 +1,8 @@
 //! The DBC of the node's broadcast frames, generated from `proto`: identifiers from
-//! `proto::ids`, names, units and scales from `proto::telemetry`, and byte offsets found by
-//! encoding marker values with proto's own codec — nothing here repeats a wire constant.
+//! `proto::ids`, names, units, scales and the telemetry's bit positions from
+//! `proto::telemetry` (its field tables), and the heartbeat's and fault event's byte offsets
+//! found by encoding marker values with proto's own codec — nothing here repeats a wire
+//! constant.
 //!
 //! The database is described as J1939 (`ProtocolType "J1939"`, every message
 //! `VFrameFormat J1939PG`): a J1939 tool matches a message by its PGN and takes the source
@@ -9,8 +11,11 @@
 
 use proto::ids::{self, NodeId};
 use proto::messages::{FaultEvent, Heartbeat, Mode, NodeState};
-use proto::telemetry::{Channel, Estimates, Measured, TelemetryFrame};
-use proto::wire::{I16Le, U16Le, U32Le};
+use proto::telemetry::{
+    CODE_MAX, Channel, FAULTS_NOT_AVAILABLE, Field, FieldKind, NOT_AVAILABLE, STATE_NOT_AVAILABLE,
+    TelemetryFrame,
+};
+use proto::wire::{U16Le, U32Le};
 use serde::Serialize;
 
 use crate::dbc::{Database, Message, Signal, SignalKind};
@@ -60,10 +65,11 @@ fn sig(
     }
 }
 
-/// Signals of a node-state byte at byte offset `at_bit / 8`: the mode and one bit per flag.
-fn state_signals(prefix: &str, at_bit: u32) -> Vec<Signal> {
+/// Signals of a node-state byte at byte offset `at_bit / 8`: the mode and one bit per flag,
+/// named with `suffix`.
+fn state_signals(suffix: &str, at_bit: u32) -> Vec<Signal> {
     let mut mode = sig(
-        &format!("{prefix}mode"),
+        &format!("mode{suffix}"),
         at_bit,
         2,
         SignalKind::Unsigned,
@@ -109,7 +115,7 @@ fn state_signals(prefix: &str, at_bit: u32) -> Vec<Signal> {
         ),
     ] {
         v.push(sig(
-            &format!("{prefix}{name}"),
+            &format!("{name}{suffix}"),
             at_bit + flag.trailing_zeros(),
             1,
             SignalKind::Unsigned,
@@ -129,18 +135,18 @@ fn j1939_id(id: socketcan::ExtendedId) -> u32 {
     (id.as_raw() & !0xFF) | u32::from(ANY_SOURCE)
 }
 
-/// A 16-bit value field of channel `c` at bit `start`, scaled as proto scales it.
-fn value_signal(c: Channel, start: u32) -> Signal {
+/// A value field of channel `c`, scaled as proto scales it.
+fn value_signal(c: Channel, name: String, f: &Field) -> Signal {
     let factor = c.per_lsb_f64();
-    let lim = f64::from(i16::MAX) * factor;
+    let lim = f64::from(CODE_MAX) * factor;
     let what = match c {
         Channel::Displacement | Channel::CoilCurrent => "the ADC code minus mid-scale",
-        _ => "saturating",
+        _ => "saturating: raw +-2047 means at least that much",
     };
     Signal {
-        name: c.name().to_owned(),
-        start_bit: start,
-        bits: 16,
+        name,
+        start_bit: u32::from(f.start),
+        bits: u32::from(f.bits),
         kind: SignalKind::Signed,
         factor,
         offset: 0.0,
@@ -148,7 +154,7 @@ fn value_signal(c: Channel, start: u32) -> Signal {
         max: lim,
         unit: c.unit().to_owned(),
         comment: format!(
-            "{} in {} ({what}); raw -32768 = not available",
+            "{} in {} ({what}); raw {NOT_AVAILABLE} = not available",
             c.name(),
             c.unit()
         ),
@@ -156,69 +162,64 @@ fn value_signal(c: Channel, start: u32) -> Signal {
     }
 }
 
-fn seq_signal(start: u32) -> Signal {
-    sig(
-        "seq",
-        start,
-        8,
-        SignalKind::Unsigned,
-        "",
-        "sample number (+1 per sample, wraps at 256); the same in both frames of a sample",
-    )
-}
-
-fn telemetry_message(node: NodeId, f: TelemetryFrame) -> Message {
-    let id = j1939_id(ids::telemetry_id(node, f));
-    let name = format!("AMB_telemetry_{}", f.name());
-    let (bytes, values, comment) = match f {
-        TelemetryFrame::Measured => (
-            encode(&Measured {
-                seq: 0x01,
-                z: I16Le(0x0302),
-                i: I16Le(0x0504),
-                u: I16Le(0x0706),
-                state: NodeState(0x08),
-            }),
-            [
-                Channel::Displacement,
-                Channel::CoilCurrent,
-                Channel::Command,
-            ],
-            "telemetry sample, first frame: displacement, current, command and node state",
-        ),
-        TelemetryFrame::Estimates => (
-            encode(&Estimates {
-                seq: 0x01,
-                d1: I16Le(0x0302),
-                d2: I16Le(0x0504),
-                d_hat: I16Le(0x0706),
-                faults: 0x08,
-            }),
-            [Channel::D1, Channel::D2, Channel::DHat],
-            "telemetry sample, second frame: disturbance estimates (eq. 8) and fault bits 0-7",
-        ),
+fn telemetry_message(node: NodeId, frame: TelemetryFrame) -> Message {
+    let mut signals = Vec::new();
+    for f in frame.fields() {
+        let name = match f.slot(frame) {
+            Some(slot) => format!("{}_{}", f.name, slot as u8),
+            None => f.name.to_owned(),
+        };
+        let suffix = f
+            .slot(frame)
+            .map_or(String::new(), |s| format!("_{}", s as u8));
+        let (start, bits) = (u32::from(f.start), u32::from(f.bits));
+        match f.kind {
+            FieldKind::Counter => signals.push(sig(
+                &name,
+                start,
+                bits,
+                SignalKind::Unsigned,
+                "",
+                "pair number (+1 per two samples, wraps), the same in the three frames of a pair",
+            )),
+            FieldKind::Value(c, _) => signals.push(value_signal(c, name, f)),
+            FieldKind::State => {
+                let mut state = state_signals(&suffix, start);
+                state[0].comment = format!(
+                    "control mode (state byte 0x{STATE_NOT_AVAILABLE:02X}: status channel not selected)"
+                );
+                signals.extend(state);
+            }
+            FieldKind::Faults(_) => {
+                let mut faults = sig(
+                    &name,
+                    start,
+                    bits,
+                    SignalKind::Unsigned,
+                    "",
+                    "controller fault bits 0-5",
+                );
+                faults.values = vec![(u64::from(FAULTS_NOT_AVAILABLE), "not_available".into())];
+                signals.push(faults);
+            }
+        }
+    }
+    let comment = match frame {
+        TelemetryFrame::Measured => {
+            "telemetry pair: displacement, current and fault bits of both samples (_0 the first, _1 the second), sent with the second"
+        }
+        TelemetryFrame::First => {
+            "telemetry pair: command, disturbance estimates (eq. 8) and node state of the first sample, sent with it"
+        }
+        TelemetryFrame::Second => {
+            "telemetry pair: command, disturbance estimates (eq. 8) and node state of the second sample, sent with it"
+        }
     };
-    let mut signals = vec![seq_signal(offset(&bytes, &[0x01]))];
-    for (k, c) in values.into_iter().enumerate() {
-        let lo = 2 + 2 * k as u8;
-        signals.push(value_signal(c, offset(&bytes, &[lo, lo + 1])));
-    }
-    match f {
-        TelemetryFrame::Measured => signals.extend(state_signals("", offset(&bytes, &[0x08]))),
-        TelemetryFrame::Estimates => signals.push(sig(
-            "faults",
-            offset(&bytes, &[0x08]),
-            8,
-            SignalKind::Unsigned,
-            "",
-            "controller fault bits 0-7 (0xFF: status channel not selected)",
-        )),
-    }
     Message {
-        id,
+        id: j1939_id(ids::telemetry_id(node, frame)),
         extended: true,
-        name,
-        dlc: f.payload_len() as u8,
+        name: format!("AMB_telemetry_{}", frame.name()),
+        dlc: frame.payload_len() as u8,
         sender: SENDER.into(),
         comment: comment.into(),
         signals,
@@ -339,6 +340,7 @@ pub fn dbc_text() -> String {
 mod tests {
     use super::*;
     use crate::dbc::decode_signal;
+    use proto::telemetry::{Estimates, Measured, Slot};
 
     fn message(db: &Database, name: &str) -> Message {
         db.messages.iter().find(|m| m.name == name).unwrap().clone()
@@ -355,41 +357,57 @@ mod tests {
         let db = database();
         let z_si = 100.0 * proto::telemetry::METRE_PER_LSB_F64;
         let m = message(&db, "AMB_telemetry_measured");
-        let bytes = encode(&Measured {
-            seq: 200,
-            z: Channel::Displacement.encode(z_si as f32),
-            i: I16Le(-2048),
-            u: Channel::Command.encode(-1.2345),
-            state: NodeState::new(Mode::Dob, NodeState::FLAG_LEVITATING_STABLE),
-        });
+        let bytes = Measured {
+            counter: 13,
+            z: [Channel::Displacement.encode(z_si as f32), NOT_AVAILABLE],
+            i: [-CODE_MAX, 2047],
+            faults: [0x12, FAULTS_NOT_AVAILABLE],
+        }
+        .encode();
         assert_eq!(bytes.len(), usize::from(m.dlc));
-        assert_eq!(get(&m, "seq", &bytes), 200.0);
-        assert!(
-            (get(&m, "z", &bytes) - z_si).abs() < 1e-15,
-            "{}",
-            get(&m, "z", &bytes)
+        assert_eq!(get(&m, "counter", &bytes), 13.0);
+        let z = get(&m, "z_0", &bytes);
+        assert!((z - z_si).abs() < 1e-15, "{z}");
+        assert_eq!(
+            get(&m, "z_1", &bytes),
+            f64::from(NOT_AVAILABLE) * Channel::Displacement.per_lsb_f64()
         );
-        assert!(
-            (get(&m, "i", &bytes) + 1.5).abs() < 1e-9,
-            "{}",
-            get(&m, "i", &bytes)
-        );
-        assert!((get(&m, "u", &bytes) + 1.2345).abs() < 1e-9);
-        assert_eq!(get(&m, "mode", &bytes), Mode::Dob as u8 as f64);
-        assert_eq!(get(&m, "levitating_stable", &bytes), 1.0);
-        let e = message(&db, "AMB_telemetry_estimates");
-        let bytes = encode(&Estimates {
-            seq: 7,
-            d1: Channel::D1.encode(0.25),
-            d2: Channel::D2.encode(-0.0001),
-            d_hat: Channel::DHat.encode(3.0),
-            faults: 0x12,
-        });
-        assert_eq!(get(&e, "seq", &bytes), 7.0);
-        assert!((get(&e, "d1", &bytes) - 0.25).abs() < 1e-9);
-        assert!((get(&e, "d2", &bytes) + 0.0001).abs() < 1e-9);
-        assert!((get(&e, "d_hat", &bytes) - 3.0).abs() < 1e-9);
-        assert_eq!(get(&e, "faults", &bytes), 18.0);
+        let i = get(&m, "i_0", &bytes);
+        assert!((i + 2047.0 * 7.324_218_75e-4).abs() < 1e-9, "{i}");
+        assert!((get(&m, "i_1", &bytes) - 2047.0 * 7.324_218_75e-4).abs() < 1e-9);
+        assert_eq!(get(&m, "faults_0", &bytes), 18.0);
+        assert_eq!(get(&m, "faults_1", &bytes), 63.0);
+        for (name, slot) in [
+            ("AMB_telemetry_estimates_first", Slot::First),
+            ("AMB_telemetry_estimates_second", Slot::Second),
+        ] {
+            let e = message(&db, name);
+            let k = slot as u8;
+            let bytes = Estimates {
+                slot,
+                counter: 200,
+                u: Channel::Command.encode(-1.2345),
+                d1: Channel::D1.encode(0.25),
+                d2: Channel::D2.encode(-0.001),
+                d_hat: Channel::DHat.encode(3.0), // saturates at 2.047 V
+                state: NodeState::new(Mode::Dob, NodeState::FLAG_LEVITATING_STABLE),
+            }
+            .encode();
+            assert_eq!(get(&e, "counter", &bytes), 200.0);
+            assert!(
+                (get(&e, &format!("u_{k}"), &bytes) + 1.235).abs() < 1e-9,
+                "{name}"
+            );
+            assert!((get(&e, &format!("d1_{k}"), &bytes) - 0.25).abs() < 1e-9);
+            assert!((get(&e, &format!("d2_{k}"), &bytes) + 0.001).abs() < 1e-9);
+            assert!((get(&e, &format!("d_hat_{k}"), &bytes) - 2.047).abs() < 1e-9);
+            assert_eq!(
+                get(&e, &format!("mode_{k}"), &bytes),
+                Mode::Dob as u8 as f64
+            );
+            assert_eq!(get(&e, &format!("levitating_stable_{k}"), &bytes), 1.0);
+            assert_eq!(get(&e, &format!("session_{k}"), &bytes), 0.0);
+        }
 
         let hb = message(&db, "AMB_heartbeat");
         let state = NodeState::new(

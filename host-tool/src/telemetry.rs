@@ -1,12 +1,13 @@
-//! Decoding the node's broadcast frames and assembling telemetry samples (one per sample
-//! counter, all channels side by side) for the CSV log and the monitor.
+//! Decoding the node's broadcast frames and assembling telemetry samples (two per pair of
+//! frames, all channels side by side, at their control step) for the CSV log and the demo.
 
 use std::time::SystemTime;
 
 pub use proto::codec::Broadcast;
 use proto::codec::{self, DecodeError};
+use proto::ids::Kind;
 use proto::ids::NodeId;
-use proto::telemetry::Channel;
+use proto::telemetry::{Channel, ChannelMask, Slot, TelemetryFrame};
 use socketcan::{CanFrame, EmbeddedFrame};
 
 use crate::transport::is_data;
@@ -39,14 +40,18 @@ pub fn decode(node: NodeId, frame: &CanFrame) -> Result<Broadcast, Skip> {
     }
 }
 
-/// Puts telemetry samples at their control step from their one-byte `seq`, which the node
-/// sets to `(step / decimation) mod 256`: from an anchor (a step counter the node reported
-/// recently, its `sample_counter`), each sample is the step whose `seq` it is nearest to the
-/// previous sample. Without an anchor (listen-only) it counts samples instead.
+/// Puts telemetry samples at their control step from their frames' pair counters. The node
+/// numbers samples `n = step / decimation` and sends samples `2p` and `2p + 1` as pair `p`,
+/// each frame carrying `p`'s low bits (8 in the estimates frames, 4 in `measured`): from an
+/// anchor (a step counter the node reported recently, its `sample_counter`), each frame's
+/// pair is the one with those low bits nearest the last pair placed, and its samples are at
+/// steps `(2p + slot) decimation`. Exact across losses of fewer than 128 pairs in a row (8
+/// when only `measured` frames arrive). Without an anchor (listen-only) it counts samples
+/// instead.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct StepClock {
     decimation: u32,
-    last: Option<u32>,
+    last_pair: Option<u32>,
     anchored: bool,
 }
 
@@ -54,18 +59,19 @@ impl StepClock {
     /// A clock for a node sampling every `decimation` steps that was at step `anchor`
     /// recently.
     pub fn anchored(anchor: u32, decimation: u32) -> Self {
+        let decimation = decimation.max(1);
         Self {
-            decimation: decimation.max(1),
-            last: Some(anchor),
+            decimation,
+            last_pair: Some(anchor / decimation / 2),
             anchored: true,
         }
     }
 
-    /// A clock that counts samples from the first `seq` seen.
+    /// A clock that counts samples from the first pair seen.
     pub fn counting() -> Self {
         Self {
             decimation: 1,
-            last: None,
+            last_pair: None,
             anchored: false,
         }
     }
@@ -75,21 +81,32 @@ impl StepClock {
         self.anchored
     }
 
-    /// The step (or sample number) of the sample numbered `seq`.
-    pub fn step_of(&mut self, seq: u8) -> u32 {
-        let d = i64::from(self.decimation);
-        let step = match self.last {
-            None => i64::from(seq) * d,
+    /// The pair whose low `bits` bits are `counter`, nearest the last pair placed (the first
+    /// one, unanchored, is `counter` itself).
+    pub fn pair_of(&mut self, counter: u8, bits: u32) -> u32 {
+        let modulus = 1i64 << bits.clamp(1, 8);
+        let counter = i64::from(counter) % modulus;
+        let pair = match self.last_pair {
+            None => counter,
             Some(last) => {
-                let last = i64::from(last) / d;
-                // The sample number with these low 8 bits nearest to the last one.
-                let delta = i64::from(seq.wrapping_sub(last as u8) as i8);
-                (last + delta).max(0) * d
+                let last = i64::from(last);
+                // The step from `last` to `counter` mod 2^bits, in -2^(bits-1)..2^(bits-1).
+                let mut delta = (counter - last).rem_euclid(modulus);
+                if delta >= modulus / 2 {
+                    delta -= modulus;
+                }
+                (last + delta).max(0)
             }
         };
-        let step = step.min(i64::from(u32::MAX)) as u32;
-        self.last = Some(step);
-        step
+        let pair = pair.min(i64::from(u32::MAX)) as u32;
+        self.last_pair = Some(pair);
+        pair
+    }
+
+    /// The step (or sample number) of the sample in `slot` of pair `pair`.
+    pub fn step_of(&self, pair: u32, slot: Slot) -> u32 {
+        let n = u64::from(pair) * 2 + slot as u64;
+        (n * u64::from(self.decimation)).min(u64::from(u32::MAX)) as u32
     }
 }
 
@@ -138,66 +155,96 @@ impl Sample {
     }
 }
 
-/// Collects frames into samples: a sample is complete when every expected frame arrived or a
-/// frame of another `seq` starts the next one.
-#[derive(Debug, Default)]
+/// The pair being assembled: its samples and which of its frames arrived.
+#[derive(Debug, Clone, Copy)]
+struct OpenPair {
+    number: u32,
+    frames: u8,
+    samples: [Option<Sample>; 2],
+}
+
+impl OpenPair {
+    fn into_samples(self) -> impl Iterator<Item = Sample> {
+        self.samples.into_iter().flatten()
+    }
+}
+
+/// Collects frames into samples: a pair's samples are complete when every frame the channel
+/// mask sends arrived, or when a frame of another pair starts the next one (a lost frame
+/// leaves its fields empty).
+#[derive(Debug)]
 pub struct Assembler {
     expected: Option<u32>,
-    clock: Option<StepClock>,
-    current: Option<Sample>,
+    clock: StepClock,
+    open: Option<OpenPair>,
 }
 
 impl Assembler {
-    /// An assembler expecting the channels of `mask` (or, when `None`, emitting a sample only
+    /// An assembler expecting the channels of `mask` (or, when `None`, emitting a pair only
     /// when the next one starts), placing samples with `clock`.
     pub fn new(expected: Option<u32>, clock: StepClock) -> Self {
         Self {
             expected,
-            clock: Some(clock),
-            current: None,
+            clock,
+            open: None,
         }
     }
 
-    /// Adds a telemetry frame; returns the samples it completed (zero, one or two).
+    /// Adds a telemetry frame; returns the samples it completed (up to four: the last pair's
+    /// and this one's).
     pub fn push(&mut self, b: &Broadcast, time: SystemTime) -> Vec<Sample> {
-        let Some(seq) = b.seq() else {
+        let (Some((counter, bits)), Kind::Telemetry(frame)) = (b.pair_counter(), b.kind()) else {
             return Vec::new();
         };
-        let clock = self.clock.get_or_insert_with(StepClock::counting);
-        let anchored = clock.is_anchored();
-        let counter = clock.step_of(seq);
+        let number = self.clock.pair_of(counter, bits);
         let mut done = Vec::new();
-        if self.current.is_some_and(|s| s.counter != counter) {
-            done.extend(self.current.take());
+        if let Some(open) = self.open.take_if(|p| p.number != number) {
+            done.extend(open.into_samples());
         }
-        let s = self.current.get_or_insert_with(|| Sample {
-            anchored,
-            ..Sample::new(counter, time)
+        let clock = self.clock;
+        let open = self.open.get_or_insert(OpenPair {
+            number,
+            frames: 0,
+            samples: [None; 2],
         });
-        for (k, c) in Channel::VALUES.into_iter().enumerate() {
-            let v = b.value(c);
-            if v.is_some() {
-                s.values[k] = v;
+        open.frames |= 1 << frame as u8;
+        for part in b.parts().into_iter().flatten() {
+            let s = open.samples[part.slot as usize].get_or_insert_with(|| Sample {
+                anchored: clock.is_anchored(),
+                ..Sample::new(clock.step_of(number, part.slot), time)
+            });
+            for (k, v) in part.values.iter().enumerate() {
+                if v.is_some() {
+                    s.values[k] = *v;
+                }
+            }
+            if let Some(st) = part.state {
+                s.state = Some(st.0);
+            }
+            if let Some(f) = part.faults {
+                s.faults = Some(u16::from(f));
             }
         }
-        match b {
-            Broadcast::Measured(m) if m.state.0 != proto::telemetry::STATUS_NOT_AVAILABLE => {
-                s.state = Some(m.state.0);
-            }
-            Broadcast::Estimates(e) if e.faults != proto::telemetry::STATUS_NOT_AVAILABLE => {
-                s.faults = Some(u16::from(e.faults));
-            }
-            _ => {}
-        }
-        if self.expected.is_some_and(|m| m != 0 && s.mask() & m == m) {
-            done.extend(self.current.take());
+        let frames = open.frames;
+        let all_sent = self.expected.filter(|&m| m != 0).is_some_and(|m| {
+            TelemetryFrame::ALL
+                .iter()
+                .filter(|f| f.is_sent(ChannelMask(m)))
+                .all(|&f| frames & (1 << f as u8) != 0)
+        });
+        if all_sent {
+            done.extend(self.finish());
         }
         done
     }
 
-    /// The incomplete sample at the end of a log.
-    pub fn finish(&mut self) -> Option<Sample> {
-        self.current.take()
+    /// The incomplete samples at the end of a log.
+    pub fn finish(&mut self) -> Vec<Sample> {
+        self.open
+            .take()
+            .into_iter()
+            .flat_map(OpenPair::into_samples)
+            .collect()
     }
 }
 
@@ -252,32 +299,4 @@ pub fn csv_record(s: &Sample) -> Vec<String> {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// From an anchor a little behind or ahead, every sample lands on its step, across the
-    /// wrap of `seq` and over losses of fewer than 128 samples in a row.
-    #[test]
-    fn step_clock_places_samples_across_wraps_and_losses() {
-        let d = 7;
-        let steps: Vec<u32> = (1000..3000u32)
-            .map(|k| k * d)
-            .filter(|k| k % 11 != 3)
-            .collect();
-        for anchor in [steps[0] - 50 * d, steps[0], steps[0] + 60 * d] {
-            let mut clock = StepClock::anchored(anchor, d);
-            let mut skip = 0;
-            for &k in &steps {
-                skip += 1;
-                if (300..400).contains(&skip) {
-                    continue; // 100 frames lost in a row (110 sample numbers with the others)
-                }
-                assert_eq!(clock.step_of((k / d) as u8), k, "anchor {anchor}");
-            }
-        }
-        let mut counting = StepClock::counting();
-        assert!(!counting.is_anchored());
-        assert_eq!(counting.step_of(250), 250);
-        assert_eq!(counting.step_of(3), 259);
-    }
-}
+mod tests;

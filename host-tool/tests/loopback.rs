@@ -175,7 +175,7 @@ fn dbc_decodes_the_nodes_telemetry() {
     }
     let db = host_tool::schema::database();
     let frames = c.bus_mut().sent_by_node.clone();
-    let mut checked = 0;
+    let (mut checked, mut values) = (0, 0);
     for f in &frames {
         let Some(addr) = classify(f.id()) else {
             continue;
@@ -198,31 +198,31 @@ fn dbc_decodes_the_nodes_telemetry() {
             let s = msg.signals.iter().find(|s| s.name == name).unwrap();
             decode_signal(s, f.data()).unwrap()
         };
-        assert_eq!(signal("seq"), f64::from(b.seq().unwrap()));
-        for c in Channel::VALUES
-            .into_iter()
-            .filter(|c| msg.signals.iter().any(|s| s.name == c.name()))
-        {
-            let want = match b {
-                proto::Broadcast::Measured(m) => m.value(c),
-                proto::Broadcast::Estimates(e) => e.value(c),
-                _ => unreachable!(),
-            };
-            let got = signal(c.name());
-            match want {
-                Some(v) => assert!(
-                    (got - f64::from(v)).abs() <= 1e-6 * f64::from(v).abs() + 1e-12,
-                    "{c:?}: {got} vs {v}"
-                ),
-                None => assert_eq!(got, -32768.0 * f64::from(c.per_lsb())),
+        assert_eq!(signal("counter"), f64::from(b.pair_counter().unwrap().0));
+        // Every value field the frame carries, by the sample's slot (`z_0`, `u_1`, ...).
+        for part in b.parts().into_iter().flatten() {
+            for c in Channel::VALUES {
+                let name = format!("{}_{}", c.name(), part.slot as u8);
+                if !msg.signals.iter().any(|s| s.name == name) {
+                    continue;
+                }
+                let got = signal(&name);
+                match part.values[c as usize] {
+                    Some(v) => assert!(
+                        (got - f64::from(v)).abs() <= 1e-6 * f64::from(v).abs() + 1e-12,
+                        "{name}: {got} vs {v}"
+                    ),
+                    None => assert_eq!(got, -2048.0 * c.per_lsb_f64()),
+                }
+                values += 1;
             }
         }
         checked += 1;
     }
-    // 50 ms at the default 100 Hz: 5 samples of two frames each.
-    assert!(checked >= 2 * 4, "only {checked} telemetry frames in 50 ms");
+    // 50 ms at the default 100 Hz: 5 samples, three frames a pair.
+    assert!(checked >= 6, "only {checked} telemetry frames in 50 ms");
+    assert!(values >= 5 * 6, "only {values} values checked");
 }
-
 /// A bus where a node of another protocol version answers every request with its `Info`.
 struct OtherProtocol {
     pending: VecDeque<CanFrame>,

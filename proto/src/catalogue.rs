@@ -188,7 +188,7 @@ pub mod id {
 }
 
 /// Protocol revision, also a read-only parameter.
-pub const PROTOCOL_VERSION: u8 = 2;
+pub const PROTOCOL_VERSION: u8 = 3;
 
 const RW: Access = Access::ReadWrite;
 const RO: Access = Access::ReadOnly;

@@ -10,7 +10,7 @@ use crate::frame::{PADDED_LEN, pad};
 use crate::ids::{self, Kind, NodeId};
 use crate::isotp::{self, IsoTpError};
 use crate::messages::{FaultEvent, Heartbeat, Request, Response};
-use crate::telemetry::{Channel, Estimates, Measured, TelemetryFrame};
+use crate::telemetry::{Estimates, Measured, SamplePart, Slot, TelemetryFrame, layout};
 
 /// Longest encoded request: every request is one ISO-TP single frame.
 pub const MAX_REQUEST_LEN: usize = isotp::SF_MAX;
@@ -153,9 +153,9 @@ pub enum Broadcast {
     Heartbeat(Heartbeat),
     /// Fault event.
     FaultEvent(FaultEvent),
-    /// First frame of a telemetry sample.
+    /// The `measured` frame of a telemetry sample pair.
     Measured(Measured),
-    /// Second frame of a telemetry sample.
+    /// An estimates frame of a telemetry sample pair (its slot says which).
     Estimates(Estimates),
 }
 
@@ -166,26 +166,30 @@ impl Broadcast {
             Broadcast::Heartbeat(_) => Kind::Heartbeat,
             Broadcast::FaultEvent(_) => Kind::FaultEvent,
             Broadcast::Measured(_) => Kind::Telemetry(TelemetryFrame::Measured),
-            Broadcast::Estimates(_) => Kind::Telemetry(TelemetryFrame::Estimates),
+            Broadcast::Estimates(e) => Kind::Telemetry(e.slot.frame()),
         }
     }
 
-    /// The value of channel `c` this frame carries, in SI units (`None` when another frame of
-    /// the sample carries it, the node marked it not available, or this is no telemetry frame).
-    pub fn value(&self, c: Channel) -> Option<f32> {
+    /// A telemetry frame's pair counter and its width in bits (the pair number's low bits).
+    pub const fn pair_counter(&self) -> Option<(u8, u32)> {
         match self {
-            Broadcast::Measured(m) => m.value(c),
-            Broadcast::Estimates(e) => e.value(c),
+            Broadcast::Measured(m) => Some((m.counter, TelemetryFrame::Measured.counter_bits())),
+            Broadcast::Estimates(e) => Some((e.counter, e.slot.frame().counter_bits())),
             Broadcast::Heartbeat(_) | Broadcast::FaultEvent(_) => None,
         }
     }
 
-    /// The sample sequence number of a telemetry frame.
-    pub const fn seq(&self) -> Option<u8> {
+    /// What a telemetry frame says about the samples of its pair, by slot (`None` for a
+    /// sample it carries nothing available of, and for every other broadcast).
+    pub fn parts(&self) -> [Option<SamplePart>; 2] {
         match self {
-            Broadcast::Measured(m) => Some(m.seq),
-            Broadcast::Estimates(e) => Some(e.seq),
-            Broadcast::Heartbeat(_) | Broadcast::FaultEvent(_) => None,
+            Broadcast::Measured(m) => Slot::ALL.map(|s| m.part(s)),
+            Broadcast::Estimates(e) => {
+                let mut parts = [None; 2];
+                parts[e.slot as usize] = e.part();
+                parts
+            }
+            Broadcast::Heartbeat(_) | Broadcast::FaultEvent(_) => [None; 2],
         }
     }
 
@@ -194,8 +198,14 @@ impl Broadcast {
         let n = match self {
             Broadcast::Heartbeat(m) => to_slice(m, out)?.len(),
             Broadcast::FaultEvent(m) => to_slice(m, out)?.len(),
-            Broadcast::Measured(m) => to_slice(m, out)?.len(),
-            Broadcast::Estimates(m) => to_slice(m, out)?.len(),
+            Broadcast::Measured(m) => {
+                *out = m.encode();
+                layout::LEN
+            }
+            Broadcast::Estimates(e) => {
+                *out = e.encode();
+                layout::LEN
+            }
         };
         Ok(n)
     }
@@ -213,8 +223,14 @@ impl Broadcast {
         Ok(match kind {
             Kind::Heartbeat => Broadcast::Heartbeat(from_exact(layout)?),
             Kind::FaultEvent => Broadcast::FaultEvent(from_exact(layout)?),
-            Kind::Telemetry(TelemetryFrame::Measured) => Broadcast::Measured(from_exact(layout)?),
-            Kind::Telemetry(TelemetryFrame::Estimates) => Broadcast::Estimates(from_exact(layout)?),
+            Kind::Telemetry(f) => {
+                let bytes: &[u8; layout::LEN] =
+                    layout.try_into().map_err(|_| DecodeError::BadLength)?;
+                match f.slot() {
+                    None => Broadcast::Measured(Measured::decode(bytes)),
+                    Some(slot) => Broadcast::Estimates(Estimates::decode(slot, bytes)),
+                }
+            }
             Kind::Request | Kind::Response => return Err(DecodeError::WrongKind),
         })
     }

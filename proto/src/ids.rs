@@ -10,7 +10,7 @@
 //! | response (ISO-TP) | Proprietary A `0xEF00` | `0x18EF_F9_nn` | node `nn` -> host `0xF9` |
 //! | heartbeat | Proprietary B `0xFFA0` | `0x18FF_A0_nn` | node broadcast |
 //! | fault event | Proprietary B `0xFFA1` | `0x14FF_A1_nn` | node broadcast |
-//! | telemetry frame `f` of a sample | Proprietary B `0xFFB0 + f` | `0x1CFF_Bf_nn` | node broadcast |
+//! | telemetry frame `f` of a sample pair | Proprietary B `0xFFB0 + f` | `0x1CFF_Bf_nn` | node broadcast |
 //!
 //! Standard (11-bit) traffic — CANopen COB-ids, OBD-II `0x7DF`/`0x7E0..=0x7EF`, 11-bit UDS —
 //! can never equal an extended frame. On 29-bit buses, standardised J1939 PGNs and ISO 15765-4
@@ -250,8 +250,12 @@ mod tests {
             0x1CFF_B080
         );
         assert_eq!(
-            telemetry_id(node(0x80), TelemetryFrame::Estimates).as_raw(),
+            telemetry_id(node(0x80), TelemetryFrame::First).as_raw(),
             0x1CFF_B180
+        );
+        assert_eq!(
+            telemetry_id(node(0x80), TelemetryFrame::Second).as_raw(),
+            0x1CFF_B280
         );
     }
 
@@ -295,6 +299,6 @@ mod tests {
         // Node addresses outside 0..=247 are refused.
         assert_eq!(classify(ext(0x18FF_A0FE)), None);
         // Group extensions past the last telemetry frame (version 1's channel ids) are not ours.
-        assert_eq!(classify(ext(0x1CFF_B280)), None);
+        assert_eq!(classify(ext(0x1CFF_B380)), None);
     }
 }

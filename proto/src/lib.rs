@@ -6,7 +6,8 @@
 //!
 //! - [`ids`]: 29-bit identifiers in J1939's proprietary PGN ranges, [`NodeId`].
 //! - [`messages`]: requests/responses (ISO-TP payloads, postcard), heartbeat, fault events.
-//! - [`telemetry`]: channels, the packed sample frames and the bus-load calculator.
+//! - [`telemetry`]: channels, the packed frames (two samples in three) and the bus-load
+//!   calculator.
 //! - [`catalogue`]: the parameter table; [`value`]: keys, types, values.
 //! - [`codec`]: messages to and from `embedded_can::Frame`s; [`isotp`]: ISO 15765-2.
 //! - [`auth`]: the node key, AES-128-CMAC and the authentication trailer of writes.
@@ -38,6 +39,6 @@ pub use messages::{
     NodeState, Op, Reply, Request, Response, SessionReply,
 };
 pub use schema::SCHEMA_HASH;
-pub use telemetry::{Channel, ChannelMask, Estimates, Measured, TelemetryFrame};
+pub use telemetry::{Channel, ChannelMask, Estimates, Measured, SamplePart, Slot, TelemetryFrame};
 pub use value::{Access, ParamId, ParamType, Raw, Value};
 pub use wire::{I16Le, U16Le, U32Le};

@@ -11,7 +11,7 @@ use postcard_schema::key::hash::fnv1a64::hash_ty_path;
 
 use crate::catalogue::{CATALOGUE, ParamSpec};
 use crate::messages::{Descriptor, FaultEvent, Heartbeat, Request, Response};
-use crate::telemetry::{self, Channel, Estimates, Measured};
+use crate::telemetry::{self, Channel, Field, FieldKind, TelemetryFrame};
 use crate::value::Value;
 
 const FNV_OFFSET: u64 = 0xcbf2_9ce4_8422_2325;
@@ -68,8 +68,13 @@ const MESSAGES_HASH: u64 = {
     h = hash_type::<Response<'static>>(h, "amb/response");
     h = hash_type::<Heartbeat>(h, "amb/heartbeat");
     h = hash_type::<FaultEvent>(h, "amb/fault_event");
-    h = hash_type::<Measured>(h, "amb/telemetry_measured");
-    h = hash_type::<Estimates>(h, "amb/telemetry_estimates");
+    // The telemetry frames are bit-packed, not postcard: their field tables are the schema.
+    let mut f = 0;
+    while f < TelemetryFrame::ALL.len() {
+        h = fnv(h, TelemetryFrame::ALL[f].name().as_bytes());
+        h = hash_fields(h, TelemetryFrame::ALL[f].fields());
+        f += 1;
+    }
     // The telemetry scales are part of the layout: a receiver with other factors would
     // misread every value.
     let mut c = 0;
@@ -79,8 +84,34 @@ const MESSAGES_HASH: u64 = {
         c += 1;
     }
     h = fnv(h, &telemetry::NOT_AVAILABLE.to_le_bytes());
+    h = fnv(
+        h,
+        &[
+            telemetry::STATE_NOT_AVAILABLE,
+            telemetry::FAULTS_NOT_AVAILABLE,
+        ],
+    );
     h
 };
+
+/// Every field's name, position, width and content.
+const fn hash_fields(mut h: u64, fields: &[Field]) -> u64 {
+    let mut k = 0;
+    while k < fields.len() {
+        let f = &fields[k];
+        h = fnv(h, f.name.as_bytes());
+        let (tag, channel, slot) = match f.kind {
+            FieldKind::Counter => (0, 0, 0),
+            FieldKind::Value(c, None) => (1, c as u8, 0),
+            FieldKind::Value(c, Some(s)) => (2, c as u8, s as u8),
+            FieldKind::State => (3, 0, 0),
+            FieldKind::Faults(s) => (4, 0, s as u8),
+        };
+        h = fnv(h, &[0, f.start, f.bits, tag, channel, slot]);
+        k += 1;
+    }
+    h
+}
 
 const fn fold(h: u64) -> u32 {
     (h ^ (h >> 32)) as u32

@@ -221,12 +221,16 @@ proptest! {
     #[test]
     fn broadcast_roundtrip(counter in any::<u32>(), bits in any::<u32>(), st in any_state(), f in any::<u16>(), up in any::<u32>(), pv in any::<u8>(), n in 0u8..=NodeId::MAX) {
         let node = NodeId::new(n).unwrap();
-        let (seq, [a, b, c]) = (counter as u8, [bits as i16, (bits >> 16) as i16, counter as i16 ^ 0x5A5A]);
+        // Codes within the 12-bit range (the encoder clamps others), counters within their
+        // bits, faults within 6 bits: every such frame survives the round trip exactly.
+        let code = |x: u32| (x % 4096) as i16 - 2048;
+        let [a, b, c] = [code(bits), code(bits >> 12), code(counter ^ 0x5A5A)];
+        let slot = if counter & 1 == 0 { Slot::First } else { Slot::Second };
         let msgs = [
             Broadcast::Heartbeat(Heartbeat { protocol_version: pv, state: st, faults: U16Le(f), uptime_s: U32Le(up) }),
             Broadcast::FaultEvent(FaultEvent { raised: U16Le(f), active: U16Le(!f), state: st }),
-            Broadcast::Measured(Measured { seq, z: I16Le(a), i: I16Le(b), u: I16Le(c), state: st }),
-            Broadcast::Estimates(Estimates { seq, d1: I16Le(c), d2: I16Le(a), d_hat: I16Le(b), faults: f as u8 }),
+            Broadcast::Measured(Measured { counter: (counter & 0xF) as u8, z: [a, b], i: [c, a], faults: [(f & 0x3F) as u8, (f >> 10) as u8] }),
+            Broadcast::Estimates(Estimates { slot, counter: counter as u8, u: a, d1: b, d2: c, d_hat: code(up), state: st }),
         ];
         for m in msgs {
             let frame: RawFrame = codec::broadcast_frame(node, &m).unwrap();

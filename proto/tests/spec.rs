@@ -355,11 +355,11 @@ fn gen_bus_load() -> String {
     );
     let hb = proto::catalogue::defaults::HEARTBEAT_MS;
     let all = ChannelMask::ALL;
-    let four = TelemetryFrame::Measured.channels(); // z, i, u, status: one frame a sample
+    let zi = ChannelMask(0b11); // z and i: the `measured` frame alone, one frame a pair
     let z = ChannelMask(1);
-    let mut rows = vec![(100, all), (20, four), (10, four), (10, all)];
+    let mut rows = vec![(100, all), (20, zi), (10, zi), (10, all)];
     // The fastest configurations that keep a 1 Mbit/s bus below 80 % in the worst case.
-    for m in [all, four, z] {
+    for m in [all, zi, z] {
         if let Some(d) = min_decimation(m, hb, 1_000_000, 0.8) {
             rows.push((d, m));
         }
@@ -394,57 +394,124 @@ fn gen_bus_load() -> String {
 }
 
 fn gen_telemetry() -> String {
+    use proto::telemetry::{
+        CODE_MAX, FAULTS_NOT_AVAILABLE, FieldKind, NOT_AVAILABLE, STATE_NOT_AVAILABLE,
+    };
     let mut s = String::from(
-        "| frame | bytes | field | type | factor | offset | unit | range |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        "| frame | bits | field | type | factor | offset | unit | range |\n| --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for f in TelemetryFrame::ALL {
-        let id = format!(
+        let mut id = format!(
             "`{}` `0x{:04X}`",
             f.name(),
             (ids::telemetry_id(node(), f).as_raw() >> 8) & 0xFFFF
         );
-        writeln!(
-            s,
-            "| {id} | 0 | `seq` | u8 | 1 | 0 | - | 0..=255, +1 per sample |"
-        )
-        .unwrap();
-        let mut byte = 1;
-        for c in Channel::VALUES.into_iter().filter(|c| c.frame() == f) {
-            let lo = f64::from(-i16::MAX) * c.per_lsb_f64();
-            let hi = f64::from(i16::MAX) * c.per_lsb_f64();
-            let range = if c.code_offset() != 0 {
-                format!("ADC code - {}: -2048..=2047", c.code_offset())
-            } else {
-                format!("{lo:.4}..={hi:.4}, saturating")
+        for field in f.fields() {
+            let name = match field.slot(f) {
+                Some(slot) => format!("{}_{}", field.name, slot as u8),
+                None => field.name.to_string(),
+            };
+            let bits = format!("{}-{}", field.start, field.start + field.bits - 1);
+            let (ty, factor, unit, range) = match field.kind {
+                FieldKind::Counter => (
+                    format!("u{}", field.bits),
+                    "1".to_string(),
+                    "-".to_string(),
+                    format!("pair number mod {}, +1 per pair", 1u32 << field.bits),
+                ),
+                FieldKind::Value(c, _) => {
+                    let lim = f64::from(CODE_MAX) * c.per_lsb_f64();
+                    let range = if c.code_offset() != 0 {
+                        format!(
+                            "ADC code - {}: -{CODE_MAX}..={CODE_MAX} (ADC code 0 sent as 1)",
+                            c.code_offset()
+                        )
+                    } else {
+                        format!("{:.3}..={lim:.3}, saturating at ±{CODE_MAX}", -lim)
+                    };
+                    (
+                        format!("i{}", field.bits),
+                        format!("{:e}", c.per_lsb_f64()),
+                        c.unit().to_string(),
+                        range,
+                    )
+                }
+                FieldKind::State => (
+                    "u8".to_string(),
+                    "1".to_string(),
+                    "-".to_string(),
+                    format!(
+                        "mode and flags, as in the heartbeat; 0x{STATE_NOT_AVAILABLE:02X} if `status` is not selected"
+                    ),
+                ),
+                FieldKind::Faults(_) => (
+                    format!("u{}", field.bits),
+                    "1".to_string(),
+                    "-".to_string(),
+                    format!(
+                        "controller fault bits 0-5; 0x{FAULTS_NOT_AVAILABLE:02X} if not available"
+                    ),
+                ),
             };
             writeln!(
                 s,
-                "| | {}-{} | `{}` | i16 LE | {:e} | 0 | {} | {range} |",
-                byte,
-                byte + 1,
-                c.name(),
-                c.per_lsb_f64(),
-                c.unit()
+                "| {id} | {bits} | `{name}` | {ty} | {factor} | 0 | {unit} | {range} |"
             )
             .unwrap();
-            byte += 2;
+            id.clear();
         }
-        let (name, what) = match f {
-            TelemetryFrame::Measured => ("state", "mode and flags, as in the heartbeat"),
-            TelemetryFrame::Estimates => ("faults", "controller fault bits 0-7"),
-        };
-        writeln!(
-            s,
-            "| | 7 | `{name}` | u8 | 1 | 0 | - | {what}; 0xFF if `status` is not selected |"
-        )
-        .unwrap();
     }
     writeln!(
         s,
-        "\n`0x{:04X}` (-32768) in a value field: not available (channel not selected, or not finite).",
-        proto::telemetry::NOT_AVAILABLE as u16
+        "\n`{NOT_AVAILABLE}` (`0x{:03X}`) in a value field: not available (channel not selected, not finite, or no sample).",
+        NOT_AVAILABLE as u16 & 0xFFF
     )
     .unwrap();
+    s
+}
+
+/// Two samples of all channels as the node sends them, with the candump lines.
+fn gen_telemetry_example() -> String {
+    use proto::telemetry::Slot;
+    let st = NodeState::new(
+        Mode::Cdob,
+        NodeState::FLAG_LEVITATING_STABLE | NodeState::FLAG_SESSION,
+    );
+    let pair = 0x2Au8; // samples 84 and 85: steps 8400 and 8500 at decimation 100
+    let z = [12.3e-6, 11.9e-6].map(|v| Channel::Displacement.encode(v));
+    let i = [0.2051, 0.2066].map(|v| Channel::CoilCurrent.encode(v));
+    let values = [
+        (0.2104f32, 0.0123f32, 0.0131f32, 0.0125f32),
+        (0.2098, -0.0042, -0.0038, -0.0041),
+    ];
+    let est = |slot: Slot| {
+        let (u, d1, d2, dh) = values[slot as usize];
+        Broadcast::Estimates(Estimates {
+            slot,
+            counter: pair,
+            u: Channel::Command.encode(u),
+            d1: Channel::D1.encode(d1),
+            d2: Channel::D2.encode(d2),
+            d_hat: Channel::DHat.encode(dh),
+            state: st,
+        })
+    };
+    let measured = Broadcast::Measured(Measured {
+        counter: pair & 0x0F,
+        z,
+        i,
+        faults: [0, 0],
+    });
+    let mut s = format!(
+        "Pair 0x{pair:02X} (samples {} and {}) of all channels, CDOB, levitating and stable, in a session: z = 12.3 µm then 11.9 µm, i = 0.2051 A then 0.2066 A, u = 0.2104 V then 0.2098 V, d1/d2/d_hat = 12.3/13.1/12.5 mV then -4.2/-3.8/-4.1 mV, no faults. The first sample's estimates go out when it is taken, the rest with the second:\n\n```text\n",
+        2 * u32::from(pair),
+        2 * u32::from(pair) + 1
+    );
+    for msg in [est(Slot::First), measured, est(Slot::Second)] {
+        let f: RawFrame = codec::broadcast_frame(node(), &msg).unwrap();
+        writeln!(s, "{}", candump(&f)).unwrap();
+    }
+    s.push_str("```\n");
     s
 }
 
@@ -456,6 +523,7 @@ fn sections() -> Vec<(&'static str, String)> {
         ("examples", gen_examples()),
         ("bus-load", gen_bus_load()),
         ("telemetry", gen_telemetry()),
+        ("telemetry-example", gen_telemetry_example()),
     ]
 }
 

@@ -205,32 +205,38 @@ fn broadcast_bytes() {
             vec![0x04, 0x00, 0x05, 0x00, 0x06, 0xCC, 0xCC, 0xCC]
         )
     );
-    // z = code 2148 (+100 codes = 17.58 um), i = code 1948 (-100), u = 1.2345 V.
+    // Pair 0x2A: z of the first sample = ADC code 2148 (+100 codes = 17.58 um), i = code
+    // 1948 (-100); the second sample's z not available, i = +5 codes; faults clearance |
+    // saturation, then not available. Bits (LSB first): counter 0-3 = 0xA, z_0 4-15 = 0x064,
+    // i_0 16-27 = 0xF9C, z_1 28-39 = 0x800, i_1 40-51 = 0x005, faults_0 52-57 = 0x0A,
+    // faults_1 58-63 = 0x3F.
     assert_eq!(
         bcast(Broadcast::Measured(Measured {
-            seq: 0x2A,
-            z: I16Le(100),
-            i: I16Le(-100),
-            u: Channel::Command.encode(1.2345),
-            state: st,
+            counter: 0x0A,
+            z: [100, proto::telemetry::NOT_AVAILABLE],
+            i: [-100, 5],
+            faults: [0x0A, proto::telemetry::FAULTS_NOT_AVAILABLE],
         })),
         (
             0x1CFF_B080,
-            vec![0x2A, 0x64, 0x00, 0x9C, 0xFF, 0x39, 0x30, 0x06]
+            vec![0x4A, 0x06, 0x9C, 0x0F, 0x80, 0x05, 0xA0, 0xFC]
         )
     );
-    // d1 = -1 V, d2 not available, d_hat = 0.5 V, faults clearance | saturation.
+    // The second sample of pair 0x2A: u = 1.2346 V (1235 mV = 0x4D3), d1 = -1 V (0xC18),
+    // d2 not available (0x800), d_hat = 0.5 V (0x1F4), state byte 0x06 in bits 56-63.
     assert_eq!(
         bcast(Broadcast::Estimates(Estimates {
-            seq: 0x2A,
+            slot: Slot::Second,
+            counter: 0x2A,
+            u: Channel::Command.encode(1.2346),
             d1: Channel::D1.encode(-1.0),
             d2: Channel::D2.encode(f32::NAN),
             d_hat: Channel::DHat.encode(0.5),
-            faults: 0x0A,
+            state: st,
         })),
         (
-            0x1CFF_B180,
-            vec![0x2A, 0xF0, 0xD8, 0x00, 0x80, 0x88, 0x13, 0x0A]
+            0x1CFF_B280,
+            vec![0x2A, 0xD3, 0x84, 0xC1, 0x00, 0x48, 0x1F, 0x06]
         )
     );
 }
@@ -364,22 +370,27 @@ fn every_broadcast_has_its_fixed_layout_and_is_sent_as_8_bytes() {
     );
     assert_eq!(bcast(Broadcast::FaultEvent(fe)).1.len(), 8, "sent padded");
     let m = Measured {
-        seq: 0xFF,
-        z: I16Le(i16::MIN),
-        i: I16Le(i16::MAX),
-        u: I16Le(-1),
-        state: st,
+        counter: 0x0F,
+        z: [proto::telemetry::NOT_AVAILABLE, proto::telemetry::CODE_MAX],
+        i: [-1, 0],
+        faults: [0x3F, 0],
     };
-    let e = Estimates {
-        seq: 0xFF,
-        d1: I16Le(i16::MIN),
-        d2: I16Le(i16::MAX),
-        d_hat: I16Le(-1),
-        faults: 0xFF,
+    let e = |slot| Estimates {
+        slot,
+        counter: 0xFF,
+        u: proto::telemetry::NOT_AVAILABLE,
+        d1: proto::telemetry::CODE_MAX,
+        d2: -1,
+        d_hat: 0,
+        state: st,
     };
     for (frame, msg) in [
         (TelemetryFrame::Measured, Broadcast::Measured(m)),
-        (TelemetryFrame::Estimates, Broadcast::Estimates(e)),
+        (TelemetryFrame::First, Broadcast::Estimates(e(Slot::First))),
+        (
+            TelemetryFrame::Second,
+            Broadcast::Estimates(e(Slot::Second)),
+        ),
     ] {
         let (id, data) = bcast(msg);
         assert_eq!(msg.encode(&mut out), Ok(frame.payload_len()), "{frame:?}");

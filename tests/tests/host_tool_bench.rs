@@ -34,8 +34,50 @@ struct Result {
     asked_fps: f64,
 }
 
-/// Sends `samples_per_s` samples of all 7 channels (two packed frames each) for `seconds`,
-/// paced in 1 ms slots, while host-tool logs; returns what host-tool saw.
+/// Packs `(value, first bit, width)` fields into an 8-byte frame, little-endian bit order as
+/// `docs/protocol.md` numbers them.
+fn pack(fields: &[(i64, u32, u32)]) -> Vec<u8> {
+    let mut w = 0u64;
+    for &(v, start, bits) in fields {
+        w |= ((v as u64) & ((1 << bits) - 1)) << start;
+    }
+    w.to_le_bytes().to_vec()
+}
+
+/// The three frames of pair `p` of all 7 channels, written out from the spec: the first
+/// sample's estimates, `measured` (4-bit counter, z/i of both samples, fault fields), the
+/// second sample's estimates (8-bit counter, u/d1/d2/d_hat at 12 bits, state byte).
+fn pair_frames(p: u64, node: u32) -> [(u32, Vec<u8>); 3] {
+    let v = |k: u64| ((p + k) & 0x3FF) as i64;
+    let estimates = |slot: u64| {
+        pack(&[
+            (p as i64, 0, 8),
+            (v(slot), 8, 12),
+            (v(slot + 1), 20, 12),
+            (-v(slot + 2), 32, 12),
+            (v(slot + 3), 44, 12),
+            (2, 56, 8), // state: mode cdob, no flags
+        ])
+    };
+    let measured = pack(&[
+        (p as i64, 0, 4),
+        (v(0), 4, 12),
+        (-v(1), 16, 12),
+        (v(2), 28, 12),
+        (-v(3), 40, 12),
+        (0, 52, 6), // no faults
+        (0, 58, 6),
+    ]);
+    let id = |f: u32| 0x1CFF_B000 | (f << 8) | node;
+    [
+        (id(1), estimates(0)),
+        (id(0), measured),
+        (id(2), estimates(1)),
+    ]
+}
+
+/// Sends `samples_per_s` samples of all 7 channels (three packed frames a pair) for
+/// `seconds`, paced per pair, while host-tool logs; returns what host-tool saw.
 fn run_at(iface: &str, dir: &std::path::Path, samples_per_s: f64, seconds: f64) -> Result {
     let tx = socketcan::CanSocket::open(iface).expect("open");
     tx.set_write_timeout(Duration::from_secs(1))
@@ -71,26 +113,18 @@ fn run_at(iface: &str, dir: &std::path::Path, samples_per_s: f64, seconds: f64) 
     std::thread::sleep(Duration::from_millis(800));
 
     let node = u32::from(NODE);
-    // The two frames of a packed sample (`measured`, `estimates`), written out from the spec.
-    let ids: Vec<u32> = (0..2u32).map(|f| 0x1CFF_B000 | (f << 8) | node).collect();
-    let total = (samples_per_s * seconds) as u64;
+    let pairs_per_s = samples_per_s / 2.0;
+    let total = (pairs_per_s * seconds) as u64;
     let start = Instant::now();
     let mut sent = 0u64;
-    for k in 0..total {
-        // seq = (step / decimation) mod 256 = k mod 256; three i16 values; state / faults.
-        let seq = k as u8;
-        for (f, &id) in ids.iter().enumerate() {
-            let mut d = vec![seq];
-            for v in 0..3u16 {
-                d.extend(((k as u16).wrapping_add(v + 3 * f as u16) & 0x7FF).to_le_bytes());
-            }
-            d.push(if f == 0 { 2 } else { 0 }); // state: mode cdob, no flags; faults: none
+    for p in 0..total {
+        for (id, d) in pair_frames(p, node) {
             let f = CanFrame::Data(CanDataFrame::new(ExtendedId::new(id).unwrap(), &d).unwrap());
             tx.write_frame_insist(&f).expect("send");
             sent += 1;
         }
-        // Pace to the sample rate: sleep when ahead of the schedule.
-        let due = start + Duration::from_secs_f64((k + 1) as f64 / samples_per_s);
+        // Pace to the pair rate: sleep when ahead of the schedule.
+        let due = start + Duration::from_secs_f64((p + 1) as f64 / pairs_per_s);
         let now = Instant::now();
         if due > now + Duration::from_micros(500) {
             std::thread::sleep(due - now);
@@ -111,7 +145,7 @@ fn run_at(iface: &str, dir: &std::path::Path, samples_per_s: f64, seconds: f64) 
         lost: v["lost_by_counter"].as_u64().unwrap(),
         dropped: v["dropped_by_socket"].as_u64().unwrap(),
         fps: sent as f64 / gen_s,
-        asked_fps: samples_per_s * ids.len() as f64,
+        asked_fps: pairs_per_s * 3.0,
     }
 }
 
@@ -124,7 +158,7 @@ fn log_keeps_up_with_the_fastest_telemetry_on_1_mbit() {
     let load = bus_load(d, all, 100);
     let rate = f64::from(LOOP_RATE_HZ) / f64::from(d);
     report(format!(
-        "bench: fastest telemetry on 1 Mbit/s: decimation {d} -> {rate:.1} samples/s x 2 frames = {:.0} frames/s ({:.1} % worst-case load)",
+        "bench: fastest telemetry on 1 Mbit/s: decimation {d} -> {rate:.1} samples/s x 1.5 frames = {:.0} frames/s with the heartbeat ({:.1} % worst-case load)",
         load.frames_per_s,
         100.0 * load.load(1_000_000).1
     ));

@@ -92,8 +92,8 @@ fn set_gob_reads_back_shows_in_telemetry_and_refuses_bad_values() {
     let after = log_one_second(iface.name(), &dir, "after");
 
     // The telemetry shows the new gain: d_hat is the 0.7/0.3 blend after, the 0.2/0.8 before.
-    // Each of d1, d2, d_hat is sent to within half a code (0.05 mV): the blend holds to 0.1 mV.
-    let tol = 1.0e-4 * 1.000_1;
+    // Each of d1, d2, d_hat is sent to within half a code (0.5 mV): the blend holds to 1 mV.
+    let tol = 1.0e-3 * 1.000_1;
     let (err_before, spread, n) = fusion_error(&before, 0.2);
     assert!(n > 20, "only {n} samples logged before");
     assert!(

@@ -131,19 +131,24 @@ fn log_is_complete_and_agrees_with_candump_and_dbc() {
     // its sample and channel; every CSV value came from exactly one frame.
     let log = std::fs::read_to_string(&dump).unwrap();
     let frames = LogLine::parse_all(&log).expect("candump -L lines");
-    // Frames name their sample by `seq = (step / decimation) mod 256`: unique over 2 s at the
-    // default rate (200 samples).
+    // Samples `2p` and `2p + 1` (p = step / decimation / 2) are pair `p`; a frame names its
+    // pair by its `counter` (8 bits in the estimates frames: unique over 2 s at the default
+    // rate, 100 pairs; 4 bits in `measured`, which follows its pair's first estimates frame).
     assert!(
-        rows.len() <= 256,
-        "{} samples: seq is not unique",
+        rows.len() <= 2 * 256,
+        "{} samples: the pair counter is not unique",
         rows.len()
     );
-    let by_seq: HashMap<u8, (u64, &Vec<&str>)> = counters
+    let by_sample: HashMap<(u8, u8), (u64, &Vec<&str>)> = counters
         .iter()
         .zip(rows.iter())
-        .map(|(&c, r)| (((c / decimation) % 256) as u8, (c, r)))
+        .map(|(&c, r)| {
+            let n = c / decimation;
+            ((((n / 2) % 256) as u8, (n % 2) as u8), (c, r))
+        })
         .collect();
     let mut matched = 0usize;
+    let mut last_pair: Option<u8> = None;
     for line in &frames {
         assert_eq!(line.iface, iface.name());
         // J1939: the message with the frame's PGN (and priority), whatever its source address.
@@ -160,17 +165,35 @@ fn log_is_complete_and_agrees_with_candump_and_dbc() {
             "frame {:08X} not padded",
             line.frame.id
         );
-        let Some(seq_sig) = msg.signals.iter().find(|s| s.name == "seq") else {
+        let Some(counter_sig) = msg.signals.iter().find(|s| s.name == "counter") else {
             continue; // heartbeat or fault event
         };
-        let seq = decode(seq_sig, &line.frame.data, false) as u8;
-        let Some(&(counter, row)) = by_seq.get(&seq) else {
-            panic!("sample {seq} of the log is not in the CSV")
+        let low = decode(counter_sig, &line.frame.data, false) as u8;
+        let pair = match counter_sig.size {
+            8 => low,
+            // The pair of the last estimates frame with these low bits (the same pair, or the
+            // next when that one's first estimates frame was not in the log).
+            bits => {
+                let Some(last) = last_pair else {
+                    continue; // the log began between a pair's frames
+                };
+                let m = 1u8 << bits;
+                last.wrapping_add(low.wrapping_sub(last) % m)
+            }
         };
-        for sig in msg.signals.iter().filter(|s| s.name != "seq") {
+        if counter_sig.size == 8 {
+            last_pair = Some(pair);
+        }
+        for sig in msg.signals.iter().filter(|s| s.name != "counter") {
+            // Signal names end in the sample's slot: `z_0`, `u_1`, `mode_0`, `faults_1`.
+            let (base, slot) = sig.name.rsplit_once('_').expect("slot suffix");
+            let slot: u8 = slot.parse().expect("slot 0 or 1");
+            let Some(&(counter, row)) = by_sample.get(&(pair, slot)) else {
+                continue; // a sample the log cut (counted by `matched` below)
+            };
             let float = float_signals.contains(&(msg.id.raw(), sig.name.clone()));
             let v = decode(sig, &line.frame.data, float);
-            let value_column = format!("{}_{}", sig.name, sig.unit);
+            let value_column = format!("{base}_{}", sig.unit);
             if let Some(c) = header.iter().position(|h| *h == value_column) {
                 let csv_v: f64 = row[c]
                     .parse()
@@ -181,14 +204,14 @@ fn log_is_complete_and_agrees_with_candump_and_dbc() {
                     sig.name
                 );
                 matched += 1;
-            } else if sig.name == "mode" {
+            } else if base == "mode" {
                 let names = ["pid", "dob", "cdob"];
                 assert_eq!(
                     row[col("mode")],
                     names[v as usize],
                     "mode of sample {counter}"
                 );
-            } else if sig.name == "faults" {
+            } else if base == "faults" {
                 assert_eq!(
                     row[col("faults")],
                     format!("0x{:04X}", v as u64),
@@ -197,10 +220,10 @@ fn log_is_complete_and_agrees_with_candump_and_dbc() {
             }
         }
     }
-    let value_channels = 6; // three in each of the two frames of a sample
+    let value_channels = 6; // z, i in `measured`, u, d1, d2, d_hat in the sample's estimates
     assert!(
-        // The first and last sample may be cut by the start and end of the log.
-        matched >= (rows.len() - 2) * value_channels,
+        // The first and last pair may be cut by the start and end of the log.
+        matched >= (rows.len() - 4) * value_channels,
         "matched {matched} values for {} rows",
         rows.len()
     );

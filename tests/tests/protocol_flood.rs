@@ -23,9 +23,9 @@ const BATCH_STEPS: u64 = 20;
 const NODE: u8 = 0x80;
 const HOST: u8 = 0xF9;
 const REQUEST: u32 = 0x18EF_80F9; // host -> node 0x80
-/// Group extensions of the telemetry frames (docs/protocol.md, "Identifier plan": protocol 2's
-/// `measured` 0xB0 and `estimates` 0xB1).
-const TELEMETRY_GE: std::ops::RangeInclusive<u8> = 0xB0..=0xB1;
+/// Group extensions of the telemetry frames (docs/protocol.md, "Identifier plan": protocol 3's
+/// `measured` 0xB0, `estimates_first` 0xB1 and `estimates_second` 0xB2).
+const TELEMETRY_GE: std::ops::RangeInclusive<u8> = 0xB0..=0xB2;
 
 /// The node counter a frame must land in, by docs/protocol.md ("Requests and responses",
 /// "Identifier plan"): written out here from the generator's side, not asked of the node's

@@ -4,8 +4,9 @@
 //!   answers: `cansend` sends padded ISO-TP single frames, `candump` shows the node's replies,
 //!   themselves padded to 8 bytes with `0xCC`;
 //! - the packed telemetry, counted in a `candump` capture: every frame of the node is 8 bytes,
-//!   a sample of all channels is two frames with one `seq`, and the bus load of what was
-//!   captured is what `proto::telemetry::bus_load` computes.
+//!   a pair of samples of all channels is three frames with one pair counter, all channels at
+//!   100 Hz are 160 frames/s with the heartbeat, and the worst-case load of what was captured
+//!   is under 6 % of a 500 kbit/s bus and what `proto::telemetry::bus_load` computes.
 //!
 //! Wire facts are written out from `docs/protocol.md`, not taken from `proto`.
 
@@ -87,8 +88,14 @@ fn padded_requests_from_cansend_get_padded_answers_in_candump() {
     let _ = sim.stop(Duration::from_secs(60));
 }
 
+/// The telemetry ids of node 0x80: `measured` (`0xFFB0`), `estimates_first` (`0xFFB1`),
+/// `estimates_second` (`0xFFB2`).
+const MEASURED_ID: u32 = 0x1CFF_B080;
+const FIRST_ID: u32 = 0x1CFF_B180;
+const SECOND_ID: u32 = 0x1CFF_B280;
+
 #[test]
-fn packed_telemetry_counted_in_a_capture_is_two_frames_a_sample() {
+fn packed_telemetry_counted_in_a_capture_is_three_frames_a_pair_under_6_percent() {
     let iface = vcan("amb-p-packed");
     let dir = scratch("packed");
     let sim = Sim::start(iface.name(), &dir, 30.0, &[]);
@@ -100,8 +107,8 @@ fn packed_telemetry_counted_in_a_capture_is_two_frames_a_sample() {
     let heartbeat_ms = common::get_number(iface.name(), "heartbeat_ms") as u32;
     assert_eq!(heartbeat_ms, 100, "this test counts per 100 ms heartbeat");
 
-    // Every frame node 0x80 sends (source address 0x80), 3 s of them at 210 frames/s.
-    let n_frames = 630;
+    // Every frame node 0x80 sends (source address 0x80), 5 s of them at 160 frames/s.
+    let n_frames = 800;
     let before = receivers(iface.name());
     let dump = Background::spawn(Command::new(can_util("candump")).args([
         "-L",
@@ -120,7 +127,7 @@ fn packed_telemetry_counted_in_a_capture_is_two_frames_a_sample() {
         .filter(|&i| lines[i].frame.id == HEARTBEAT_ID)
         .collect();
     assert!(
-        hb.len() >= 20,
+        hb.len() >= 40,
         "{} heartbeats in {n_frames} frames",
         hb.len()
     );
@@ -128,49 +135,84 @@ fn packed_telemetry_counted_in_a_capture_is_two_frames_a_sample() {
     let periods = hb.len() - 1;
     let mut by_id: BTreeMap<u32, usize> = BTreeMap::new();
     let mut worst_bits = 0u64;
-    let mut seqs: BTreeMap<u8, Vec<u32>> = BTreeMap::new();
     for l in window {
         assert!(l.frame.extended, "{:08X}", l.frame.id);
         assert_eq!(l.frame.data.len(), 8, "frame {:08X} not padded", l.frame.id);
         *by_id.entry(l.frame.id).or_default() += 1;
         worst_bits += u64::from(frame_bits(true, l.frame.data.len()).1);
-        if [0x1CFF_B080, 0x1CFF_B180].contains(&l.frame.id) {
-            seqs.entry(l.frame.data[0]).or_default().push(l.frame.id);
-        }
     }
-    // Telemetry on the two packed ids only, 10 samples per heartbeat period, one of each
-    // frame per sample (the seq of a sample names both).
-    let measured = by_id.get(&0x1CFF_B080).copied().unwrap_or(0);
-    let estimates = by_id.get(&0x1CFF_B180).copied().unwrap_or(0);
+    // Telemetry on the three packed ids only, 10 samples = 5 pairs per heartbeat period, one
+    // of each frame per pair.
     let others: Vec<_> = by_id
         .keys()
-        .filter(|&&id| ![0x1CFF_B080, 0x1CFF_B180, HEARTBEAT_ID, FAULT_EVENT_ID].contains(&id))
+        .filter(|&&id| {
+            ![
+                MEASURED_ID,
+                FIRST_ID,
+                SECOND_ID,
+                HEARTBEAT_ID,
+                FAULT_EVENT_ID,
+            ]
+            .contains(&id)
+        })
         .collect();
     assert!(others.is_empty(), "unexpected ids {others:08X?}");
-    let samples = 10 * periods;
-    for (name, n) in [("measured", measured), ("estimates", estimates)] {
+    let pairs = 5 * periods;
+    for (name, id) in [
+        ("measured", MEASURED_ID),
+        ("estimates_first", FIRST_ID),
+        ("estimates_second", SECOND_ID),
+    ] {
+        let n = by_id.get(&id).copied().unwrap_or(0);
         assert!(
-            n.abs_diff(samples) <= 1,
-            "{n} {name} frames in {periods} heartbeat periods, expected {samples}"
+            n.abs_diff(pairs) <= 1,
+            "{n} {name} frames in {periods} heartbeat periods, expected {pairs}"
         );
     }
-    // seq wraps at 256 within the window: per seq value, each measured frame pairs with an
-    // estimates frame.
-    let paired: usize = seqs
-        .values()
-        .map(|ids| {
-            let m = ids.iter().filter(|&&id| id == 0x1CFF_B080).count();
-            m.min(ids.len() - m)
-        })
-        .sum();
+    // The frames of a pair share its counter (byte 0 of an estimates frame; its low 4 bits
+    // are the low nibble of `measured`'s byte 0): each `estimates_first` is followed, before
+    // the next one, by the `measured` and `estimates_second` of the same pair, and pairs
+    // count up by one.
+    let telemetry: Vec<(u32, u8)> = window
+        .iter()
+        .filter(|l| [MEASURED_ID, FIRST_ID, SECOND_ID].contains(&l.frame.id))
+        .map(|l| (l.frame.id, l.frame.data[0]))
+        .collect();
+    let mut complete = 0;
+    let mut last_pair: Option<u8> = None;
+    for (k, &(id, counter)) in telemetry.iter().enumerate() {
+        if id != FIRST_ID {
+            continue;
+        }
+        let rest: Vec<(u32, u8)> = telemetry[k + 1..]
+            .iter()
+            .take_while(|(id, _)| *id != FIRST_ID)
+            .copied()
+            .collect();
+        if matches!(rest.as_slice(),
+            [(MEASURED_ID, m), (SECOND_ID, c)] if m & 0x0F == counter & 0x0F && *c == counter)
+        {
+            complete += 1;
+        }
+        if let Some(last) = last_pair {
+            assert_eq!(
+                counter,
+                last.wrapping_add(1),
+                "pair counter not consecutive"
+            );
+        }
+        last_pair = Some(counter);
+    }
     assert!(
-        paired + 2 >= samples,
-        "{paired} samples with both frames of {samples}"
+        complete + 2 >= pairs,
+        "{complete} pairs with all three frames of {pairs}"
     );
 
-    // The load of what was captured, worst case, against proto's calculator (which counts
-    // telemetry and heartbeats; a fault event or two in the window are within the margin).
+    // The load of what was captured, worst case: under 6 % of 500 kbit/s, and what proto's
+    // calculator says (it counts telemetry and heartbeats; a fault event or two in the window
+    // are within the margin).
     let seconds = periods as f64 * f64::from(heartbeat_ms) / 1000.0;
+    let frames_per_s = window.len() as f64 / seconds;
     let counted = worst_bits as f64 / seconds;
     let calc = f64::from(bus_load(100, ChannelMask::ALL, heartbeat_ms).bits_per_s_worst);
     let load = counted / 500_000.0;
@@ -178,12 +220,21 @@ fn packed_telemetry_counted_in_a_capture_is_two_frames_a_sample() {
         use std::io::Write;
         let _ = writeln!(
             std::io::stdout().lock(),
-            "packed telemetry: {} frames/s captured, {:.2} % of 500 kbit/s worst case (calculator {:.2} %)",
-            window.len() as f64 / seconds,
+            "packed telemetry: {frames_per_s:.1} frames/s captured, {:.2} % of 500 kbit/s worst case (calculator {:.2} %)",
             100.0 * load,
             100.0 * calc / 500_000.0
         );
     }
+    assert!(
+        (frames_per_s - 160.0).abs() <= 2.0,
+        "{frames_per_s:.1} frames/s: all channels at 100 Hz are 150 telemetry + 10 heartbeat"
+    );
+    assert!(
+        load < 0.06,
+        "{:.2} % of 500 kbit/s worst case",
+        100.0 * load
+    );
+    assert!(calc / 500_000.0 < 0.06, "calculator: {calc:.0} bit/s");
     assert!(
         (counted - calc).abs() <= 0.02 * calc,
         "captured {counted:.0} bit/s worst case, calculator {calc:.0}"

@@ -117,6 +117,8 @@ pub struct Node<S: Storage> {
     now_us: u64,
     inbox: Inbox,
     session: Session,
+    /// The first sample of a telemetry pair, waiting for the second.
+    packer: telemetry::Packer,
     /// The first poll (power-up actions) has run.
     powered_up: bool,
     /// The UDS server (vehicle diagnostics).
@@ -176,6 +178,7 @@ impl<S: Storage> Node<S> {
             now_us: 0,
             inbox: Inbox::default(),
             session: Session::default(),
+            packer: telemetry::Packer::default(),
             powered_up: false,
             uds,
             j1939: j1939::J1939::new(node_id.get()),
@@ -279,22 +282,12 @@ impl<S: Storage> Node<S> {
             self.broadcast(&Broadcast::FaultEvent(ev));
         }
 
+        // Samples on the steps whose counter the decimation divides, two to a frame group
+        // (`telemetry`): a host that knows the decimation and any one recent counter (the
+        // `sample_counter` parameter) knows every sample's step from its pair counter.
         let stream = self.telemetry();
-        let mask = stream.channels;
-        if mask.count() == 0 {
-            return;
-        }
-        // Samples on the steps whose counter the decimation divides, numbered by the quotient:
-        // `seq` steps by one per sample, and a host that knows the decimation and any one
-        // recent counter (the `sample_counter` parameter) knows every sample's step.
-        let decimation = stream.decimation.max(1);
-        let counter = report.sample.counter;
-        if !counter.is_multiple_of(decimation) {
-            return;
-        }
-        let seq = (counter / decimation) as u8;
         let state = self.state_of(report);
-        for msg in telemetry::sample_frames(&report.sample, mask, seq, state) {
+        for msg in self.packer.step(&report.sample, stream, state) {
             self.broadcast(&msg);
         }
     }

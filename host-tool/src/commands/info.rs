@@ -214,8 +214,8 @@ mod tests {
     fn default_telemetry_fits_both_buses() {
         let r = bus_load_report(100, 0x7F, 100);
         assert_eq!(r.sample_rate_hz, 100.0);
-        // Two packed frames per sample and the heartbeat.
-        assert!((r.frames_per_s - 210.0).abs() < 1e-3);
+        // Three frames per pair of samples (150/s) and the heartbeat (10/s).
+        assert!((r.frames_per_s - 160.0).abs() < 1e-3);
         assert!(r.load.iter().all(|&(_, n, w)| n < w && w < 1.0));
         assert!(r.human().contains("500 kbit/s"));
     }

@@ -1,5 +1,5 @@
 //! `log`: telemetry to a CSV file (SI units, one row per sample) and every frame of the node to
-//! a candump `-L` log, with lost-frame accounting from the frames' sample numbers (`seq`) and
+//! a candump `-L` log, with lost-frame accounting from the frames' pair counters and
 //! the socket's drop counter. Both files are flushed at least every 100 ms and when the socket runs
 //! empty (at most every 20 ms), so a killed logger keeps all but its last ~0.1 s.
 //!
@@ -86,7 +86,7 @@ impl LogOptions {
     }
 }
 
-/// Counts of one telemetry frame of the sample (`measured`, `estimates`).
+/// Counts of one telemetry frame of the pair (`measured`, `estimates_first`, `estimates_second`).
 #[derive(Debug, Clone, Serialize)]
 pub struct FrameCount {
     /// Frame name.
@@ -110,7 +110,7 @@ pub struct LogSummary {
     pub samples: u64,
     /// Telemetry frames per second.
     pub frames_per_s: f64,
-    /// Frames missing by sample numbers (both telemetry frames).
+    /// Frames missing by the pair counters (every telemetry frame).
     pub lost_by_counter: u64,
     /// Frames the socket's receive queue dropped (`SO_RXQ_OVFL`).
     pub dropped_by_socket: u64,
@@ -287,9 +287,12 @@ fn record<B: Bus>(
     let mut dump = CandumpWriter::new(BufWriter::new(file(&opts.candump)?), &iface);
 
     let stride = config.map(|(d, _)| d);
-    // `seq` grows by one per sample whatever the decimation, so listen-only counts losses too.
-    let mut trackers: Vec<CounterTracker> =
-        vec![CounterTracker::new(8, 1); TelemetryFrame::ALL.len()];
+    // Each frame's pair counter grows by one per pair whatever the decimation, so listen-only
+    // counts losses too.
+    let mut trackers: Vec<CounterTracker> = TelemetryFrame::ALL
+        .iter()
+        .map(|f| CounterTracker::new(f.counter_bits(), 1))
+        .collect();
     let clock = step_clock(client, config)?;
     let mut assembler = Assembler::new(config.map(|(_, m)| m), clock);
     let (mut frames, mut telemetry, mut samples, mut undecodable) = (0u64, 0u64, 0u64, 0u64);
@@ -350,9 +353,9 @@ fn record<B: Bus>(
                 undecodable += 1;
                 continue;
             };
-            if let (Some(seq), Kind::Telemetry(f)) = (b.seq(), b.kind()) {
+            if let (Some((counter, _)), Kind::Telemetry(f)) = (b.pair_counter(), b.kind()) {
                 telemetry += 1;
-                trackers[f as usize].observe(u32::from(seq));
+                trackers[f as usize].observe(u32::from(counter));
                 for s in assembler.push(&b, rx.time) {
                     write_sample(&mut csv, &s, &mut samples)?;
                 }
@@ -367,7 +370,7 @@ fn record<B: Bus>(
             }
         }
     }
-    if let Some(s) = assembler.finish() {
+    for s in assembler.finish() {
         write_sample(&mut csv, &s, &mut samples)?;
     }
     flush(&mut csv, &mut dump)?;

@@ -6,7 +6,7 @@ use std::time::{Duration, Instant, SystemTime};
 
 use proto::ids::Kind;
 use proto::messages::NodeState;
-use proto::telemetry::{Channel, STATUS_NOT_AVAILABLE, TelemetryFrame};
+use proto::telemetry::{Channel, TelemetryFrame};
 use serde::Serialize;
 
 use super::info::{flag_names, flags_text, mode_name};
@@ -97,8 +97,7 @@ fn watch<B: Bus>(
         mode: "?".into(),
         ..View::default()
     };
-    // Losses from the first frame of each sample that carries one (`seq` grows by 1).
-    let mut tracker = CounterTracker::new(8, 1);
+    let mut tracker: Option<CounterTracker> = None;
     let mut tracked: Option<TelemetryFrame> = None;
     let start = Instant::now();
     let stop_at = duration.map(|d| start + d);
@@ -129,27 +128,32 @@ fn watch<B: Bus>(
             }
             match decode(node, &rx.frame) {
                 Ok(b @ (Broadcast::Measured(_) | Broadcast::Estimates(_))) => {
-                    for (k, c) in Channel::VALUES.into_iter().enumerate() {
-                        let v = b.value(c);
-                        if v.is_some() {
-                            view.values[k].1 = v;
-                        }
-                    }
-                    match b {
-                        Broadcast::Measured(m) if m.state.0 != STATUS_NOT_AVAILABLE => {
-                            state = Some(m.state);
-                        }
-                        Broadcast::Estimates(e) if e.faults != STATUS_NOT_AVAILABLE => {
-                            view.faults = u16::from(e.faults);
-                        }
-                        _ => {}
-                    }
                     frames_window += 1;
-                    if let (Some(n), Kind::Telemetry(f)) = (b.seq(), b.kind())
-                        && *tracked.get_or_insert(f) == f
-                    {
-                        tracker.observe(u32::from(n));
-                        view.counter = clock.step_of(n);
+                    let (Some((counter, bits)), Kind::Telemetry(f)) = (b.pair_counter(), b.kind())
+                    else {
+                        continue;
+                    };
+                    // Losses from the first frame kind seen (its counter grows by 1 a pair).
+                    if *tracked.get_or_insert(f) == f {
+                        tracker = tracker.or_else(|| Some(CounterTracker::new(bits, 1)));
+                        if let Some(t) = tracker.as_mut() {
+                            t.observe(u32::from(counter));
+                        }
+                    }
+                    let pair = clock.pair_of(counter, bits);
+                    for part in b.parts().into_iter().flatten() {
+                        for (k, v) in part.values.iter().enumerate() {
+                            if v.is_some() {
+                                view.values[k].1 = *v;
+                            }
+                        }
+                        if let Some(st) = part.state {
+                            state = Some(st);
+                        }
+                        if let Some(faults) = part.faults {
+                            view.faults = u16::from(faults);
+                        }
+                        view.counter = view.counter.max(clock.step_of(pair, part.slot));
                     }
                 }
                 Ok(Broadcast::Heartbeat(h)) => {
@@ -171,7 +175,7 @@ fn watch<B: Bus>(
             view.mode = mode_name(st);
             view.flags = flag_names(st);
         }
-        view.lost = tracker.lost();
+        view.lost = tracker.as_ref().map_or(0, CounterTracker::lost);
         view.dropped = client.bus_mut().dropped();
         view.heartbeat_age_s = last_heartbeat.map(|t| {
             SystemTime::now()

@@ -167,7 +167,7 @@ mod tests {
 
     use proto::codec::Broadcast as Wire;
     use proto::messages::{Heartbeat, NodeState};
-    use proto::{I16Le, Measured, NodeId, TelemetryFrame, U16Le, U32Le};
+    use proto::{Measured, NodeId, TelemetryFrame, U16Le, U32Le};
     use socketcan::{CanFrame, ExtendedId, StandardId};
 
     use super::*;
@@ -215,11 +215,10 @@ mod tests {
         frame(
             ids::telemetry_id(node, TelemetryFrame::Measured),
             &Wire::Measured(Measured {
-                seq: 100,
-                z: I16Le(6),
-                i: I16Le(0),
-                u: I16Le(0),
-                state: NodeState(2),
+                counter: 4,
+                z: [6, 7],
+                i: [0, 0],
+                faults: [0, 0],
             }),
         )
     }

@@ -4,9 +4,11 @@
 //! Wire facts used here are written out independently of `proto` on purpose (the tests check
 //! the implementation against the documented protocol): node 128's heartbeat is
 //! `0x18FFA080`, 8 bytes `[version, state, faults LE16, uptime LE32]`, with the comm-timeout
-//! flag in bit 2 of the state byte; telemetry frame `f` of a sample is `0x1CFFB080 + (f << 8)`,
-//! the first (`measured`) being `[seq, z, i, u (i16 LE each), state]` with `z` the ADC code
-//! minus 2048 at 0.6 mm x 3 V / (2.5 V x 4096) = 1.7578125e-7 m per code.
+//! flag in bit 2 of the state byte; telemetry frame `f` of a sample pair is
+//! `0x1CFFB080 + (f << 8)`, the first (`measured`) holding, as little-endian bit fields, a 4-bit
+//! pair counter, then z, i of the first and z, i of the second sample (12 bits each, two's
+//! complement, from bits 4, 16, 28, 40), `z` the ADC code minus 2048 at
+//! 0.6 mm x 3 V / (2.5 V x 4096) = 1.7578125e-7 m per code, -2048 meaning "not available".
 #![allow(dead_code)] // each test file uses a different part
 
 use std::path::PathBuf;
@@ -24,7 +26,7 @@ pub const HEARTBEAT_ID: u32 = heartbeat_id(NODE);
 pub const fn heartbeat_id(node: u8) -> u32 {
     0x18FF_A000 | node as u32
 }
-/// Telemetry id of the first frame of a sample (`measured`: z, i, u, state) of [`NODE`].
+/// Telemetry id of the `measured` frame (z, i and faults of both samples of a pair) of [`NODE`].
 pub const TELEMETRY_Z_ID: u32 = 0x1CFF_B080;
 /// Comm-timeout flag in the state byte.
 pub const FLAG_COMM_TIMEOUT: u8 = 1 << 2;
@@ -239,13 +241,19 @@ pub fn stream_without_session(iface: &str) {
     host_tool_ok(iface, &["set", "telemetry_at_power_up", "true"]);
 }
 
-/// The displacement (m) in the next displacement telemetry frame.
+/// The 12-bit two's complement field at bits `start..start + 12` of an 8-byte frame.
+pub fn code12(data: &[u8], start: u32) -> i16 {
+    let w = u64::from_le_bytes(data[..8].try_into().expect("8 bytes"));
+    (((w >> start) << 52) as i64 >> 52) as i16
+}
+
+/// The displacement (m) of the later sample in the next displacement telemetry frame.
 pub fn next_z(sock: &CanSocket) -> f32 {
     let data =
         next_frame(sock, TELEMETRY_Z_ID, Duration::from_secs(10)).expect("displacement telemetry");
     assert_eq!(data.len(), 8, "measured frame is 8 bytes");
-    let code = i16::from_le_bytes([data[1], data[2]]);
-    assert_ne!(code, i16::MIN, "z not available");
+    let code = code12(&data, 28);
+    assert_ne!(code, -2048, "z not available");
     (f64::from(code) * 1.757_812_5e-7) as f32
 }
 

@@ -107,7 +107,7 @@ pub fn drive<B: Bus>(client: &mut Client<Tap<B>>, plan: &Plan) -> host_tool::Res
         id::TELEMETRY_CHANNELS,
         Value::U32(CHANNELS),
     )?;
-    // The telemetry's one-byte sample number needs one step counter to be placed in time.
+    // The telemetry's short pair counters need one step counter to be placed in time.
     let now = request(
         client,
         &mut ex,
@@ -129,6 +129,7 @@ pub fn drive<B: Bus>(client: &mut Client<Tap<B>>, plan: &Plan) -> host_tool::Res
         plan,
         &mut next_keepalive,
         &mut ex,
+        Until::AnyChannel,
     )?;
     let switch_sent_at = last(client).unwrap_or(0);
     let switch_answer = client.request(Op::SetMode(proto::Mode::Cdob), "mode cdob")?;
@@ -140,7 +141,15 @@ pub fn drive<B: Bus>(client: &mut Client<Tap<B>>, plan: &Plan) -> host_tool::Res
     let back = request(client, &mut ex, Op::Get { id: id::MODE }, "get mode")?;
     let mode_read_back = value_of(&back);
     let last_sample = plan.end_at.saturating_sub(plan.decimation.max(1) - 1);
-    wait_for(client, last_sample, plan, &mut next_keepalive, &mut ex)?;
+    // The windows end with the last sample's displacement (it comes with its pair's second).
+    wait_for(
+        client,
+        last_sample,
+        plan,
+        &mut next_keepalive,
+        &mut ex,
+        Until::Displacement,
+    )?;
     request(client, &mut ex, Op::ReadFaults, "read_faults")?;
     request(client, &mut ex, Op::CloseSession { token }, "close_session")?;
     Ok(HostRun {
@@ -191,15 +200,28 @@ fn set<B: Bus>(
 
 /// Pulls frames (the tap logs them) until a sample with `counter` or later arrived, keeping the
 /// session alive every `plan.keepalive` counters on the way.
+/// What [`wait_for`] waits to have seen at the counter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Until {
+    /// Any channel of the sample.
+    AnyChannel,
+    /// The sample's displacement.
+    Displacement,
+}
+
 fn wait_for<B: Bus>(
     client: &mut Client<Tap<B>>,
     counter: u32,
     plan: &Plan,
     next_keepalive: &mut Keepalive,
     ex: &mut Vec<Exchange>,
+    until: Until,
 ) -> host_tool::Result<()> {
     loop {
-        let seen = last(client);
+        let seen = match until {
+            Until::AnyChannel => last(client),
+            Until::Displacement => client.bus_mut().log.last_z_counter,
+        };
         if seen.is_some_and(|c| c >= counter) {
             return Ok(());
         }

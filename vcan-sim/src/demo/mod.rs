@@ -201,6 +201,9 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> 
     let sim = scenario.build()?;
     let node = Node::new(node_id, MemStorage::default());
     let end_steps = (args.duration * SAMPLES_PER_S).round() as u64;
+    // The plant runs one telemetry pair past the last sample the host waits for: the node
+    // sends a pair's displacements with its second sample.
+    let run_steps = end_steps + 2 * u64::from(args.decimation.max(1));
     let plan = Plan {
         switch_after: counter_at(FIG13_SWITCH_S) - 1,
         end_at: u32::try_from(end_steps).unwrap_or(u32::MAX),
@@ -214,7 +217,7 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> 
             let mut link = Link::new();
             let board = Board::new(sim, node, &mut link);
             let mut client = Client::new(
-                Tap::new(lockstep::Lockstep::new(board, end_steps), node_id),
+                Tap::new(lockstep::Lockstep::new(board, run_steps), node_id),
                 node_id,
                 timeout,
             );
@@ -245,7 +248,7 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> 
             }
         }
         Some((host_bus, sock)) => {
-            let pump = iface::PumpThread::start(sim, node, sock, end_steps);
+            let pump = iface::PumpThread::start(sim, node, sock, run_steps);
             let mut client = Client::new(Tap::new(host_bus, node_id), node_id, timeout);
             let host = host::drive(&mut client, &plan);
             let mut p = pump.finish()?;

@@ -19,6 +19,9 @@ pub struct TelemetryLog {
     pub mode_changes: Vec<(u32, proto::Mode)>,
     /// Highest sample counter seen on any telemetry channel.
     pub last_counter: Option<u32>,
+    /// Highest sample counter whose displacement arrived (a pair's displacements come with its
+    /// second sample, after the first sample's other channels).
+    pub last_z_counter: Option<u32>,
     /// Frames received (all ids).
     pub frames: u64,
     /// Telemetry frames received.
@@ -76,38 +79,35 @@ impl TelemetryLog {
             }
             Err(Skip::NotOurs) => return,
         };
-        let placed = match (b.seq(), self.clock.as_mut()) {
-            (Some(seq), Some(clock)) => {
-                self.telemetry += 1;
-                let c = clock.step_of(seq);
-                self.last_counter = Some(self.last_counter.map_or(c, |l| l.max(c)));
-                Some(c)
-            }
-            (Some(_), None) => {
-                self.telemetry += 1;
-                self.unplaced += 1;
-                None
-            }
-            (None, _) => None,
+        match b {
+            Broadcast::Heartbeat(_) => self.heartbeats += 1,
+            Broadcast::FaultEvent(_) => self.fault_events += 1,
+            Broadcast::Measured(_) | Broadcast::Estimates(_) => {}
+        }
+        let Some((counter, bits)) = b.pair_counter() else {
+            return;
         };
-        match (b, placed) {
-            (Broadcast::Measured(m), Some(c)) => {
-                if let Some(z) = m.value(Channel::Displacement) {
-                    self.z.push((c, z));
-                }
-                if let Some(mode) = m.state.mode()
-                    && m.state.0 != proto::telemetry::STATUS_NOT_AVAILABLE
-                    && self
-                        .mode_changes
-                        .last()
-                        .is_none_or(|&(_, last)| last != mode)
-                {
-                    self.mode_changes.push((c, mode));
-                }
+        self.telemetry += 1;
+        let Some(clock) = self.clock.as_mut() else {
+            self.unplaced += 1;
+            return;
+        };
+        let pair = clock.pair_of(counter, bits);
+        for part in b.parts().into_iter().flatten() {
+            let c = clock.step_of(pair, part.slot);
+            self.last_counter = Some(self.last_counter.map_or(c, |l| l.max(c)));
+            if let Some(z) = part.values[Channel::Displacement as usize] {
+                self.z.push((c, z));
+                self.last_z_counter = Some(self.last_z_counter.map_or(c, |l| l.max(c)));
             }
-            (Broadcast::Heartbeat(_), _) => self.heartbeats += 1,
-            (Broadcast::FaultEvent(_), _) => self.fault_events += 1,
-            _ => {}
+            if let Some(mode) = part.state.and_then(|st| st.mode())
+                && self
+                    .mode_changes
+                    .last()
+                    .is_none_or(|&(_, last)| last != mode)
+            {
+                self.mode_changes.push((c, mode));
+            }
         }
     }
 }

@@ -243,17 +243,15 @@ fn ext(raw: u32) -> Id {
     Id::Extended(ExtendedId::new(raw).unwrap())
 }
 
-/// The telemetry frames among `frames`: which frame of a sample, and its `seq`.
+/// The telemetry frames among `frames`: which frame of a pair, and its pair counter.
 fn telemetry(frames: &[RawFrame]) -> Vec<(TelemetryFrame, u8)> {
     frames
         .iter()
         .filter_map(|f| match codec::decode_broadcast(f) {
-            Ok((_, b @ (Broadcast::Measured(_) | Broadcast::Estimates(_)))) => {
-                let ids::Kind::Telemetry(frame) = b.kind() else {
-                    unreachable!()
-                };
-                Some((frame, b.seq()?))
-            }
+            Ok((_, b)) => match (b.kind(), b.pair_counter()) {
+                (ids::Kind::Telemetry(frame), Some((counter, _))) => Some((frame, counter)),
+                _ => None,
+            },
             _ => None,
         })
         .collect()

@@ -79,7 +79,7 @@ fn tx_overflow_counted_never_blocks() {
     b.stream_stored();
     b.set(id::TELEMETRY_DECIMATION, Value::U32(1));
     b.can.blocked = true;
-    b.steps(400); // 800 telemetry frames (two per sample) into a 64-frame queue
+    b.steps(400); // 600 telemetry frames (three per pair of samples) into a 64-frame queue
     assert!(b.node.counters().tx_overflow > 500);
     assert!(
         b.node.tx_pending() >= tx::TELEMETRY_QUEUE,

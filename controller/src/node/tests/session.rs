@@ -185,6 +185,12 @@ fn power_up_with_defaults_sends_only_the_heartbeat() {
     );
 }
 
+/// After a stream ends, nothing but the `measured` frame of a first sample taken before it
+/// ended (sent with the second sample "not available", `streams.rs` checks its content).
+fn at_most_the_pending_first_sample(t: &[(TelemetryFrame, u8)]) -> bool {
+    t.len() <= 1 && t.iter().all(|(f, _)| *f == TelemetryFrame::Measured)
+}
+
 #[test]
 fn telemetry_set_in_a_session_belongs_to_it() {
     let mut b = Bench::new();
@@ -198,8 +204,8 @@ fn telemetry_set_in_a_session_belongs_to_it() {
     steps_kept_alive(&mut b, TOKEN, 10_000);
     let t = telemetry(&b.sent());
     assert!(
-        (1990..=2002).contains(&t.len()),
-        "z and status at 1 kHz: {}",
+        (1494..=1503).contains(&t.len()),
+        "z and status at 1 kHz, three frames a pair (status is in all three): {}",
         t.len()
     );
     // Saving in a session stores the stored settings, not the session's.
@@ -213,7 +219,7 @@ fn telemetry_set_in_a_session_belongs_to_it() {
     b.sent();
     b.steps(5_000);
     assert!(
-        telemetry(&b.sent()).is_empty(),
+        at_most_the_pending_first_sample(&telemetry(&b.sent())),
         "the stream ended with the session"
     );
     assert_eq!(
@@ -228,7 +234,7 @@ fn telemetry_set_in_a_session_belongs_to_it() {
     b.sent();
     b.steps(5_000);
     assert!(
-        telemetry(&b.sent()).is_empty(),
+        at_most_the_pending_first_sample(&telemetry(&b.sent())),
         "the stream ended with the timeout"
     );
     // A refused write in a session changes nothing, as outside one.
@@ -260,8 +266,8 @@ fn telemetry_at_power_up_streams_the_stored_settings() {
     b2.steps(10_000);
     let t = telemetry(&b2.sent());
     assert!(
-        (99..=101).contains(&t.len()) && t.iter().all(|(f, _)| *f == TelemetryFrame::Measured),
-        "z at 100 Hz from power-up: {}",
+        (49..=51).contains(&t.len()) && t.iter().all(|(f, _)| *f == TelemetryFrame::Measured),
+        "z at 100 Hz from power-up, two samples a frame: {}",
         t.len()
     );
     // A session starts from that stream, changes it for itself, and hands it back.
@@ -270,11 +276,11 @@ fn telemetry_at_power_up_streams_the_stored_settings() {
     b2.set(id::TELEMETRY_CHANNELS, Value::U32(0));
     b2.sent();
     steps_kept_alive(&mut b2, TOKEN, 5_000);
-    assert!(telemetry(&b2.sent()).is_empty());
+    assert!(at_most_the_pending_first_sample(&telemetry(&b2.sent())));
     b2.close_session(TOKEN);
     b2.sent();
     b2.steps(10_000);
-    assert!((99..=101).contains(&telemetry(&b2.sent()).len()));
+    assert!((49..=51).contains(&telemetry(&b2.sent()).len()));
 }
 
 /// The spec's session examples, byte for byte (docs/protocol.md).
