@@ -170,12 +170,18 @@ fn dbc_decodes_the_nodes_telemetry() {
         channels: proto::ChannelMask::ALL.0,
     };
     let _session = HostSession::open(&mut c, Some(stream)).expect("session opens");
+    // Off centre (+100 and -148 codes), so every channel carries a value that is not zero
+    // and a wrong factor or bit position shows.
+    c.bus_mut().held_at = controller::Measurement {
+        z_code: controller::units::AdcCode::new(2148).unwrap(),
+        i_code: controller::units::AdcCode::new(1900).unwrap(),
+    };
     for _ in 0..50 {
         c.bus_mut().advance();
     }
     let db = host_tool::schema::database();
     let frames = c.bus_mut().sent_by_node.clone();
-    let (mut checked, mut values) = (0, 0);
+    let (mut checked, mut values, mut nonzero) = (0, 0, 0);
     for f in &frames {
         let Some(addr) = classify(f.id()) else {
             continue;
@@ -207,6 +213,7 @@ fn dbc_decodes_the_nodes_telemetry() {
                     continue;
                 }
                 let got = signal(&name);
+                nonzero += usize::from(part.values[c as usize].is_some_and(|v| v != 0.0));
                 match part.values[c as usize] {
                     Some(v) => assert!(
                         (got - f64::from(v)).abs() <= 1e-6 * f64::from(v).abs() + 1e-12,
@@ -222,6 +229,10 @@ fn dbc_decodes_the_nodes_telemetry() {
     // 50 ms at the default 100 Hz: 5 samples, three frames a pair.
     assert!(checked >= 6, "only {checked} telemetry frames in 50 ms");
     assert!(values >= 5 * 6, "only {values} values checked");
+    assert!(
+        nonzero >= 5 * 3,
+        "only {nonzero} values not zero: the scales are untested"
+    );
 }
 /// A bus where a node of another protocol version answers every request with its `Info`.
 struct OtherProtocol {

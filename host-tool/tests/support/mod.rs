@@ -78,6 +78,8 @@ pub struct Loopback {
     pub log: Vec<Logged>,
     /// Frames to lose.
     pub loss: Option<Loss>,
+    /// The ADC codes every step reads (the rotor held at the centre by default).
+    pub held_at: Measurement,
 }
 
 impl Default for Loopback {
@@ -102,6 +104,10 @@ impl Loopback {
             sent_by_node: Vec::new(),
             log: Vec::new(),
             loss: None,
+            held_at: Measurement {
+                z_code: AdcCode::MID,
+                i_code: AdcCode::MID,
+            },
         }
     }
 
@@ -126,12 +132,9 @@ impl Loopback {
         lost
     }
 
-    /// One millisecond: ten control steps with the rotor held at the centre.
+    /// One millisecond: ten control steps with the rotor held at [`Loopback::held_at`].
     pub fn advance(&mut self) {
-        let m = Measurement {
-            z_code: AdcCode::MID,
-            i_code: AdcCode::MID,
-        };
+        let m = self.held_at;
         for _ in 0..10 {
             self.rt.step(m);
             self.now_us += 100;
