@@ -16,6 +16,7 @@ use vcan_sim::disturbance::{Disturbances, ImpactSpec, ImpactTrain, Injection, Si
 use vcan_sim::experiments::SETTLE_S;
 use vcan_sim::experiments::rejection::{FREQ_HZ, fig13_scenario};
 use vcan_sim::experiments::runner::{progress, run_all};
+use vcan_sim::integrator::Integrator;
 use vcan_sim::recorder::Record;
 use vcan_sim::scenario::{Outcome, Scenario};
 use vcan_sim::sim::Start;
@@ -89,7 +90,7 @@ fn main() {
     }
     let scenarios: Vec<Scenario> = runs.iter().map(|(_, s)| s.clone()).collect();
     let pb = progress(scenarios.len(), "scenarios", false);
-    let spans = run_all(&scenarios, &pb, |_, o| {
+    let spans = run_all(&scenarios, Integrator::REFERENCE, &pb, |_, o| {
         let s = [
             span(&o, |r| r.u_cmd),
             span(&o, |r| r.d1),
