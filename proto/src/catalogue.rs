@@ -185,6 +185,16 @@ pub mod id {
     pub const COMM_TIMEOUTS: ParamId = ParamId(0x36);
     /// Refused writes.
     pub const REFUSED_WRITES: ParamId = ParamId(0x37);
+    /// The highest freshness value the node accepted (docs/security.md).
+    pub const AUTH_FRESHNESS: ParamId = ParamId(0x38);
+    /// Authentication refusals of every kind.
+    pub const AUTH_REFUSED: ParamId = ParamId(0x39);
+    /// Requests whose MAC did not verify.
+    pub const AUTH_BAD_MAC: ParamId = ParamId(0x3A);
+    /// Requests with a stale or reused freshness value.
+    pub const AUTH_STALE: ParamId = ParamId(0x3B);
+    /// Seconds until the write lockout ends.
+    pub const LOCKOUT_S: ParamId = ParamId(0x3C);
 }
 
 /// Protocol revision, also a read-only parameter.
@@ -567,6 +577,36 @@ pub const CATALOGUE: &[ParamSpec] = &[
         "refused_writes",
         "",
         "Refused set/mode/load requests.",
+    ),
+    u32_ro(
+        id::AUTH_FRESHNESS,
+        "auth_freshness",
+        "",
+        "Highest freshness value accepted (after a restart: the stored high-water mark); a host signs with a larger one.",
+    ),
+    u32_ro(
+        id::AUTH_REFUSED,
+        "auth_refused",
+        "",
+        "Writes refused by authentication since start (unauthenticated, wrong node, locked out, stale, bad MAC).",
+    ),
+    u32_ro(
+        id::AUTH_BAD_MAC,
+        "auth_bad_mac",
+        "",
+        "Writes whose MAC did not verify, since start.",
+    ),
+    u32_ro(
+        id::AUTH_STALE,
+        "auth_stale",
+        "",
+        "Writes with a stale or reused freshness value (replays), since start.",
+    ),
+    u32_ro(
+        id::LOCKOUT_S,
+        "lockout_s",
+        "s",
+        "Seconds until writes are accepted again after repeated authentication failures (0: open).",
     ),
 ];
 

@@ -181,11 +181,22 @@ pub enum ErrorCode {
     FaultLatched,
     /// The request is not possible in the bearing's state (`Enable` while landing).
     StateConflict,
+    /// A write without an authentication trailer, or to a node that holds no key
+    /// (docs/security.md).
+    Unauthenticated,
+    /// The authentication trailer names another node.
+    WrongNode,
+    /// Writes are locked after repeated authentication failures; `lockout_s` says how long.
+    LockedOut,
+    /// The freshness value is not above the last one accepted (`auth_freshness`): a replay.
+    StaleFreshness,
+    /// The MAC does not verify under the node's key.
+    BadMac,
 }
 
 impl ErrorCode {
     /// Every code, in wire order (the postcard variant index is the position here).
-    pub const ALL: [ErrorCode; 17] = [
+    pub const ALL: [ErrorCode; 22] = [
         ErrorCode::Malformed,
         ErrorCode::UnknownRequest,
         ErrorCode::UnknownParam,
@@ -203,6 +214,11 @@ impl ErrorCode {
         ErrorCode::NoSession,
         ErrorCode::FaultLatched,
         ErrorCode::StateConflict,
+        ErrorCode::Unauthenticated,
+        ErrorCode::WrongNode,
+        ErrorCode::LockedOut,
+        ErrorCode::StaleFreshness,
+        ErrorCode::BadMac,
     ];
 }
 
@@ -226,6 +242,11 @@ impl core::fmt::Display for ErrorCode {
             ErrorCode::NoSession => "no open session with this token",
             ErrorCode::FaultLatched => "a controller fault is latched: clear the faults first",
             ErrorCode::StateConflict => "not possible in the bearing's current state",
+            ErrorCode::Unauthenticated => "write not authenticated (no key, or no MAC)",
+            ErrorCode::WrongNode => "authenticated for another node",
+            ErrorCode::LockedOut => "writes locked after repeated authentication failures",
+            ErrorCode::StaleFreshness => "stale or reused freshness value (a replay?)",
+            ErrorCode::BadMac => "MAC does not verify under the node's key",
         })
     }
 }

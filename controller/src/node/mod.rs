@@ -22,6 +22,7 @@
 //! queues are wait-free). Nothing received can panic the node or change state unless it is a
 //! valid request from the host to this node; everything else is counted.
 
+pub mod auth;
 pub mod inbox;
 pub mod j1939;
 mod serve;
@@ -40,7 +41,7 @@ use embedded_can::nb::Can;
 use proto::codec::{self, MAX_RESPONSE_LEN};
 use proto::frame::{PADDED_LEN, pad};
 use proto::ids::{self, Kind, NodeId};
-use proto::isotp::{self, FlowControl, Pci};
+use proto::isotp::{self, Pci};
 use proto::{Broadcast, FaultEvent, Heartbeat, NodeState, RawFrame, Reply, Response};
 use proto::{U16Le, U32Le};
 
@@ -125,6 +126,8 @@ pub struct Node<S: Storage> {
     uds: uds::Uds,
     /// J1939 address claiming.
     j1939: j1939::J1939,
+    /// Authenticated writes: the guard and multi-frame request reassembly.
+    auth: auth::Auth,
 }
 
 impl<S: Storage> Node<S> {
@@ -156,6 +159,10 @@ impl<S: Storage> Node<S> {
                 Some(Params::default())
             }
         };
+        let auth = auth::Auth::load(node_id, &mut storage);
+        if auth.record_lost {
+            flags |= NodeState::FLAG_STORE_DEFAULTED;
+        }
         let config = if flags & NodeState::FLAG_STORE_DEFAULTED != 0 {
             NodeConfig::default()
         } else {
@@ -182,6 +189,7 @@ impl<S: Storage> Node<S> {
             powered_up: false,
             uds,
             j1939: j1939::J1939::new(node_id.get()),
+            auth,
         }
     }
 
@@ -305,6 +313,7 @@ impl<S: Storage> Node<S> {
             }
         }
         self.inbox.start_poll(!bg.install_pending());
+        self.auth_start_poll();
         if let Some(p) = self.boot
             && bg.params() != &p
         {
@@ -444,21 +453,16 @@ impl<S: Storage> Node<S> {
         }
         match isotp::parse(frame.data()) {
             Ok(Pci::Single(payload)) => self.on_request(payload),
-            Ok(Pci::First { .. }) => {
-                // Every request fits a single frame: refuse multi-frame ones outright.
-                self.count_malformed();
-                let mut out = [0u8; PADDED_LEN];
-                let n = FlowControl::OVERFLOW.encode(&mut out);
-                if let Some(fc) = RawFrame::new(ids::response_id(self.id), pad(&mut out, n)) {
-                    self.tx.push(fc, Lane::Response);
-                }
+            // An authenticated request spans frames (`auth`).
+            Ok(Pci::First { .. } | Pci::Consecutive { .. }) => {
+                self.on_request_segment(frame.data())
             }
             Ok(Pci::Flow(fc)) => match self.responder.on_flow_control(fc, self.now_us) {
                 Ok(()) => {} // the consecutive frames follow as the scheduler asks for them
                 Err(isotp::IsoTpError::Unexpected) => self.count_malformed(),
                 Err(_) => self.counters.isotp_aborts = self.counters.isotp_aborts.wrapping_add(1),
             },
-            Ok(Pci::Consecutive { .. }) | Err(_) => self.count_malformed(),
+            Err(_) => self.count_malformed(),
         }
     }
 
@@ -468,7 +472,12 @@ impl<S: Storage> Node<S> {
 
     fn on_request(&mut self, payload: &[u8]) {
         let seq = payload.first().copied().unwrap_or(0);
-        let reply = match codec::decode_request(payload) {
+        let (body, trailer) = auth::split(payload);
+        let reply = match codec::decode_request(body) {
+            Ok(req) if let Err(code) = self.authorize(&req.op, body, trailer.as_ref()) => {
+                self.counters.refused_writes = self.counters.refused_writes.wrapping_add(1);
+                Reply::Error(code)
+            }
             Ok(req) => match self.inbox.push(req) {
                 Ok(()) => return, // served in turn (`serve_inbox`)
                 Err(req) => {

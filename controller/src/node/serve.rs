@@ -157,6 +157,22 @@ impl<S: Storage> Node<S> {
             id::ISOTP_ABORTS => c.isotp_aborts,
             id::COMM_TIMEOUTS => c.comm_timeouts,
             id::REFUSED_WRITES => c.refused_writes,
+            id::AUTH_FRESHNESS => self.auth_freshness(),
+            id::AUTH_REFUSED => {
+                let a = self.auth_counters();
+                [
+                    a.unauthenticated,
+                    a.wrong_node,
+                    a.locked_out,
+                    a.stale,
+                    a.bad_mac,
+                ]
+                .iter()
+                .fold(0u32, |sum, n| sum.wrapping_add(*n))
+            }
+            id::AUTH_BAD_MAC => self.auth_counters().bad_mac,
+            id::AUTH_STALE => self.auth_counters().stale,
+            id::LOCKOUT_S => self.lockout_s(),
             _ => return Err(ErrorCode::UnknownParam),
         };
         Ok(Value::U32(v).to_raw())

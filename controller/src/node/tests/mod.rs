@@ -1,5 +1,6 @@
 //! Host-side tests of the node with a mock `embedded_can::nb::Can`.
 
+mod auth;
 mod bearing;
 mod boundary;
 mod inbox;
