@@ -54,6 +54,12 @@ pub struct Global {
     /// Cache no catalogue: read it from such a node every time (overrides --catalogue-cache).
     #[arg(long, global = true)]
     pub no_catalogue_cache: bool,
+    /// The node's key file (32 hex digits, mode 0600: refused if others can read it) that
+    /// signs every write [default: the node's development key, `node-NN.key` in
+    /// $AMB_KEY_DIR, else $XDG_CONFIG_HOME/amb-pump/keys, else ~/.config/amb-pump/keys, if it
+    /// exists; else writes go unsigned and a node with a key refuses them].
+    #[arg(long, global = true, env = "AMB_KEY_FILE", value_name = "FILE")]
+    pub key_file: Option<PathBuf>,
     /// Machine-readable JSON on stdout instead of text (errors too).
     #[arg(long, global = true)]
     pub json: bool,
@@ -155,6 +161,13 @@ pub enum Command {
         /// SVG output; default: the CSV's path with `.svg`.
         #[arg(long, short)]
         output: Option<PathBuf>,
+    },
+    /// Generate a random node key (AES-128, from the operating system) into FILE, mode 0600,
+    /// never overwriting one; without FILE into the development key of --node (the file
+    /// `vcan-sim run` provisions and host-tool finds). Needs no bus.
+    Keygen {
+        /// Output file.
+        file: Option<PathBuf>,
     },
     /// Write the DBC database of the node's telemetry and heartbeat frames.
     Dbc {

@@ -10,10 +10,20 @@
 //! (`Set`, `SetMode`, `Save`, `Load`, `Defaults`, `ClearFaults`) sets an absolute state, so
 //! serving it twice leaves the node as serving it once. Answers with another number belong to
 //! an earlier request and are skipped.
+//!
+//! # Authentication
+//! With a key ([`Client::with_key`], see [`crate::keys`]) every state-changing request
+//! ([`proto::auth::needs_auth`]) carries an authentication trailer (docs/security.md): the
+//! client reads the node's `auth_freshness` once, signs with the next value and counts up.
+//! A retry is signed again with a new value (so it is never a replay; serving the write twice
+//! is harmless, see above), and a `StaleFreshness` refusal (another host signed meanwhile)
+//! re-reads `auth_freshness` and sends once more.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use proto::auth::{AuthTrailer, Key};
+use proto::catalogue::id as param_id;
 use proto::codec::{self, Broadcast, DecodeError};
 use proto::ids::{self, NodeId};
 use proto::messages::{ErrorCode, FaultsReply, Heartbeat, InfoReply, Op, Reply, Request, Response};
@@ -26,7 +36,7 @@ use crate::isotp::{self, FlowControl, IsoTpError};
 use crate::node_catalogue::{self, NodeCatalogue};
 use crate::transport::Bus;
 
-/// The largest encoded request (it must fit an ISO-TP single frame).
+/// The largest encoded request (before its authentication trailer).
 const REQUEST_MAX: usize = isotp::SINGLE_FRAME_MAX;
 
 /// Retries of a request whose answer was lost, unless [`Client::with_retries`] says otherwise.
@@ -69,6 +79,9 @@ pub struct Client<B: Bus> {
     flow: FlowControl,
     catalogue_cache: CatalogueCache,
     catalogue: Option<NodeCatalogue>,
+    key: Option<Key>,
+    /// The freshness value to sign the next write with (read from the node when `None`).
+    next_freshness: Option<u32>,
 }
 
 impl<B: Bus> Client<B> {
@@ -90,7 +103,21 @@ impl<B: Bus> Client<B> {
             flow: FlowControl::default(),
             catalogue_cache: CatalogueCache::disabled(),
             catalogue: None,
+            key: None,
+            next_freshness: None,
         }
+    }
+
+    /// Signs state-changing requests with `key` (see the module docs); `None`: sends them
+    /// unsigned (a node with a key refuses them).
+    pub fn with_key(mut self, key: Option<Key>) -> Self {
+        self.key = key;
+        self
+    }
+
+    /// Whether the client signs writes.
+    pub fn has_key(&self) -> bool {
+        self.key.is_some()
     }
 
     /// Sends a request whose answer was lost up to `retries` more times (see the module docs).
@@ -134,16 +161,20 @@ impl<B: Bus> Client<B> {
     /// Sends `op` once, without waiting for its answer or retrying; returns its sequence
     /// number. The answer (a single frame for every request but `Info` and `Describe`) is
     /// among the frames the caller receives next: [`Client::single_frame_response`] picks it
-    /// out. For requests a receive loop repeats anyway (the session's keep-alive).
+    /// out. For requests a receive loop repeats anyway (the session's keep-alive, which needs
+    /// no authentication and so is one frame: a signed request spans frames, and frames that
+    /// arrive while this waits for the node's flow control are not kept).
     pub fn send(&mut self, op: Op, what: &str) -> Result<u8> {
-        let (seq, payload) = self.next_request(op, what)?;
-        let tx = ids::request_id(self.node);
-        isotp::send_single(&mut self.bus, tx, &payload, self.timeout).map_err(|e| {
-            match self.attempt_error(e, what) {
+        let seq = self.next_seq();
+        let payload = self.payload(seq, op, what)?;
+        let (tx, rx) = (ids::request_id(self.node), ids::response_id(self.node));
+        isotp::send_message(&mut self.bus, tx, rx, &payload, self.timeout, &mut |_| {}).map_err(
+            |e| match self.attempt_error(e, what) {
                 Attempt::Lost(e) => self.silent(e, what, 1),
                 Attempt::Failed(e) => e,
-            }
-        })?;
+                Attempt::Stale => self.refused(ErrorCode::StaleFreshness, what),
+            },
+        )?;
         Ok(seq)
     }
 
@@ -161,13 +192,23 @@ impl<B: Bus> Client<B> {
     /// refusal by the node is `Error::Refused` naming `what`; no answer after every attempt is
     /// `Error::Silent`.
     pub fn request(&mut self, op: Op, what: &str) -> Result<Answer> {
-        let (seq, payload) = self.next_request(op, what)?;
+        let seq = self.next_seq();
         let mut attempts = 1u32;
+        let mut refreshed = false;
         loop {
+            // Signed again on every attempt: a new freshness value each time.
+            let payload = self.payload(seq, op, what)?;
             match self.attempt(seq, &payload, what) {
                 Err(Attempt::Lost(_)) if attempts <= u32::from(self.retries) => {
                     attempts += 1;
                     self.resent += 1;
+                }
+                Err(Attempt::Stale) if !refreshed => {
+                    refreshed = true;
+                    self.next_freshness = None;
+                }
+                Err(Attempt::Stale) => {
+                    return Err(self.refused(ErrorCode::StaleFreshness, what));
                 }
                 Err(Attempt::Lost(e)) => return Err(self.silent(e, what, attempts)),
                 Err(Attempt::Failed(e)) => return Err(e),
@@ -176,24 +217,62 @@ impl<B: Bus> Client<B> {
         }
     }
 
-    /// One sending of the request `seq` and the wait for its answer.
-    /// The next sequence number and `op` encoded with it as a single-frame payload.
-    fn next_request(&mut self, op: Op, what: &str) -> Result<(u8, Vec<u8>)> {
+    fn next_seq(&mut self) -> u8 {
         self.seq = self.seq.wrapping_add(1);
-        let seq = self.seq;
+        self.seq
+    }
+
+    /// `op` encoded with `seq`, and signed with the next freshness value when it changes
+    /// state and the client has a key.
+    fn payload(&mut self, seq: u8, op: Op, what: &str) -> Result<Vec<u8>> {
         let mut buf = [0u8; REQUEST_MAX];
-        let payload = codec::encode_request(&Request { seq, op }, &mut buf).map_err(|e| {
-            self.bad(
-                what,
-                format!("request does not encode in {REQUEST_MAX} bytes: {e}"),
-            )
-        })?;
-        Ok((seq, payload.to_vec()))
+        let mut payload = codec::encode_request(&Request { seq, op }, &mut buf)
+            .map_err(|e| {
+                self.bad(
+                    what,
+                    format!("request does not encode in {REQUEST_MAX} bytes: {e}"),
+                )
+            })?
+            .to_vec();
+        if self.key.is_some() && proto::auth::needs_auth(&op) {
+            let freshness = self.take_freshness()?;
+            if let Some(key) = &self.key {
+                let trailer = AuthTrailer::sign(key, self.node, &payload, freshness);
+                payload.extend_from_slice(&trailer.to_bytes());
+            }
+        }
+        Ok(payload)
+    }
+
+    /// The freshness value for the next signed request: the node's `auth_freshness` + 1 the
+    /// first time, then counting up.
+    fn take_freshness(&mut self) -> Result<u32> {
+        let f = match self.next_freshness {
+            Some(f) => f,
+            None => match self.request(
+                Op::Get {
+                    id: param_id::AUTH_FRESHNESS,
+                },
+                "auth_freshness",
+            )? {
+                Answer::Value { raw, .. } => raw.checked_add(1).ok_or_else(|| {
+                    self.bad(
+                        "auth_freshness",
+                        "the node's freshness counter is exhausted".into(),
+                    )
+                })?,
+                other => {
+                    return Err(self.bad("auth_freshness", format!("unexpected answer {other:?}")));
+                }
+            },
+        };
+        self.next_freshness = Some(f.wrapping_add(1));
+        Ok(f)
     }
 
     fn attempt(&mut self, seq: u8, payload: &[u8], what: &str) -> Result<Answer, Attempt> {
         let (tx, rx) = (ids::request_id(self.node), ids::response_id(self.node));
-        isotp::send_single(&mut self.bus, tx, payload, self.timeout)
+        isotp::send_message(&mut self.bus, tx, rx, payload, self.timeout, &mut |_| {})
             .map_err(|e| self.attempt_error(e, what))?;
         let deadline = Instant::now() + self.timeout;
         loop {
@@ -227,6 +306,9 @@ impl<B: Bus> Client<B> {
             };
             if response.seq != seq {
                 continue; // an answer to an earlier, timed-out request
+            }
+            if response.reply == Reply::Error(ErrorCode::StaleFreshness) && self.key.is_some() {
+                return Err(Attempt::Stale);
             }
             return self.answer(response.reply, what).map_err(Attempt::Failed);
         }
@@ -319,10 +401,28 @@ impl<B: Bus> Client<B> {
     }
 
     fn refused(&self, code: ErrorCode, what: &str) -> Error {
+        let node = self.node.get();
+        let reason = match code {
+            ErrorCode::Unauthenticated if self.key.is_none() => format!(
+                "{code}: host-tool has no key for node 0x{node:02x}: give --key-file FILE or \
+                 {}, or put the node's key in {} (docs/security.md)",
+                crate::keys::KEY_FILE_ENV,
+                crate::keys::dev_key_dir()
+                    .map(|d| crate::keys::dev_key_path(&d, self.node)
+                        .display()
+                        .to_string())
+                    .unwrap_or_else(|_| "the development key folder".into())
+            ),
+            ErrorCode::BadMac => format!("{code}: the key is not this node's"),
+            ErrorCode::LockedOut => {
+                format!("{code}: retry after the lockout (`host-tool get lockout_s` says how long)")
+            }
+            _ => code.to_string(),
+        };
         Error::Refused {
-            node: self.node.get(),
+            node,
             what: what.to_owned(),
-            reason: code.to_string(),
+            reason,
         }
     }
 
@@ -365,4 +465,7 @@ enum Attempt {
     Lost(IsoTpError),
     /// Anything else: final.
     Failed(Error),
+    /// Refused as stale (another host signed meanwhile): worth one more try with the node's
+    /// current freshness.
+    Stale,
 }

@@ -152,6 +152,9 @@ pub enum Error {
         /// Why the first of `not_applied` failed.
         source: Box<Error>,
     },
+    /// A node key file could not be used (missing, readable by others, not a key).
+    #[error(transparent)]
+    Key(#[from] crate::keys::KeyFileError),
     /// An output file exists and `--force` was not given; nothing was sent.
     #[error("{} exists: pass --force to overwrite it, or choose another file", path.display())]
     WouldOverwrite {
@@ -176,6 +179,7 @@ impl Error {
             Error::Lost(_) => Exit::Lost,
             Error::PartlyApplied { source, .. } => source.exit(),
             Error::WouldOverwrite { .. } => Exit::Usage,
+            Error::Key(_) => Exit::Failure,
         }
     }
 
@@ -198,6 +202,7 @@ impl Error {
             Error::Lost(_) => "lost_frames",
             Error::PartlyApplied { source, .. } => source.kind(),
             Error::WouldOverwrite { .. } => "would_overwrite",
+            Error::Key(_) => "key_file",
         }
     }
 }

@@ -56,7 +56,9 @@ Exit status:
 Environment:
   AMB_CAN_IFACE  default for --iface (else can0)
   AMB_NODE       default for --node (else 0x80 = 128, the factory node id)
-  AMB_CATALOGUE_CACHE  default for --catalogue-cache (else $XDG_CACHE_HOME/amb-host-tool)";
+  AMB_CATALOGUE_CACHE  default for --catalogue-cache (else $XDG_CACHE_HOME/amb-host-tool)
+  AMB_KEY_FILE   default for --key-file (else the node's development key, if any)
+  AMB_KEY_DIR    folder of development keys (else $XDG_CONFIG_HOME/amb-pump/keys)";
 
 #[cfg(test)]
 mod tests {

@@ -239,3 +239,99 @@ pub fn receive<B: Bus + ?Sized>(
         }
     }
 }
+
+/// Sends `payload` on `tx_id`: a single frame when it fits, else a first frame, the peer's
+/// flow control on `rx_id` (clear to send, wait up to [`MAX_FC_WAITS`] times, or overflow),
+/// and consecutive frames in the blocks and with the gaps it asks for. Frames on other ids
+/// while waiting for flow control go to `other`.
+pub fn send_message<B: Bus + ?Sized>(
+    bus: &mut B,
+    tx_id: ExtendedId,
+    rx_id: ExtendedId,
+    payload: &[u8],
+    timeout: Duration,
+    other: &mut dyn FnMut(&CanFrame),
+) -> Result<(), IsoTpError> {
+    if payload.len() <= SINGLE_FRAME_MAX {
+        return send_single(bus, tx_id, payload, timeout);
+    }
+    if payload.len() > MESSAGE_MAX {
+        return Err(IsoTpError::TooLong(payload.len()));
+    }
+    let mut first = [0u8; 8];
+    first[0] = 0x10 | (payload.len() >> 8) as u8;
+    first[1] = payload.len() as u8;
+    first[2..].copy_from_slice(&payload[..6]);
+    send(bus, tx_id, &first, timeout)?;
+    let mut rest = payload[6..].chunks(7).peekable();
+    let mut sn = 1u8;
+    while rest.peek().is_some() {
+        let (block_size, gap) = wait_flow_control(bus, rx_id, timeout, other)?;
+        let mut sent_in_block = 0u8;
+        while let Some(chunk) = rest.next() {
+            let mut cf = [0u8; 8];
+            cf[0] = 0x20 | sn;
+            cf[1..=chunk.len()].copy_from_slice(chunk);
+            send(bus, tx_id, &cf[..=chunk.len()], timeout)?;
+            sn = (sn + 1) & 0x0F;
+            sent_in_block = sent_in_block.wrapping_add(1);
+            if block_size != 0 && sent_in_block == block_size {
+                break; // the next block after the next flow control
+            }
+            if rest.peek().is_some() && !gap.is_zero() {
+                std::thread::sleep(gap);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Flow-control "wait" frames accepted in a row before giving up (ISO 15765-2 N_WFTmax).
+pub const MAX_FC_WAITS: u8 = 10;
+
+/// Waits for the peer's flow control: `(block size, separation)` when clear to send.
+fn wait_flow_control<B: Bus + ?Sized>(
+    bus: &mut B,
+    rx_id: ExtendedId,
+    timeout: Duration,
+    other: &mut dyn FnMut(&CanFrame),
+) -> Result<(u8, Duration), IsoTpError> {
+    let mut waits = 0u8;
+    let mut deadline = Instant::now() + timeout;
+    loop {
+        let Some(rx) = bus.recv_until(deadline)? else {
+            return Err(IsoTpError::Timeout("waiting for the node's flow control"));
+        };
+        let frame = rx.frame;
+        let data = frame.data();
+        if frame.id() != Id::Extended(rx_id) || data.first().is_none_or(|p| p >> 4 != 3) {
+            other(&frame);
+            continue;
+        }
+        if data.len() < 3 {
+            return Err(IsoTpError::Protocol(
+                "flow control shorter than 3 bytes".into(),
+            ));
+        }
+        match data[0] & 0x0F {
+            0 => {
+                let fc = FlowControl {
+                    block_size: data[1],
+                    st_min: data[2],
+                };
+                return Ok((fc.block_size, fc.separation()));
+            }
+            1 if waits < MAX_FC_WAITS => {
+                waits += 1;
+                deadline = Instant::now() + timeout;
+            }
+            1 => return Err(IsoTpError::Protocol("the node kept asking to wait".into())),
+            2 => {
+                return Err(IsoTpError::Protocol(
+                    "the node refused the request as too long (flow-control overflow)".into(),
+                ));
+            }
+            s => return Err(IsoTpError::Protocol(format!("flow-control status {s}"))),
+        }
+    }
+}

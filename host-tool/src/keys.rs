@@ -98,8 +98,28 @@ pub fn read_key_file(path: &Path) -> Result<Key, KeyFileError> {
 }
 
 /// Writes `key` to a new file readable by its owner only (mode 0600), creating the folder
-/// (mode 0700) if needed; never overwrites an existing file.
+/// (mode 0700) if needed; never overwrites an existing file. The file appears whole: it is
+/// written under a temporary name and linked into place (another process never reads half
+/// a key).
 pub fn write_key_file(path: &Path, key: &Key) -> Result<(), KeyFileError> {
+    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
+    let _ = fs::remove_file(&tmp);
+    write_new_file(&tmp, key)?;
+    let linked = fs::hard_link(&tmp, path);
+    let _ = fs::remove_file(&tmp);
+    match linked {
+        Ok(()) => Ok(()),
+        Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+            Err(KeyFileError::Exists(path.to_owned()))
+        }
+        Err(source) => Err(KeyFileError::Io {
+            path: path.to_owned(),
+            source,
+        }),
+    }
+}
+
+fn write_new_file(path: &Path, key: &Key) -> Result<(), KeyFileError> {
     let io = |source| KeyFileError::Io {
         path: path.to_owned(),
         source,

@@ -209,6 +209,21 @@ fn request_id_bytes(node: NodeId) -> [u8; 4] {
     ids::request_id(node).as_raw().to_le_bytes()
 }
 
+/// Whether a request of kind `op` changes state and so carries an [`AuthTrailer`]: every
+/// request but the reads `Info`, `Get`, `Describe` and `ReadFaults`, and `KeepAlive`, which
+/// only refreshes a session an authenticated `OpenSession` opened (it names the session's
+/// token, and stays one frame so a host's receive loop loses no telemetry around it).
+pub fn needs_auth(op: &crate::Op) -> bool {
+    use crate::Op;
+    !matches!(
+        op,
+        Op::Info | Op::Get { .. } | Op::Describe { .. } | Op::ReadFaults | Op::KeepAlive { .. }
+    )
+}
+
+/// Longest request payload with its trailer: the longest single-frame request and 13 bytes.
+pub const MAX_AUTH_REQUEST_LEN: usize = crate::codec::MAX_REQUEST_LEN + TRAILER_LEN;
+
 /// Splits an ISO-TP request payload into the request and its trailer: the request is whatever
 /// postcard decodes first (its encoding says where it ends), the trailer the rest.
 ///

@@ -63,8 +63,10 @@ pub struct RunArgs {
     /// File backing the node's non-volatile parameter storage.
     #[arg(long, default_value = "vcan-sim-params.bin")]
     pub store: PathBuf,
-    /// The node's provisioned AES-128 key (hex, a 0600 file as host-tool's `--key-file`):
-    /// UDS SecurityAccess answers under it. Without one nothing unlocks.
+    /// The node's provisioned AES-128 key (hex, a 0600 file as host-tool's `--key-file`;
+    /// `host-tool keygen` writes one): every write must then be signed with it
+    /// (docs/security.md) and UDS SecurityAccess answers under it. Without one nothing
+    /// unlocks and, for now, unsigned protocol writes are served.
     #[arg(long, value_name = "FILE")]
     pub key_file: Option<PathBuf>,
     /// Control steps per batch between sleeps (10 = 1 ms).
@@ -335,6 +337,12 @@ fn start_node(node_id: NodeId, args: &RunArgs, key: Option<proto::auth::Key>) ->
 /// Runs until `stop` is set or `--duration` passes; returns what happened.
 pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError> {
     let node_id = NodeId::new(args.node).ok_or(RunError::NodeId(args.node))?;
+    // A bad key file stops the run before anything is on the bus.
+    let key = args
+        .key_file
+        .as_deref()
+        .map(host_tool::keys::read_key_file)
+        .transpose()?;
     let sock = CanSocket::open(&args.iface).map_err(|source| RunError::Socket {
         iface: args.iface.clone(),
         source,
@@ -346,11 +354,12 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
         })?;
     let mut sock = Counting::new(sock);
     let sim = build_simulation(args)?;
-    let key = args
-        .key_file
-        .as_deref()
-        .map(host_tool::keys::read_key_file)
-        .transpose()?;
+    if let Some(path) = &args.key_file {
+        eprintln!(
+            "vcan-sim run: node {node_id} provisioned with the key in {}: writes must be signed",
+            path.display()
+        );
+    }
     let node = start_node(node_id, args, key.clone());
     let mut link = Link::new();
     let mut board = Board::new(sim, node, &mut link);

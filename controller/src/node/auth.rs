@@ -6,13 +6,13 @@
 //! [`MAX_VERIFY_PER_POLL`](crate::security::guard::MAX_VERIFY_PER_POLL) times per poll, and
 //! only then does the request join the inbox. The 10 kHz step never sees any of it.
 //!
-//! A node provisioned with a key ([`Node::with_key`]) refuses every state-changing request
+//! A node provisioned with a key ([`Node::set_security_key`]) refuses every state-changing request
 //! ([`needs_auth`]) that does not carry a valid trailer, with a typed error. **Interim:** a node
 //! without a key still serves unauthenticated writes as before, so hosts and tests that do not
 //! sign yet keep working; docs/security.md says what is still to come.
 
 use embedded_can::Frame;
-use proto::auth::{self, AuthTrailer, Key, TRAILER_LEN};
+use proto::auth::{self, AuthTrailer, Key};
 use proto::frame::{PADDED_LEN, pad};
 use proto::ids;
 use proto::isotp::{self, FlowControl, RxEvent};
@@ -23,16 +23,7 @@ use super::storage::{self, RecordKind, Storage};
 use super::tx::Lane;
 use crate::security::guard::{AuthCounters, AuthError, Guard, GuardState};
 
-/// Longest request the node reassembles: the longest single-frame request and its trailer.
-pub const MAX_AUTH_REQUEST_LEN: usize = proto::codec::MAX_REQUEST_LEN + TRAILER_LEN;
-
-/// Whether `op` changes state and so needs authentication: everything but the reads.
-pub fn needs_auth(op: &Op) -> bool {
-    !matches!(
-        op,
-        Op::Info | Op::Get { .. } | Op::Describe { .. } | Op::ReadFaults
-    )
-}
+pub use proto::auth::{MAX_AUTH_REQUEST_LEN, needs_auth};
 
 /// The guard, the reassembly of multi-frame requests, and whether the guard is enforced.
 pub(super) struct Auth {
@@ -74,14 +65,11 @@ fn lost_state() -> GuardState {
 }
 
 impl<S: Storage> Node<S> {
-    /// Provisions the node's key for this run (from its [`KeyStore`](crate::security::KeyStore):
-    /// local code, never a bus request). From now on every state-changing request must be
-    /// authenticated with it.
-    pub fn with_key(mut self, key: Key) -> Self {
+    /// The write guard's key (set with the UDS key by [`Node::set_security_key`], the one
+    /// provisioning call).
+    pub(super) fn set_write_key(&mut self, key: Option<Key>) {
         let state = self.auth.guard.state();
-        let mut guard = Guard::new(self.id, Some(key), state, self.now_us);
-        core::mem::swap(&mut self.auth.guard, &mut guard);
-        self
+        self.auth.guard = Guard::new(self.id, key, state, self.now_us);
     }
 
     /// Whether the node holds a key (and so refuses unauthenticated writes).

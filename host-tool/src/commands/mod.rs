@@ -51,6 +51,20 @@ pub fn run(cli: &Cli) -> Result<Exit> {
             }
             Ok(Exit::Success)
         }
+        Command::Keygen { file } => {
+            let path = match file {
+                Some(f) => f.clone(),
+                None => crate::keys::dev_key_path(&crate::keys::dev_key_dir()?, g.node),
+            };
+            crate::keys::write_key_file(&path, &crate::keys::generate()?)?;
+            print_result(
+                g,
+                KeyWritten {
+                    file: path.display().to_string(),
+                    node: g.node.get(),
+                },
+            )
+        }
         Command::Scan { duration } => {
             let mut bus = CanBus::open(&g.iface)?;
             print_result(g, scan::scan(&mut bus, *duration)?)
@@ -127,9 +141,11 @@ pub fn run(cli: &Cli) -> Result<Exit> {
     }
 }
 
-/// Opens the interface and a client for `--node` with the retries, flow control and
-/// catalogue cache the options ask for.
+/// Opens the interface and a client for `--node` with the retries, flow control, catalogue
+/// cache and key the options ask for (a key file that is given but unusable is an error
+/// before anything is sent).
 pub fn connect(g: &Global) -> Result<Client<CanBus>> {
+    let key = crate::keys::resolve(g.key_file.as_deref(), g.node)?;
     let bus = CanBus::open(&g.iface)?;
     let cache = match (&g.catalogue_cache, g.no_catalogue_cache) {
         (_, true) => CatalogueCache::disabled(),
@@ -142,7 +158,8 @@ pub fn connect(g: &Global) -> Result<Client<CanBus>> {
             block_size: g.block_size,
             st_min: g.stmin,
         })
-        .with_catalogue_cache(cache))
+        .with_catalogue_cache(cache)
+        .with_key(key))
 }
 
 fn print<R: Report>(g: &Global, r: &R) -> Result<()> {
@@ -175,6 +192,22 @@ struct Written {
 impl Report for Written {
     fn human(&self) -> String {
         format!("wrote {} ({} bytes)", self.file, self.bytes)
+    }
+}
+
+/// A key file written by `keygen`.
+#[derive(Debug, Serialize)]
+struct KeyWritten {
+    file: String,
+    node: u8,
+}
+
+impl Report for KeyWritten {
+    fn human(&self) -> String {
+        format!(
+            "wrote a new key to {} (mode 0600); provision it into node 0x{:02x} (vcan-sim run --key-file {0}) before using it",
+            self.file, self.node
+        )
     }
 }
 

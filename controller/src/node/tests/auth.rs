@@ -11,7 +11,8 @@ fn key() -> Key {
 
 fn keyed(storage: MemStorage) -> Bench {
     let mut b = Bench::with_storage(storage);
-    b.node = Node::new(NODE, b.node.storage().clone()).with_key(key());
+    b.node = Node::new(NODE, b.node.storage().clone());
+    b.node.set_security_key(Some(key()));
     b
 }
 
@@ -74,7 +75,7 @@ impl Bench {
     }
 
     fn mode(&self) -> Mode {
-        self.ctl.params().mode
+        self.ctl().params().mode
     }
 }
 
@@ -279,7 +280,7 @@ fn a_restart_keeps_the_lockout_and_the_freshness() {
         r.signed(set_mode(Mode::Dob), mark + 1),
         Reply::Value { .. }
     ));
-    assert_eq!(r.ctl.params().mode, Mode::Dob);
+    assert_eq!(r.ctl().params().mode, Mode::Dob);
 }
 
 #[test]
@@ -287,6 +288,7 @@ fn a_node_without_a_key_serves_unauthenticated_writes_for_now() {
     let mut b = Bench::new();
     assert!(!b.node.has_key());
     assert!(matches!(b.reply(set_mode(Mode::Pid)), Reply::Value { .. }));
+    b.step(); // the loop installs the new set at its next period
     assert_eq!(b.mode(), Mode::Pid);
 }
 

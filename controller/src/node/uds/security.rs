@@ -88,9 +88,11 @@ impl Guard {
 }
 
 impl<S: Storage> Node<S> {
-    /// The node's provisioned key (from its `controller::security::KeyStore` at boot); without
-    /// one, `27 01` is NRC 0x22 and nothing can unlock.
+    /// The node's provisioned key (from its `controller::security::KeyStore` at boot: local
+    /// code, never a bus request); without one, `27 01` is NRC 0x22 and nothing can unlock.
+    /// With one, every state-changing protocol request must be signed with it (`node::auth`).
     pub fn set_security_key(&mut self, key: Option<Key>) {
+        self.set_write_key(key.clone());
         self.uds.guard.key = key;
     }
 
