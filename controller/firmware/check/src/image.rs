@@ -80,6 +80,26 @@ pub fn build() -> Result<PathBuf> {
     ] {
         cmd.env_remove(v);
     }
+    // The image's panic locations name source paths; remapped, its size (in the generated
+    // docs/performance.md) is the same whatever directory or CARGO_HOME the checkout has.
+    let cargo_home = std::env::var_os("CARGO_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cargo")));
+    let mut flags = vec![
+        "-C".to_string(),
+        "link-arg=-Tlink.x".to_string(),
+        format!(
+            "--remap-path-prefix={}=/amb-pump",
+            canonical(&root).display()
+        ),
+    ];
+    if let Some(home) = cargo_home {
+        flags.push(format!(
+            "--remap-path-prefix={}=/cargo",
+            canonical(&home).display()
+        ));
+    }
+    cmd.env("CARGO_ENCODED_RUSTFLAGS", flags.join("\x1f"));
     let status = cmd.status().context(
         "running cargo for the image (the Rust target thumbv7em-none-eabihf is needed: \
          rustup target add thumbv7em-none-eabihf)",
@@ -89,6 +109,11 @@ pub fn build() -> Result<PathBuf> {
         .join(TARGET_DIR)
         .join(TARGET)
         .join("release/amb-firmware"))
+}
+
+/// `path` with `..` resolved, as rustc sees the sources (falls back to `path`).
+fn canonical(path: &Path) -> PathBuf {
+    path.canonicalize().unwrap_or_else(|_| path.to_path_buf())
 }
 
 /// Runs `elf` under QEMU, with [`QEMU_TIMEOUT`].
