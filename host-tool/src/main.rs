@@ -17,8 +17,7 @@ fn main() -> ExitCode {
                 println!("{text}");
             }
             let code = e.exit();
-            // anyhow's alternate form prints the whole chain of causes.
-            eprintln!("host-tool: error: {:#}", anyhow::Error::new(e));
+            eprintln!("host-tool: error: {}", host_tool::output::describe(&e));
             code.into()
         }
     }

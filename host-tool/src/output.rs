@@ -58,12 +58,28 @@ impl ErrorReport {
         };
         Self {
             error: e.kind(),
-            message: e.to_string(),
+            message: describe(e),
             exit: e.exit().code(),
             applied,
             not_applied,
         }
     }
+}
+
+/// An error with its causes, `message: cause: cause`, each cause once: a message that
+/// already ends with its cause's text (most of ours do) does not get it again.
+pub fn describe(e: &dyn std::error::Error) -> String {
+    let mut text = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        let part = c.to_string();
+        if !text.ends_with(&part) {
+            text.push_str(": ");
+            text.push_str(&part);
+        }
+        cause = c.source();
+    }
+    text
 }
 
 /// Formats an SI value with an engineering prefix-free, fixed significant-digit style.
@@ -85,6 +101,21 @@ pub fn si(value: f64, unit: &str) -> String {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn describe_names_each_cause_once() {
+        let io = || std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
+        let keys = crate::keys::KeyFileError::Io {
+            path: "/k".into(),
+            source: io(),
+        };
+        assert_eq!(super::describe(&keys), "key file /k: no such file");
+        // a message that does not carry its cause gets it appended
+        #[derive(Debug, thiserror::Error)]
+        #[error("opening")]
+        struct Opening(#[source] std::io::Error);
+        assert_eq!(super::describe(&Opening(io())), "opening: no such file");
+    }
+
     use super::*;
 
     #[test]
