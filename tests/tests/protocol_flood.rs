@@ -400,7 +400,7 @@ fn ten_thousand_bad_frames_change_nothing_and_the_rotor_stays_up() {
             "{measured} is not positive: {summary}"
         );
     }
-    // Measured part (crate vcan_sim::can_pace): an overrun is a step (plant and Realtime::step:
+    // Measured part (crate vcan_sim::can::pace): an overrun is a step (plant and Realtime::step:
     // the target's sample interrupt) whose thread CPU time exceeded its own 100 µs
     // period; a batch overrun is a batch whose steps and polls together did not fit its
     // periods (the background could not keep up); a long poll, one longer than a period, is

@@ -9,7 +9,7 @@
 //! same runs on the benchmark thread's CPU clock (`CLOCK_THREAD_CPUTIME_ID`): on a shared
 //! machine the wall clock also counts the time other processes hold the core.
 //!
-//! `run_loop_0.1s`: the loop of `vcan-sim run` as it runs (`can_loop::step_batch`: plant,
+//! `run_loop_0.1s`: the loop of `vcan-sim run` as it runs (`pump_loop::step_batch`: plant,
 //! the controller's interrupt half `Realtime::step` and a `Node::poll` with its background half
 //! every step on an idle in-process bus, each step and poll timed on the thread's CPU clock;
 //! nothing recorded), with 2 RK4 substeps (what the vcan tests use) and 10 (the default).
@@ -23,13 +23,13 @@ use controller::node::{MemStorage, Node};
 use controller::{Controller, Mode, Params};
 use criterion::measurement::{Measurement, ValueFormatter};
 use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main};
-use vcan_sim::can_count::Counting;
-use vcan_sim::can_loop::{Board, Clock, LoopStats, step_batch};
-use vcan_sim::cases::PlantCase;
-use vcan_sim::disturbance::{Disturbances, Injection, Signal};
-use vcan_sim::inproc_bus::InprocBus;
-use vcan_sim::integrator::Integrator;
-use vcan_sim::scenario::Scenario;
+use vcan_sim::can::count::Counting;
+use vcan_sim::can::inproc_bus::InprocBus;
+use vcan_sim::can::pump_loop::{Board, Clock, LoopStats, step_batch};
+use vcan_sim::plant::cases::PlantCase;
+use vcan_sim::plant::integrator::Integrator;
+use vcan_sim::sim::disturbance::{Disturbances, Injection, Signal};
+use vcan_sim::sim::scenario::Scenario;
 use vcan_sim::sim::{SimConfig, Simulation};
 
 const STEPS: u64 = 1000; // 0.1 s simulated

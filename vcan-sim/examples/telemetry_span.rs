@@ -11,15 +11,15 @@
 
 use controller::Mode;
 use proto::telemetry::{CODE_MAX, VOLT_PER_LSB_F64};
-use vcan_sim::cases::PlantCase;
-use vcan_sim::disturbance::{Disturbances, ImpactSpec, ImpactTrain, Injection, Signal};
 use vcan_sim::experiments::SETTLE_S;
 use vcan_sim::experiments::rejection::{FREQ_HZ, fig13_scenario};
 use vcan_sim::experiments::runner::{progress, run_all};
-use vcan_sim::integrator::Integrator;
-use vcan_sim::recorder::Record;
-use vcan_sim::scenario::{Outcome, Scenario};
+use vcan_sim::plant::cases::PlantCase;
+use vcan_sim::plant::integrator::Integrator;
 use vcan_sim::sim::Start;
+use vcan_sim::sim::disturbance::{Disturbances, ImpactSpec, ImpactTrain, Injection, Signal};
+use vcan_sim::sim::recorder::Record;
+use vcan_sim::sim::scenario::{Outcome, Scenario};
 
 /// Fig. 13's calibrated amplitudes and the impacts' median peaks (docs/paper-results.md).
 const AMPLITUDES: [(Injection, f64, f64); 2] = [

@@ -4,8 +4,8 @@ use std::process::ExitCode;
 
 use anyhow::Context as _;
 use clap::{Args, Parser, Subcommand};
-use vcan_sim::integrator::{Integrator, IntegratorChoice};
-use vcan_sim::report::{PaperOptions, compute};
+use vcan_sim::experiments::report::{PaperOptions, compute};
+use vcan_sim::plant::integrator::{Integrator, IntegratorChoice};
 
 #[derive(Parser)]
 #[command(
@@ -25,7 +25,7 @@ enum Command {
     /// Every result of the paper, recomputed, beside the paper's figure.
     Paper(PaperArgs),
     /// The plant and the real controller at 10 kHz with its CAN node on SocketCAN.
-    Run(vcan_sim::run::RunArgs),
+    Run(vcan_sim::can::run::RunArgs),
     /// The design tables of `docs/control.md` (margins, eq. 17, eq. 13-14, tracking,
     /// rejection), from `controller::analysis`.
     ControlTables(ControlTablesArgs),
@@ -68,7 +68,7 @@ struct PaperArgs {
     #[arg(long, value_enum, default_value_t = IntegratorChoice::Exponential)]
     integrator: IntegratorChoice,
     /// RK4 substeps per 100 µs period with `--integrator rk4` (the reference is 10).
-    #[arg(long, default_value_t = vcan_sim::integrator::DEFAULT_SUBSTEPS, value_parser = clap::value_parser!(u32).range(1..=100))]
+    #[arg(long, default_value_t = vcan_sim::plant::integrator::DEFAULT_SUBSTEPS, value_parser = clap::value_parser!(u32).range(1..=100))]
     substeps: u32,
 }
 
@@ -76,13 +76,13 @@ fn run() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Sweep(a) => vcan_sim::sweep::cli::main(&a)?,
         Command::Run(a) => {
-            vcan_sim::run::main(&a)?;
+            vcan_sim::can::run::main(&a)?;
         }
         Command::ControlTables(a) => match a.update_doc {
             Some(path) => {
                 let doc = std::fs::read_to_string(&path)
                     .with_context(|| format!("reading {}", path.display()))?;
-                let new = vcan_sim::control_doc::update(&doc)
+                let new = vcan_sim::experiments::control_doc::update(&doc)
                     .map_err(anyhow::Error::msg)
                     .with_context(|| path.display().to_string())?;
                 std::fs::write(&path, new)
@@ -90,9 +90,13 @@ fn run() -> anyhow::Result<()> {
                 eprintln!("updated {}", path.display());
             }
             None => {
-                for name in vcan_sim::control_doc::BLOCKS {
-                    let tables = vcan_sim::control_doc::block(name).unwrap_or_default();
-                    println!("{}\n{tables}", vcan_sim::control_doc::begin_marker(name));
+                for name in vcan_sim::experiments::control_doc::BLOCKS {
+                    let tables =
+                        vcan_sim::experiments::control_doc::block(name).unwrap_or_default();
+                    println!(
+                        "{}\n{tables}",
+                        vcan_sim::experiments::control_doc::begin_marker(name)
+                    );
                 }
             }
         },
@@ -120,13 +124,13 @@ fn run() -> anyhow::Result<()> {
             if let Some(path) = a.update_doc {
                 let doc = std::fs::read_to_string(&path)
                     .with_context(|| format!("reading {}", path.display()))?;
-                let new =
-                    vcan_sim::markdown::splice(&doc, &report.markdown()).with_context(|| {
+                let new = vcan_sim::experiments::markdown::splice(&doc, &report.markdown())
+                    .with_context(|| {
                         format!(
                             "{} has no generated block: add the lines {} and {}",
                             path.display(),
-                            vcan_sim::markdown::BEGIN_MARKER,
-                            vcan_sim::markdown::END_MARKER
+                            vcan_sim::experiments::markdown::BEGIN_MARKER,
+                            vcan_sim::experiments::markdown::END_MARKER
                         )
                     })?;
                 std::fs::write(&path, new)

@@ -2,11 +2,11 @@
 //! convergence, and that the stability check can fail.
 
 use controller::{Mode, Params};
-use vcan_sim::cases::PlantCase;
-use vcan_sim::disturbance::{Disturbances, Injection, Signal};
-use vcan_sim::integrator::Integrator;
-use vcan_sim::scenario::Scenario;
-use vcan_sim::sensor::SensorNoise;
+use vcan_sim::plant::cases::PlantCase;
+use vcan_sim::plant::integrator::Integrator;
+use vcan_sim::plant::sensor::SensorNoise;
+use vcan_sim::sim::disturbance::{Disturbances, Injection, Signal};
+use vcan_sim::sim::scenario::Scenario;
 use vcan_sim::sim::{SimConfig, Simulation};
 
 #[test]
@@ -83,7 +83,7 @@ fn closed_loop_converges_against_a_finer_step() {
     // The integration error itself is ~1e-13 m (see the plant's unit test); in the loop, the
     // ADC turns a 1e-13 m difference into a whole code now and then, which the loop then carries
     // as a small transient. So the closed-loop runs agree to the quantisation floor: 2 codes.
-    let code = vcan_sim::sensor::VOLT_PER_LSB / vcan_sim::sensor::Z_SENSOR_V_PER_M;
+    let code = vcan_sim::plant::sensor::VOLT_PER_LSB / vcan_sim::plant::sensor::Z_SENSOR_V_PER_M;
     assert!(err < 2.0 * code, "max difference {err} m of {scale} m");
 }
 
@@ -122,7 +122,8 @@ fn exponential_integrator_agrees_with_the_reference_in_closed_loop() {
             .zip(&fine)
             .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
         assert!(scale > 10e-6, "the case must move the rotor: {scale}");
-        let code = vcan_sim::sensor::VOLT_PER_LSB / vcan_sim::sensor::Z_SENSOR_V_PER_M;
+        let code =
+            vcan_sim::plant::sensor::VOLT_PER_LSB / vcan_sim::plant::sensor::Z_SENSOR_V_PER_M;
         assert!(
             err < 2.0 * code,
             "{injection:?}: max difference {err} m of {scale} m"

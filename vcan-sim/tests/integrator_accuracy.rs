@@ -4,10 +4,10 @@
 //! simulate and are the same whatever the integrator.
 
 use controller::Mode;
-use vcan_sim::disturbance::Injection;
+use vcan_sim::experiments::report::{PaperOptions, PaperReport, compute};
 use vcan_sim::experiments::{RunOptions, impacts};
-use vcan_sim::integrator::Integrator;
-use vcan_sim::report::{PaperOptions, PaperReport, compute};
+use vcan_sim::plant::integrator::Integrator;
+use vcan_sim::sim::disturbance::Injection;
 
 /// Displacement p-p, µm: 0.5 µm is under three ADC codes (0.176 µm each). Halving RK4's own
 /// step moves these figures by up to 0.5 µm (the quantiser turns 1e-13 m into a code flip).

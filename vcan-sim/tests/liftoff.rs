@@ -6,8 +6,8 @@
 
 use controller::supervisor::BearingState;
 use controller::{Controller, Mode};
-use vcan_sim::cases::PlantCase;
-use vcan_sim::scenario::Scenario;
+use vcan_sim::plant::cases::PlantCase;
+use vcan_sim::sim::scenario::Scenario;
 use vcan_sim::sim::{CONTROL_PERIOD_S, Simulation, Start};
 
 /// What one lift-off did.
@@ -179,7 +179,7 @@ fn a_rotor_that_cannot_break_away_trips_liftoff_and_stays_landed() {
         start: Start::LandedMinus,
         ..Scenario::new(PlantCase::Centre, Mode::Cdob, 1.0)
     };
-    s.noise = vcan_sim::sensor::SensorNoise::NONE;
+    s.noise = vcan_sim::plant::sensor::SensorNoise::NONE;
     let mut sim = s.build().unwrap();
     let mut weak = sim.plant().params().clone();
     for k in [&mut weak.kiz_small, &mut weak.kiz_04a] {
@@ -190,7 +190,7 @@ fn a_rotor_that_cannot_break_away_trips_liftoff_and_stays_landed() {
     let config = vcan_sim::sim::SimConfig {
         plant: weak,
         start: Start::LandedMinus,
-        noise: vcan_sim::sensor::SensorNoise::NONE,
+        noise: vcan_sim::plant::sensor::SensorNoise::NONE,
         ..Default::default()
     };
     let mut ctl = Controller::new(&controller::Params::default())

@@ -2,12 +2,12 @@
 //! `vcan-sim paper` (some tables shortened to the rows the targets concern).
 
 use controller::Mode;
-use vcan_sim::cases::PlantCase;
-use vcan_sim::disturbance::Injection;
 use vcan_sim::experiments::{RunOptions, pid_check, rejection, sensitivity, stability, tracking};
+use vcan_sim::plant::cases::PlantCase;
+use vcan_sim::sim::disturbance::Injection;
 
 /// Quiet, with the integrator `vcan-sim paper` uses.
-const QUIET: RunOptions = RunOptions::quiet(vcan_sim::report::PAPER_INTEGRATOR);
+const QUIET: RunOptions = RunOptions::quiet(vcan_sim::experiments::report::PAPER_INTEGRATOR);
 
 #[test]
 fn eq17_peak_is_1_61_at_g_ob_0_and_falls_to_g_ob_0_7() {
@@ -58,16 +58,16 @@ fn tracking_at_5_hz_amplifier_injection_is_within_2_percent_and_2_degrees() {
 fn amplifier_injection_at_centre_dob_and_cdob_within_25_um_where_pid_gives_200() {
     let a = rejection::calibrate(Injection::Amplifier, QUIET);
     let run = |mode| {
-        let s = vcan_sim::scenario::Scenario {
-            disturbances: vcan_sim::disturbance::Disturbances::single(
+        let s = vcan_sim::sim::scenario::Scenario {
+            disturbances: vcan_sim::sim::disturbance::Disturbances::single(
                 Injection::Amplifier,
-                vcan_sim::disturbance::Signal::sine(
+                vcan_sim::sim::disturbance::Signal::sine(
                     a,
                     rejection::FREQ_HZ,
                     vcan_sim::experiments::SETTLE_S,
                 ),
             ),
-            ..vcan_sim::scenario::Scenario::new(
+            ..vcan_sim::sim::scenario::Scenario::new(
                 PlantCase::Centre,
                 mode,
                 vcan_sim::experiments::SETTLE_S + rejection::WINDOW_S.1,

@@ -16,9 +16,9 @@ use controller::link::Link;
 use controller::node::{MemStorage, Node};
 use socketcan::{CanSocket, Socket};
 
-use crate::can_count::Counting;
-use crate::can_loop::{Board, Clock, LoopStats, poll_node, step_batch};
-use crate::can_pace::{CpuClockError, PaceStats, Pacer};
+use crate::can::count::Counting;
+use crate::can::pace::{CpuClockError, PaceStats, Pacer};
+use crate::can::pump_loop::{Board, Clock, LoopStats, poll_node, step_batch};
 use crate::sim::{CONTROL_PERIOD_S, Simulation};
 
 /// Steps per paced batch (1 ms), as `vcan-sim run` defaults to.

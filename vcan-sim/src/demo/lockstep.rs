@@ -12,10 +12,10 @@ use controller::node::MemStorage;
 use host_tool::transport::{Bus, Received, TransportError};
 use socketcan::CanFrame;
 
-use crate::can_count::Counting;
-use crate::can_loop::{Board, Clock, LoopStats, poll_node, step_batch};
-use crate::can_pace::CpuClockError;
-use crate::inproc_bus::{Endpoint, InprocBus};
+use crate::can::count::Counting;
+use crate::can::inproc_bus::{Endpoint, InprocBus};
+use crate::can::pace::CpuClockError;
+use crate::can::pump_loop::{Board, Clock, LoopStats, poll_node, step_batch};
 
 /// Receive queue of the host's endpoint, frames (a small socket buffer).
 pub const HOST_QUEUE: usize = 1024;

@@ -1,10 +1,10 @@
 //! `vcan-sim demo`: the Fig. 13 scenario through the real stack. The plant and the controller
-//! run at 10 kHz with the controller's CAN node beside them ([`crate::can_loop`], as `vcan-sim
+//! run at 10 kHz with the controller's CAN node beside them ([`crate::can::pump_loop`], as `vcan-sim
 //! run`); a host — host-tool's [`Client`] — configures the telemetry, switches PID to CDOB at
 //! 1.5 s over the protocol and reads the mode back; the peak-to-peak before and after comes
 //! from the telemetry the host received, beside the simulator's own record.
 //!
-//! By default the bus is in-process ([`crate::inproc_bus`]) and the run is one thread in
+//! By default the bus is in-process ([`crate::can::inproc_bus`]) and the run is one thread in
 //! virtual time ([`lockstep`]); with `--iface` it is SocketCAN, paced to the wall clock
 //! ([`iface`]).
 
@@ -26,10 +26,10 @@ use host_tool::client::Client;
 use host_tool::transport::{Bus, CanBus};
 use proto::NodeId;
 
-use crate::can_loop::Board;
-use crate::disturbance::Injection;
+use crate::can::pump_loop::Board;
 use crate::experiments::rejection::{self, FIG13_DURATION_S, FIG13_SWITCH_S};
-use crate::recorder::Recorder;
+use crate::sim::disturbance::Injection;
+use crate::sim::recorder::Recorder;
 use crate::sim::{CONTROL_PERIOD_S, Start};
 use host::{HostRun, Plan};
 use tap::{Tap, TelemetryLog};
@@ -179,7 +179,7 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> 
     }
     let amplitude = rejection::calibrate(
         args.injection,
-        crate::experiments::RunOptions::quiet(crate::integrator::Integrator::default()),
+        crate::experiments::RunOptions::quiet(crate::plant::integrator::Integrator::default()),
     );
     writeln!(
         out,

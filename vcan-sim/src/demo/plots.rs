@@ -2,10 +2,10 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::disturbance::Injection;
 use crate::experiments::rejection::FIG13_SWITCH_S;
 use crate::plot::{Axes, Series, plot};
-use crate::recorder::{Record, Recorder};
+use crate::sim::disturbance::Injection;
+use crate::sim::recorder::{Record, Recorder};
 
 /// Writes the displacement plot, the estimates plot and the CSV into `dir`.
 pub fn write(rec: &Recorder, injection: Injection, dir: &Path) -> anyhow::Result<Vec<PathBuf>> {

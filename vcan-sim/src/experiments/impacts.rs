@@ -8,9 +8,9 @@ use serde::Serialize;
 use super::RunOptions;
 use super::runner::{progress, run_all};
 use super::{MeanStd, SETTLE_S};
-use crate::cases::PlantCase;
-use crate::disturbance::{Disturbances, ImpactSpec, ImpactTrain, Injection, Signal};
-use crate::scenario::{Outcome, Scenario};
+use crate::plant::cases::PlantCase;
+use crate::sim::disturbance::{Disturbances, ImpactSpec, ImpactTrain, Injection, Signal};
+use crate::sim::scenario::{Outcome, Scenario};
 
 /// Offsets of the paper, µm.
 pub const OFFSETS_UM: [i32; 3] = [0, -100, 100];

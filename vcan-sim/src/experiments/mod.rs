@@ -1,12 +1,15 @@
 //! The paper's results, recomputed on the simulator with the real controller in the loop.
 //!
-//! Each submodule computes one result; [`crate::report`] assembles them for `vcan-sim paper`.
+//! Each submodule computes one result; [`crate::experiments::report`] assembles them for `vcan-sim paper`.
 //! Windows and amplitudes are named constants here so the tests and the docs can quote them.
 
+pub mod control_doc;
 pub mod fig12_fit;
 pub mod impacts;
+pub mod markdown;
 pub mod pid_check;
 pub mod rejection;
+pub mod report;
 pub mod runner;
 pub mod sensitivity;
 pub mod stability;
@@ -14,9 +17,9 @@ pub mod tracking;
 
 use serde::Serialize;
 
-use crate::disturbance::Injection;
-use crate::integrator::Integrator;
-use crate::params::PlantParams;
+use crate::plant::integrator::Integrator;
+use crate::plant::params::PlantParams;
+use crate::sim::disturbance::Injection;
 
 /// How an experiment runs its scenarios.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -71,7 +74,7 @@ pub struct MeanStd {
 impl MeanStd {
     /// Of `x` (needs at least one value).
     pub fn of(x: &[f64]) -> Self {
-        let (mean, std) = crate::fit::mean_std(x);
+        let (mean, std) = crate::measure::mean_std(x);
         Self { mean, std }
     }
 }

@@ -9,7 +9,7 @@ use controller::filter::SAMPLE_PERIOD;
 use controller::pid::PidCoeffs;
 use serde::Serialize;
 
-use crate::cases::PlantCase;
+use crate::plant::cases::PlantCase;
 
 /// PID gains of eq. 5: `kp (1 + 1/(ki s) + kd s/(kf s + 1))`, `kp` in V/m, times in s.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

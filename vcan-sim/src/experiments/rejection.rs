@@ -7,11 +7,11 @@ use serde::Serialize;
 use super::RunOptions;
 use super::SETTLE_S;
 use super::runner::{progress, run_all};
-use crate::cases::PlantCase;
-use crate::disturbance::{Disturbances, Injection, Signal};
-use crate::integrator::Integrator;
-use crate::recorder::Record;
-use crate::scenario::Scenario;
+use crate::plant::cases::PlantCase;
+use crate::plant::integrator::Integrator;
+use crate::sim::disturbance::{Disturbances, Injection, Signal};
+use crate::sim::recorder::Record;
+use crate::sim::scenario::Scenario;
 
 /// Disturbance frequency, Hz.
 pub const FREQ_HZ: f64 = 50.0;
@@ -48,7 +48,7 @@ fn scenario(case: PlantCase, mode: Mode, injection: Injection, amplitude: f64) -
     }
 }
 
-fn pp(o: &crate::scenario::Outcome) -> Option<f64> {
+fn pp(o: &crate::sim::scenario::Outcome) -> Option<f64> {
     o.pp_um(SETTLE_S + WINDOW_S.0, SETTLE_S + WINDOW_S.1)
 }
 

@@ -2,8 +2,8 @@
 
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::integrator::Integrator;
-use crate::scenario::{Outcome, Scenario};
+use crate::plant::integrator::Integrator;
+use crate::sim::scenario::{Outcome, Scenario};
 
 /// A progress bar for `n` runs (hidden when stderr is not a terminal or `quiet`).
 pub fn progress(n: usize, label: &str, quiet: bool) -> ProgressBar {

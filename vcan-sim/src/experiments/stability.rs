@@ -8,9 +8,9 @@ use serde::Serialize;
 use super::RunOptions;
 use super::SETTLE_S;
 use super::runner::{progress, run_all};
-use crate::cases::PlantCase;
-use crate::disturbance::{Disturbances, Injection, Signal};
-use crate::scenario::{Outcome, Scenario};
+use crate::plant::cases::PlantCase;
+use crate::sim::disturbance::{Disturbances, Injection, Signal};
+use crate::sim::scenario::{Outcome, Scenario};
 
 /// Step disturbance at the amplifier input, V (about 20 mA, 1.4 N).
 pub const STEP_V: f64 = 0.02;
@@ -123,7 +123,7 @@ pub fn settled(o: &Outcome, setpoint_m: f64) -> bool {
     o.stable() && !w.is_empty() && rms_error(w, setpoint_m) < SETTLED_RMS_M
 }
 
-fn rms_error(w: &[crate::recorder::Record], setpoint_m: f64) -> f64 {
+fn rms_error(w: &[crate::sim::recorder::Record], setpoint_m: f64) -> f64 {
     let sq: f64 = w.iter().map(|r| (r.z - setpoint_m).powi(2)).sum();
     (sq / w.len() as f64).sqrt()
 }
@@ -171,7 +171,7 @@ pub fn table(run: RunOptions) -> Vec<StabilityRow> {
 mod tests {
     use super::*;
     use crate::plant::ContactReport;
-    use crate::recorder::{Record, Recorder};
+    use crate::sim::recorder::{Record, Recorder};
 
     fn still_at(z: f64) -> Outcome {
         let mut recorder = Recorder::default();

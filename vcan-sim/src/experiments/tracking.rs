@@ -8,10 +8,10 @@ use super::RunOptions;
 use super::fig12_fit::{self, Constraint, Fit};
 use super::runner::{progress, run_all};
 use super::{SETTLE_S, dec, volts_equivalent};
-use crate::cases::PlantCase;
-use crate::disturbance::{Disturbances, Injection, Signal};
-use crate::fit::fit_sine;
-use crate::scenario::{Outcome, Scenario};
+use crate::measure::fit_sine;
+use crate::plant::cases::PlantCase;
+use crate::sim::disturbance::{Disturbances, Injection, Signal};
+use crate::sim::scenario::{Outcome, Scenario};
 
 /// Frequencies of Fig. 12, Hz.
 pub const FREQS_HZ: [f64; 2] = [5.0, 80.0];
@@ -116,7 +116,8 @@ fn measure(setting: &Setting, injection: Injection, f: f64, o: &Outcome) -> (Tra
         .window(SETTLE_S + FIT_WINDOW_S.0, SETTLE_S + FIT_WINDOW_S.1);
     let t: Vec<f64> = w.iter().map(|r| r.t).collect();
     let d: Vec<f64> = w.iter().map(|r| r.disturbance_volts(injection)).collect();
-    let pick = |g: fn(&crate::recorder::Record) -> f64| -> Vec<f64> { w.iter().map(g).collect() };
+    let pick =
+        |g: fn(&crate::sim::recorder::Record) -> f64| -> Vec<f64> { w.iter().map(g).collect() };
     let pd = fit_sine(&t, &d, f);
     let ph = fit_sine(&t, &pick(|r| r.d_hat), f);
     let p1 = fit_sine(&t, &pick(|r| r.d1), f);

@@ -1,7 +1,7 @@
 //! The numeric quantities a sweep can vary, with their TOML keys, units, defaults and valid
 //! ranges.
 //!
-//! Plant quantities are *factors* on the paper's pump (1 = nominal, `crate::params`), so a
+//! Plant quantities are *factors* on the paper's pump (1 = nominal, `crate::plant::params`), so a
 //! spread reads as a tolerance; `kxz` scales the stiffness at all three table positions and
 //! `kxz_minus` / `kxz_centre` / `kxz_plus` one of them on top (the same for `kiz`, which scales
 //! both the small-signal and the 0.4 A current stiffness, and for `inductance`). The controller's
@@ -228,10 +228,10 @@ impl Param {
 
     /// Its value when the spec does not set it: 1 for the plant's factors, the shipped tuning
     /// for the controller, and for the disturbance no sine, no impacts, and otherwise the
-    /// impacts of `crate::disturbance::ImpactSpec::default()`.
+    /// impacts of `crate::sim::disturbance::ImpactSpec::default()`.
     pub fn default_value(self) -> f64 {
         let p = Params::SHIPPED;
-        let imp = crate::disturbance::ImpactSpec::default();
+        let imp = crate::sim::disturbance::ImpactSpec::default();
         match self {
             Param::GOb => dec(p.g_ob),
             Param::TauAMs => dec(p.tau_a * 1e3),

@@ -15,12 +15,12 @@ use serde::Serialize;
 use super::param::Param;
 use super::spec::Spec;
 use super::values::Named;
-use crate::cases::PlantCase;
-use crate::disturbance::{Disturbances, ImpactSpec, ImpactTrain, Injection, Signal};
-use crate::integrator::Integrator;
-use crate::params::{PlantParams, ThreePoint};
-use crate::scenario::Scenario;
-use crate::sensor::SensorNoise;
+use crate::plant::cases::PlantCase;
+use crate::plant::integrator::Integrator;
+use crate::plant::params::{PlantParams, ThreePoint};
+use crate::plant::sensor::SensorNoise;
+use crate::sim::disturbance::{Disturbances, ImpactSpec, ImpactTrain, Injection, Signal};
+use crate::sim::scenario::Scenario;
 use crate::sim::{CONTROL_PERIOD_S, StepReport};
 
 /// SplitMix64's finaliser of `a` and `b`: independent-looking seeds from structured inputs.

@@ -30,10 +30,10 @@ use serde::{Deserialize, Serialize};
 
 use super::param::{Domain, Param, Section};
 use super::values::{Choice, Named, Values};
-use crate::cases::PlantCase;
-use crate::disturbance::Injection;
-use crate::integrator::Integrator;
+use crate::plant::cases::PlantCase;
+use crate::plant::integrator::Integrator;
 use crate::sim::CONTROL_PERIOD_S;
+use crate::sim::disturbance::Injection;
 
 /// Most runs one sweep may have.
 pub const MAX_RUNS: u64 = 100_000_000;

@@ -8,9 +8,9 @@
 
 use controller::{Controller, Mode, Tuning};
 use firmware_core::replay::{SWITCH_STEP, params_after, params_before};
-use vcan_sim::cases::PlantCase;
-use vcan_sim::disturbance::{Disturbances, Injection, Signal};
-use vcan_sim::sensor::Codes;
+use vcan_sim::plant::cases::PlantCase;
+use vcan_sim::plant::sensor::Codes;
+use vcan_sim::sim::disturbance::{Disturbances, Injection, Signal};
 use vcan_sim::sim::{ControlLaw, LawReport, SimConfig, Simulation, Start};
 
 /// Path of the trace, from the repository's root.

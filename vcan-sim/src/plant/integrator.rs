@@ -1,11 +1,11 @@
 //! How the plant is integrated over one control period: the choice a [`crate::sim::SimConfig`]
-//! and a [`crate::scenario::Scenario`] carry.
+//! and a [`crate::sim::scenario::Scenario`] carry.
 //!
 //! - [`Integrator::Rk4`], the reference: classic fourth-order Runge-Kutta with a fixed number
 //!   of substeps per 100 µs period (10 by default, h = 10 µs), the disturbances evaluated at
 //!   every stage.
 //! - [`Integrator::Exponential`]: the exact discretisation of the plant linearised on a grid of
-//!   positions (`crate::exponential`), one derivative evaluation per period. It falls back to
+//!   positions (`crate::plant::exponential`), one derivative evaluation per period. It falls back to
 //!   the reference for any period near a kink of the plant (the protective bearing, the
 //!   amplifier's supply and current limits).
 

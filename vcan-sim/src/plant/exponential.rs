@@ -1,4 +1,4 @@
-//! The exponential integrator ([`crate::integrator::Integrator::Exponential`]): one control
+//! The exponential integrator ([`crate::plant::integrator::Integrator::Exponential`]): one control
 //! period of the plant from one derivative evaluation.
 //!
 //! The plant `ẋ = f(x, u, w)` (`x = [z, ż, i]`, command `u`, disturbances
@@ -6,7 +6,7 @@
 //! equilibrium (`z_c`, at rest, holding current `i₀(z_c)`) and a remainder:
 //! `ẋ = A x + B u + E w + r(t)`. Over a period `h`, with `u` held (zero-order hold, as the
 //! PWM does), `w` replaced by its least-squares affine fit `w₀ + Δw τ` (τ = (t − t_k)/h:
-//! [`crate::disturbance::Disturbances::affine`]) and `r` extrapolated linearly from its values
+//! [`crate::sim::disturbance::Disturbances::affine`]) and `r` extrapolated linearly from its values
 //! at this period's start and the last one's (second-order exponential Adams–Bashforth,
 //! Cox–Matthews ETD2), the solution is exact:
 //! ```text
@@ -27,8 +27,8 @@
 
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
-use crate::disturbance::{Disturbances, PhasorCache};
 use crate::plant::{DisturbanceValue, Plant, PlantState};
+use crate::sim::disturbance::{Disturbances, PhasorCache};
 
 /// Width of a linearisation cell, m. `Kxz` has its kink at `z = 0`, a cell boundary.
 pub const CELL_M: f64 = 5e-6;
@@ -296,9 +296,9 @@ fn linearise(plant: &Plant, z_c: f64, h: f64) -> Cell {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::disturbance::{Injection, Signal};
-    use crate::integrator::Integrator;
-    use crate::params::PlantParams;
+    use crate::plant::integrator::Integrator;
+    use crate::plant::params::PlantParams;
+    use crate::sim::disturbance::{Injection, Signal};
 
     const T: f64 = crate::sim::CONTROL_PERIOD_S;
 

@@ -2,7 +2,7 @@
 //! and `vcan-sim demo` both drive it, split as on the target ([`controller::link`]): the plant
 //! and the interrupt's half ([`Realtime::step`]: queued changes, step, report) every step,
 //! [`Node::poll`] with the background's half on the driver every few steps, each step timed on
-//! the thread's CPU clock ([`crate::can_pace`]). Pacing is the caller's business.
+//! the thread's CPU clock ([`crate::can::pace`]). Pacing is the caller's business.
 
 use std::time::{Duration, Instant};
 
@@ -11,8 +11,8 @@ use controller::link::{Background, Link, Realtime};
 use controller::node::{Node, Storage};
 use embedded_can::nb::Can;
 
-use crate::can_count::Counting;
-use crate::can_pace::{BatchTiming, CpuClockError, thread_cpu_time};
+use crate::can::count::Counting;
+use crate::can::pace::{BatchTiming, CpuClockError, thread_cpu_time};
 use crate::sim::Simulation;
 
 /// The node's clock (`now_us`, its uptime).
@@ -176,8 +176,8 @@ mod tests {
 
     #[test]
     fn a_batch_times_every_step_and_its_polls() {
-        let sim = crate::scenario::Scenario::new(
-            crate::cases::PlantCase::Centre,
+        let sim = crate::sim::scenario::Scenario::new(
+            crate::plant::cases::PlantCase::Centre,
             controller::Mode::Cdob,
             1.0,
         )
@@ -189,7 +189,7 @@ mod tests {
         );
         let mut link = Link::new();
         let mut board = Board::new(sim, node, &mut link);
-        let bus = crate::inproc_bus::InprocBus::new();
+        let bus = crate::can::inproc_bus::InprocBus::new();
         let mut can = Counting::new(bus.endpoint("node", 64));
         let mut stats = LoopStats::default();
         let t = step_batch(&mut board, &mut can, 20, 1, Clock::Simulated, &mut stats)

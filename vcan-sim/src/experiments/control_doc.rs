@@ -15,7 +15,7 @@ use controller::filter::SAMPLE_PERIOD as T;
 use controller::nominal::{NominalModel, PhysicalParams};
 use controller::{Mode, Params};
 
-pub use crate::markdown::END_MARKER;
+pub use crate::experiments::markdown::END_MARKER;
 
 /// The tables, by block name, in the order of the doc.
 pub const BLOCKS: [&str; 7] = [
@@ -304,8 +304,8 @@ pub fn update(doc: &str) -> Result<String, String> {
     let mut out = doc.to_owned();
     for name in BLOCKS {
         let tables = block(name).expect("a known block");
-        out =
-            crate::markdown::splice_block(&out, &begin_marker(name), &tables).ok_or_else(|| {
+        out = crate::experiments::markdown::splice_block(&out, &begin_marker(name), &tables)
+            .ok_or_else(|| {
                 format!(
                     "no generated block `{name}`: add the lines {} and {END_MARKER}",
                     begin_marker(name)

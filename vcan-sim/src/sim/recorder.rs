@@ -35,10 +35,10 @@ pub struct Record {
 impl Record {
     /// The disturbance at `injection`, in volts at the amplifier input (a rotor force through
     /// [`crate::experiments::volts_equivalent`]).
-    pub fn disturbance_volts(&self, injection: crate::disturbance::Injection) -> f64 {
+    pub fn disturbance_volts(&self, injection: crate::sim::disturbance::Injection) -> f64 {
         match injection {
-            crate::disturbance::Injection::Amplifier => self.amplifier_v,
-            crate::disturbance::Injection::RotorForce => {
+            crate::sim::disturbance::Injection::Amplifier => self.amplifier_v,
+            crate::sim::disturbance::Injection::RotorForce => {
                 crate::experiments::volts_equivalent(injection, self.rotor_force_n)
             }
         }
@@ -72,7 +72,7 @@ impl Recorder {
     /// Peak-to-peak of the measured displacement over `[t0, t1)`, m.
     pub fn z_pp(&self, t0: f64, t1: f64) -> f64 {
         let z: Vec<f64> = self.window(t0, t1).iter().map(|r| r.z_meas).collect();
-        crate::fit::peak_to_peak(&z)
+        crate::measure::peak_to_peak(&z)
     }
 
     /// Write the records as CSV.

@@ -1,7 +1,7 @@
 //! The continuous plant: rotor, bearing force, coil circuit with back-EMF behind a
 //! current-controlled amplifier, and the protective bearing; integrated by fixed-step RK4 (the
-//! reference) or the exponential integrator of [`crate::exponential`]
-//! ([`crate::integrator::Integrator`]).
+//! reference) or the exponential integrator of [`crate::plant::exponential`]
+//! ([`crate::plant::integrator::Integrator`]).
 //!
 //! State `x = [z, ż, i]` (m, m/s, A). Equations (SI):
 //! ```text
@@ -12,12 +12,19 @@
 //! `F_d` is the `rotor_force` disturbance, `d` the `amplifier` disturbance. The amplifier's
 //! chopper also limits the current to ±`current_limit_a`.
 
-use crate::disturbance::Disturbances;
-use crate::exponential::{ExponentialStepper, FALLBACK_SUBSTEPS, StepResult};
-use crate::integrator::Integrator;
-use crate::maps::BearingMaps;
-use crate::params::PlantParams;
+pub mod cases;
+pub mod exponential;
+pub mod integrator;
+pub mod maps;
+pub mod params;
+pub mod sensor;
+
+use crate::plant::exponential::{ExponentialStepper, FALLBACK_SUBSTEPS, StepResult};
+use crate::plant::integrator::Integrator;
+use crate::plant::maps::BearingMaps;
+use crate::plant::params::PlantParams;
 use crate::sim::CONTROL_PERIOD_S;
+use crate::sim::disturbance::Disturbances;
 
 /// Separation from the protective bearing after which a new contact counts as a new
 /// touchdown, m: a rotor leaving the bearing slowly (a lift-off) chatters on the contact
@@ -363,7 +370,7 @@ mod tests {
     fn open_loop_is_unstable_at_139_hz() {
         // with the coil current held (huge inductance), z grows like cosh(p t), p = sqrt(Kxz/m)
         let mut params = PlantParams::paper();
-        params.inductance = crate::params::ThreePoint {
+        params.inductance = crate::plant::params::ThreePoint {
             minus: 1e9,
             centre: 1e9,
             plus: 1e9,

@@ -3,13 +3,13 @@
 
 use controller::{Controller, Mode, ParamError, Params};
 
-use crate::cases::PlantCase;
-use crate::disturbance::Disturbances;
-use crate::integrator::Integrator;
-use crate::params::PlantParams;
 use crate::plant::ContactReport;
-use crate::recorder::Recorder;
-use crate::sensor::SensorNoise;
+use crate::plant::cases::PlantCase;
+use crate::plant::integrator::Integrator;
+use crate::plant::params::PlantParams;
+use crate::plant::sensor::SensorNoise;
+use crate::sim::disturbance::Disturbances;
+use crate::sim::recorder::Recorder;
 use crate::sim::{SimConfig, Simulation, Start, StepReport};
 
 /// A closed-loop run to make.

@@ -5,7 +5,7 @@ use controller::link::Realtime;
 use controller::units::AdcCode;
 use controller::{Controller, Measurement};
 
-use crate::sensor::Codes;
+use crate::plant::sensor::Codes;
 use crate::sim::{ControlLaw, LawReport};
 
 fn measurement(codes: Codes) -> Measurement {

@@ -8,24 +8,29 @@
 //!    the samples of step `k` is written to the PWM at the start of step `k + 1`).
 //!
 //! The law is generic ([`ControlLaw`]) so the loop can be tested on its own; in the product it
-//! is the real controller (see `crate::glue`): a `controller::Controller` the caller owns
+//! is the real controller (see `crate::sim::control_law`): a `controller::Controller` the caller owns
 //! outright (the paper's experiments change its parameters between steps through
 //! [`Simulation::law_mut`]), or, with the CAN node beside it, the interrupt's half
 //! `controller::link::Realtime` as on the target ([`Simulation::map_law`] moves the controller
 //! into it; the node reaches it only through the link).
 
+pub mod control_law;
+pub mod disturbance;
+pub mod recorder;
+pub mod scenario;
+
 use serde::Serialize;
 
-use crate::disturbance::Disturbances;
-use crate::integrator::Integrator;
-use crate::params::PlantParams;
+use crate::plant::integrator::Integrator;
+use crate::plant::params::PlantParams;
+use crate::plant::sensor::{Codes, SensorNoise, Sensors};
 use crate::plant::{ContactReport, Plant, PlantState};
-use crate::recorder::{Record, Recorder};
-use crate::sensor::{Codes, SensorNoise, Sensors};
+use crate::sim::disturbance::Disturbances;
+use crate::sim::recorder::{Record, Recorder};
 
 /// Control period, s.
 pub const CONTROL_PERIOD_S: f64 = 1.0 / 10_000.0;
-pub use crate::integrator::DEFAULT_SUBSTEPS;
+pub use crate::plant::integrator::DEFAULT_SUBSTEPS;
 
 /// Disturbance estimates and status a law reports after its step (volts at the amplifier input).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
@@ -172,7 +177,7 @@ impl<C: ControlLaw> Simulation<C> {
             self.recorder.push(Record {
                 t: t0,
                 z: s.z,
-                z_meas: crate::sensor::code_to_z(codes.z),
+                z_meas: crate::plant::sensor::code_to_z(codes.z),
                 i: s.i,
                 u_applied: self.u_applied,
                 u_cmd: u,
@@ -276,7 +281,7 @@ impl<C: ControlLaw> Simulation<C> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sensor::code_to_z;
+    use crate::plant::sensor::code_to_z;
 
     /// Records the codes it sees and outputs a ramp, to check the step's ordering.
     struct Probe {

@@ -2,10 +2,10 @@
 //! the controller's CAN node (`controller::node::Node`) on a SocketCAN interface — a pump a
 //! person can talk to with `host-tool`, or watch with `candump`.
 //!
-//! Each batch of steps is followed by a sleep to its deadline ([`crate::can_pace`]); the node
+//! Each batch of steps is followed by a sleep to its deadline ([`crate::can::pace`]); the node
 //! is polled between steps on a non-blocking `socketcan::CanSocket` (which implements
 //! `embedded_can::nb::Can`), so no bus traffic can hold the loop. Parameters saved over the bus
-//! go to a file ([`crate::can_storage`]).
+//! go to a file ([`crate::can::storage`]).
 
 use std::path::PathBuf;
 use std::str::FromStr;
@@ -20,13 +20,13 @@ use proto::NodeId;
 use serde::Serialize;
 use socketcan::{CanSocket, Socket};
 
-use crate::can_count::Counting;
-use crate::can_loop::{Board, Clock, LoopStats, step_batch};
-use crate::can_pace::{CpuClockError, PaceStats, Pacer};
-use crate::can_storage::FileStorage;
-use crate::cases::PlantCase;
-use crate::disturbance::{ImpactSpec, ImpactTrain, Injection, Signal};
-use crate::scenario::Scenario;
+use crate::can::count::Counting;
+use crate::can::pace::{CpuClockError, PaceStats, Pacer};
+use crate::can::pump_loop::{Board, Clock, LoopStats, step_batch};
+use crate::can::storage::FileStorage;
+use crate::plant::cases::PlantCase;
+use crate::sim::disturbance::{ImpactSpec, ImpactTrain, Injection, Signal};
+use crate::sim::scenario::Scenario;
 use crate::sim::{CONTROL_PERIOD_S, Simulation, Start};
 
 /// Command-line arguments of `vcan-sim run`.
@@ -256,7 +256,7 @@ pub struct RunSummary {
     pub wall_s: f64,
     /// Pacing counters: overruns (steps whose CPU time exceeded the 100 µs period), long polls,
     /// batch overruns (a batch's steps and polls did not fit its periods) and late batches
-    /// (more than `--slack-ms` behind the wall clock, any cause); see [`crate::can_pace`].
+    /// (more than `--slack-ms` behind the wall clock, any cause); see [`crate::can::pace`].
     pub pace: PaceStats,
     /// CPU time of the longest `Node::poll`, µs.
     pub max_poll_cpu_us: u64,
@@ -317,7 +317,7 @@ pub fn build_simulation(args: &RunArgs) -> Result<Simulation<Controller>, RunErr
     // nothing recorded: a long run must not grow memory.
     scenario.ramp_s = 0.0;
     scenario.start = args.start.start();
-    scenario.integrator = crate::integrator::Integrator::Rk4 {
+    scenario.integrator = crate::plant::integrator::Integrator::Rk4 {
         substeps: args.substeps,
     };
     scenario.record_every = 0;

@@ -4,7 +4,7 @@
 use std::fmt::Write as _;
 
 use crate::experiments::MeanStd;
-use crate::report::PaperReport;
+use crate::experiments::report::PaperReport;
 
 fn opt(v: Option<f64>, digits: usize) -> String {
     v.map_or_else(|| "unstable".into(), |v| format!("{v:.digits$}"))
@@ -283,8 +283,8 @@ impl PaperReport {
                 f.ratio,
                 f.phase_deg,
                 if f.hits { "yes" } else { "no" },
-                cl(crate::disturbance::Injection::Amplifier),
-                cl(crate::disturbance::Injection::RotorForce)
+                cl(crate::sim::disturbance::Injection::Amplifier),
+                cl(crate::sim::disturbance::Injection::RotorForce)
             );
         }
     }

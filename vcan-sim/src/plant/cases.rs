@@ -4,7 +4,7 @@
 
 use serde::Serialize;
 
-use crate::params::{KizModel, PlantParams};
+use crate::plant::params::{KizModel, PlantParams};
 
 /// One of the six plants.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
@@ -82,7 +82,7 @@ impl PlantCase {
     /// local slopes of the simulated force map, in the form `controller::analysis` takes.
     pub fn operating_point(self) -> controller::nominal::PhysicalParams {
         let p = self.params();
-        let maps = crate::maps::BearingMaps::new(&p);
+        let maps = crate::plant::maps::BearingMaps::new(&p);
         let z0 = self.offset_m();
         let i0 = maps.equilibrium_current(z0);
         let (hz, hi) = (1e-8, 1e-6);

@@ -6,7 +6,6 @@ use std::path::Path;
 use controller::Params;
 use serde::Serialize;
 
-use crate::disturbance::{ImpactSpec, Injection};
 use crate::experiments::RunOptions;
 use crate::experiments::impacts::{self, ImpactRow};
 use crate::experiments::pid_check::{self, PidReport};
@@ -14,9 +13,10 @@ use crate::experiments::rejection::{self, Fig13, RejectionRow};
 use crate::experiments::sensitivity::{self, SensitivityRow};
 use crate::experiments::stability::{self, StabilityRow};
 use crate::experiments::tracking::{self, TrackingRow};
-use crate::integrator::Integrator;
+use crate::plant::integrator::Integrator;
+use crate::plant::sensor::SensorNoise;
 use crate::plot::{Axes, PlotError, Series, plot};
-use crate::sensor::SensorNoise;
+use crate::sim::disturbance::{ImpactSpec, Injection};
 
 /// The integrator `vcan-sim paper` uses by default: the exponential one, whose figures agree
 /// with the RK4 reference's within the tolerances of `docs/plant.md`

@@ -8,7 +8,9 @@
 //! are exactly the tabulated stiffnesses (a literal `Kxz(z)·z` would make the local stiffness
 //! `Kxz + z·Kxz'`, not the paper's value).
 
-use crate::params::{KIZ_TABLE_CURRENT_A, KizModel, PlantParams, TABLE_OFFSET_M, ThreePoint};
+use crate::plant::params::{
+    KIZ_TABLE_CURRENT_A, KizModel, PlantParams, TABLE_OFFSET_M, ThreePoint,
+};
 
 /// Fraction of the 0.4 A current stiffness below which `Kiz` does not fall at high current.
 const KIZ_FLOOR_FRACTION: f64 = 0.5;

@@ -1,0 +1,11 @@
+//! The CAN side of the simulated pump: its 10 kHz loop with the controller's node beside the
+//! controller ([`pump_loop`]), wall-clock pacing ([`pace`]), the node's flash in a file
+//! ([`storage`]), the in-process bus ([`inproc_bus`]), a counting socket wrapper ([`count`]),
+//! and `vcan-sim run` on SocketCAN ([`run`]).
+
+pub mod count;
+pub mod inproc_bus;
+pub mod pace;
+pub mod pump_loop;
+pub mod run;
+pub mod storage;
