@@ -8,6 +8,8 @@
 use std::collections::VecDeque;
 use std::fmt::Write as _;
 
+use generated_doc::spaced;
+
 use controller::link::{Background, Link, Realtime};
 use controller::node::{MemStorage, Node};
 use controller::{Controller, Measurement};
@@ -59,13 +61,6 @@ fn raw_id(f: &RawFrame) -> u32 {
         Id::Extended(e) => e.as_raw(),
         Id::Standard(s) => s.as_raw() as u32,
     }
-}
-
-fn spaced(data: &[u8]) -> String {
-    data.iter()
-        .map(|b| format!("{b:02X}"))
-        .collect::<Vec<_>>()
-        .join(" ")
 }
 
 fn node_id() -> NodeId {
@@ -671,29 +666,12 @@ fn sections() -> Vec<(&'static str, String)> {
     ]
 }
 
-fn splice(doc: &str, name: &str, body: &str) -> Option<String> {
-    let begin = format!("<!-- BEGIN GENERATED: {name} -->\n");
-    let end = format!("<!-- END GENERATED: {name} -->");
-    let a = doc.find(&begin)? + begin.len();
-    let b = a + doc[a..].find(&end)?;
-    Some(format!("{}{}{}", &doc[..a], body, &doc[b..]))
-}
-
 #[test]
 fn diagnostics_doc_matches_code() {
-    let mut doc = std::fs::read_to_string(DOC).expect("docs/diagnostics.md");
-    let original = doc.clone();
-    for (name, body) in sections() {
-        doc = splice(&doc, name, &body)
-            .unwrap_or_else(|| panic!("docs/diagnostics.md lacks the generated section {name}"));
-    }
-    if std::env::var_os("UPDATE_SPEC").is_some() {
-        std::fs::write(DOC, &doc).unwrap();
-        return;
-    }
-    assert!(
-        doc == original,
-        "docs/diagnostics.md drifted from the code; rerun with UPDATE_SPEC=1 and review the diff"
+    generated_doc::check_or_update(
+        std::path::Path::new(DOC),
+        &sections(),
+        "cargo test -p controller --test diagnostics_doc",
     );
 }
 

@@ -5,6 +5,8 @@
 
 use std::fmt::Write as _;
 
+use generated_doc::spaced;
+
 use embedded_can::{Frame, Id};
 use proto::catalogue::{CATALOGUE, id};
 use proto::codec::{self, MAX_RESPONSE_LEN};
@@ -21,13 +23,6 @@ fn node() -> NodeId {
 
 fn hex(data: &[u8]) -> String {
     data.iter().map(|b| format!("{b:02X}")).collect()
-}
-
-fn spaced(data: &[u8]) -> String {
-    data.iter()
-        .map(|b| format!("{b:02X}"))
-        .collect::<Vec<_>>()
-        .join(" ")
 }
 
 fn id_of(f: &RawFrame) -> u32 {
@@ -527,29 +522,12 @@ fn sections() -> Vec<(&'static str, String)> {
     ]
 }
 
-fn splice(doc: &str, name: &str, body: &str) -> Option<String> {
-    let begin = format!("<!-- BEGIN GENERATED: {name} -->\n");
-    let end = format!("<!-- END GENERATED: {name} -->");
-    let a = doc.find(&begin)? + begin.len();
-    let b = a + doc[a..].find(&end)?;
-    Some(format!("{}{}{}", &doc[..a], body, &doc[b..]))
-}
-
 #[test]
 fn spec_matches_code() {
-    let mut doc = std::fs::read_to_string(DOC).expect("docs/protocol.md");
-    let original = doc.clone();
-    for (name, body) in sections() {
-        doc = splice(&doc, name, &body)
-            .unwrap_or_else(|| panic!("docs/protocol.md lacks the generated section {name}"));
-    }
-    if std::env::var_os("UPDATE_SPEC").is_some() {
-        std::fs::write(DOC, &doc).unwrap();
-        return;
-    }
-    assert!(
-        doc == original,
-        "docs/protocol.md drifted from the code; rerun with UPDATE_SPEC=1 and review the diff"
+    generated_doc::check_or_update(
+        std::path::Path::new(DOC),
+        &sections(),
+        "cargo test -p proto --test spec",
     );
 }
 
