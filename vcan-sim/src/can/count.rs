@@ -33,6 +33,11 @@ impl<C> Counting<C> {
         &self.inner
     }
 
+    /// The driver inside, mutably.
+    pub fn inner_mut(&mut self) -> &mut C {
+        &mut self.inner
+    }
+
     /// Call after each poll: closes the poll's counts.
     pub fn end_poll(&mut self) {
         self.max_rx_per_poll = self.max_rx_per_poll.max(self.rx_this_poll);

@@ -22,6 +22,8 @@ pub enum Clock {
     Wall(Instant),
     /// Simulated time (steps x 100 µs): a run whose time is virtual, e.g. on an in-process bus.
     Simulated,
+    /// Simulated time since the simulation's step `n` (a node started then: its uptime).
+    SimulatedSince(u64),
 }
 
 /// One control step, µs (the loop runs at `proto::telemetry::LOOP_RATE_HZ`).
@@ -33,6 +35,7 @@ impl Clock {
         match self {
             Clock::Wall(start) => u64::try_from(start.elapsed().as_micros()).unwrap_or(u64::MAX),
             Clock::Simulated => steps * STEP_US,
+            Clock::SimulatedSince(n) => steps.saturating_sub(n) * STEP_US,
         }
     }
 }
@@ -46,6 +49,8 @@ pub struct LoopStats {
     pub levitating_at_s: Option<f64>,
     /// CPU time of the longest `Node::poll`.
     pub max_poll_cpu: Duration,
+    /// Steps in contact with the protective bearing, on the -z and the +z side.
+    pub contact_steps: [u64; 2],
 }
 
 /// The simulated pump's controller board with its plant: the plant and the interrupt's half of
@@ -133,6 +138,9 @@ pub fn step_batch<S: Storage, C: Can>(
         if board.controller().bearing_state() == controller::BearingState::Levitating {
             stats.max_abs_z = stats.max_abs_z.max(r.state.z.abs());
             stats.levitating_at_s.get_or_insert(board.sim.time());
+        }
+        if r.touched {
+            stats.contact_steps[usize::from(r.state.z > 0.0)] += 1;
         }
         let before_poll = thread_cpu_time()?;
         let step_end = if board

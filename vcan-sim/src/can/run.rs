@@ -21,11 +21,14 @@ use serde::Serialize;
 use socketcan::{CanSocket, Socket};
 
 use crate::can::count::Counting;
+use crate::can::fault_bus::{FailingStorage, FaultBus, FaultBusStats, StoreSwitch};
+use crate::can::inject::{LoopFaults, NEVER_POLL, PowerEdge, cold_start, discard_pending};
 use crate::can::pace::{CpuClockError, PaceStats, Pacer};
 use crate::can::pump_loop::{Board, Clock, LoopStats, step_batch};
 use crate::can::storage::FileStorage;
 use crate::plant::cases::PlantCase;
 use crate::sim::disturbance::{ImpactSpec, ImpactTrain, Injection, Signal};
+use crate::sim::faults::{Fault, Injector};
 use crate::sim::scenario::Scenario;
 use crate::sim::{CONTROL_PERIOD_S, Simulation, Start};
 
@@ -88,6 +91,17 @@ pub struct RunArgs {
     /// Print the final summary as JSON on stdout.
     #[arg(long)]
     pub json: bool,
+    /// Inject a fault, `KIND@START[+DURATION][:VALUE]`, times in s or ms on the simulated
+    /// clock, e.g. `sensor-stuck@2s`, `sensor-open@2s+50ms`, `reboot@3s`, `frame-loss@0:20%`,
+    /// `delay@1s+5s:30ms`, `amp-limit@2s+20ms:-`, `store-fail@0`. Kinds: sensor-stuck,
+    /// sensor-noise (value um rms), sensor-open, current-sensor, amp-limit (+ or -), reboot,
+    /// frame-loss (value %), delay (value ms), store-fail, bus-off. Repeatable;
+    /// docs/faults.md says what each does and how the pump reacts.
+    #[arg(long = "inject", value_name = "FAULT")]
+    pub inject: Vec<Fault>,
+    /// Seed of the injected frame losses and sensor noise (the same seed, the same losses).
+    #[arg(long, default_value_t = 1)]
+    pub inject_seed: u64,
 }
 
 /// A plant case by name.
@@ -283,6 +297,29 @@ pub struct RunSummary {
     pub mode: String,
     /// Node flags at the end (`NodeState` bits).
     pub flags: u8,
+    /// Steps in contact with the protective bearing on the -z and the +z side.
+    pub contact_steps: [u64; 2],
+    /// The injected faults, as given (`--inject`).
+    pub injected: Vec<String>,
+    /// What the injected bus faults did to the node's frames.
+    pub fault_bus: FaultBusStats,
+    /// Injected power cuts and what followed.
+    pub power: PowerLog,
+    /// Flash erases and programs refused by an injected `store-fail`.
+    pub store_refused: u64,
+}
+
+/// Injected power cuts (`reboot`) and what followed the last one.
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct PowerLog {
+    /// Power cuts.
+    pub cuts: u32,
+    /// Frames that arrived while the node was dark (never seen by it).
+    pub missed_while_dark: u64,
+    /// Simulated time the power last came back, s.
+    pub back_at_s: Option<f64>,
+    /// From the power's return to levitating again, s (none: not again yet).
+    pub relevitated_after_s: Option<f64>,
 }
 
 /// The node's counters, serialisable.
@@ -321,13 +358,28 @@ pub fn build_simulation(args: &RunArgs) -> Result<Simulation<Controller>, RunErr
         substeps: args.substeps,
     };
     scenario.record_every = 0;
-    scenario.build().map_err(RunError::Params)
+    let mut sim = scenario.build().map_err(RunError::Params)?;
+    sim.set_injector(Injector::new(
+        &args.inject,
+        args.inject_seed,
+        sim.plant().params(),
+    ));
+    Ok(sim)
 }
+
+/// The node's storage: the flash file, failing while an injected `store-fail` lasts.
+type RunStorage = FailingStorage<FileStorage>;
 
 /// The node from its stored state, with its key, entropy for its seeds (the OS's, as a
 /// target's TRNG) and a serial number for UDS (`F18C`) made of the node id.
-fn start_node(node_id: NodeId, args: &RunArgs, key: Option<proto::auth::Key>) -> Node<FileStorage> {
-    let mut node = Node::new(node_id, FileStorage::new(&args.store));
+fn start_node(
+    node_id: NodeId,
+    args: &RunArgs,
+    key: Option<proto::auth::Key>,
+    store: &StoreSwitch,
+) -> Node<RunStorage> {
+    let storage = FailingStorage::new(FileStorage::new(&args.store), store.clone());
+    let mut node = Node::new(node_id, storage);
     node.set_serial_number(format!("SIM-NODE-{:03}", node_id.get()).as_bytes());
     node.set_security_key(key);
     node.add_entropy(&rand::random::<[u8; 16]>());
@@ -352,15 +404,20 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
             iface: args.iface.clone(),
             source,
         })?;
-    let mut sock = Counting::new(sock);
+    let mut sock = Counting::new(FaultBus::new(sock, &args.inject, args.inject_seed));
+    let mut loop_faults = LoopFaults::new(&args.inject);
+    let store = loop_faults.store_switch();
     let sim = build_simulation(args)?;
+    for f in &args.inject {
+        eprintln!("vcan-sim run: will inject {f}");
+    }
     if let Some(path) = &args.key_file {
         eprintln!(
             "vcan-sim run: node {node_id} provisioned with the key in {}: writes must be signed",
             path.display()
         );
     }
-    let node = start_node(node_id, args, key.clone());
+    let node = start_node(node_id, args, key.clone(), &store);
     let mut link = Link::new();
     let mut board = Board::new(sim, node, &mut link);
 
@@ -370,7 +427,8 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
     let status_every =
         (args.status_every > 0.0).then(|| Duration::from_secs_f64(args.status_every));
     let mut next_status = start + status_every.unwrap_or(Duration::MAX / 4);
-    let (mut stats, mut k, clock) = (LoopStats::default(), 0u64, Clock::Wall(start));
+    let (mut stats, mut k, mut clock) = (LoopStats::default(), 0u64, Clock::Wall(start));
+    let mut power = PowerLog::default();
     let end_steps = args.duration.map(|d| (d / CONTROL_PERIOD_S).round() as u64);
     eprintln!(
         "vcan-sim run: node {} on {}, scenario {}, {}",
@@ -384,22 +442,63 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
         }
     );
     while !stop.load(Ordering::Relaxed) && end_steps.is_none_or(|n| k < n) {
-        let (batch, every) = (args.batch, args.poll_every);
+        let t = board.sim.time();
+        sock.inner_mut().set_time(t);
+        match loop_faults.at(t) {
+            Some(PowerEdge::Off) => {
+                // Power cut: a controller that is off drives no current; the plant goes on.
+                let (sim, _) = board.into_parts();
+                let node = start_node(node_id, args, key.clone(), &store);
+                let sim = cold_start(sim, &node).map_err(RunError::Params)?;
+                eprintln!("vcan-sim run: power cut at t={t:.3} s: node dark, coil off");
+                board = Board::new(sim, node, &mut link);
+                power.cuts += 1;
+            }
+            Some(PowerEdge::On) => {
+                // A cold start: controller and node anew (the ones made at the cut stood for
+                // the dark hardware: coil off, nothing polled); the node's first poll is its
+                // power-up (address claim, boot parameters, lift-off), its uptime from now.
+                let (sim, _) = board.into_parts();
+                let node = start_node(node_id, args, key.clone(), &store);
+                let sim = cold_start(sim, &node).map_err(RunError::Params)?;
+                board = Board::new(sim, node, &mut link);
+                power.missed_while_dark += discard_pending(sock.inner_mut());
+                clock = Clock::Wall(Instant::now());
+                power.back_at_s = Some(t);
+                power.relevitated_after_s = None;
+                eprintln!("vcan-sim run: power back at t={t:.3} s: cold start from storage");
+            }
+            None => {}
+        }
+        let every = if loop_faults.dark() {
+            NEVER_POLL
+        } else {
+            args.poll_every
+        };
+        let batch = args.batch;
         let timing = step_batch(&mut board, &mut sock, batch, every, clock, &mut stats)?;
         k += u64::from(args.batch);
         pacer.after_batch(&timing);
+        if let Some(back) = power.back_at_s
+            && power.relevitated_after_s.is_none()
+            && board.controller().bearing_state() == controller::BearingState::Levitating
+        {
+            power.relevitated_after_s = Some(board.sim.time() - back);
+            eprintln!(
+                "vcan-sim run: levitating again {:.3} s after the power came back",
+                board.sim.time() - back
+            );
+        }
         if board.node.take_reset().is_some() {
             // UDS ECUReset (accepted only when landed): the node and controller restart from
             // the stored state, as after a power cycle (a fresh split: nothing queued either
             // way survives); the plant goes on.
-            let (mut sim, _) = board.into_parts();
-            let node = start_node(node_id, args, key.clone());
-            let model = *sim.law().model();
-            *sim.law_mut() = Controller::with_model(&node.boot_params(), &model)
-                .map_err(RunError::Params)?
-                .landed();
+            let (sim, _) = board.into_parts();
+            let node = start_node(node_id, args, key.clone(), &store);
+            let sim = cold_start(sim, &node).map_err(RunError::Params)?;
             eprintln!("vcan-sim run: ECU reset at t={:.3} s", sim.time());
             board = Board::new(sim, node, &mut link);
+            clock = Clock::Wall(Instant::now());
         }
         if Instant::now() >= next_status {
             next_status += status_every.unwrap_or_default();
@@ -440,6 +539,11 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
         },
         mode: s.mode.name().to_owned(),
         flags: node.state(&board.background).0,
+        contact_steps: stats.contact_steps,
+        injected: args.inject.iter().map(Fault::to_string).collect(),
+        fault_bus: sock.inner().stats(),
+        power,
+        store_refused: node.storage().refused(),
     })
 }
 

@@ -16,6 +16,7 @@
 
 pub mod control_law;
 pub mod disturbance;
+pub mod faults;
 pub mod recorder;
 pub mod scenario;
 
@@ -140,6 +141,7 @@ pub struct Simulation<C> {
     record_every: u32,
     recorder: Recorder,
     contact_total: ContactReport,
+    injector: Option<faults::Injector>,
 }
 
 impl<C: ControlLaw> Simulation<C> {
@@ -162,15 +164,19 @@ impl<C: ControlLaw> Simulation<C> {
             record_every: config.record_every,
             recorder: Recorder::default(),
             contact_total: ContactReport::default(),
+            injector: None,
         }
     }
 
     /// Advance one control period.
     pub fn step(&mut self) -> StepReport {
         let s = self.plant.state();
-        let codes = self.sensors.sample(s.z, s.i);
-        let u = self.law.control(codes);
         let t0 = self.t;
+        let mut codes = self.sensors.sample(s.z, s.i);
+        if let Some(inj) = self.injector.as_mut() {
+            codes = inj.codes(t0, codes);
+        }
+        let u = self.law.control(codes);
         if self.record_every > 0 && self.steps.is_multiple_of(u64::from(self.record_every)) {
             let d = self.disturbances.value(t0);
             let r = self.law.report();
@@ -191,7 +197,8 @@ impl<C: ControlLaw> Simulation<C> {
         }
         self.plant
             .step_period(t0, self.u_applied, &self.disturbances);
-        self.u_applied = u;
+        // What reaches the amplifier: the law's command, or a failed amplifier's rail.
+        self.u_applied = self.injector.as_ref().map_or(u, |inj| inj.command(t0, u));
         self.steps += 1;
         self.t = self.steps as f64 * CONTROL_PERIOD_S;
         let c = self.plant.take_contact();
@@ -254,7 +261,14 @@ impl<C: ControlLaw> Simulation<C> {
             record_every: self.record_every,
             recorder: self.recorder,
             contact_total: self.contact_total,
+            injector: self.injector,
         }
+    }
+
+    /// Injects the sensor and amplifier faults of `injector` from the next step
+    /// ([`faults`]; an empty one is the same as none).
+    pub fn set_injector(&mut self, injector: faults::Injector) {
+        self.injector = (!injector.is_empty()).then_some(injector);
     }
 
     /// The disturbances, mutably (change them between steps).
