@@ -654,9 +654,230 @@ fn gen_j1939() -> String {
     s
 }
 
+/// The node's J1939 frames of the DM family (DM1, DM2, ACK, TP.CM, TP.DT) as candump prints
+/// them.
+fn j1939_lines(frames: &[RawFrame]) -> Vec<String> {
+    use proto::j1939::{J1939Id, PGN_ACK, PGN_DM1, PGN_DM2, PGN_TP_CM, PGN_TP_DT};
+    frames
+        .iter()
+        .filter(|f| {
+            let id = J1939Id::parse(raw_id(f));
+            matches!(id.pgn, PGN_DM1 | PGN_DM2 | PGN_ACK | PGN_TP_CM | PGN_TP_DT)
+        })
+        .map(|f| {
+            format!(
+                "  vcan0  {:08X}   [{}]  {}",
+                raw_id(f),
+                f.data().len(),
+                spaced(f.data())
+            )
+        })
+        .collect()
+}
+
+impl Tester {
+    /// Runs for `ms` with the rotor measured at `z`, returning what the node sent.
+    fn run_ms(&mut self, ms: u64, z: f32) -> Vec<RawFrame> {
+        self.bus.tx.clear();
+        let mut sent = Vec::new();
+        for _ in 0..ms * 10 {
+            self.rt.step(Measurement::from_si(z, 0.0));
+            self.node.poll(&mut self.bus, &mut self.bg, self.t_us);
+            self.t_us += 100;
+            sent.append(&mut self.bus.tx);
+        }
+        sent
+    }
+
+    fn open_session_and_time_out(&mut self) {
+        let open = proto::codec::request_frame::<RawFrame>(
+            node_id(),
+            &proto::Request {
+                seq: 1,
+                op: proto::Op::OpenSession {
+                    token: proto::U32Le(0xD1A6),
+                },
+            },
+        )
+        .unwrap();
+        self.bus.rx.push_back(open);
+        self.steps(15_000);
+    }
+
+    fn j1939_request(&mut self, pgn: u32, da: u8) {
+        use proto::j1939::{PGN_REQUEST, encode_request, id};
+        let f = RawFrame::new(ext(id(6, PGN_REQUEST, da, 0xF9)), &encode_request(pgn)).unwrap();
+        self.bus.rx.push_back(f);
+    }
+}
+
+fn gen_j1939_dm() -> String {
+    use controller::node::j1939::dm::{DM1_AFTER_CLAIM_US, DM1_CHANGE_MIN_US, DM1_PERIOD_US};
+    use proto::j1939::{self as j, PGN_DM1, PGN_DM2, PGN_DM11, id};
+    let n = node_id().get();
+    let mut s = String::from(
+        "| message | PGN | CAN id (node `0x80`) | sent |\n| --- | --- | --- | --- |\n",
+    );
+    let rows = [
+        (
+            "DM1 active DTCs",
+            PGN_DM1,
+            id(j::PRIORITY_DIAGNOSTIC, PGN_DM1, j::GLOBAL_ADDRESS, n),
+            format!(
+                "every {} ms from {} ms after the claim; at once on a change of state (at most \
+                 once per {} ms); on request",
+                DM1_PERIOD_US / 1000,
+                DM1_AFTER_CLAIM_US / 1000,
+                DM1_CHANGE_MIN_US / 1000
+            ),
+        ),
+        (
+            "DM2 previously active DTCs",
+            PGN_DM2,
+            id(j::PRIORITY_DIAGNOSTIC, PGN_DM2, j::GLOBAL_ADDRESS, n),
+            "on request".to_owned(),
+        ),
+        (
+            "Acknowledgment (to DM11, or NACK of a request)",
+            j::PGN_ACK,
+            id(j::PRIORITY_DIAGNOSTIC, j::PGN_ACK, j::GLOBAL_ADDRESS, n),
+            "answering a DM11 request; a NACK to a request to the node's address for a PGN it \
+             does not serve"
+                .to_owned(),
+        ),
+        (
+            "TP.CM_BAM",
+            j::PGN_TP_CM,
+            id(j::PRIORITY_TRANSPORT, j::PGN_TP_CM, j::GLOBAL_ADDRESS, n),
+            "announces a DM1/DM2 of two or more DTCs".to_owned(),
+        ),
+        (
+            "TP.DT",
+            j::PGN_TP_DT,
+            id(j::PRIORITY_TRANSPORT, j::PGN_TP_DT, j::GLOBAL_ADDRESS, n),
+            format!(
+                "its packets, {} ms apart (J1939-21: {}-{} ms)",
+                j::BAM_PACKET_INTERVAL_MIN_US / 1000,
+                j::BAM_PACKET_INTERVAL_MIN_US / 1000,
+                j::BAM_PACKET_INTERVAL_MAX_US / 1000
+            ),
+        ),
+    ];
+    for (name, pgn, raw, when) in rows {
+        writeln!(s, "| {name} | {pgn} (`{pgn:05X}`) | `{raw:08X}` | {when} |").unwrap();
+    }
+
+    let block = |s: &mut String, title: &str, lines: &[String]| {
+        writeln!(s, "\n{title}:\n\n```\n{}\n```", lines.join("\n")).unwrap();
+    };
+    // The empty DM1 at power-up.
+    let mut t = Tester::new();
+    let sent = t.run_ms(300, 0.0);
+    block(
+        &mut s,
+        "The empty DM1 (no active DTC), 250 ms after the claim",
+        &j1939_lines(&sent),
+    );
+    // One DTC: the comm timeout.
+    t.open_session_and_time_out();
+    let sent = t.run_ms(1_000, 0.0);
+    let lines = j1939_lines(&sent);
+    block(
+        &mut s,
+        "One active DTC (the comm timeout U1100-87, SPN 520198 FMI 9, occurrence 1; amber lamp `04`)",
+        &lines[..1],
+    );
+    // Two DTCs: add a touchdown; the rotor back at the centre, the clearance fault stays.
+    let mut sent = t.run_ms(3, 0.29e-3);
+    sent.extend(t.run_ms(400, 0.0));
+    block(
+        &mut s,
+        "Two active DTCs (the touchdown P1A11-00 added) through BAM: TP.CM_BAM (10 bytes, 2 \
+         packets, PGN 65226), then the TP.DT packets",
+        &j1939_lines(&sent),
+    );
+    // DM2 after the faults are cleared through the project protocol and the session reopened.
+    t.bus.rx.push_back(
+        proto::codec::request_frame::<RawFrame>(
+            node_id(),
+            &proto::Request {
+                seq: 2,
+                op: proto::Op::ClearFaults,
+            },
+        )
+        .unwrap(),
+    );
+    t.run_ms(50, 0.0);
+    t.j1939_request(PGN_DM2, n);
+    let sent = t.run_ms(400, 0.0);
+    let dm2: Vec<String> = j1939_lines(&sent)
+        .into_iter()
+        .filter(|l| !l.contains(&format!("{:08X}", id(6, PGN_DM1, 0xFF, n))))
+        .collect();
+    block(
+        &mut s,
+        &format!(
+            "DM2 after a ClearFaults, on a Request `{:08X}` `{}`: the touchdown DTC, no longer \
+             active (the comm timeout's stays active until a host session passes its test)",
+            id(6, j::PGN_REQUEST, n, 0xF9),
+            spaced(&j::encode_request(PGN_DM2))
+        ),
+        &dm2,
+    );
+
+    // DM11: the policy, each case run.
+    writeln!(
+        s,
+        "\nDM11 (Request `{:08X}` `{}`), answered from the node's address to the global address, \
+         the requester's address in byte 5:\n\n| condition | answer | data |\n| --- | --- | --- |",
+        id(6, j::PGN_REQUEST, n, 0xF9),
+        spaced(&j::encode_request(PGN_DM11))
+    )
+    .unwrap();
+    let cases: [(&str, bool, bool); 3] = [
+        ("rotor levitating", false, false),
+        (
+            "landed, a key provisioned, SecurityAccess locked",
+            true,
+            true,
+        ),
+        (
+            "landed, no key provisioned (or SecurityAccess unlocked)",
+            true,
+            false,
+        ),
+    ];
+    for (cond, landed, keyed) in cases {
+        let mut t = Tester::new();
+        if keyed {
+            t.node
+                .set_security_key(Some(proto::auth::Key::from_bytes([7; 16])));
+        }
+        if landed {
+            t.bg.land().unwrap();
+            t.steps(20_000);
+        } else {
+            assert_eq!(
+                t.rt.controller().bearing_state(),
+                proto::BearingState::Levitating
+            );
+        }
+        t.j1939_request(PGN_DM11, n);
+        let sent = t.run_ms(5, 0.0);
+        let ack = sent
+            .iter()
+            .find(|f| j::J1939Id::parse(raw_id(f)).pgn == j::PGN_ACK)
+            .expect("DM11 answered");
+        let a = j::Ack::decode(ack.data()).unwrap();
+        writeln!(s, "| {cond} | {:?} | `{}` |", a.control, spaced(ack.data())).unwrap();
+    }
+    s
+}
+
 fn sections() -> Vec<(&'static str, String)> {
     vec![
         ("j1939", gen_j1939()),
+        ("j1939-dm", gen_j1939_dm()),
         ("addressing", gen_addressing()),
         ("dids", gen_dids()),
         ("dtcs", gen_dtcs()),

@@ -22,6 +22,7 @@ pub mod codec;
 pub mod frame;
 pub mod ids;
 pub mod isotp;
+pub mod j1939;
 pub mod messages;
 pub mod schema;
 pub mod session;

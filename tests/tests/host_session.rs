@@ -27,6 +27,9 @@ use vcan_tests::{
 const FLAG_FALLBACK: u8 = 1 << 3;
 const FLAG_SESSION: u8 = 1 << 7;
 const FAULT_EVENT_ID: u32 = 0x14FF_A100 | NODE as u32;
+/// J1939 DM1 (active DTCs), once a second, empty while none is (docs/diagnostics.md).
+const DM1_ID: u32 = 0x18FE_CA00 | NODE as u32;
+const EMPTY_DM1: [u8; 8] = [0x00, 0xFF, 0x00, 0x00, 0x00, 0x00, 0xFF, 0xFF];
 /// The documented keep-alive period at the default 1 s timeout.
 const KEEPALIVE_S: f64 = 0.25;
 
@@ -192,10 +195,19 @@ fn power_up_with_defaults_sends_only_the_heartbeat() {
         .iter()
         .filter(|l| l.frame.extended && l.frame.id == HEARTBEAT_ID)
         .count();
+    let dm1: Vec<_> = frames
+        .iter()
+        .filter(|l| l.frame.extended && l.frame.id == DM1_ID)
+        .collect();
+    assert!(dm1.iter().all(|l| l.frame.data == EMPTY_DM1), "{text}");
+    assert!(
+        (heartbeats / 10).abs_diff(dm1.len()) <= 1,
+        "one DM1 per 10 heartbeats: {text}"
+    );
     assert_eq!(
-        heartbeats,
+        heartbeats + dm1.len(),
         frames.len(),
-        "frames other than the heartbeat at power-up: {text}"
+        "frames other than the heartbeat and the empty DM1 at power-up: {text}"
     );
     // 10 per second at the default 100 ms (give or take the capture's edges).
     assert!(
@@ -206,7 +218,7 @@ fn power_up_with_defaults_sends_only_the_heartbeat() {
     let load = heartbeats as f64 * 160.0 / capture.as_secs_f64() / 500e3;
     let _ = writeln!(
         std::io::stdout().lock(),
-        "power-up: {} frames in {} s, all heartbeats: {:.2} % of 500 kbit/s worst case",
+        "power-up: {} frames in {} s, heartbeats: {:.2} % of 500 kbit/s worst case",
         frames.len(),
         capture.as_secs(),
         load * 100.0

@@ -16,6 +16,8 @@ use vcan_tests::{DEFAULT_TIMEOUT, run_ok, vcan};
 
 const CLAIM_ID: u32 = 0x18EE_FF80;
 const CANNOT_CLAIM_ID: u32 = 0x18EE_FFFE;
+/// DM1, once a second while the address is held (docs/diagnostics.md).
+const DM1_ID: u32 = 0x18FE_CA80;
 /// The NAME of node 0x80, little-endian (docs/diagnostics.md).
 const NAME: [u8; 8] = [0x80, 0x00, 0x00, 0x00, 0x00, 0x82, 0x00, 0x00];
 
@@ -34,6 +36,11 @@ fn claim_request_and_yielding_to_a_lower_name() {
     };
     let claim = next_frame(&claims, CLAIM_ID, DEFAULT_TIMEOUT).expect("a claim at power-up");
     assert_eq!(claim, NAME);
+    let dm1 = socket_for(iface.name(), DM1_ID);
+    assert!(
+        next_frame(&dm1, DM1_ID, Duration::from_secs(3)).is_some(),
+        "DM1 while the address is held"
+    );
     // A global Request for PGN 60928 from the tool address 0xF9.
     cansend("18EAFFF9#00EE00");
     let again = next_frame(&claims, CLAIM_ID, DEFAULT_TIMEOUT).expect("the claim again");
@@ -43,10 +50,16 @@ fn claim_request_and_yielding_to_a_lower_name() {
     let yielded = next_frame(&cannot, CANNOT_CLAIM_ID, DEFAULT_TIMEOUT).expect("Cannot Claim");
     assert_eq!(yielded, NAME);
     let heartbeats = socket_for(iface.name(), HEARTBEAT_ID);
+    let dm1 = socket_for(iface.name(), DM1_ID);
     assert_eq!(
         next_frame(&heartbeats, HEARTBEAT_ID, Duration::from_secs(2)),
         None,
         "no heartbeat from a lost address"
+    );
+    assert_eq!(
+        next_frame(&dm1, DM1_ID, Duration::from_millis(1500)),
+        None,
+        "no DM1 from a lost address"
     );
     let summary = sim.stop(DEFAULT_TIMEOUT);
     assert_eq!(summary["bearing_state"], "levitating", "{summary}");

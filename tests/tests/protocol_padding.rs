@@ -25,6 +25,8 @@ use vcan_tests::{
 
 /// Fault events of node 0x80 (a start-up fault may raise one during the capture).
 const FAULT_EVENT_ID: u32 = 0x14FF_A180;
+/// J1939 DM1 (active DTCs), once a second (docs/diagnostics.md).
+const DM1_ID: u32 = 0x18FE_CA80;
 
 /// Requests padded with `0xCC` and what `candump` must show in answer (node 0x80).
 const PADDED: [(&str, [u8; 8]); 2] = [
@@ -152,6 +154,7 @@ fn packed_telemetry_counted_in_a_capture_is_three_frames_a_pair_under_6_percent(
                 SECOND_ID,
                 HEARTBEAT_ID,
                 FAULT_EVENT_ID,
+                DM1_ID,
             ]
             .contains(&id)
         })

@@ -345,7 +345,7 @@ impl<S: Storage> Node<S> {
         self.serve_inbox(bg);
         self.serve_uds(bg);
         self.heartbeat(bg);
-        self.poll_j1939();
+        self.poll_j1939(bg);
         self.drain(can);
     }
 

@@ -9,26 +9,19 @@
 //! telemetry or responses) until a power-up, while the control loop goes on untouched. The
 //! node has a fixed address (not arbitrary-address capable), so it does not look for another.
 //!
-//! Runs in the poll: one frame in, at most one frame out, O(1).
-//!
-//! Not done yet: DM1/DM2/DM11 (`docs/diagnostics.md`).
+//! Runs in the poll: one frame in, at most one claim frame out, O(1). The diagnostic
+//! messages DM1/DM2/DM11 are [`dm`]'s, sent through the broadcast transport of [`bam`].
 
-use embedded_can::{ExtendedId, Frame, Id};
+pub mod bam;
+pub mod dm;
+
+use embedded_can::{Frame, Id};
 use proto::RawFrame;
-use proto::frame::{PADDED_LEN, pad};
 
 use super::Node;
 use super::storage::Storage;
-use super::tx::Lane;
-
-/// PGN of Address Claimed / Cannot Claim Address.
-pub const PGN_ADDRESS_CLAIMED: u32 = 60_928;
-/// PGN of Request.
-pub const PGN_REQUEST: u32 = 59_904;
-/// The null address (Cannot Claim Address is sent from it).
-pub const NULL_ADDRESS: u8 = 0xFE;
-/// The global address.
-pub const GLOBAL_ADDRESS: u8 = 0xFF;
+use crate::link::Background;
+pub use proto::j1939::{GLOBAL_ADDRESS, NULL_ADDRESS, PGN_ADDRESS_CLAIMED, PGN_REQUEST};
 /// Priority of network-management messages.
 pub const PRIORITY: u8 = 6;
 
@@ -106,6 +99,8 @@ pub struct J1939 {
     claim: Claim,
     /// A claim (or Cannot Claim) to send at this poll.
     send: bool,
+    /// DM1/DM2/DM11.
+    dm: dm::DmSchedule,
 }
 
 impl J1939 {
@@ -115,6 +110,7 @@ impl J1939 {
             name: Name::pump(node_id).to_u64(),
             claim: Claim::Unclaimed,
             send: false,
+            dm: dm::DmSchedule::default(),
         }
     }
 
@@ -131,6 +127,11 @@ impl J1939 {
     /// Whether the node may send from its address.
     pub fn may_transmit(&self) -> bool {
         self.claim != Claim::Lost
+    }
+
+    /// DM1 messages sent since power-up (wraps).
+    pub fn dm1_sent(&self) -> u32 {
+        self.dm.dm1_sent
     }
 }
 
@@ -159,10 +160,13 @@ impl<S: Storage> Node<S> {
         match pf {
             0xEA if ps == ours || ps == GLOBAL_ADDRESS => {
                 // Request: 3-byte PGN, little-endian.
-                if let [a, b, c, ..] = frame.data()
-                    && u32::from_le_bytes([*a, *b, *c, 0]) == PGN_ADDRESS_CLAIMED
-                {
-                    self.j1939.send = true;
+                match proto::j1939::decode_request(frame.data()) {
+                    _ if frame.is_remote_frame() => {}
+                    Some(PGN_ADDRESS_CLAIMED) => self.j1939.send = true,
+                    Some(pgn) => {
+                        self.j1939.dm.on_request(pgn, sa, ps == ours);
+                    }
+                    None => {}
                 }
                 true
             }
@@ -192,28 +196,29 @@ impl<S: Storage> Node<S> {
         self.tx.overflow = overflow;
         self.responder.abort();
         self.abort_uds_response();
+        self.j1939.dm.silence();
     }
 
-    /// Claims at the first poll, answers requests and contention (at most one frame).
-    pub(super) fn poll_j1939(&mut self) {
+    /// Claims at the first poll, answers requests and contention (at most one claim frame),
+    /// then the diagnostic messages ([`dm`]).
+    pub(super) fn poll_j1939(&mut self, bg: &mut Background<'_>) {
         if self.j1939.claim == Claim::Unclaimed {
             self.j1939.claim = Claim::Held;
             self.j1939.send = true;
+            self.j1939.dm.on_claim(self.now_us);
         }
-        if !core::mem::take(&mut self.j1939.send) {
-            return;
+        if core::mem::take(&mut self.j1939.send) {
+            self.send_claim();
         }
+        self.poll_dm(bg);
+    }
+
+    fn send_claim(&mut self) {
         let sa = match self.j1939.claim {
             Claim::Lost => NULL_ADDRESS,
             _ => self.id.get(),
         };
         let id = pdu1_id(0xEE, GLOBAL_ADDRESS, sa);
-        let mut data = [0u8; PADDED_LEN];
-        data.copy_from_slice(&self.j1939.name.to_le_bytes());
-        if let Some(ext) = ExtendedId::new(id)
-            && let Some(f) = RawFrame::new(Id::Extended(ext), pad(&mut data, 8))
-        {
-            self.tx.push(f, Lane::Event);
-        }
+        self.push_j1939(id, &self.j1939.name.to_le_bytes());
     }
 }

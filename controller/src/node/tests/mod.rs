@@ -5,6 +5,7 @@ mod bearing;
 mod boundary;
 mod inbox;
 mod j1939;
+mod j1939_dm;
 mod power_cut;
 mod priority;
 mod requests;

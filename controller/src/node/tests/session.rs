@@ -178,10 +178,13 @@ fn power_up_with_defaults_sends_only_the_heartbeat() {
     // And the J1939 address claim of power-up (PGN 60928 from the node's address).
     let claims = frames.iter().filter(|f| f.id() == ext(0x18EE_FF80)).count();
     assert_eq!(claims, 1, "one address claim");
+    // And J1939 DM1 once a second (at 0.25, 1.25, 2.25 s), empty: no active DTC.
+    let dm1 = frames.iter().filter(|f| f.id() == ext(0x18FE_CA80)).count();
+    assert_eq!(dm1, 3, "DM1 at 1 Hz");
     assert_eq!(
         frames.len(),
-        hb.len() + claims,
-        "nothing but the heartbeat and the address claim: {frames:?}"
+        hb.len() + claims + dm1,
+        "nothing but the heartbeat, the address claim and DM1: {frames:?}"
     );
 }
 

@@ -125,6 +125,11 @@ impl Uds {
         self.state.session
     }
 
+    /// Whether SecurityAccess is unlocked (a tester passed `27`).
+    pub fn security_unlocked(&self) -> bool {
+        self.state.unlocked
+    }
+
     /// Counters.
     pub fn counters(&self) -> UdsCounters {
         self.counters

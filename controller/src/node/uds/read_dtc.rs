@@ -148,9 +148,15 @@ impl<S: Storage> Node<S> {
         if !self.uds.state.unlocked {
             return Err(Nrc::SecurityAccessDenied);
         }
-        let _ = self.serve(Op::ClearFaults, bg);
-        self.uds.dtcs.clear();
+        self.clear_dtcs_and_faults(bg);
         out[0] = 0x14 + POSITIVE_OFFSET;
         Ok(Outcome::Positive(1))
+    }
+
+    /// Clears the DTC memory and, through the project protocol's `ClearFaults`, the latched
+    /// faults and node flags behind it (`14 FF FF FF` and J1939 DM11 share it).
+    pub(in crate::node) fn clear_dtcs_and_faults(&mut self, bg: &mut Background<'_>) {
+        let _ = self.serve(Op::ClearFaults, bg);
+        self.uds.dtcs.clear();
     }
 }
