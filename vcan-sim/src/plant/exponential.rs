@@ -14,19 +14,31 @@
 //! Ψ₀ = ∫₀ʰ e^{A s} ds,   Ψ₁ = ∫₀ʰ e^{A (h − s)} s/h ds
 //! ```
 //! (`Φ x_k + Ψ₀ (B u + E w₀ + r_k)` is `x_k + Ψ₀ f(x_k)` since `Ψ₀ A = Φ − I`). `Φ`, `Ψ₀` and
-//! `Ψ₁` are blocks of one 9×9 matrix exponential (nalgebra's Padé), computed the first time the
-//! rotor enters a cell and kept.
+//! `Ψ₁` are blocks of one 9×9 matrix exponential (nalgebra's Padé), computed the first time a
+//! rotor enters a cell and kept for every run of the same plant (`shared_cells`).
 //!
 //! The stiff parts of the plant, the coil's `R_eff / L ≈ 5000 /s` (h·λ = 0.5) and the unstable
 //! 139 Hz pole, are in `A` and integrated exactly; the remainder (the current stiffness falling
 //! with |i|, `L` and `Kxz` varying inside a cell, the back-EMF's change with `Kiz`) is small
-//! and smooth. What is not smooth is not integrated here: a period that starts or ends within
-//! 5 µm (plus the distance covered in a period) of the protective bearing, or with the
-//! amplifier at its supply or current limit at either end, is redone by the reference RK4
-//! (10 substeps) and restarts the extrapolation.
+//! and smooth. The plant is linear on each side of the protective bearing's edge too: pressed
+//! into it (deeper than 0.2 µm plus a period's travel at both ends, the spring and damper
+//! pushing out), a period is integrated the same way on a contact slot linearised 1 µm deep,
+//! the stiff contact (15,000 rad/s, h·ω = 1.5) in `A`: an unstable run that ends on the
+//! bearing costs what a levitating one does. What is not smooth is not integrated here: a
+//! period that starts or ends near the bearing's edge (within 5 µm plus a period's travel
+//! outside it, 0.2 µm plus a period's travel inside), on another piece than it started, or
+//! with the amplifier at its supply or current limit at either end, is redone by RK4 with
+//! [`FALLBACK_SUBSTEPS`] (5, half the reference's) and restarts the extrapolation.
+//! (Integrating the supply's
+//! clamped pieces the same way was tried: the paper's impact means moved 11-14 % from the
+//! reference's, beyond `tests/integrator_accuracy.rs`'s 10 %, so those periods stay RK4's.)
+
+use std::collections::HashMap;
+use std::sync::{Arc, LazyLock, Mutex, OnceLock};
 
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
+use crate::plant::params::PlantParams;
 use crate::plant::{DisturbanceValue, Plant, PlantState};
 use crate::sim::disturbance::{Disturbances, PhasorCache};
 
@@ -35,8 +47,15 @@ pub const CELL_M: f64 = 5e-6;
 /// Distance from the protective bearing inside which a period goes to the reference, m (on
 /// top of what the rotor covers in the period).
 pub const CONTACT_MARGIN_M: f64 = 5e-6;
-/// RK4 substeps of a period the exponential step does not take.
-pub const FALLBACK_SUBSTEPS: u32 = 10;
+/// Depth into the protective bearing (on top of what the rotor covers in the period) beyond
+/// which a period is integrated on the contact's linear piece, m.
+pub const CONTACT_DEPTH_M: f64 = 0.2e-6;
+/// Depth at which the contact pieces are linearised, m (a landed rotor rests about 1.2 µm in).
+const CONTACT_LINEARISATION_M: f64 = 1e-6;
+/// RK4 substeps of a period the exponential step does not take (h = 20 µs: the coil's
+/// h·λ = 0.1, the contact's h·ω = 0.3; half the reference's 10, and the paper's figures stay
+/// within `tests/integrator_accuracy.rs`'s tolerances of the reference's).
+pub const FALLBACK_SUBSTEPS: u32 = 5;
 
 /// The linearisation of one cell and its integrals over a period.
 #[derive(Debug, Clone)]
@@ -55,6 +74,8 @@ struct Cell {
 #[derive(Debug, Clone, Copy)]
 struct History {
     cell: usize,
+    /// The piece: a remainder carries over to another cell of the same kind only.
+    piece: Piece,
     /// When the period starts: the extrapolation holds only for the very next period.
     t_next: f64,
     r: Vector3<f64>,
@@ -65,11 +86,36 @@ struct History {
     w0: DisturbanceValue,
 }
 
+/// The linear piece of the plant a period is integrated on: where the rotor is with respect
+/// to the protective bearing (the amplifier inside its limits on both).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Piece {
+    /// Clear of it, in z-cell `k`.
+    Free(usize),
+    /// Pressed into it on the side of this sign (the contact spring and damper pushing back).
+    Contact(bool),
+}
+
+impl Piece {
+    /// Same piece up to the z-cell: the linearisation cell may change within a period, the
+    /// piece may not.
+    fn same_kind(self, other: Piece) -> bool {
+        match (self, other) {
+            (Piece::Free(_), Piece::Free(_)) => true,
+            (a, b) => a == b,
+        }
+    }
+}
+
 /// The state of the exponential integrator of one plant.
 #[derive(Debug, Clone)]
 pub struct ExponentialStepper {
     h: f64,
-    cells: Vec<Option<Box<Cell>>>,
+    /// Free z-cells of the bearing's clearance.
+    z_cells: usize,
+    /// Per slot ([`ExponentialStepper::slot`]): the cell, once a rotor was there. Shared by
+    /// every stepper of the same plant and period ([`shared_cells`]).
+    cells: CellTable,
     history: Option<History>,
     phasors: PhasorCache,
     fallbacks: u64,
@@ -97,12 +143,14 @@ fn state(x: &Vector3<f64>) -> PlantState {
 }
 
 impl ExponentialStepper {
-    /// A stepper for periods of `h` seconds on a plant whose clearance is `clearance_m`.
-    pub fn new(h: f64, clearance_m: f64) -> Self {
-        let n = 2 * (clearance_m / CELL_M).ceil() as usize;
+    /// A stepper for periods of `h` seconds on the plant of `params`.
+    pub fn new(h: f64, params: &PlantParams) -> Self {
+        let z_cells = 2 * (params.clearance_m / CELL_M).ceil() as usize;
         Self {
             h,
-            cells: vec![None; n],
+            z_cells,
+            // the free cells, then the two contact slots
+            cells: shared_cells(h, params, z_cells + 2),
             history: None,
             phasors: PhasorCache::default(),
             fallbacks: 0,
@@ -125,16 +173,46 @@ impl ExponentialStepper {
         (self.steps, self.fallbacks)
     }
 
-    fn cell_index(&self, z: f64) -> Option<usize> {
-        let k = z / CELL_M + (self.cells.len() / 2) as f64;
+    fn z_cell(&self, z: f64) -> Option<usize> {
+        let k = z / CELL_M + (self.z_cells / 2) as f64;
         // truncation is `floor` for k ≥ 0 (and no libm call)
-        (k >= 0.0 && k < self.cells.len() as f64).then_some(k as usize)
+        (k >= 0.0 && k < self.z_cells as f64).then_some(k as usize)
     }
 
-    fn cell(&mut self, plant: &Plant, k: usize) -> &Cell {
-        let z_c = (k as f64 - (self.cells.len() / 2) as f64 + 0.5) * CELL_M;
+    fn slot(&self, piece: Piece) -> usize {
+        match piece {
+            Piece::Free(k) => k,
+            Piece::Contact(positive) => self.z_cells + usize::from(!positive),
+        }
+    }
+
+    /// The piece `s` is on with the command `u` and the amplifier disturbance `d`; `None`
+    /// within reach of a kink (the protective bearing's edge, the amplifier's supply and
+    /// current limits). `free_ok`: the rotor may be taken as clear of the bearing (the contact
+    /// tally agrees).
+    fn piece(&self, plant: &Plant, s: &PlantState, u: f64, d: f64, free_ok: bool) -> Option<Piece> {
+        let p = plant.params();
+        let drive = p.k_amp * (u + d - p.k_is * s.i);
+        if drive.abs() >= p.supply_v || s.i.abs() >= p.current_limit_a {
+            return None;
+        }
+        let travel = s.v.abs() * self.h;
+        let pen = s.z.abs() - p.clearance_m;
+        if free_ok && pen < -(CONTACT_MARGIN_M + travel) {
+            return self.z_cell(s.z).map(Piece::Free);
+        }
+        let positive = s.z > 0.0;
+        // pressed in deeper than a period's travel, the spring and damper pushing out
+        let outward = if positive { s.v } else { -s.v };
+        let push = p.contact_stiffness * pen + p.contact_damping * outward;
+        (pen > CONTACT_DEPTH_M + travel && push > 0.0).then_some(Piece::Contact(positive))
+    }
+
+    fn cell(&self, plant: &Plant, piece: Piece) -> &Cell {
+        let slot = self.slot(piece);
+        let half = (self.z_cells / 2) as f64;
         let h = self.h;
-        self.cells[k].get_or_insert_with(|| Box::new(linearise(plant, z_c, h)))
+        self.cells[slot].get_or_init(|| linearise(plant, piece, half, h))
     }
 
     /// One period from `t0` with the command `u` held; [`StepResult::Fallback`] where the
@@ -143,32 +221,28 @@ impl ExponentialStepper {
     pub fn step(&mut self, plant: &Plant, t0: f64, u: f64, dist: &Disturbances) -> StepResult {
         self.steps += 1;
         let s = plant.state();
-        let p = plant.params();
-        let reach = p.clearance_m - CONTACT_MARGIN_M - s.v.abs() * self.h;
-        let amp_ok = |i: f64, d: f64| {
-            (p.k_amp * (u + d - p.k_is * i)).abs() < p.supply_v && i.abs() < p.current_limit_a
-        };
         let (w0, dw) = dist.affine_cached(t0, self.h, &mut self.phasors);
-        let k = match self.cell_index(s.z) {
-            Some(k) if s.z.abs() < reach && !plant.in_contact() && amp_ok(s.i, w0.amplifier_v) => k,
-            _ => return self.fall_back(),
+        let Some(piece) = self.piece(plant, &s, u, w0.amplifier_v, !plant.in_contact()) else {
+            return self.fall_back();
         };
+        let slot = self.slot(piece);
         let x = vec(&s);
         let f = vec(&plant.derivative(&s, u, w0));
         let history = self.history;
         let self_h = self.h;
-        let cell = self.cell(plant, k);
+        let cell = self.cell(plant, piece);
         let r = f - cell.a * x - cell.b * u - cell.e * w(&w0);
         let dr = match history {
-            Some(h) if (h.t_next - t0).abs() < 1e-3 * self_h => {
-                if h.cell == k {
+            Some(h) if (h.t_next - t0).abs() < 1e-3 * self_h && h.piece.same_kind(piece) => {
+                if h.cell == slot {
                     r - h.r
                 } else {
                     r - (h.f - cell.a * h.x - cell.b * h.u - cell.e * w(&h.w0))
                 }
             }
-            // no last period to extrapolate from (the start, or after the reference took a
-            // period): predict the end with the remainder held, and interpolate the remainder
+            // no last period to extrapolate from (the start, after the reference took a
+            // period, or the last was on another piece: a held command that moves the supply
+            // across its clamp between periods makes the remainder jump): predict the end with the remainder held, and interpolate the remainder
             // between the start and the predicted end instead (Cox–Matthews ETD2RK, second
             // order too, one more derivative evaluation)
             _ => {
@@ -183,11 +257,14 @@ impl ExponentialStepper {
         };
         let x1 = x + cell.psi0 * f + cell.psi1 * (cell.e * w(&dw) + dr);
         let end = state(&x1);
-        if !(end.z.abs() < reach && amp_ok(end.i, w0.amplifier_v + dw.amplifier_v)) {
+        let free_ok = matches!(piece, Piece::Free(_));
+        let end_piece = self.piece(plant, &end, u, w0.amplifier_v + dw.amplifier_v, free_ok);
+        if !end_piece.is_some_and(|e| e.same_kind(piece)) {
             return self.fall_back();
         }
         self.history = Some(History {
-            cell: k,
+            cell: slot,
+            piece,
             t_next: t0 + self.h,
             r,
             x,
@@ -205,17 +282,58 @@ impl ExponentialStepper {
     }
 }
 
+/// The cells of one plant, filled as rotors visit them.
+type CellTable = Arc<[OnceLock<Cell>]>;
+
+/// Plants whose cells are kept for the next stepper of the same plant; past this many, the
+/// table starts again (the steppers holding a table keep it).
+const SHARED_PLANTS: usize = 256;
+
+/// The cell table of the plant of `params` at period `h`, shared by every stepper of that
+/// plant: a sweep's repetitions of one pump, the paper's seeds of one case, run on any
+/// thread. A cell is a pure function of the plant, the piece and `h`, so whichever stepper
+/// builds it first, every run gets the same cell and the same results; a run no longer pays
+/// the ~10 µs matrix exponential of each cell it visits when a run of the same pump did.
+fn shared_cells(h: f64, params: &PlantParams, slots: usize) -> CellTable {
+    static TABLES: LazyLock<Mutex<HashMap<String, CellTable>>> = LazyLock::new(Mutex::default);
+    // Debug prints every f64 in its shortest round-trip form: equal keys, equal plants
+    let key = format!("{h:?} {params:?}");
+    let mut tables = TABLES
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    if let Some(t) = tables.get(&key) {
+        return Arc::clone(t);
+    }
+    if tables.len() >= SHARED_PLANTS {
+        tables.clear();
+    }
+    let table: CellTable = (0..slots).map(|_| OnceLock::new()).collect();
+    tables.insert(key, Arc::clone(&table));
+    table
+}
+
 fn w(d: &DisturbanceValue) -> nalgebra::Vector2<f64> {
     nalgebra::Vector2::new(d.rotor_force_n, d.amplifier_v)
 }
 
-/// The plant linearised at rest at `z_c` with its holding current, by central differences of
-/// its derivative, and the period integrals of that linear system.
+/// The plant linearised on `piece` by central differences of its derivative, and the period
+/// integrals of that linear system. A free cell is linearised at rest at its centre with its
+/// holding current, a contact slot at rest pressed 1 µm into the bearing without current.
+/// `half`: the index of the free cell that starts at `z = 0`.
 #[cold]
 #[inline(never)]
-fn linearise(plant: &Plant, z_c: f64, h: f64) -> Cell {
+fn linearise(plant: &Plant, piece: Piece, half: f64, h: f64) -> Cell {
     let p = plant.params();
-    let i_c = plant.maps().equilibrium_current(z_c);
+    let (z_c, i_c) = match piece {
+        Piece::Free(k) => {
+            let z_c = (k as f64 - half + 0.5) * CELL_M;
+            (z_c, plant.maps().equilibrium_current(z_c))
+        }
+        Piece::Contact(positive) => {
+            let z = p.clearance_m + CONTACT_LINEARISATION_M;
+            (if positive { z } else { -z }, 0.0)
+        }
+    };
     // the command that holds i_c: k_amp (u − k_is i) = R i
     let u_c = i_c * (p.k_is + p.resistance_ohm / p.k_amp);
     let x_c = PlantState {
@@ -297,7 +415,6 @@ fn linearise(plant: &Plant, z_c: f64, h: f64) -> Cell {
 mod tests {
     use super::*;
     use crate::plant::integrator::Integrator;
-    use crate::plant::params::PlantParams;
     use crate::sim::disturbance::{Injection, Signal};
 
     const T: f64 = crate::sim::CONTROL_PERIOD_S;
@@ -374,8 +491,8 @@ mod tests {
         assert!(e1[0] < 2e-4, "z at 100 µs: {e1:?}");
     }
 
-    /// A period on the protective bearing or at the amplifier's limits is the reference's,
-    /// to the bit: the landed rotor driven by +2 V (supply and current limit), and a rotor at
+    /// A period at the amplifier's limits is RK4's (at [`FALLBACK_SUBSTEPS`]), to the bit, also
+    /// on the protective bearing: the landed rotor driven by +2 V (supply and current limit), and a rotor at
     /// the centre under ±2 V commands (the supply limit, far from the bearing).
     #[test]
     fn a_period_near_a_kink_is_the_references() {
@@ -390,7 +507,9 @@ mod tests {
         ];
         for (plant, command) in cases {
             let mut fast = plant.clone().with_integrator(Integrator::Exponential);
-            let mut reference = plant;
+            let mut reference = plant.with_integrator(Integrator::Rk4 {
+                substeps: FALLBACK_SUBSTEPS,
+            });
             for k in 0..20 {
                 let t = f64::from(k) * T;
                 fast.step_period(t, command(k), &dist);
@@ -399,5 +518,75 @@ mod tests {
             }
             assert_eq!(fast.exponential_counts(), Some((20, 20)));
         }
+    }
+
+    /// The contact piece: the landed rotor pressed into the protective bearing and driven
+    /// inside the amplifier's limits (+0.05 V for 5 ms, pressing it in, then −0.1 V, pulling
+    /// against the bearing's magnetic pull, which holds it), integrated exponentially, not by
+    /// the reference, and within 6 nm, 3 % of the speed and 0.1 % of the current of RK4 at 160
+    /// substeps (relative to the clearance and to the run's peak speed and current; the largest
+    /// over the run).
+    #[test]
+    fn exponential_follows_the_reference_in_contact() {
+        let params = PlantParams::paper();
+        let dist = Disturbances::none();
+        let plant = Plant::landed(params.clone(), 1.0);
+        let mut fast = plant.clone().with_integrator(Integrator::Exponential);
+        let mut fine = plant.with_integrator(Integrator::Rk4 { substeps: 160 });
+        let (mut worst, mut peak) = ([0.0f64; 3], [0.0f64; 2]);
+        for k in 0..100 {
+            let t = f64::from(k) * T;
+            let u = if k < 50 { 0.05 } else { -0.1 };
+            fast.step_period(t, u, &dist);
+            fine.step_period(t, u, &dist);
+            let (a, b) = (fast.state(), fine.state());
+            assert!(b.z > params.clearance_m, "pressed in throughout: {b:?}");
+            peak = [peak[0].max(b.v.abs()), peak[1].max(b.i.abs())];
+            worst = [
+                worst[0].max((a.z - b.z).abs()),
+                worst[1].max((a.v - b.v).abs()),
+                worst[2].max((a.i - b.i).abs()),
+            ];
+        }
+        let (steps, fallbacks) = fast.exponential_counts().unwrap();
+        assert!(
+            fallbacks * 10 < steps,
+            "exponential in contact: {fallbacks} of {steps} periods by the reference"
+        );
+        let rel = [
+            worst[0] / params.clearance_m,
+            worst[1] / peak[0],
+            worst[2] / peak[1],
+        ];
+        // observed: 2 nm, 1 % of a 2.6 mm/s peak speed (the stiff contact's 2.4 kHz
+        // oscillation, 1.5 rad a period), 2e-4 of the current
+        assert!(rel[0] < 2e-5 && rel[1] < 0.03 && rel[2] < 1e-3, "{rel:?}");
+    }
+
+    /// Steppers of one plant share their cells, of another plant do not, and a run on cells
+    /// another run built is that run to the bit.
+    #[test]
+    fn steppers_of_one_plant_share_their_cells() {
+        let params = PlantParams {
+            mass_kg: 0.0861, // a plant no other test builds: its table starts empty
+            ..PlantParams::paper()
+        };
+        let other = PlantParams {
+            mass_kg: 0.0862,
+            ..params.clone()
+        };
+        let a = ExponentialStepper::new(T, &params);
+        assert!(a.cells.iter().all(|c| c.get().is_none()), "a fresh table");
+        let b = ExponentialStepper::new(T, &params);
+        let c = ExponentialStepper::new(T, &other);
+        assert!(Arc::ptr_eq(&a.cells, &b.cells));
+        assert!(!Arc::ptr_eq(&a.cells, &c.cells));
+        let run = || {
+            let plant = Plant::new(params.clone(), 0.0).with_integrator(Integrator::Exponential);
+            smooth_run(plant, 1, 25).0
+        };
+        let cold = run();
+        assert!(a.cells.iter().filter(|c| c.get().is_some()).count() > 5);
+        assert_eq!(run(), cold);
     }
 }

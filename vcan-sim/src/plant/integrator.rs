@@ -5,9 +5,10 @@
 //!   of substeps per 100 µs period (10 by default, h = 10 µs), the disturbances evaluated at
 //!   every stage.
 //! - [`Integrator::Exponential`]: the exact discretisation of the plant linearised on a grid of
-//!   positions (`crate::plant::exponential`), one derivative evaluation per period. It falls back to
-//!   the reference for any period near a kink of the plant (the protective bearing, the
-//!   amplifier's supply and current limits).
+//!   positions and in contact with the protective bearing (`crate::plant::exponential`), one
+//!   derivative evaluation per period. It falls back to the reference for any period near a
+//!   kink of the plant (the protective bearing's edge, the amplifier's supply and current
+//!   limits).
 
 use serde::{Deserialize, Serialize};
 
@@ -27,8 +28,9 @@ pub enum Integrator {
     /// position cell is integrated exactly (matrix exponential, zero-order hold on the command,
     /// the disturbances' best affine fit over the period), and the nonlinear remainder is
     /// extrapolated from this period's start and the last one's (second order, one derivative
-    /// evaluation). Periods near the protective bearing or at an amplifier limit are
-    /// integrated by `Rk4 { substeps: 10 }`.
+    /// evaluation); pressed into the protective bearing, on the contact's linearisation.
+    /// Periods at the bearing's edge or at an amplifier limit are integrated by RK4 with 5
+    /// substeps (h = 20 µs).
     Exponential,
 }
 

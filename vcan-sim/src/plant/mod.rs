@@ -124,7 +124,7 @@ impl Plant {
         self.exponential = match integrator {
             Integrator::Exponential => Some(Box::new(ExponentialStepper::new(
                 CONTROL_PERIOD_S,
-                self.params.clearance_m,
+                &self.params,
             ))),
             Integrator::Rk4 { .. } => None,
         };
@@ -136,10 +136,7 @@ impl Plant {
     #[cfg(test)]
     pub(crate) fn with_exponential_period(mut self, period: f64) -> Self {
         self.integrator = Integrator::Exponential;
-        self.exponential = Some(Box::new(ExponentialStepper::new(
-            period,
-            self.params.clearance_m,
-        )));
+        self.exponential = Some(Box::new(ExponentialStepper::new(period, &self.params)));
         self
     }
 
