@@ -25,6 +25,7 @@
 #![deny(missing_docs)]
 
 pub mod analysis;
+pub mod capture;
 mod controller;
 pub mod dob;
 pub mod faults;

@@ -140,6 +140,27 @@ pub enum Command {
         #[arg(long)]
         force: bool,
     },
+    /// Full-rate capture: arms the node's ring (z, i, u, d1, d2, d_hat at every 100 µs step,
+    /// 2048 steps), waits for the trigger, uploads it over ISO-TP while the loop runs and writes
+    /// CSV (`plot` draws it).
+    Capture {
+        /// `manual` (triggered by request once the pre-trigger part filled), `fault` (a fault
+        /// rising), `d_hat>LEVEL` (|d_hat| above LEVEL V) or `z>LEVEL` (|z| above LEVEL m).
+        #[arg(long, default_value = "manual", value_parser = parse_trigger)]
+        trigger: proto::capture::Trigger,
+        /// Share of the capture before the trigger, 0% to 100%.
+        #[arg(long, default_value = "20%", value_parser = parse_pre)]
+        pre: u8,
+        /// CSV output.
+        #[arg(long, short, default_value = "capture.csv")]
+        output: PathBuf,
+        /// Overwrite the output if it exists (else `capture` refuses, sending nothing).
+        #[arg(long)]
+        force: bool,
+        /// Seconds to wait for the trigger.
+        #[arg(long, default_value = "60", value_parser = parse_seconds)]
+        wait: Duration,
+    },
     /// Live view of the node's telemetry, updated in place until Ctrl-C (or --duration).
     Monitor {
         /// Seconds to run; without it, until Ctrl-C.
@@ -153,10 +174,10 @@ pub enum Command {
         #[arg(long, value_parser = parse_seconds, default_value = "2")]
         duration: Duration,
     },
-    /// Plot a `log` CSV as SVG: displacement, coil current, command and the disturbance
+    /// Plot a `log` or `capture` CSV as SVG: displacement, coil current, command and the disturbance
     /// estimates (d1, d2 and the fused d_hat) over the node's time. Needs no bus.
     Plot {
-        /// The CSV written by `host-tool log`.
+        /// The CSV written by `host-tool log` or `host-tool capture`.
         csv: PathBuf,
         /// SVG output; default: the CSV's path with `.svg`.
         #[arg(long, short)]
@@ -205,6 +226,14 @@ pub fn parse_node(s: &str) -> Result<NodeId, String> {
     u8::try_from(raw).ok().and_then(NodeId::new).ok_or_else(|| {
         format!("node id {s} is out of range: J1939 source addresses of nodes are {range}")
     })
+}
+
+fn parse_trigger(s: &str) -> Result<proto::capture::Trigger, String> {
+    crate::commands::capture::parse_trigger(s).map_err(|e| e.to_string())
+}
+
+fn parse_pre(s: &str) -> Result<u8, String> {
+    crate::commands::capture::parse_pre(s).map_err(|e| e.to_string())
 }
 
 /// Parses a non-negative, finite number of seconds.

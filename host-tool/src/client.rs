@@ -65,6 +65,10 @@ pub enum Answer {
         /// The session ends this long after the last keep-alive, ms.
         timeout_ms: u32,
     },
+    /// A full-rate capture's state.
+    Capture(proto::capture::CaptureStatus),
+    /// Steps of a finished capture.
+    CaptureChunk(Box<proto::capture::CaptureChunk>),
 }
 
 /// A client talking to one node.
@@ -347,6 +351,8 @@ impl<B: Bus> Client<B> {
             Reply::Session(s) => Answer::Session {
                 timeout_ms: s.timeout_ms.0,
             },
+            Reply::Capture(s) => Answer::Capture(s),
+            Reply::CaptureChunk(c) => Answer::CaptureChunk(Box::new(c)),
             #[allow(unreachable_patterns)]
             _ => return Err(self.bad(what, "an answer kind this host-tool does not know".into())),
         })

@@ -155,6 +155,19 @@ pub enum Error {
     /// A node key file could not be used (missing, readable by others, not a key).
     #[error(transparent)]
     Key(#[from] crate::keys::KeyFileError),
+    /// A capture was armed but not complete within the wait (it stays armed on the node).
+    #[error(
+        "node {node}'s capture was still {state} after {seconds:.1} s: the trigger did not fire; wait \
+         longer with --wait, lower the level, or use --trigger manual"
+    )]
+    NotTriggered {
+        /// Node id.
+        node: u8,
+        /// How long it waited, s.
+        seconds: f64,
+        /// The capture's state then.
+        state: String,
+    },
     /// An output file exists and `--force` was not given; nothing was sent.
     #[error("{} exists: pass --force to overwrite it, or choose another file", path.display())]
     WouldOverwrite {
@@ -179,6 +192,7 @@ impl Error {
             Error::Lost(_) => Exit::Lost,
             Error::PartlyApplied { source, .. } => source.exit(),
             Error::WouldOverwrite { .. } => Exit::Usage,
+            Error::NotTriggered { .. } => Exit::Failure,
             Error::Key(_) => Exit::Failure,
         }
     }
@@ -202,6 +216,7 @@ impl Error {
             Error::Lost(_) => "lost_frames",
             Error::PartlyApplied { source, .. } => source.kind(),
             Error::WouldOverwrite { .. } => "would_overwrite",
+            Error::NotTriggered { .. } => "not_triggered",
             Error::Key(_) => "key_file",
         }
     }

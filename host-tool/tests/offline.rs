@@ -112,3 +112,40 @@ fn good_values_get_as_far_as_the_bus() {
         assert_eq!(e.exit(), Exit::Transport, "{args:?}: {e}");
     }
 }
+
+#[test]
+fn capture_arguments_are_checked_before_the_bus() {
+    for (args, says) in [
+        (&["capture", "--trigger", "d_hat>5"][..], "1e-4 to 3.2767 V"),
+        (&["capture", "--trigger", "z>0"], "1e-8 to 0.00032767 m"),
+        (
+            &["capture", "--trigger", "i>0.1"],
+            "d_hat>LEVEL (V) or z>LEVEL (m)",
+        ),
+        (&["capture", "--pre", "120%"], "from 0% to 100%"),
+    ] {
+        let e = Cli::try_parse_from([&["host-tool", "--iface", NO_IFACE][..], args].concat())
+            .expect_err("refused by the parser");
+        assert_eq!(e.exit_code(), Exit::Usage.code() as i32, "{args:?}");
+        assert!(e.to_string().contains(says), "{args:?}: {e}");
+    }
+    let dir = support::scratch("offline-capture");
+    let existing = dir.join("cap.csv");
+    std::fs::write(&existing, "keep me").unwrap();
+    let out = existing.to_str().unwrap();
+    let e = run(&["capture", "-o", out]);
+    assert!(matches!(e, Error::WouldOverwrite { .. }), "{e}");
+    assert_eq!(std::fs::read_to_string(&existing).unwrap(), "keep me");
+    let e = run(&[
+        "capture",
+        "--trigger",
+        "d_hat>0.05",
+        "--pre",
+        "20%",
+        "-o",
+        out,
+        "--force",
+    ]);
+    assert_eq!(e.exit(), Exit::Transport, "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -210,14 +210,21 @@ fn request_id_bytes(node: NodeId) -> [u8; 4] {
 }
 
 /// Whether a request of kind `op` changes state and so carries an [`AuthTrailer`]: every
-/// request but the reads `Info`, `Get`, `Describe` and `ReadFaults`, and `KeepAlive`, which
-/// only refreshes a session an authenticated `OpenSession` opened (it names the session's
-/// token, and stays one frame so a host's receive loop loses no telemetry around it).
+/// request but the reads `Info`, `Get`, `Describe`, `ReadFaults`, `CaptureStatus` and
+/// `CaptureRead`, and `KeepAlive`, which only refreshes a session an authenticated
+/// `OpenSession` opened (it names the session's token, and stays one frame so a host's receive
+/// loop loses no telemetry around it).
 pub fn needs_auth(op: &crate::Op) -> bool {
     use crate::Op;
     !matches!(
         op,
-        Op::Info | Op::Get { .. } | Op::Describe { .. } | Op::ReadFaults | Op::KeepAlive { .. }
+        Op::Info
+            | Op::Get { .. }
+            | Op::Describe { .. }
+            | Op::ReadFaults
+            | Op::KeepAlive { .. }
+            | Op::CaptureStatus
+            | Op::CaptureRead { .. }
     )
 }
 

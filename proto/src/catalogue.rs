@@ -198,7 +198,7 @@ pub mod id {
 }
 
 /// Protocol revision, also a read-only parameter.
-pub const PROTOCOL_VERSION: u8 = 3;
+pub const PROTOCOL_VERSION: u8 = 4;
 
 const RW: Access = Access::ReadWrite;
 const RO: Access = Access::ReadOnly;

@@ -10,6 +10,7 @@
 //!   calculator.
 //! - [`catalogue`]: the parameter table; [`value`]: keys, types, values.
 //! - [`codec`]: messages to and from `embedded_can::Frame`s; [`isotp`]: ISO 15765-2.
+//! - [`capture`]: the full-rate capture's signals, codes, trigger and status.
 //! - [`auth`]: the node key, AES-128-CMAC and the authentication trailer of writes.
 //! - [`session`]: the host session's timing (keep-alive period);
 //! - [`schema`]: the compile-time schema hash; [`frame`]: [`RawFrame`], a plain frame value.
@@ -17,6 +18,7 @@
 #![deny(missing_docs)]
 
 pub mod auth;
+pub mod capture;
 pub mod catalogue;
 pub mod codec;
 pub mod frame;

@@ -1,9 +1,9 @@
 //! Request, response and broadcast messages (serde + postcard).
 //!
 //! Requests and responses travel as ISO-TP payloads on the request/response ids; every
-//! request fits one ISO-TP single frame (at most 7 bytes), every response except `Info` and
-//! `Descriptor` does too. Broadcasts (heartbeat, fault events, telemetry) are raw single
-//! frames of fixed layout.
+//! request fits one ISO-TP single frame (at most 7 bytes), every response except `Info`,
+//! `Descriptor`, `Capture` and `CaptureChunk` does too. Broadcasts (heartbeat, fault events,
+//! telemetry) are raw single frames of fixed layout.
 
 use postcard_schema::Schema;
 use serde::{Deserialize, Serialize};
@@ -319,6 +319,30 @@ pub enum Op {
     /// Land: a controlled set-down on the protective bearing (a no-op when landed or landing;
     /// never refused). Reply: [`Reply::Value`] of the `bearing_state` parameter.
     Land,
+    /// Arm a full-rate capture (`crate::capture`): drops the last capture's data, records
+    /// every step into the node's ring and, once `pre_percent` of the ring holds pre-trigger
+    /// steps, waits for `trigger`; then fills the rest. Refused with
+    /// [`ErrorCode::OutOfRange`] when `pre_percent` is above 100 or a level is 0.
+    /// Reply: [`Reply::Capture`].
+    CaptureArm {
+        /// What ends the pre-trigger part.
+        trigger: crate::capture::Trigger,
+        /// The share of the ring recorded before the trigger, %.
+        pre_percent: u8,
+    },
+    /// Trigger the armed capture now (whatever its trigger; with fewer pre-trigger steps if
+    /// they have not filled yet). Refused with [`ErrorCode::StateConflict`] unless armed.
+    /// Reply: [`Reply::Capture`].
+    CaptureTrigger,
+    /// Read the capture's state. Reply: [`Reply::Capture`].
+    CaptureStatus,
+    /// Read [`crate::capture::CHUNK_SAMPLES`] steps of the finished capture from step `index`.
+    /// Refused with [`ErrorCode::StateConflict`] until the capture is done,
+    /// [`ErrorCode::IndexOutOfRange`] at or past its length. Reply: [`Reply::CaptureChunk`].
+    CaptureRead {
+        /// Index of the first step (0 = oldest).
+        index: U16Le,
+    },
 }
 
 impl Op {
@@ -430,6 +454,10 @@ pub enum Reply<'a> {
     Faults(FaultsReply),
     /// Answer to `OpenSession` and `KeepAlive`: the session is open.
     Session(SessionReply),
+    /// Answer to `CaptureArm`, `CaptureTrigger` and `CaptureStatus`.
+    Capture(crate::capture::CaptureStatus),
+    /// Answer to `CaptureRead`.
+    CaptureChunk(crate::capture::CaptureChunk),
 }
 
 /// A response from a node.

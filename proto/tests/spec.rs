@@ -223,7 +223,80 @@ fn gen_examples() -> String {
         request(10, Op::CloseSession { token }),
         &response_frames(10, Reply::Done),
     );
+    capture_examples(&mut s);
     s
+}
+
+fn capture_examples(s: &mut String) {
+    use proto::capture::{
+        CHUNK_SAMPLES, CaptureChunk, CaptureState, CaptureStatus, SIGNALS, Signal, Trigger,
+    };
+    let level = Signal::DHat.code(0.05) as u16;
+    let armed = CaptureStatus {
+        state: CaptureState::Armed,
+        length: U16Le(2048),
+        pre: U16Le(0),
+        recorded: U16Le(0),
+        first_counter: U32Le(0),
+        gap_at: U16Le(CaptureStatus::NO_GAP),
+        lost: U16Le(0),
+        gaps: 0,
+    };
+    example(
+        s,
+        &format!(
+            "Arm a capture (seq 11) on |d_hat| > 50 mV (level {level} codes of 100 µV = 0x{level:04X}) with 20 % before the trigger (`host-tool capture --trigger 'd_hat>0.05' --pre 20%`); the reply is its status, armed, 2048 steps long"
+        ),
+        request(
+            11,
+            Op::CaptureArm {
+                trigger: Trigger::AbsDHat {
+                    level: U16Le(level),
+                },
+                pre_percent: 20,
+            },
+        ),
+        &response_frames(11, Reply::Capture(armed)),
+    );
+    let done = CaptureStatus {
+        state: CaptureState::Done,
+        pre: U16Le(409),
+        recorded: U16Le(2048),
+        first_counter: U32Le(2_995_911),
+        ..armed
+    };
+    example(
+        s,
+        "Its status once done (seq 12): 409 steps before the trigger, sample 0 is step 2995911, no gap (`gap_at` 0xFFFF)",
+        request(12, Op::CaptureStatus),
+        &response_frames(12, Reply::Capture(done)),
+    );
+    let step = [1.5e-6, 0.012, -0.0304, 0.0125, 0.0061, 0.0082];
+    let mut samples = [[I16Le(0); SIGNALS]; CHUNK_SAMPLES];
+    for (k, sample) in samples.iter_mut().enumerate() {
+        for ((code, sig), v) in sample.iter_mut().zip(Signal::ALL).zip(step) {
+            *code = I16Le(sig.code(v * (1.0 + k as f32 / 8.0)));
+        }
+    }
+    let names: Vec<_> = Signal::ALL
+        .iter()
+        .map(|s| format!("{} ({:e} {})", s.name(), s.lsb(), s.unit()))
+        .collect();
+    example(
+        s,
+        &format!(
+            "Read its first {CHUNK_SAMPLES} steps (seq 13, index 0): each step is {SIGNALS} codes, I16Le, {}; step 0 here is z = 1.5 µm, i = 12 mA, u = -30.4 mV, d1 = 12.5 mV, d2 = 6.1 mV, d_hat = 8.2 mV",
+            names.join(", ")
+        ),
+        request(13, Op::CaptureRead { index: U16Le(0) }),
+        &response_frames(
+            13,
+            Reply::CaptureChunk(CaptureChunk {
+                index: U16Le(0),
+                samples,
+            }),
+        ),
+    );
 }
 
 fn gen_ids() -> String {

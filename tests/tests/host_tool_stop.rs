@@ -157,7 +157,11 @@ fn node_keeps_levitating_and_flags_comm_timeout_when_the_host_stops() {
             "no comm-timeout flag {timeout_ms} ms after the host stopped"
         );
     };
-    assert_eq!(flagged[0], 3, "protocol version 3 in the heartbeat");
+    assert_eq!(
+        flagged[0],
+        proto::PROTOCOL_VERSION,
+        "the protocol version in the heartbeat"
+    );
     // Still levitating, in the mode it had (cdob: 2 in the state's low bits).
     assert_eq!(flagged[1] & 0b11, 2, "mode unchanged after the host left");
     for _ in 0..20 {

@@ -128,6 +128,8 @@ pub struct Node<S: Storage> {
     j1939: j1939::J1939,
     /// Authenticated writes: the guard and multi-frame request reassembly.
     auth: auth::Auth,
+    /// The full-rate capture, fed every report.
+    capture: crate::capture::Capture,
 }
 
 impl<S: Storage> Node<S> {
@@ -190,6 +192,7 @@ impl<S: Storage> Node<S> {
             uds,
             j1939: j1939::J1939::new(node_id.get()),
             auth,
+            capture: crate::capture::Capture::new(),
         }
     }
 
@@ -239,6 +242,11 @@ impl<S: Storage> Node<S> {
         self.tx.len()
     }
 
+    /// The full-rate capture (tests compare it with the simulator's record).
+    pub fn capture(&self) -> &crate::capture::Capture {
+        &self.capture
+    }
+
     /// The storage (the simulator flushes or inspects it).
     pub fn storage(&self) -> &S {
         &self.storage
@@ -281,6 +289,7 @@ impl<S: Storage> Node<S> {
             self.uds.note_touchdown();
         }
         self.uds.note_measurement(report.sample.z, report.sample.i);
+        self.capture.record(report);
         if raised != 0 || flags_raised != 0 || interlock_fell {
             let ev = FaultEvent {
                 raised: U16Le(raised),

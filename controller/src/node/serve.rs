@@ -87,6 +87,13 @@ impl<S: Storage> Node<S> {
                 .land()
                 .map(|()| self.value_reply(id::BEARING_STATE, bg))
                 .map_err(|_| ErrorCode::Busy),
+            op @ (Op::CaptureArm { .. }
+            | Op::CaptureTrigger
+            | Op::CaptureStatus
+            | Op::CaptureRead { .. }) => self
+                .capture
+                .serve(op, bg.faults())
+                .unwrap_or(Err(ErrorCode::UnknownRequest)),
             // `Op` is non-exhaustive: a request this firmware does not know.
             _ => Err(ErrorCode::UnknownRequest),
         };

@@ -1,6 +1,7 @@
 //! The commands: each turns the parsed command line into requests and a [`Report`].
 
 pub mod bearing;
+pub mod capture;
 pub mod faults;
 pub mod info;
 pub mod log;
@@ -133,6 +134,27 @@ pub fn run(cli: &Cli) -> Result<Exit> {
         Command::Plot { csv, output } => {
             let out = output.clone().unwrap_or_else(|| plot::default_output(csv));
             print_result(g, plot::plot(csv, &out)?)
+        }
+        Command::Capture {
+            trigger,
+            pre,
+            output,
+            force,
+            wait,
+        } => {
+            let opts = capture::CaptureOptions {
+                trigger: *trigger,
+                pre_percent: *pre,
+                output: output.clone(),
+                force: *force,
+                wait: *wait,
+                status_period: capture::STATUS_PERIOD,
+                progress: !g.json,
+            };
+            opts.check_output()?;
+            let cap = capture::capture(&mut connect(g)?, &opts)?;
+            capture::write_csv(&cap, output)?;
+            print_result(g, capture::CaptureReport::new(&cap, output))
         }
         Command::Monitor { duration } => {
             monitor::monitor(&mut connect(g)?, *duration, g.json)?;

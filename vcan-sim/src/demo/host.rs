@@ -302,6 +302,11 @@ pub fn describe(a: &Answer) -> String {
         ),
         Answer::Info(_) => "info".into(),
         Answer::Session { timeout_ms } => format!("session open, timeout {timeout_ms} ms"),
+        Answer::Capture(s) => format!(
+            "capture {:?}, {} of {} steps",
+            s.state, s.recorded.0, s.length.0
+        ),
+        Answer::CaptureChunk(c) => format!("capture steps from {}", c.index.0),
         Answer::Descriptor(p) => format!("descriptor {p:?}"),
     }
 }

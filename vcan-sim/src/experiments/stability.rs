@@ -181,6 +181,7 @@ mod tests {
                 z,
                 z_meas: z,
                 i: 0.0,
+                i_meas: 0.0,
                 u_applied: 0.0,
                 u_cmd: 0.0,
                 amplifier_v: 0.0,

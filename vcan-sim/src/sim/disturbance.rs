@@ -105,6 +105,12 @@ impl ImpactTrain {
         Self { spec, pulses }
     }
 
+    /// A train of the given pulses `(start s, signed peak)` (sorted here), e.g. one droplet.
+    pub fn from_pulses(spec: ImpactSpec, mut pulses: Vec<(f64, f64)>) -> Self {
+        pulses.sort_by(|a, b| a.0.total_cmp(&b.0));
+        Self { spec, pulses }
+    }
+
     /// The pulses `(start s, signed peak)`.
     pub fn pulses(&self) -> &[(f64, f64)] {
         &self.pulses

@@ -185,6 +185,7 @@ impl<C: ControlLaw> Simulation<C> {
                 z: s.z,
                 z_meas: crate::plant::sensor::code_to_z(codes.z),
                 i: s.i,
+                i_meas: crate::plant::sensor::code_to_i(codes.i),
                 u_applied: self.u_applied,
                 u_cmd: u,
                 amplifier_v: d.amplifier_v,

@@ -14,6 +14,8 @@ pub struct Record {
     pub z_meas: f64,
     /// Coil current, A.
     pub i: f64,
+    /// Measured coil current (from the ADC code), A.
+    pub i_meas: f64,
     /// Command applied to the amplifier during this step (computed one step before), V.
     pub u_applied: f64,
     /// Command computed at this step, V.

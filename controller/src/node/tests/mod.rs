@@ -3,6 +3,7 @@
 mod auth;
 mod bearing;
 mod boundary;
+mod capture;
 mod inbox;
 mod j1939;
 mod j1939_dm;
