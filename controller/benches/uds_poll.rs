@@ -75,7 +75,13 @@ fn random_frames(node: NodeId) -> Vec<RawFrame> {
 
 fn bench(c: &mut Criterion) {
     let node_id = NodeId::DEFAULT;
-    let cases: [(&str, Vec<RawFrame>); 5] = [
+    // A J1939 Request for DM1 (PGN 65226) from 0xF9: the poll builds and queues one DM1.
+    let dm1_request = RawFrame::new(
+        Id::Extended(ExtendedId::new(0x18EA_0000 | u32::from(node_id.get()) << 8 | 0xF9).unwrap()),
+        &proto::j1939::encode_request(proto::j1939::PGN_DM1),
+    )
+    .unwrap();
+    let cases: [(&str, Vec<RawFrame>); 6] = [
         ("uds_poll_idle", vec![]),
         (
             "uds_poll_read_session_did",
@@ -90,6 +96,7 @@ fn bench(c: &mut Criterion) {
             vec![single(node_id, &[0x19, 0x02, 0xFF])],
         ),
         ("uds_poll_random_frames", random_frames(node_id)),
+        ("uds_poll_dm1", vec![dm1_request]),
     ];
     for (name, batch) in cases {
         let mut node = Node::new(node_id, MemStorage::default());

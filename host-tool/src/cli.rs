@@ -167,7 +167,8 @@ pub enum Command {
         #[arg(long, value_parser = parse_seconds)]
         duration: Option<Duration>,
     },
-    /// List the nodes on the bus: listens (sends nothing) for heartbeats and telemetry and
+    /// List the nodes on the bus, their J1939 address claims and DM1s (active DTCs): sends one
+    /// J1939 Request for Address Claimed, then listens for heartbeats and telemetry and
     /// shows each node's id, protocol version, mode, flags and uptime. --node is not used.
     Scan {
         /// Seconds to listen.
@@ -190,12 +191,60 @@ pub enum Command {
         /// Output file.
         file: Option<PathBuf>,
     },
+    /// The node's diagnostic trouble codes over UDS (ISO 14229-1): those that failed since the
+    /// last clear, with status bits, snapshots and counters (docs/diagnostics.md).
+    Dtc {
+        /// Every supported DTC, with its status (also those that never failed).
+        #[arg(long)]
+        all: bool,
+        /// Clear every DTC after showing them (extended session and SecurityAccess with the
+        /// node's key, done by host-tool; the latched faults behind them are cleared too).
+        #[arg(long)]
+        clear: bool,
+    },
+    /// Read or write UDS data identifiers (identification, parameters, live data).
+    Did {
+        /// Read or write.
+        #[command(subcommand)]
+        action: DidAction,
+    },
+    /// UDS SecurityAccess with the node's key (writes that need it unlock on their own).
+    Security {
+        /// What to do.
+        #[command(subcommand)]
+        action: SecurityAction,
+    },
     /// Write the DBC database of the node's telemetry and heartbeat frames.
     Dbc {
         /// Output file; stdout when absent.
         #[arg(long, short)]
         output: Option<PathBuf>,
     },
+}
+
+/// `did` actions.
+#[derive(Debug, Clone, Subcommand)]
+pub enum DidAction {
+    /// Read DIDs (UDS 22): hex ids (F195, 0x4002) or parameter names (g_ob).
+    Read {
+        /// The DIDs.
+        #[arg(required = true)]
+        ids: Vec<String>,
+    },
+    /// Write a parameter's DID (UDS 2E, after SecurityAccess) and read it back.
+    Write {
+        /// The DID (hex) or parameter name.
+        id: String,
+        /// The value, in the parameter's unit.
+        value: String,
+    },
+}
+
+/// `security` actions.
+#[derive(Debug, Clone, Subcommand)]
+pub enum SecurityAction {
+    /// Unlock SecurityAccess level 1 (checks the key).
+    Unlock,
 }
 
 /// The control laws as typed on the command line: `proto`'s names, parsed into `proto`'s
@@ -323,6 +372,34 @@ mod tests {
             matches!(cli.command, Command::Set { assignments } if assignments == ["kp=2000", "z_ref=-1e-4"])
         );
         assert!(Cli::try_parse_from(["host-tool", "get"]).is_err());
+    }
+
+    #[test]
+    fn diagnostics_commands_parse() {
+        let cli = Cli::try_parse_from(["host-tool", "did", "read", "F195", "g_ob"]).unwrap();
+        assert!(matches!(cli.command,
+            Command::Did { action: DidAction::Read { ids } } if ids == ["F195", "g_ob"]));
+        let cli = Cli::try_parse_from(["host-tool", "did", "write", "g_ob", "0.5"]).unwrap();
+        assert!(matches!(cli.command,
+            Command::Did { action: DidAction::Write { id, value } } if id == "g_ob" && value == "0.5"));
+        assert!(Cli::try_parse_from(["host-tool", "did", "read"]).is_err());
+        let cli = Cli::try_parse_from(["host-tool", "dtc", "--clear", "--json"]).unwrap();
+        assert!(
+            matches!(
+                cli.command,
+                Command::Dtc {
+                    all: false,
+                    clear: true
+                }
+            ) && cli.global.json
+        );
+        let cli = Cli::try_parse_from(["host-tool", "security", "unlock"]).unwrap();
+        assert!(matches!(
+            cli.command,
+            Command::Security {
+                action: SecurityAction::Unlock
+            }
+        ));
     }
 
     #[test]

@@ -219,3 +219,57 @@ fn two_active_dtcs_arrive_through_bam_and_dm2_on_request() {
     let summary = sim.stop(DEFAULT_TIMEOUT);
     assert_eq!(summary["bearing_state"], "levitating", "{summary}");
 }
+
+#[test]
+fn an_injected_sensor_fault_is_in_dm1_and_in_host_tools_dtc_list() {
+    let iface = vcan("amb-dm1-fault");
+    let dir = scratch("dm1-fault");
+    // A displacement-sensor wire break (ADC low rail) for 50 ms at 4 s: the sensor-range
+    // fault P1A10-1C, SPN 520192 FMI 2 (docs/faults.md, docs/diagnostics.md).
+    let sim = Sim::start(
+        iface.name(),
+        &dir,
+        600.0,
+        &["--inject", "sensor-open@4s+50ms"],
+    );
+    let sock = socket_for_ids(iface.name(), &[DM1_ID, TP_CM_ID, TP_DT_ID]);
+    let start = Instant::now();
+    let mut found = None;
+    while start.elapsed() < Duration::from_secs(20) && found.is_none() {
+        let frames = read_for(&sock, Duration::from_millis(500));
+        let mut msgs: Vec<Vec<u8>> = bam_messages(&frames)
+            .into_iter()
+            .filter(|(pgn, _)| *pgn == 65_226)
+            .map(|(_, d)| d)
+            .collect();
+        msgs.extend(
+            frames
+                .into_iter()
+                .filter(|(id, _)| *id == DM1_ID)
+                .map(|(_, d)| d),
+        );
+        for m in msgs {
+            let entries: Vec<(u32, u8)> = m[2..].chunks_exact(4).map(spn_fmi).collect();
+            if entries.contains(&(520_192, 2)) {
+                found = Some(m);
+            }
+        }
+    }
+    let m = found.expect("a DM1 with SPN 520192 FMI 2");
+    assert_eq!(m[0] & 0x0C, 0x04, "amber lamp on: {m:02X?}");
+    // UDS 19 02 through host-tool lists it with its snapshot.
+    let text = common::host_tool_ok(iface.name(), &["--json", "dtc"]);
+    let d: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    let e = d["dtcs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|e| e["dtc"] == "P1A10-1C")
+        .unwrap_or_else(|| panic!("P1A10-1C listed: {d}"));
+    assert_eq!(
+        (e["spn"].as_u64(), e["fmi"].as_u64()),
+        (Some(520_192), Some(2))
+    );
+    assert_eq!(e["snapshots"].as_array().unwrap().len(), 2, "{e}");
+    sim.stop(DEFAULT_TIMEOUT);
+}

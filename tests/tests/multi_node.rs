@@ -62,6 +62,14 @@ fn two_nodes_share_a_bus_and_answer_only_for_themselves() {
         .map(|n| n["node"].as_u64().unwrap())
         .collect();
     assert_eq!(nodes, [u64::from(A), u64::from(B)], "{scan}");
+    // Their J1939 address claims (answering scan's Request) and DM1s (docs/diagnostics.md).
+    let claimed: Vec<u64> = scan["j1939_claims"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["address"].as_u64().unwrap())
+        .collect();
+    assert_eq!(claimed, [u64::from(A), u64::from(B)], "{scan}");
     for n in scan["nodes"].as_array().unwrap() {
         assert_eq!(n["compatible"], true, "{n}");
         assert!(n["heartbeats"].as_u64().unwrap() > 0, "{n}");

@@ -2,20 +2,25 @@
 
 pub mod bearing;
 pub mod capture;
+pub mod did;
+pub mod dtc;
 pub mod faults;
 pub mod info;
+pub mod j1939_watch;
 pub mod log;
 pub mod monitor;
 pub mod params;
 pub mod plot;
 pub mod scan;
+pub mod security;
+pub mod uds;
 
 use std::time::Duration;
 
 use serde::Serialize;
 
 use crate::catalogue_cache::CatalogueCache;
-use crate::cli::{Cli, Command, Global};
+use crate::cli::{Cli, Command, DidAction, Global, SecurityAction};
 use crate::client::{Answer, Client};
 use crate::error::{Error, Result};
 use crate::exit::Exit;
@@ -156,6 +161,33 @@ pub fn run(cli: &Cli) -> Result<Exit> {
             capture::write_csv(&cap, output)?;
             print_result(g, capture::CaptureReport::new(&cap, output))
         }
+        Command::Dtc { all, clear } => {
+            print_result(g, dtc::dtc(&mut uds_tester(g)?, *all, *clear)?)
+        }
+        Command::Did { action } => match action {
+            DidAction::Read { ids } => {
+                let dids = ids
+                    .iter()
+                    .map(|t| did::parse_did(t))
+                    .collect::<Result<Vec<_>>>()?;
+                let mut t = uds_tester(g)?;
+                let values = did::read(&mut t, &dids)?;
+                print_result(
+                    g,
+                    did::DidReport {
+                        node: g.node.get(),
+                        dids: values,
+                    },
+                )
+            }
+            DidAction::Write { id, value } => {
+                let d = did::parse_did(id)?;
+                print_result(g, did::write(&mut uds_tester(g)?, d, value)?)
+            }
+        },
+        Command::Security {
+            action: SecurityAction::Unlock,
+        } => print_result(g, security::unlock(&mut uds_tester(g)?)?),
         Command::Monitor { duration } => {
             monitor::monitor(&mut connect(g)?, *duration, g.json)?;
             Ok(Exit::Success)
@@ -182,6 +214,29 @@ pub fn connect(g: &Global) -> Result<Client<CanBus>> {
         })
         .with_catalogue_cache(cache)
         .with_key(key))
+}
+
+/// Opens the interface and a UDS tester of `--node` with the node's key (as [`connect`]
+/// finds it), `--timeout`, `--retries` and the flow control asked.
+pub fn uds_tester(g: &Global) -> Result<uds::Tester<CanBus>> {
+    let key = crate::keys::resolve(g.key_file.as_deref(), g.node)?;
+    let bus = CanBus::open(&g.iface)?;
+    // linux/can.h: CAN_EFF_FLAG marks the extended format, CAN_EFF_MASK its 29 id bits.
+    const EFF_FLAG: u32 = 0x8000_0000;
+    const EFF_MASK: u32 = 0x1FFF_FFFF;
+    let rx = proto::uds::response_id(g.node).as_raw();
+    bus.set_filters(&[(rx | EFF_FLAG, EFF_MASK | EFF_FLAG)])?;
+    Ok(uds::Tester::new(
+        bus,
+        g.node,
+        g.timeout,
+        g.retries,
+        FlowControl {
+            block_size: g.block_size,
+            st_min: g.stmin,
+        },
+        key,
+    ))
 }
 
 fn print<R: Report>(g: &Global, r: &R) -> Result<()> {

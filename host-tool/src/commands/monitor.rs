@@ -36,6 +36,10 @@ struct View {
     lost: u64,
     dropped: u32,
     heartbeat_age_s: Option<f64>,
+    /// The node's latest J1939 DM1 (its active DTCs), if heard.
+    dm1: Option<super::j1939_watch::Dm1Seen>,
+    /// J1939 address claims heard (any ECU).
+    j1939_claims: Vec<super::j1939_watch::ClaimSeen>,
 }
 
 fn render(v: &View) -> Vec<String> {
@@ -58,6 +62,25 @@ fn render(v: &View) -> Vec<String> {
         v.uptime_s,
         v.heartbeat_age_s
             .map_or("never seen".to_owned(), |a| format!("{a:.1} s ago"))
+    ));
+    lines.push(format!(
+        "  {}",
+        v.dm1
+            .as_ref()
+            .map_or("DM1 not heard".to_owned(), |d| d.text())
+    ));
+    let claims: Vec<String> = v
+        .j1939_claims
+        .iter()
+        .map(|c| format!("0x{:02X}={}", c.address, c.name))
+        .collect();
+    lines.push(format!(
+        "  J1939 claims: {}",
+        if claims.is_empty() {
+            "none heard".to_owned()
+        } else {
+            claims.join(", ")
+        }
     ));
     lines
 }
@@ -107,6 +130,7 @@ fn watch<B: Bus>(
     // The latest mode and flags, named only when the view is drawn.
     let mut state: Option<NodeState> = None;
     let mut drawn = 0usize;
+    let mut j1939 = super::j1939_watch::J1939Watch::default();
     let mut out = std::io::stdout().lock();
     let io = |source| Error::File {
         path: "<stdout>".into(),
@@ -123,6 +147,7 @@ fn watch<B: Bus>(
             wake = wake.min(s.next_due());
         }
         if let Some(rx) = client.bus_mut().recv_until(wake)? {
+            j1939.on_frame(&rx.frame);
             if session_frame(client, session, &rx.frame) {
                 continue;
             }
@@ -177,6 +202,8 @@ fn watch<B: Bus>(
         }
         view.lost = tracker.as_ref().map_or(0, CounterTracker::lost);
         view.dropped = client.bus_mut().dropped();
+        view.dm1 = j1939.dm1_of(node.get()).cloned();
+        view.j1939_claims = j1939.claims();
         view.heartbeat_age_s = last_heartbeat.map(|t| {
             SystemTime::now()
                 .duration_since(t)

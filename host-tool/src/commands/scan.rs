@@ -1,13 +1,16 @@
-//! `scan`: which pumps are on the bus. Listens (sends nothing) for the nodes' heartbeats and
-//! telemetry for a while and lists every node heard, so an integrator can find the ids of
-//! several pumps sharing one bus before addressing one with `--node`.
+//! `scan`: which pumps are on the bus. Listens for the nodes' heartbeats and telemetry for a
+//! while and lists every node heard, so an integrator can find the ids of several pumps sharing
+//! one bus before addressing one with `--node`. It also lists the J1939 address claims and each
+//! source's latest DM1 (active DTCs): to hear the claims, which ECUs send at power-up, it sends
+//! one global J1939 Request for Address Claimed (PGN 60928) from the null address `0xFE` at the
+//! start (J1939-81 allows it from an ECU without an address) and nothing else.
 
 use std::collections::BTreeMap;
 use std::time::{Duration, Instant};
 
 use proto::ids::{self, Kind};
 use serde::Serialize;
-use socketcan::EmbeddedFrame;
+use socketcan::{CanFrame, EmbeddedFrame, ExtendedId};
 
 use super::info::{flag_names, flags_text, mode_name};
 use crate::error::{Error, Result};
@@ -73,6 +76,10 @@ pub struct ScanReport {
     pub seconds: f64,
     /// Nodes heard, by id.
     pub nodes: Vec<NodeSeen>,
+    /// J1939 address claims heard (any ECU), by address.
+    pub j1939_claims: Vec<super::j1939_watch::ClaimSeen>,
+    /// The latest J1939 DM1 of each source address heard.
+    pub dm1: Vec<super::j1939_watch::Dm1Seen>,
 }
 
 impl Report for ScanReport {
@@ -109,8 +116,21 @@ impl Report for ScanReport {
                 n.undecodable_frames
             ));
         }
+        if !self.j1939_claims.is_empty() {
+            s.push_str("J1939 address claims:\n");
+            s.push_str(&super::j1939_watch::claims_text(&self.j1939_claims));
+        }
+        for d in &self.dm1 {
+            s.push_str(&format!("  {}\n", d.text()));
+        }
         s
     }
+}
+
+/// The global Request (priority 6) from the null address.
+fn request_for_claims_id() -> u32 {
+    use proto::j1939::{GLOBAL_ADDRESS, NULL_ADDRESS, PGN_REQUEST, id};
+    id(6, PGN_REQUEST, GLOBAL_ADDRESS, NULL_ADDRESS)
 }
 
 /// `scan`: listens on `bus` for `duration`; fails as [`Error::NoNodes`] when nothing is heard.
@@ -118,7 +138,15 @@ pub fn scan<B: Bus>(bus: &mut B, duration: Duration) -> Result<ScanReport> {
     let start = Instant::now();
     let deadline = start + duration;
     let mut nodes: BTreeMap<u8, NodeSeen> = BTreeMap::new();
+    let mut j1939 = super::j1939_watch::J1939Watch::default();
+    let request = CanFrame::new(
+        ExtendedId::new(request_for_claims_id()).expect("a 29-bit id"),
+        &proto::j1939::encode_request(proto::j1939::PGN_ADDRESS_CLAIMED),
+    )
+    .expect("3 data bytes");
+    bus.send(&request, duration.min(Duration::from_millis(100)))?;
     while let Some(rx) = bus.recv_until(deadline)? {
+        j1939.on_frame(&rx.frame);
         let Some(addr) = ids::classify(rx.frame.id()) else {
             continue; // other traffic on the bus
         };
@@ -157,6 +185,8 @@ pub fn scan<B: Bus>(bus: &mut B, duration: Duration) -> Result<ScanReport> {
         iface: bus.iface().to_owned(),
         seconds: start.elapsed().as_secs_f64(),
         nodes: nodes.into_values().collect(),
+        j1939_claims: j1939.claims(),
+        dm1: j1939.dm1(),
     })
 }
 
@@ -180,8 +210,14 @@ mod tests {
         fn iface(&self) -> &str {
             "script"
         }
-        fn send(&mut self, _: &CanFrame, _: Duration) -> Result<(), TransportError> {
-            panic!("scan must not send")
+        fn send(&mut self, f: &CanFrame, _: Duration) -> Result<(), TransportError> {
+            // Only the Request for Address Claimed, global, from the null address.
+            assert_eq!(
+                f.id(),
+                socketcan::Id::Extended(ExtendedId::new(0x18EA_FFFE).unwrap())
+            );
+            assert_eq!(f.data(), [0x00, 0xEE, 0x00]);
+            Ok(())
         }
         fn recv_until(&mut self, _: Instant) -> Result<Option<Received>, TransportError> {
             Ok(self.0.pop_front().map(|frame| Received {
