@@ -318,7 +318,16 @@ impl Controller {
     pub fn step(&mut self, m: Measurement) -> Command {
         let z = units::displacement_from_code(m.z_code);
         let i = units::current_from_code(m.i_code);
+        // A current sensor that fails now: this step's DOB A estimate comes from the bad
+        // reading, so the hand-over to DOB B is made continuous with the last step's estimates.
+        let mut current_failed_now = None;
         if m.i_code.is_rail() || libm::fabsf(i) > faults::CURRENT_TRIP_A {
+            if !self.faults.contains(Faults::CURRENT_SENSOR) {
+                current_failed_now = Some(Estimates {
+                    d1: self.sample.d1,
+                    d2: self.sample.d2,
+                });
+            }
             self.faults.insert(Faults::CURRENT_SENSOR);
         }
         if !units::displacement_code_valid(m.z_code, faults::SENSOR_MARGIN_V) {
@@ -372,7 +381,7 @@ impl Controller {
         });
         let est = self.coeffs.obs.step(&mut self.obs, i, z, self.u_prev);
         let e = z_ref - z;
-        self.bumpless(&est, est_old.as_ref(), e, z);
+        self.bumpless(&est, est_old.as_ref().or(current_failed_now.as_ref()), e, z);
         let (wa, wb) = self.weights;
         let comp = wa * est.d1 + wb * est.d2;
         // the lift-off feed-forward and boost add to the command like a negative compensation
