@@ -11,7 +11,7 @@
 //! | --- | --- | --- | --- |
 //! | [`BearingState::Landed`] | off (0 V) | none | `enable` with no fault latched |
 //! | [`BearingState::LiftOff`] | PID, up to [`LIFTOFF_CURRENT_A`] | see below | the ramp's end (levitating); any fault or a tracking failure (landed, [`crate::Faults::LIFTOFF`]) |
-//! | [`BearingState::Levitating`] | the requested law | `z_ref` | `land` |
+//! | [`BearingState::Levitating`] | the requested law | `z_ref` | `land`; on the protective bearing for [`STUCK_ON_BEARING_SAMPLES`] (landed, [`crate::Faults::CLEARANCE`]) |
 //! | [`BearingState::Landing`] | PID, up to [`LIFTOFF_CURRENT_A`] | ramp to the bearing | contact for [`TOUCHDOWN_SAMPLES`] or the ramp's end + [`TOUCHDOWN_SAMPLES`]; any fault (landed) |
 //!
 //! **Lift-off** in four phases:
@@ -60,6 +60,10 @@ pub const LAND_RAMP_SAMPLES: u32 = 2000;
 pub const BEARING_M: f32 = 0.3e-3;
 /// Steps in contact (or after the landing ramp) before the coil is switched off (10 ms).
 pub const TOUCHDOWN_SAMPLES: u32 = 100;
+/// Consecutive steps on the protective bearing while levitating before the coil is switched
+/// off (20 ms): there the law cannot lift the rotor (see the lift-off's break-away), so a
+/// rotor that stays there lands, and a lift-off (`crate::node::recovery`) takes it up again.
+pub const STUCK_ON_BEARING_SAMPLES: u32 = 200;
 /// Tracking band during lift-off and landing, m.
 pub const TRACK_BAND_M: f32 = 0.1e-3;
 /// Consecutive steps off the band that fail a lift-off (20 ms).
@@ -374,6 +378,16 @@ impl Supervisor {
                 }
             }
             Phase::Hold => {
+                // `off_track` counts the steps on the bearing here (no reference to track).
+                self.off_track = if libm::fabsf(z) >= CLEARANCE_TRIP_M {
+                    self.off_track + 1
+                } else {
+                    0
+                };
+                if self.off_track >= STUCK_ON_BEARING_SAMPLES {
+                    self.drop_to_landed();
+                    return Transition::CoilOff(Faults::CLEARANCE);
+                }
                 let in_band = faults.is_empty() && libm::fabsf(z - z_set) <= STABLE_BAND_M;
                 self.in_band = if in_band {
                     self.in_band.saturating_add(1)
@@ -424,5 +438,31 @@ mod tests {
         assert_eq!(s.state(), BearingState::Landing);
         assert_eq!(s.enable(Faults::empty()), Err(Refusal::Landing));
         assert_eq!(s.state(), BearingState::Landing);
+    }
+
+    #[test]
+    fn a_levitating_rotor_held_on_the_bearing_lands_and_a_passing_contact_does_not() {
+        let on_bearing = -(CLEARANCE_TRIP_M + 10e-6);
+        let mut s = Supervisor::levitating();
+        // Contacts that end before the limit (a bounce the law recovers from) change nothing.
+        for _ in 0..3 {
+            for _ in 0..STUCK_ON_BEARING_SAMPLES - 1 {
+                assert_eq!(
+                    s.end(on_bearing, 0.0, 0.0, Faults::CLEARANCE),
+                    Transition::None
+                );
+            }
+            assert_eq!(s.end(0.0, 0.0, 0.0, Faults::CLEARANCE), Transition::None);
+        }
+        assert_eq!(s.state(), BearingState::Levitating);
+        for k in 1..=STUCK_ON_BEARING_SAMPLES {
+            let t = s.end(on_bearing, 0.0, 0.0, Faults::CLEARANCE);
+            if k < STUCK_ON_BEARING_SAMPLES {
+                assert_eq!(t, Transition::None, "step {k}");
+            } else {
+                assert_eq!(t, Transition::CoilOff(Faults::CLEARANCE));
+            }
+        }
+        assert_eq!(s.state(), BearingState::Landed);
     }
 }

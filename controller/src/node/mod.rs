@@ -25,6 +25,7 @@
 pub mod auth;
 pub mod inbox;
 pub mod j1939;
+pub mod recovery;
 mod serve;
 pub mod session;
 pub mod settings;
@@ -122,6 +123,8 @@ pub struct Node<S: Storage> {
     packer: telemetry::Packer,
     /// The first poll (power-up actions) has run.
     powered_up: bool,
+    /// Lift-off again after a landing nobody asked for (`recovery`).
+    recovery: recovery::Recovery,
     /// The UDS server (vehicle diagnostics).
     uds: uds::Uds,
     /// J1939 address claiming.
@@ -189,6 +192,7 @@ impl<S: Storage> Node<S> {
             session: Session::default(),
             packer: telemetry::Packer::default(),
             powered_up: false,
+            recovery: recovery::Recovery::default(),
             uds,
             j1939: j1939::J1939::new(node_id.get()),
             auth,
@@ -209,6 +213,12 @@ impl<S: Storage> Node<S> {
     /// The node's own settings in force.
     pub fn config(&self) -> &NodeConfig {
         &self.config
+    }
+
+    /// Lift-offs the node started by itself after a landing nobody asked for
+    /// ([`recovery`]), since power-up.
+    pub fn relifts(&self) -> u32 {
+        self.recovery.relifts()
     }
 
     /// Diagnostic counters.
@@ -290,6 +300,8 @@ impl<S: Storage> Node<S> {
         }
         self.uds.note_measurement(report.sample.z, report.sample.i);
         self.capture.record(report);
+        self.recovery
+            .note(report.bearing_state(), faults != 0, self.now_us);
         if raised != 0 || flags_raised != 0 || interlock_fell {
             let ev = FaultEvent {
                 raised: U16Le(raised),
@@ -344,6 +356,8 @@ impl<S: Storage> Node<S> {
                 let _ = bg.enable();
             }
         }
+        self.recovery
+            .poll(bg, self.now_us, self.config.levitate_at_power_up);
         for _ in 0..MAX_RX_PER_POLL {
             match can.receive() {
                 Ok(f) => self.on_frame(&f),

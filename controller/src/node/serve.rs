@@ -77,7 +77,10 @@ impl<S: Storage> Node<S> {
             }
             Op::Enable => bg
                 .enable()
-                .map(|()| self.value_reply(id::BEARING_STATE, bg))
+                .map(|()| {
+                    self.recovery.host_enabled();
+                    self.value_reply(id::BEARING_STATE, bg)
+                })
                 .map_err(|e| match e {
                     EnableError::Refused(Refusal::FaultLatched) => ErrorCode::FaultLatched,
                     EnableError::QueueFull => ErrorCode::Busy,
@@ -85,7 +88,10 @@ impl<S: Storage> Node<S> {
                 }),
             Op::Land => bg
                 .land()
-                .map(|()| self.value_reply(id::BEARING_STATE, bg))
+                .map(|()| {
+                    self.recovery.host_landed();
+                    self.value_reply(id::BEARING_STATE, bg)
+                })
                 .map_err(|_| ErrorCode::Busy),
             op @ (Op::CaptureArm { .. }
             | Op::CaptureTrigger
