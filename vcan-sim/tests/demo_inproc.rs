@@ -84,3 +84,34 @@ fn a_missing_interface_names_the_fix() {
         "{err}"
     );
 }
+
+#[test]
+fn the_demo_injects_a_sensor_fault_and_refuses_a_bus_fault() {
+    let dir = std::env::temp_dir().join(format!("vcan-sim-demo-inject-{}", std::process::id()));
+    let args = DemoArgs {
+        duration: 2.0,
+        inject: vec!["current-sensor@1.7s".parse().unwrap()],
+        ..DemoArgs::new(dir.clone())
+    };
+    let mut text = Vec::new();
+    run(&args, &mut text).expect("demo runs");
+    let text = String::from_utf8(text).unwrap();
+    assert!(text.contains("injected: current-sensor@1.7s"), "{text}");
+    // docs/faults.md: latched, DOB A ignored, the rotor levitates on without a touchdown.
+    let note = text
+        .lines()
+        .find(|l| l.starts_with("note: touchdowns"))
+        .unwrap_or("");
+    assert!(
+        note.contains("touchdowns 0") && note.contains("current_sensor"),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(dir);
+
+    let args = DemoArgs {
+        inject: vec!["reboot@1s".parse().unwrap()],
+        ..DemoArgs::new(std::env::temp_dir().join("vcan-sim-demo-unused"))
+    };
+    let err = run(&args, &mut Vec::new()).unwrap_err().to_string();
+    assert!(err.contains("vcan-sim run --inject"), "{err}");
+}

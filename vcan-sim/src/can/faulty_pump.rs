@@ -113,6 +113,7 @@ impl FaultyPump {
                 let steps = self.board().sim.steps();
                 self.clock = Clock::SimulatedSince(steps);
                 self.power.back_at_s = Some(t);
+                self.power.contact_at_back = self.stats.contact_steps;
                 self.power.relevitated_after_s = None;
             }
             None => {}
@@ -140,6 +141,7 @@ impl FaultyPump {
     fn power_cut(&mut self) {
         self.power_up();
         self.power.cuts += 1;
+        self.power.contact_at_cut = self.stats.contact_steps;
     }
 
     /// Controller and node as at power-up, from storage: coil off, the node not yet polled.

@@ -307,6 +307,9 @@ pub struct RunSummary {
     pub power: PowerLog,
     /// Flash erases and programs refused by an injected `store-fail`.
     pub store_refused: u64,
+    /// Lift-offs the node started by itself after a landing nobody asked for
+    /// (`controller::node::recovery`), since its last power-up.
+    pub relifts: u32,
 }
 
 /// Injected power cuts (`reboot`) and what followed the last one.
@@ -320,6 +323,11 @@ pub struct PowerLog {
     pub back_at_s: Option<f64>,
     /// From the power's return to levitating again, s (none: not again yet).
     pub relevitated_after_s: Option<f64>,
+    /// Steps in contact with the protective bearing (-z, +z) at the last cut and at the
+    /// power's return: the side it fell to while dark, and what came after.
+    pub contact_at_cut: [u64; 2],
+    /// See `contact_at_cut`.
+    pub contact_at_back: [u64; 2],
 }
 
 /// The node's counters, serialisable.
@@ -453,6 +461,7 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
                 eprintln!("vcan-sim run: power cut at t={t:.3} s: node dark, coil off");
                 board = Board::new(sim, node, &mut link);
                 power.cuts += 1;
+                power.contact_at_cut = stats.contact_steps;
             }
             Some(PowerEdge::On) => {
                 // A cold start: controller and node anew (the ones made at the cut stood for
@@ -465,6 +474,7 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
                 power.missed_while_dark += discard_pending(sock.inner_mut());
                 clock = Clock::Wall(Instant::now());
                 power.back_at_s = Some(t);
+                power.contact_at_back = stats.contact_steps;
                 power.relevitated_after_s = None;
                 eprintln!("vcan-sim run: power back at t={t:.3} s: cold start from storage");
             }
@@ -544,6 +554,7 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
         fault_bus: sock.inner().stats(),
         power,
         store_refused: node.storage().refused(),
+        relifts: node.relifts(),
     })
 }
 

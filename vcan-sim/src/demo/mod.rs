@@ -57,6 +57,11 @@ pub struct DemoArgs {
     /// Simulated seconds of the run (the switch stays at 1.5 s; at least 2 s).
     #[arg(long, default_value_t = FIG13_DURATION_S)]
     pub duration: f64,
+    /// Inject a sensor or amplifier fault into the session, `KIND@START[+DURATION][:VALUE]`
+    /// (sensor-stuck, sensor-noise, sensor-open, current-sensor, amp-limit; docs/faults.md),
+    /// repeatable; the bus, storage and power faults are `vcan-sim run --inject`'s.
+    #[arg(long = "inject", value_name = "FAULT")]
+    pub inject: Vec<crate::sim::faults::Fault>,
 }
 
 impl DemoArgs {
@@ -69,6 +74,7 @@ impl DemoArgs {
             node: NodeId::DEFAULT.get(),
             decimation: 1,
             duration: FIG13_DURATION_S,
+            inject: Vec::new(),
         }
     }
 }
@@ -156,6 +162,11 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> 
         args.duration,
         FIG13_SWITCH_S + 0.5
     );
+    if let Some(f) = args.inject.iter().find(|f| !f.kind.acts_on_the_plant()) {
+        anyhow::bail!(
+            "--inject {f}: the demo injects sensor and amplifier faults; bus, storage and power faults are vcan-sim run --inject's"
+        );
+    }
     let bus = args.iface.clone().unwrap_or_else(|| "in-process".into());
     // Open the sockets first: a missing interface fails before any simulating. host-tool's
     // error names the commands that create a vcan.
@@ -198,7 +209,15 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> 
     // A power-up: the rotor rests on the protective bearing and the node lifts it off at its
     // first poll (levitate_at_power_up, the default).
     scenario.start = Start::LandedMinus;
-    let sim = scenario.build()?;
+    let mut sim = scenario.build()?;
+    sim.set_injector(crate::sim::faults::Injector::new(
+        &args.inject,
+        1,
+        sim.plant().params(),
+    ));
+    for f in &args.inject {
+        writeln!(out, "injected: {f} (docs/faults.md)")?;
+    }
     let node = Node::new(node_id, MemStorage::default());
     let end_steps = (args.duration * SAMPLES_PER_S).round() as u64;
     // The plant runs one telemetry pair past the last sample the host waits for: the node

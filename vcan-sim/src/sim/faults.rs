@@ -99,6 +99,19 @@ impl FaultKind {
         }
     }
 
+    /// Whether it acts between the plant and the law (a sensor or the amplifier), not on the
+    /// node's bus, storage or power.
+    pub fn acts_on_the_plant(&self) -> bool {
+        matches!(
+            self,
+            FaultKind::SensorStuck
+                | FaultKind::SensorNoise { .. }
+                | FaultKind::SensorOpen
+                | FaultKind::CurrentSensor
+                | FaultKind::AmpLimit { .. }
+        )
+    }
+
     /// The duration when none is written, s (infinite: to the end of the run).
     fn default_duration_s(&self) -> f64 {
         match self {
@@ -281,16 +294,7 @@ impl Injector {
         Self {
             faults: faults
                 .iter()
-                .filter(|f| {
-                    matches!(
-                        f.kind,
-                        FaultKind::SensorStuck
-                            | FaultKind::SensorNoise { .. }
-                            | FaultKind::SensorOpen
-                            | FaultKind::CurrentSensor
-                            | FaultKind::AmpLimit { .. }
-                    )
-                })
+                .filter(|f| f.kind.acts_on_the_plant())
                 .copied()
                 .collect(),
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0xFA17),
