@@ -68,7 +68,12 @@ pub enum Answer {
     /// A full-rate capture's state.
     Capture(proto::capture::CaptureStatus),
     /// Steps of a finished capture.
-    CaptureChunk(Box<proto::capture::CaptureChunk>),
+    CaptureChunk {
+        /// Index of the first step.
+        index: u16,
+        /// The steps' codes.
+        codes: Vec<proto::capture::Codes>,
+    },
 }
 
 /// A client talking to one node.
@@ -352,7 +357,10 @@ impl<B: Bus> Client<B> {
                 timeout_ms: s.timeout_ms.0,
             },
             Reply::Capture(s) => Answer::Capture(s),
-            Reply::CaptureChunk(c) => Answer::CaptureChunk(Box::new(c)),
+            Reply::CaptureChunk(c) => Answer::CaptureChunk {
+                index: c.index.0,
+                codes: (0..c.len()).filter_map(|k| c.codes(k)).collect(),
+            },
             #[allow(unreachable_patterns)]
             _ => return Err(self.bad(what, "an answer kind this host-tool does not know".into())),
         })

@@ -11,14 +11,17 @@
 use postcard_schema::Schema;
 use serde::{Deserialize, Serialize};
 
-use crate::wire::{I16Le, U16Le, U32Le};
+use crate::wire::{U16Le, U32Le};
 
 /// Signals per captured step.
 pub const SIGNALS: usize = 6;
 
-/// Steps per `CaptureRead` chunk: 16 × 6 codes of 2 bytes, a 196-byte reply (28 ISO-TP
-/// frames), within [`crate::codec::MAX_RESPONSE_LEN`].
+/// Steps per `CaptureRead` chunk at most: 16 steps of [`STEP_BYTES`], a 198-byte reply (29
+/// ISO-TP frames), within [`crate::codec::MAX_RESPONSE_LEN`].
 pub const CHUNK_SAMPLES: usize = 16;
+
+/// Bytes of one captured step on the wire: its [`SIGNALS`] codes, each `i16` little-endian.
+pub const STEP_BYTES: usize = SIGNALS * 2;
 
 /// One captured step: the codes of [`Signal::ALL`], in that order.
 pub type Codes = [i16; SIGNALS];
@@ -164,26 +167,56 @@ impl CaptureStatus {
     pub const NO_GAP: u16 = 0xFFFF;
 }
 
-/// Answer to `CaptureRead`: [`CHUNK_SAMPLES`] steps from sample `index` on (steps past the
-/// end of the capture are zero).
+/// Answer to `CaptureRead`: up to [`CHUNK_SAMPLES`] steps from sample `index` on, fewer where
+/// the node's ring or the capture ends (the host asks again from `index` + the steps it got).
+/// The steps borrow from the node's ring: the reply is encoded where it is built.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Schema)]
-pub struct CaptureChunk {
+pub struct CaptureChunk<'a> {
     /// Index of the first step in the capture (0 = oldest).
     pub index: U16Le,
-    /// The steps' codes, in [`Signal::ALL`]'s order.
-    pub samples: [[I16Le; SIGNALS]; CHUNK_SAMPLES],
+    /// The steps, [`STEP_BYTES`] each: the codes of [`Signal::ALL`] in order, `i16` LE.
+    pub samples: &'a [u8],
 }
 
-impl CaptureChunk {
-    /// Step `k` of the chunk as plain codes.
-    pub fn codes(&self, k: usize) -> Codes {
-        self.samples[k].map(|c| c.0)
+impl CaptureChunk<'_> {
+    /// Steps in the chunk.
+    pub fn len(&self) -> usize {
+        self.samples.len() / STEP_BYTES
+    }
+
+    /// Whether the chunk holds no step.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Step `k` of the chunk as codes.
+    pub fn codes(&self, k: usize) -> Option<Codes> {
+        let step = self.samples.get(k * STEP_BYTES..(k + 1) * STEP_BYTES)?;
+        Some(decode_step(step.try_into().ok()?))
     }
 }
 
+/// A step's codes as their wire bytes.
+pub fn encode_step(codes: Codes) -> [u8; STEP_BYTES] {
+    let mut out = [0; STEP_BYTES];
+    for (b, c) in out.chunks_exact_mut(2).zip(codes) {
+        b.copy_from_slice(&c.to_le_bytes());
+    }
+    out
+}
+
+/// The codes of a step's wire bytes.
+pub fn decode_step(bytes: &[u8; STEP_BYTES]) -> Codes {
+    let mut out = [0; SIGNALS];
+    for (c, b) in out.iter_mut().zip(bytes.chunks_exact(2)) {
+        *c = i16::from_le_bytes([b[0], b[1]]);
+    }
+    out
+}
+
 const _: () = assert!(
-    // seq, reply tag, index, the codes
-    2 + 2 + CHUNK_SAMPLES * SIGNALS * 2 <= crate::codec::MAX_RESPONSE_LEN
+    // seq, reply tag, index, the bytes' varint length (2 bytes), the bytes
+    2 + 2 + 2 + CHUNK_SAMPLES * STEP_BYTES <= crate::codec::MAX_RESPONSE_LEN
 );
 
 #[cfg(test)]
@@ -200,5 +233,9 @@ mod tests {
         assert_eq!(Signal::U.code(f32::NAN), 0);
         let v = 0.123_45_f32;
         assert!((Signal::U.value(Signal::U.code(v)) - v).abs() <= Signal::U.lsb() / 2.0 + 1e-9);
+        let codes = [1, -2, i16::MAX, i16::MIN, 0x1234, -300];
+        let bytes = encode_step(codes);
+        assert_eq!(&bytes[..4], &[0x01, 0x00, 0xFE, 0xFF]);
+        assert_eq!(decode_step(&bytes), codes);
     }
 }

@@ -336,7 +336,8 @@ pub enum Op {
     CaptureTrigger,
     /// Read the capture's state. Reply: [`Reply::Capture`].
     CaptureStatus,
-    /// Read [`crate::capture::CHUNK_SAMPLES`] steps of the finished capture from step `index`.
+    /// Read up to [`crate::capture::CHUNK_SAMPLES`] steps of the finished capture from step
+    /// `index` (fewer where the node's ring or the capture ends).
     /// Refused with [`ErrorCode::StateConflict`] until the capture is done,
     /// [`ErrorCode::IndexOutOfRange`] at or past its length. Reply: [`Reply::CaptureChunk`].
     CaptureRead {
@@ -457,7 +458,7 @@ pub enum Reply<'a> {
     /// Answer to `CaptureArm`, `CaptureTrigger` and `CaptureStatus`.
     Capture(crate::capture::CaptureStatus),
     /// Answer to `CaptureRead`.
-    CaptureChunk(crate::capture::CaptureChunk),
+    CaptureChunk(#[serde(borrow)] crate::capture::CaptureChunk<'a>),
 }
 
 /// A response from a node.

@@ -229,7 +229,8 @@ fn gen_examples() -> String {
 
 fn capture_examples(s: &mut String) {
     use proto::capture::{
-        CHUNK_SAMPLES, CaptureChunk, CaptureState, CaptureStatus, SIGNALS, Signal, Trigger,
+        CHUNK_SAMPLES, CaptureChunk, CaptureState, CaptureStatus, SIGNALS, STEP_BYTES, Signal,
+        Trigger,
     };
     let level = Signal::DHat.code(0.05) as u16;
     let armed = CaptureStatus {
@@ -272,11 +273,13 @@ fn capture_examples(s: &mut String) {
         &response_frames(12, Reply::Capture(done)),
     );
     let step = [1.5e-6, 0.012, -0.0304, 0.0125, 0.0061, 0.0082];
-    let mut samples = [[I16Le(0); SIGNALS]; CHUNK_SAMPLES];
-    for (k, sample) in samples.iter_mut().enumerate() {
-        for ((code, sig), v) in sample.iter_mut().zip(Signal::ALL).zip(step) {
-            *code = I16Le(sig.code(v * (1.0 + k as f32 / 8.0)));
+    let mut bytes = Vec::new();
+    for k in 0..CHUNK_SAMPLES {
+        let mut codes = [0; SIGNALS];
+        for ((code, sig), v) in codes.iter_mut().zip(Signal::ALL).zip(step) {
+            *code = sig.code(v * (1.0 + k as f32 / 8.0));
         }
+        bytes.extend_from_slice(&proto::capture::encode_step(codes));
     }
     let names: Vec<_> = Signal::ALL
         .iter()
@@ -285,7 +288,8 @@ fn capture_examples(s: &mut String) {
     example(
         s,
         &format!(
-            "Read its first {CHUNK_SAMPLES} steps (seq 13, index 0): each step is {SIGNALS} codes, I16Le, {}; step 0 here is z = 1.5 µm, i = 12 mA, u = -30.4 mV, d1 = 12.5 mV, d2 = 6.1 mV, d_hat = 8.2 mV",
+            "Read its first {CHUNK_SAMPLES} steps (seq 13, index 0): the steps are bytes (varint length {}, then {STEP_BYTES} per step: {SIGNALS} codes, i16 LE, {}); step 0 here is z = 1.5 µm, i = 12 mA, u = -30.4 mV, d1 = 12.5 mV, d2 = 6.1 mV, d_hat = 8.2 mV",
+            bytes.len(),
             names.join(", ")
         ),
         request(13, Op::CaptureRead { index: U16Le(0) }),
@@ -293,7 +297,7 @@ fn capture_examples(s: &mut String) {
             13,
             Reply::CaptureChunk(CaptureChunk {
                 index: U16Le(0),
-                samples,
+                samples: &bytes,
             }),
         ),
     );

@@ -1,5 +1,5 @@
 //! `host-tool capture` against a running `vcan-sim run` with droplet impacts: a capture
-//! triggered on |d_hat| comes over real SocketCAN (ISO-TP, 128 multi-frame reads while the loop
+//! triggered on |d_hat| comes over real SocketCAN (ISO-TP, about 129 multi-frame reads while the loop
 //! runs) with its pre-trigger part, contiguous steps and the trigger where it belongs, and
 //! `host-tool plot` draws it; bad triggers and pre-trigger shares are refused before the bus.
 

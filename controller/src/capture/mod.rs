@@ -1,7 +1,9 @@
 //! Full-rate capture: a RAM ring on the node that records z, i, u, d1, d2 and d̂ of every
 //! control step (10 kHz), with a trigger (manual, |z| or |d̂| above a level, a fault rising)
 //! and a pre/post-trigger split; the host reads it in chunks over ISO-TP while the loop runs
-//! (`CaptureArm`, `CaptureTrigger`, `CaptureStatus`, `CaptureRead`, [`proto::capture`]).
+//! (`CaptureArm`, `CaptureTrigger`, `CaptureStatus`, `CaptureRead`, [`proto::capture`]). A
+//! chunk's reply borrows its steps from the ring and is encoded where it is built
+//! ([`Capture::chunk`]), so no reply carries 200 bytes of samples around.
 //!
 //! **Which context runs it.** The background: [`Capture::record`] is fed every
 //! [`Report`] the node reads from the loop. The step already publishes
@@ -20,7 +22,10 @@
 
 mod serve;
 
-use proto::capture::{CaptureState, CaptureStatus, Codes, SIGNALS, Signal, Trigger};
+use proto::capture::{
+    CHUNK_SAMPLES, CaptureChunk, CaptureState, CaptureStatus, Codes, SIGNALS, STEP_BYTES, Signal,
+    Trigger, decode_step, encode_step,
+};
 use proto::{U16Le, U32Le};
 
 use crate::Faults;
@@ -33,7 +38,8 @@ const _: () = assert!(CAPTURE_LEN < CaptureStatus::NO_GAP as usize);
 
 /// The ring and its state machine (idle → armed → triggered → done).
 pub struct Capture {
-    ring: [Codes; CAPTURE_LEN],
+    /// Each step's codes as their wire bytes (a chunk is a slice of it).
+    ring: [[u8; STEP_BYTES]; CAPTURE_LEN],
     state: CaptureState,
     trigger: Trigger,
     /// Pre-trigger steps asked for.
@@ -65,7 +71,7 @@ impl Capture {
     /// An idle capture (`const`: it can live in a static).
     pub const fn new() -> Self {
         Self {
-            ring: [[0; SIGNALS]; CAPTURE_LEN],
+            ring: [[0; STEP_BYTES]; CAPTURE_LEN],
             state: CaptureState::Idle,
             trigger: Trigger::Manual,
             pre_target: 0,
@@ -154,7 +160,7 @@ impl Capture {
                 self.trigger_counter = report.sample.counter.wrapping_sub(report.dropped_before);
             }
         }
-        self.ring[self.head as usize] = codes(report);
+        self.ring[self.head as usize] = encode_step(codes(report));
         self.head = (self.head + 1) % CAPTURE_LEN as u16;
         if self.state == CaptureState::Armed {
             self.recorded = (self.recorded + 1).min(CAPTURE_LEN as u16);
@@ -227,7 +233,31 @@ impl Capture {
             return None;
         }
         // done: the ring is full and its oldest step is where the next would go
-        Some(self.ring[(self.head as usize + index) % CAPTURE_LEN])
+        Some(decode_step(&self.ring[self.ring_index(index)]))
+    }
+
+    fn ring_index(&self, index: usize) -> usize {
+        (self.head as usize + index) % CAPTURE_LEN
+    }
+
+    /// Up to [`CHUNK_SAMPLES`] steps of the finished capture from step `index`, as one slice
+    /// of the ring (fewer where the ring or the capture ends). `StateConflict` unless done,
+    /// `IndexOutOfRange` at or past the end.
+    pub fn chunk(&self, index: usize) -> Result<CaptureChunk<'_>, proto::ErrorCode> {
+        if self.state != CaptureState::Done {
+            return Err(proto::ErrorCode::StateConflict);
+        }
+        if index >= CAPTURE_LEN {
+            return Err(proto::ErrorCode::IndexOutOfRange);
+        }
+        let start = self.ring_index(index);
+        let n = CHUNK_SAMPLES
+            .min(CAPTURE_LEN - index)
+            .min(CAPTURE_LEN - start);
+        Ok(CaptureChunk {
+            index: U16Le(index as u16),
+            samples: self.ring[start..start + n].as_flattened(),
+        })
     }
 }
 

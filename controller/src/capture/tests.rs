@@ -1,5 +1,5 @@
 use proto::capture::{CHUNK_SAMPLES, CaptureState, CaptureStatus, Signal, Trigger};
-use proto::{ErrorCode, Op, Reply, U16Le};
+use proto::{ErrorCode, Op, U16Le};
 
 use super::{ArmError, CAPTURE_LEN, Capture};
 use crate::link::Report;
@@ -197,31 +197,45 @@ fn bad_arms_change_nothing() {
 #[test]
 fn chunks_read_the_capture_in_order_and_refuse_out_of_range() {
     let mut c = Capture::new();
-    let read =
-        |c: &mut Capture, i: u16| c.serve(Op::CaptureRead { index: U16Le(i) }, Faults::empty());
-    assert_eq!(read(&mut c, 0), Some(Err(ErrorCode::StateConflict)));
-    c.arm(Trigger::Manual, 0, Faults::empty()).unwrap();
-    c.trigger_now().unwrap();
-    for k in 0..LEN {
+    assert_eq!(c.chunk(0), Err(ErrorCode::StateConflict));
+    // 300 steps armed, 10 % kept before the trigger: the done capture's oldest step is not
+    // at the ring's start (it starts at step 96)
+    c.arm(Trigger::Manual, 10, Faults::empty()).unwrap();
+    let pre = (CAPTURE_LEN / 10) as u32;
+    for k in 0..300 {
         c.record(&report(k, 0.0));
     }
-    let Some(Ok(Reply::CaptureChunk(chunk))) = read(&mut c, 32) else {
-        panic!("a chunk")
-    };
-    assert_eq!(chunk.index.0, 32);
-    for k in 0..CHUNK_SAMPLES {
-        assert_eq!(chunk.codes(k)[0] as usize, 32 + k);
+    c.trigger_now().unwrap();
+    for k in 300..300 + LEN - pre {
+        c.record(&report(k, 0.0));
     }
-    let Some(Ok(Reply::CaptureChunk(last))) = read(&mut c, LEN as u16 - 1) else {
-        panic!("the last chunk")
-    };
-    assert_eq!(last.codes(0)[0] as u32, (LEN - 1) % 1000);
-    assert_eq!(last.codes(CHUNK_SAMPLES - 1), [0; 6], "past the end: zero");
+    assert_eq!(c.state(), CaptureState::Done);
+    assert_eq!(step_of(&c, 0), 300 - pre);
+    let chunk = c.chunk(32).unwrap();
+    assert_eq!((chunk.index.0, chunk.len()), (32, CHUNK_SAMPLES));
+    for k in 0..CHUNK_SAMPLES {
+        assert_eq!(chunk.codes(k).unwrap()[0] as u32, 300 - pre + 32 + k as u32);
+    }
+    // read as a host does, from each chunk's end: every step once, in order
+    let mut index = 0;
+    let mut steps = Vec::new();
+    while index < CAPTURE_LEN {
+        let chunk = c.chunk(index).unwrap();
+        assert!(!chunk.is_empty() && chunk.len() <= CHUNK_SAMPLES);
+        steps.extend((0..chunk.len()).map(|k| chunk.codes(k).unwrap()[0] as u32));
+        index += chunk.len();
+    }
+    let want: Vec<u32> = (0..LEN).map(|k| (300 - pre + k) % 1000).collect();
+    assert_eq!(steps, want);
+    let last = c.chunk(CAPTURE_LEN - 1).unwrap();
+    assert_eq!(last.len(), 1, "the capture's end");
+    assert_eq!(c.chunk(CAPTURE_LEN), Err(ErrorCode::IndexOutOfRange));
+    let read = Op::CaptureRead { index: U16Le(0) };
     assert_eq!(
-        read(&mut c, LEN as u16),
-        Some(Err(ErrorCode::IndexOutOfRange))
+        c.serve(read, Faults::empty()),
+        None,
+        "the node encodes chunks itself"
     );
-    assert_eq!(c.serve(Op::Info, Faults::empty()), None);
 }
 
 #[test]

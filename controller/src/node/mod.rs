@@ -23,6 +23,7 @@
 //! valid request from the host to this node; everything else is counted.
 
 pub mod auth;
+mod capture;
 pub mod inbox;
 pub mod j1939;
 pub mod recovery;
@@ -526,19 +527,28 @@ impl<S: Storage> Node<S> {
     fn serve_inbox(&mut self, bg: &mut Background<'_>) {
         while let Some(req) = self.inbox.next_to_serve() {
             self.counters.rx_requests = self.counters.rx_requests.wrapping_add(1);
+            if let proto::Op::CaptureRead { index } = req.op {
+                self.respond_capture_read(req.seq, index.0 as usize);
+                continue;
+            }
             let reply = self.serve(req.op, bg);
             self.respond(req.seq, reply);
         }
     }
 
     fn respond(&mut self, seq: u8, reply: Reply<'_>) {
-        if !self.uds.comm().tx || !self.j1939.may_transmit() {
-            return; // switched off by UDS CommunicationControl, or the J1939 address lost
-        }
         let mut buf = [0u8; MAX_RESPONSE_LEN];
         let Ok(bytes) = codec::encode_response(&Response { seq, reply }, &mut buf) else {
             return; // cannot happen: every response fits (checked by proto's tests)
         };
+        self.send_response(bytes);
+    }
+
+    /// Starts sending an encoded response (superseding one in flight).
+    fn send_response(&mut self, bytes: &[u8]) {
+        if !self.uds.comm().tx || !self.j1939.may_transmit() {
+            return; // switched off by UDS CommunicationControl, or the J1939 address lost
+        }
         if !self.responder.is_idle() {
             // A new request supersedes the response still in flight.
             self.responder.abort();

@@ -93,10 +93,9 @@ impl<S: Storage> Node<S> {
                     self.value_reply(id::BEARING_STATE, bg)
                 })
                 .map_err(|_| ErrorCode::Busy),
-            op @ (Op::CaptureArm { .. }
-            | Op::CaptureTrigger
-            | Op::CaptureStatus
-            | Op::CaptureRead { .. }) => self
+            // (`CaptureRead` is answered by `Node::respond_capture_read`: its reply borrows
+            // the ring)
+            op @ (Op::CaptureArm { .. } | Op::CaptureTrigger | Op::CaptureStatus) => self
                 .capture
                 .serve(op, bg.faults())
                 .unwrap_or(Err(ErrorCode::UnknownRequest)),

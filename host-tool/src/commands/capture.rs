@@ -226,18 +226,24 @@ fn read_samples<B: Bus>(
         let op = Op::CaptureRead {
             index: U16Le(index as u16),
         };
-        let chunk = match client.request(op, "capture read")? {
-            Answer::CaptureChunk(c) if c.index.0 as usize == index => c,
+        let codes = match client.request(op, "capture read")? {
+            Answer::CaptureChunk { index: at, codes }
+                if at as usize == index && !codes.is_empty() && codes.len() <= CHUNK_SAMPLES =>
+            {
+                codes
+            }
             other => {
                 return Err(Error::BadAnswer {
                     node: client.node().get(),
                     what: "capture read".into(),
-                    detail: format!("expected the chunk at step {index}, got {other:?}"),
+                    detail: format!(
+                        "expected 1 to {CHUNK_SAMPLES} steps from step {index}, got {other:?}"
+                    ),
                 });
             }
         };
-        let take = CHUNK_SAMPLES.min(length - index);
-        samples.extend((0..take).map(|k| chunk.codes(k)));
+        let take = codes.len().min(length - index);
+        samples.extend_from_slice(&codes[..take]);
         bar.set_position(samples.len() as u64);
     }
     bar.finish_and_clear();

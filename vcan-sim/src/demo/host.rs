@@ -306,7 +306,9 @@ pub fn describe(a: &Answer) -> String {
             "capture {:?}, {} of {} steps",
             s.state, s.recorded.0, s.length.0
         ),
-        Answer::CaptureChunk(c) => format!("capture steps from {}", c.index.0),
+        Answer::CaptureChunk { index, codes } => {
+            format!("capture steps {index}..{}", *index as usize + codes.len())
+        }
         Answer::Descriptor(p) => format!("descriptor {p:?}"),
     }
 }

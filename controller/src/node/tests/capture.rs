@@ -79,7 +79,8 @@ fn a_capture_is_read_over_the_bus_while_the_loop_runs() {
     assert_eq!(s.gap_at.0, CaptureStatus::NO_GAP);
     let counter_before = b.bg.sample().counter;
     let mut read = Vec::new();
-    for index in (0..CAPTURE_LEN).step_by(CHUNK_SAMPLES) {
+    while read.len() < CAPTURE_LEN {
+        let index = read.len();
         let op = Op::CaptureRead {
             index: U16Le(index as u16),
         };
@@ -87,7 +88,8 @@ fn a_capture_is_read_over_the_bus_while_the_loop_runs() {
             panic!("chunk {index}")
         };
         assert_eq!(c.index.0 as usize, index);
-        read.extend((0..CHUNK_SAMPLES).map(|k| c.codes(k)));
+        assert!((1..=CHUNK_SAMPLES).contains(&c.len()));
+        read.extend((0..c.len()).map(|k| c.codes(k).unwrap()));
     }
     assert!(
         b.bg.sample().counter > counter_before + 128,
