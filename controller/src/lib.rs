@@ -30,6 +30,7 @@ mod controller;
 pub mod dob;
 pub mod faults;
 pub mod filter;
+pub mod guard;
 pub mod link;
 pub mod node;
 pub mod nominal;

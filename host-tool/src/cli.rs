@@ -92,6 +92,34 @@ pub enum Command {
         #[arg(allow_hyphen_values = true)]
         value: String,
     },
+    /// Guarded, transactional tuning: `tune --set g_ob=0.5 --set tau_a=0.0004 --watch 2`.
+    /// host-tool first checks the new set's closed loop on 20 plants (the node's six and the
+    /// points half-way to ±0.1 mm, with and without back-EMF) and eq. 17's peak, and refuses
+    /// naming the failing plant and margin; the node checks again, installs all values at one
+    /// period boundary and, with --watch, restores the previous set by itself if the vibration
+    /// grows beyond watch_ratio or a fault trips (exit status 8). docs/tuning.md.
+    Tune {
+        /// `NAME=VALUE`, repeated: control parameters (SI units), at most 8.
+        #[arg(
+            long = "set",
+            required = true,
+            value_name = "NAME=VALUE",
+            allow_hyphen_values = true
+        )]
+        set: Vec<String>,
+        /// Watch window, s (0 = none, at most 60): the node rolls back on growing vibration.
+        #[arg(long, default_value_t = 0.0, value_name = "SECONDS")]
+        watch: f64,
+        /// Apply even if a guard refuses: skips host-tool's check and asks the node to apply
+        /// under the watch window, which is then mandatory.
+        #[arg(long)]
+        force: bool,
+        /// Append a JSON line per change here [default: $XDG_STATE_HOME/amb-host-tool/audit.jsonl].
+        #[arg(long, value_name = "FILE")]
+        audit_log: Option<PathBuf>,
+    },
+    /// The node's audit log of changes (applied, refused by the guard, rolled back), newest first.
+    Audit,
     /// Switch the control mode (bumpless on the node).
     Mode {
         /// The control law.

@@ -74,6 +74,12 @@ pub enum Answer {
         /// The steps' codes.
         codes: Vec<proto::capture::Codes>,
     },
+    /// Parameters staged now.
+    Staged(u8),
+    /// A commit in force.
+    Committed(proto::tune::CommitReply),
+    /// An audit record.
+    Audit(proto::tune::AuditRecord),
 }
 
 /// A client talking to one node.
@@ -361,6 +367,16 @@ impl<B: Bus> Client<B> {
                 index: c.index.0,
                 codes: (0..c.len()).filter_map(|k| c.codes(k)).collect(),
             },
+            Reply::Staged(n) => Answer::Staged(n),
+            Reply::Committed(c) => Answer::Committed(c),
+            Reply::Audit(r) => Answer::Audit(r),
+            Reply::GuardRefused(v) => {
+                return Err(Error::Unstable {
+                    by: format!("node {}'s guard", self.node.get()),
+                    what: what.to_owned(),
+                    finding: crate::commands::tune::describe_verdict(&v),
+                });
+            }
             #[allow(unreachable_patterns)]
             _ => return Err(self.bad(what, "an answer kind this host-tool does not know".into())),
         })

@@ -86,6 +86,34 @@ pub enum Error {
         /// The node's reason.
         reason: String,
     },
+    /// The stability guard refused a change: the plant it fails on and by what margin (the
+    /// node's guard, or host-tool's fuller check before sending).
+    #[error(
+        "{by} refused {what}: {finding}; nothing changed (host-tool tune --force applies it under a \
+         mandatory watch window, docs/tuning.md)"
+    )]
+    Unstable {
+        /// `node 128's guard` or `host-tool's check`.
+        by: String,
+        /// The change.
+        what: String,
+        /// Which plant fails which check, by how much.
+        finding: String,
+    },
+    /// A watched change that the node took back by itself.
+    #[error(
+        "node {node} rolled back {what} after {after_ms} ms: {reason}; the parameters before are in force again"
+    )]
+    RolledBack {
+        /// Node id.
+        node: u8,
+        /// The change.
+        what: String,
+        /// How long it was in force, ms.
+        after_ms: u32,
+        /// Why (vibration ratio or faults).
+        reason: String,
+    },
     /// A parameter name that the node's catalogue does not have.
     #[error("node has no parameter `{name}`; it has: {known}")]
     UnknownParameter {
@@ -186,7 +214,9 @@ impl Error {
             Error::OutOfRange { .. }
             | Error::Refused { .. }
             | Error::UnknownParameter { .. }
-            | Error::ReadOnly { .. } => Exit::Refused,
+            | Error::ReadOnly { .. }
+            | Error::Unstable { .. } => Exit::Refused,
+            Error::RolledBack { .. } => Exit::RolledBack,
             Error::BadValue { .. } | Error::BadFile { .. } | Error::BadLog { .. } => Exit::Usage,
             Error::File { .. } => Exit::Failure,
             Error::Lost(_) => Exit::Lost,
@@ -207,6 +237,8 @@ impl Error {
             Error::BadAnswer { .. } => "bad_answer",
             Error::OutOfRange(_) => "out_of_range",
             Error::Refused { .. } => "refused",
+            Error::Unstable { .. } => "refused_by_guard",
+            Error::RolledBack { .. } => "rolled_back",
             Error::UnknownParameter { .. } => "unknown_parameter",
             Error::ReadOnly { .. } => "read_only",
             Error::BadValue { .. } => "bad_value",

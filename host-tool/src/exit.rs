@@ -26,6 +26,9 @@ pub enum Exit {
     Protocol = 6,
     /// 7: `log`/`monitor` finished but frames were lost (counter gaps or socket drops).
     Lost = 7,
+    /// 8: `tune --watch`: the change was applied and the node rolled it back by itself (the
+    /// vibration grew or a fault tripped within the watch window).
+    RolledBack = 8,
 }
 
 impl Exit {
@@ -52,6 +55,7 @@ Exit status:
   5  node silent (no answer within --timeout, after --retries more attempts; scan: no node heard)
   6  protocol mismatch (other protocol version or schema, undecodable answer)
   7  frames lost while logging (sample-counter gaps or socket drops)
+  8  tune --watch: applied, then rolled back by the node (vibration grew or a fault tripped)
 
 Environment:
   AMB_CAN_IFACE  default for --iface (else can0)

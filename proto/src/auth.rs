@@ -225,6 +225,7 @@ pub fn needs_auth(op: &crate::Op) -> bool {
             | Op::KeepAlive { .. }
             | Op::CaptureStatus
             | Op::CaptureRead { .. }
+            | Op::ReadAudit { .. }
     )
 }
 

@@ -153,6 +153,10 @@ pub mod id {
     pub const TELEMETRY_AT_POWER_UP: ParamId = ParamId(0x15);
     /// Lift off at power-up.
     pub const LEVITATE_AT_POWER_UP: ParamId = ParamId(0x16);
+    /// The stability guard's limit on eq. 17's sensitivity peak.
+    pub const GUARD_PEAK_LIMIT: ParamId = ParamId(0x1C);
+    /// The watch's vibration ratio that rolls a commit back.
+    pub const WATCH_RATIO: ParamId = ParamId(0x1D);
     /// Protocol version.
     pub const PROTOCOL_VERSION: ParamId = ParamId(0x20);
     /// Schema hash.
@@ -310,6 +314,11 @@ pub mod defaults {
     pub const TELEMETRY_AT_POWER_UP: bool = false;
     /// Default: lift off at power-up when no fault is latched (a pump ECU's expectation).
     pub const LEVITATE_AT_POWER_UP: bool = true;
+    /// Default limit on eq. 17's peak: above the conventional DOB's 1.61 (`g_ob = 0`, equal
+    /// `tau`), so the peak alone refuses only a fusion worse than the paper's baseline.
+    pub const GUARD_PEAK_LIMIT: f32 = 1.7;
+    /// Default watch ratio: a rollback when a window's vibration doubles.
+    pub const WATCH_RATIO: f32 = 2.0;
 }
 
 /// The catalogue, in `Describe` index order.
@@ -483,6 +492,24 @@ pub const CATALOGUE: &[ParamSpec] = &[
         choices: NONE,
         doc: "Lift off at power-up when no fault is latched (saved with Save); false: stay landed until an Enable request.",
     },
+    f32_rw(
+        id::GUARD_PEAK_LIMIT,
+        "guard_peak_limit",
+        "",
+        1.0,
+        10.0,
+        defaults::GUARD_PEAK_LIMIT,
+        "The stability guard refuses a change whose eq. 17 sensitivity peak |S| (nominal model) is above this (docs/tuning.md).",
+    ),
+    f32_rw(
+        id::WATCH_RATIO,
+        "watch_ratio",
+        "",
+        1.1,
+        100.0,
+        defaults::WATCH_RATIO,
+        "A commit's watch rolls back when a 10 ms window's z peak-to-peak or saturated-sample count exceeds this many times the level before (docs/tuning.md).",
+    ),
     u32_ro(
         id::PROTOCOL_VERSION,
         "protocol_version",

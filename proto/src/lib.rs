@@ -29,6 +29,7 @@ pub mod messages;
 pub mod schema;
 pub mod session;
 pub mod telemetry;
+pub mod tune;
 pub mod uds;
 pub mod value;
 pub mod wire;

@@ -192,11 +192,21 @@ pub enum ErrorCode {
     StaleFreshness,
     /// The MAC does not verify under the node's key.
     BadMac,
+    /// `Commit` or `Discard` with nothing staged.
+    NothingStaged,
+    /// `Stage` of more than [`crate::tune::MAX_STAGED`] parameters, or of one that is no
+    /// control parameter.
+    StageRefused,
+    /// A control write while a commit's watch window runs: wait for its outcome
+    /// (`ReadAudit`).
+    WatchActive,
+    /// A forced `Commit` without a watch window (or one above [`crate::tune::MAX_WATCH_MS`]).
+    WatchRequired,
 }
 
 impl ErrorCode {
     /// Every code, in wire order (the postcard variant index is the position here).
-    pub const ALL: [ErrorCode; 22] = [
+    pub const ALL: [ErrorCode; 26] = [
         ErrorCode::Malformed,
         ErrorCode::UnknownRequest,
         ErrorCode::UnknownParam,
@@ -219,6 +229,10 @@ impl ErrorCode {
         ErrorCode::LockedOut,
         ErrorCode::StaleFreshness,
         ErrorCode::BadMac,
+        ErrorCode::NothingStaged,
+        ErrorCode::StageRefused,
+        ErrorCode::WatchActive,
+        ErrorCode::WatchRequired,
     ];
 }
 
@@ -247,6 +261,12 @@ impl core::fmt::Display for ErrorCode {
             ErrorCode::LockedOut => "writes locked after repeated authentication failures",
             ErrorCode::StaleFreshness => "stale or reused freshness value (a replay?)",
             ErrorCode::BadMac => "MAC does not verify under the node's key",
+            ErrorCode::NothingStaged => "nothing staged: stage parameters first",
+            ErrorCode::StageRefused => {
+                "cannot stage this parameter (not a control parameter, or too many)"
+            }
+            ErrorCode::WatchActive => "a watch window runs: wait for its outcome",
+            ErrorCode::WatchRequired => "a forced commit needs a watch window (1..=60000 ms)",
         })
     }
 }
@@ -343,6 +363,32 @@ pub enum Op {
     CaptureRead {
         /// Index of the first step (0 = oldest).
         index: U16Le,
+    },
+    /// Stage a control parameter for the next `Commit` (validated against the catalogue now,
+    /// applied with the others at the commit). Reply: [`Reply::Staged`].
+    Stage {
+        /// Parameter key.
+        id: ParamId,
+        /// Value bits, typed by the catalogue entry of `id`.
+        raw: Raw,
+    },
+    /// Check the staged set with the stability guard and put it in force at one period
+    /// boundary; with `watch_ms > 0` the node watches the vibration and restores the previous
+    /// set by itself when it grows or a fault trips. `force` applies a set the guard refuses,
+    /// only under a watch. Reply: [`Reply::Committed`] or [`Reply::GuardRefused`].
+    Commit {
+        /// Watch window, ms (0: none; at most [`crate::tune::MAX_WATCH_MS`]).
+        watch_ms: U16Le,
+        /// Apply even if the guard refuses (needs a watch window).
+        force: bool,
+    },
+    /// Drop the staged parameters. Reply: [`Reply::Done`].
+    Discard,
+    /// Read the audit log, newest first: `back` = 0 is the latest record.
+    /// Reply: [`Reply::Audit`], or [`ErrorCode::IndexOutOfRange`] past the oldest.
+    ReadAudit {
+        /// Records back from the newest.
+        back: u8,
     },
 }
 
@@ -459,6 +505,15 @@ pub enum Reply<'a> {
     Capture(crate::capture::CaptureStatus),
     /// Answer to `CaptureRead`.
     CaptureChunk(#[serde(borrow)] crate::capture::CaptureChunk<'a>),
+    /// Answer to `Stage`: how many parameters are staged now.
+    Staged(u8),
+    /// Answer to `Commit`: in force.
+    Committed(crate::tune::CommitReply),
+    /// The stability guard refused the change (a `Set` of a guarded parameter or a `Commit`):
+    /// nothing changed; the verdict names the failing plant and check.
+    GuardRefused(crate::tune::GuardVerdict),
+    /// Answer to `ReadAudit`.
+    Audit(crate::tune::AuditRecord),
 }
 
 /// A response from a node.

@@ -303,6 +303,96 @@ fn capture_examples(s: &mut String) {
     );
 }
 
+/// The guarded-tuning requests (docs/tuning.md): an example verdict and audit record, encoded.
+fn gen_tuning_examples() -> String {
+    use proto::tune::{AuditRecord, Change, CommitReply, GuardCheck, GuardVerdict, Outcome};
+    let mut s = String::new();
+    let f = |v: f32| Raw::from_bits(v.to_bits());
+    example(
+        &mut s,
+        "Stage `g_ob` = 0.5 (seq 11): one staged",
+        request(
+            11,
+            Op::Stage {
+                id: id::G_OB,
+                raw: Value::F32(0.5).to_raw(),
+            },
+        ),
+        &response_frames(11, Reply::Staged(1)),
+    );
+    let refused = GuardVerdict {
+        plant: 4,
+        check: GuardCheck::PoleRadius,
+        value: f(1.0072),
+        limit: f(0.9999),
+    };
+    example(
+        &mut s,
+        "Commit with a 2 s watch (seq 12), refused by the guard: plant 4 (`minus100um_0.4A`), \
+         check 0 (pole radius), an example radius 1.0072 against the limit 0.9999",
+        request(
+            12,
+            Op::Commit {
+                watch_ms: U16Le(2000),
+                force: false,
+            },
+        ),
+        &response_frames(12, Reply::GuardRefused(refused)),
+    );
+    let passed = GuardVerdict {
+        plant: 4,
+        value: f(0.9931),
+        ..refused
+    };
+    example(
+        &mut s,
+        "Commit with a 2 s watch (seq 13) of a set that passes: audit record 1, `Watching` \
+         (outcome 1), the worst plant's pole radius (an example 0.9931)",
+        request(
+            13,
+            Op::Commit {
+                watch_ms: U16Le(2000),
+                force: false,
+            },
+        ),
+        &response_frames(
+            13,
+            Reply::Committed(CommitReply {
+                audit: U16Le(1),
+                outcome: Outcome::Watching,
+                verdict: passed,
+            }),
+        ),
+    );
+    let mut changes = [Change::default(); proto::tune::MAX_STAGED];
+    changes[0] = Change {
+        id: id::G_OB,
+        raw: Value::F32(0.5).to_raw(),
+    };
+    example(
+        &mut s,
+        "Read the newest audit record (seq 14): record 1, asked at 12.000 s, kept at 14.001 s \
+         (`Applied`, outcome 0), worst window 1.2x the level before, 2000 ms watch, one change",
+        request(14, Op::ReadAudit { back: 0 }),
+        &response_frames(
+            14,
+            Reply::Audit(AuditRecord {
+                number: U16Le(1),
+                at_ms: U32Le(12_000),
+                decided_ms: U32Le(14_001),
+                outcome: Outcome::Applied,
+                verdict: passed,
+                ratio: f(1.2),
+                faults: U16Le(0),
+                watch_ms: U16Le(2000),
+                count: 1,
+                changes,
+            }),
+        ),
+    );
+    s
+}
+
 fn gen_ids() -> String {
     let n = node();
     let mut s = String::from(
@@ -593,6 +683,7 @@ fn sections() -> Vec<(&'static str, String)> {
         ("catalogue", gen_catalogue()),
         ("errors", gen_errors()),
         ("examples", gen_examples()),
+        ("tuning-examples", gen_tuning_examples()),
         ("bus-load", gen_bus_load()),
         ("telemetry", gen_telemetry()),
         ("telemetry-example", gen_telemetry_example()),

@@ -24,7 +24,7 @@ pub const REQUEST_QUEUE: usize = super::MAX_RX_PER_POLL;
 pub fn rebuilds(op: &Op) -> bool {
     match op {
         Op::Set { id, .. } => settings::is_control(*id),
-        Op::SetMode(_) | Op::Load | Op::Defaults => true,
+        Op::SetMode(_) | Op::Load | Op::Defaults | Op::Commit { .. } => true,
         _ => false,
     }
 }
@@ -33,7 +33,13 @@ pub fn rebuilds(op: &Op) -> bool {
 pub fn is_write(op: &Op) -> bool {
     matches!(
         op,
-        Op::Set { .. } | Op::SetMode(_) | Op::Load | Op::Defaults
+        Op::Set { .. }
+            | Op::SetMode(_)
+            | Op::Load
+            | Op::Defaults
+            | Op::Stage { .. }
+            | Op::Commit { .. }
+            | Op::Discard
     )
 }
 

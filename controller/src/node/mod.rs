@@ -24,6 +24,7 @@
 
 pub mod auth;
 mod capture;
+mod guarded;
 pub mod inbox;
 pub mod j1939;
 pub mod recovery;
@@ -134,6 +135,8 @@ pub struct Node<S: Storage> {
     auth: auth::Auth,
     /// The full-rate capture, fed every report.
     capture: crate::capture::Capture,
+    /// Guarded and transactional tuning: staged set, stability check, watch, audit log.
+    tuner: guarded::Tuner,
 }
 
 impl<S: Storage> Node<S> {
@@ -198,6 +201,7 @@ impl<S: Storage> Node<S> {
             j1939: j1939::J1939::new(node_id.get()),
             auth,
             capture: crate::capture::Capture::new(),
+            tuner: guarded::Tuner::default(),
         }
     }
 
@@ -328,14 +332,19 @@ impl<S: Storage> Node<S> {
     /// work; never blocks. `now_us` is a monotonic clock since start (the uptime).
     pub fn poll<C: Can>(&mut self, can: &mut C, bg: &mut Background<'_>, now_us: u64) {
         self.now_us = now_us;
+        let command_limit = bg.params().current_limit / bg.model().k_wz as f32;
         for _ in 0..crate::link::REPORT_CAPACITY {
             match bg.next_report() {
-                Some(report) => self.on_report(&report),
+                Some(report) => {
+                    self.on_report(&report);
+                    self.watch_report(&report, command_limit);
+                }
                 None => break,
             }
         }
         self.inbox.start_poll(!bg.install_pending());
         self.auth_start_poll();
+        self.guard_poll(bg);
         if let Some(p) = self.boot
             && bg.params() != &p
         {
@@ -525,7 +534,15 @@ impl<S: Storage> Node<S> {
 
     /// Serves waiting requests in order, at most one coefficient rebuild per poll ([`inbox`]).
     fn serve_inbox(&mut self, bg: &mut Background<'_>) {
+        if !self.serve_parked(bg) {
+            return; // the guard still checks a change: the requests behind it wait
+        }
         while let Some(req) = self.inbox.next_to_serve() {
+            let req = match self.guard_gate(req, bg) {
+                guarded::Gate::Serve(req) => req,
+                guarded::Gate::Answered => continue,
+                guarded::Gate::Parked => break,
+            };
             self.counters.rx_requests = self.counters.rx_requests.wrapping_add(1);
             if let proto::Op::CaptureRead { index } = req.op {
                 self.respond_capture_read(req.seq, index.0 as usize);

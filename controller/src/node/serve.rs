@@ -30,7 +30,11 @@ impl<S: Storage> Node<S> {
                 state: self.state(bg),
             })),
             Op::Get { id } => self.read(id, bg).map(|raw| Reply::Value { id, raw }),
-            Op::Set { id, raw } => self.write(id, raw, bg).map(|()| self.value_reply(id, bg)),
+            Op::Set { id, raw } => {
+                let written = self.write(id, raw, bg);
+                self.audit_set(id, raw, written.is_ok());
+                written.map(|()| self.value_reply(id, bg))
+            }
             Op::SetMode(m) => {
                 let raw = Value::Enum(m as u8).to_raw();
                 self.write(id::MODE, raw, bg)
@@ -99,6 +103,10 @@ impl<S: Storage> Node<S> {
                 .capture
                 .serve(op, bg.faults())
                 .unwrap_or(Err(ErrorCode::UnknownRequest)),
+            Op::Stage { id, raw } => self.stage(id, raw),
+            Op::Commit { watch_ms, force } => self.commit_staged(watch_ms.0, force, bg),
+            Op::Discard => self.discard(),
+            Op::ReadAudit { back } => self.read_audit(back),
             // `Op` is non-exhaustive: a request this firmware does not know.
             _ => Err(ErrorCode::UnknownRequest),
         };
@@ -239,7 +247,7 @@ impl<S: Storage> Node<S> {
     /// loop's next period boundary (installed there atomically), then the node's. On `Err`
     /// nothing changed: `Rejected` when the parameters do not build, `Busy` when the change
     /// queue is full.
-    fn commit(
+    pub(super) fn commit(
         &mut self,
         s: Settings,
         control: bool,

@@ -8,7 +8,7 @@ use super::session::Telemetry;
 use crate::{Mode, Params};
 
 /// The node's own settings (communication, not control).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NodeConfig {
     /// One telemetry sample every this many steps.
     pub telemetry_decimation: u32,
@@ -24,6 +24,10 @@ pub struct NodeConfig {
     pub telemetry_at_power_up: bool,
     /// Lift off at power-up (when no fault is latched).
     pub levitate_at_power_up: bool,
+    /// The stability guard's limit on eq. 17's peak (`crate::guard`).
+    pub guard_peak_limit: f32,
+    /// The watch's rollback ratio (`crate::guard`).
+    pub watch_ratio: f32,
 }
 
 impl NodeConfig {
@@ -51,6 +55,8 @@ impl Default for NodeConfig {
             comm_fallback: defaults::COMM_FALLBACK,
             telemetry_at_power_up: defaults::TELEMETRY_AT_POWER_UP,
             levitate_at_power_up: defaults::LEVITATE_AT_POWER_UP,
+            guard_peak_limit: defaults::GUARD_PEAK_LIMIT,
+            watch_ratio: defaults::WATCH_RATIO,
         }
     }
 }
@@ -98,6 +104,8 @@ impl Settings {
             id::COMM_FALLBACK => Value::Bool(c.comm_fallback),
             id::TELEMETRY_AT_POWER_UP => Value::Bool(c.telemetry_at_power_up),
             id::LEVITATE_AT_POWER_UP => Value::Bool(c.levitate_at_power_up),
+            id::GUARD_PEAK_LIMIT => Value::F32(c.guard_peak_limit),
+            id::WATCH_RATIO => Value::F32(c.watch_ratio),
             _ => return None,
         })
     }
@@ -128,6 +136,8 @@ impl Settings {
             (id::COMM_FALLBACK, Value::Bool(x)) => c.comm_fallback = x,
             (id::TELEMETRY_AT_POWER_UP, Value::Bool(x)) => c.telemetry_at_power_up = x,
             (id::LEVITATE_AT_POWER_UP, Value::Bool(x)) => c.levitate_at_power_up = x,
+            (id::GUARD_PEAK_LIMIT, Value::F32(x)) => c.guard_peak_limit = x,
+            (id::WATCH_RATIO, Value::F32(x)) => c.watch_ratio = x,
             _ => return false,
         }
         true

@@ -13,6 +13,7 @@ pub mod params;
 pub mod plot;
 pub mod scan;
 pub mod security;
+pub mod tune;
 pub mod uds;
 
 use std::time::Duration;
@@ -89,6 +90,21 @@ pub fn run(cli: &Cli) -> Result<Exit> {
             let writes = params::Writes::one("g_ob", value)?;
             print_all(g, params::set(&mut connect(g)?, &writes)?)
         }
+        Command::Tune {
+            set,
+            watch,
+            force,
+            audit_log,
+        } => {
+            let opts = tune::TuneOptions {
+                writes: params::Writes::parse(set)?,
+                watch_s: *watch,
+                force: *force,
+                audit_log: audit_log.clone().or_else(tune::default_audit_log),
+            };
+            print_result(g, tune::tune(&mut connect(g)?, &opts)?)
+        }
+        Command::Audit => print_result(g, tune::audit(&mut connect(g)?)?),
         Command::Mode { mode } => print_result(g, params::mode(&mut connect(g)?, *mode)?),
         Command::Save => print_result(
             g,

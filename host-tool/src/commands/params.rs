@@ -88,9 +88,14 @@ impl Writes {
         Ok(Self { items })
     }
 
+    /// The `(name, value text)` pairs, in the order given.
+    pub fn items(&self) -> &[(String, String)] {
+        &self.items
+    }
+
     /// Each value parsed for `cat` (the node's catalogue): every one is checked before the
     /// first is sent.
-    fn against(&self, cat: &Catalogue) -> Result<Vec<(Param, u32, String)>> {
+    pub(crate) fn against(&self, cat: &Catalogue) -> Result<Vec<(Param, u32, String)>> {
         self.items
             .iter()
             .map(|(name, text)| {

@@ -310,5 +310,8 @@ pub fn describe(a: &Answer) -> String {
             format!("capture steps {index}..{}", *index as usize + codes.len())
         }
         Answer::Descriptor(p) => format!("descriptor {p:?}"),
+        Answer::Staged(n) => format!("{n} staged"),
+        Answer::Committed(c) => format!("committed, {}", c.outcome.name()),
+        Answer::Audit(r) => format!("audit #{} {}", r.number.0, r.outcome.name()),
     }
 }

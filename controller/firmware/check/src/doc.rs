@@ -30,6 +30,7 @@ fn context(item: Item) -> &'static str {
         | Item::PollRequest
         | Item::PollMalformed
         | Item::PollPrepare
+        | Item::PollGuardStage
         | Item::Prepare
         | Item::MacVerify => "background",
         Item::Plant => "emulated hardware",
@@ -48,7 +49,12 @@ fn what(item: Item) -> &'static str {
         Item::PollIdle => "`Node::poll`, nothing received",
         Item::PollRequest => "`Node::poll` serving one `Get`",
         Item::PollMalformed => "`Node::poll` reading 16 malformed frames",
-        Item::PollPrepare => "`Node::poll` serving a `Set` of `tau_b` (validate, build, queue)",
+        Item::PollPrepare => {
+            "`Node::poll` serving a `Set` of `tau_b` once the guard passed it (validate, build, queue)"
+        }
+        Item::PollGuardStage => {
+            "`Node::poll` running one stage of the stability guard (one plant's loop poles, or eq. 17's peak)"
+        }
         Item::Prepare => "`Tuning::new` for a new `tau_b` alone (f64, `tan` prewarps)",
         Item::MacVerify => "one request MAC verified (`proto::auth`, AES-128-CMAC in software)",
         Item::Plant => "the virtual rotor's period (not part of the interrupt's figure)",

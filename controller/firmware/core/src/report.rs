@@ -39,6 +39,9 @@ pub enum Item {
     /// One poll serving a `Set` of `tau_b`: validation and a new observer set built (f64,
     /// `tan` prewarps) in the background, queued for the interrupt.
     PollPrepare,
+    /// One poll running one stage of the stability guard (`controller::guard::Check::step`:
+    /// one plant's exact ZOH sampling, loop polynomial and roots, or eq. 17's peak; f64).
+    PollGuardStage,
     /// `Tuning::new` alone for new observer time constants (validation, every coefficient
     /// built in f64 with `tan` prewarps): the background's "prepare".
     Prepare,
@@ -51,7 +54,7 @@ pub enum Item {
 
 impl Item {
     /// Every item, in the order of the documented table.
-    pub const ALL: [Item; 14] = [
+    pub const ALL: [Item; 15] = [
         Item::StepPid,
         Item::StepDob,
         Item::StepCdob,
@@ -62,6 +65,7 @@ impl Item {
         Item::PollRequest,
         Item::PollMalformed,
         Item::PollPrepare,
+        Item::PollGuardStage,
         Item::Prepare,
         Item::MacVerify,
         Item::Plant,
@@ -82,6 +86,7 @@ impl Item {
             Item::PollRequest => "poll_request",
             Item::PollMalformed => "poll_malformed",
             Item::PollPrepare => "poll_prepare",
+            Item::PollGuardStage => "poll_guard_stage",
             Item::Prepare => "prepare",
             Item::MacVerify => "mac_verify",
             Item::Plant => "plant",

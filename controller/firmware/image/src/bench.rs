@@ -21,6 +21,10 @@ const IDLE_POLLS: u32 = 10_000;
 const REQUEST_POLLS: u32 = 1_000;
 const MALFORMED_POLLS: u32 = 1_000;
 const PREPARE_POLLS: u32 = 100;
+/// Guarded `Set`s of `tau_b` timed (each a few polls of f64 work).
+const GUARDED_SETS: u32 = 20;
+/// Polls a guarded `Set` may take at most before it is installed (`Check::STAGES` and one).
+const GUARD_POLLS_MAX: u32 = 40;
 const MAC_VERIFICATIONS: u32 = 100;
 
 /// One period by hand; returns the ticks of `Realtime::step` alone.
@@ -107,10 +111,14 @@ pub fn run(idle: &mut Idle, l: &mut Loop, mut period: u32, v: &mut Verdicts) {
         format_args!("left={}", idle.bus.pending_for_node()),
     );
 
+    // A `Set` of `tau_b` is checked by the stability guard first: the poll that receives it
+    // parks it, each poll after runs one stage (one plant's loop poles, or eq. 17's peak), and
+    // the poll after the last stage builds and queues the tuning.
     let mut s = Stats::new();
+    let mut stages = Stats::new();
     let mut install = Stats::new();
     let mut installed = 0;
-    for k in 0..PREPARE_POLLS {
+    for k in 0..GUARDED_SETS {
         period += 1;
         let tau_b = if k % 2 == 0 { 0.0004 } else { 0.0003 };
         let _ = idle.host.send(
@@ -120,9 +128,18 @@ pub fn run(idle: &mut Idle, l: &mut Loop, mut period: u32, v: &mut Verdicts) {
                 raw: Value::F32(tau_b).to_raw(),
             },
         );
-        let t0 = timer::now();
         idle.node.poll(&mut idle.bus, &mut idle.bg, now_us(period));
-        s.add(timer::ticks(t0, timer::now()));
+        for _ in 0..GUARD_POLLS_MAX {
+            period += 1;
+            let t0 = timer::now();
+            idle.node.poll(&mut idle.bus, &mut idle.bg, now_us(period));
+            let t = timer::ticks(t0, timer::now());
+            if idle.bg.install_pending() {
+                s.add(t);
+                break;
+            }
+            stages.add(t);
+        }
         // the period boundary: the interrupt's half takes the new tuning
         install.add(step(l));
         if l.rt.controller().params().tau_b == tau_b {
@@ -134,6 +151,7 @@ pub fn run(idle: &mut Idle, l: &mut Loop, mut period: u32, v: &mut Verdicts) {
             idle.host.clear_response();
         }
     }
+    out::stat(Item::PollGuardStage, &stages);
     out::stat(Item::PollPrepare, &s);
 
     let mut s = Stats::new();
@@ -157,8 +175,8 @@ pub fn run(idle: &mut Idle, l: &mut Loop, mut period: u32, v: &mut Verdicts) {
     );
     v.check(
         "bench_prepare_installed",
-        installed == PREPARE_POLLS,
-        format_args!("installed={installed} of {PREPARE_POLLS} at the next period boundary"),
+        installed == GUARDED_SETS,
+        format_args!("installed={installed} of {GUARDED_SETS} at the next period boundary"),
     );
     l.stats.step_install = merge(l.stats.step_install, install);
 

@@ -16,12 +16,12 @@ fn request(seq: u8, op: Op) -> RawFrame {
     codec::request_frame(NODE, &Request { seq, op }).unwrap()
 }
 
-fn set_kp(seq: u8, kp: f32) -> RawFrame {
+fn set_z_ref(seq: u8, z: f32) -> RawFrame {
     request(
         seq,
         Op::Set {
-            id: id::KP,
-            raw: Value::F32(kp).to_raw(),
+            id: id::Z_REF,
+            raw: Value::F32(z).to_raw(),
         },
     )
 }
@@ -57,8 +57,9 @@ fn poll(b: &mut Bench) -> Vec<(u8, String)> {
     responses(&b.sent())
 }
 
-fn kp(k: u8) -> f32 {
-    1000.0 + 10.0 * f32::from(k)
+/// A setpoint write: a control write (one rebuild) the stability guard need not judge.
+fn z_ref(k: u8) -> f32 {
+    -1e-6 * f32::from(k)
 }
 
 #[test]
@@ -68,31 +69,31 @@ fn sixteen_writes_in_one_poll_are_applied_one_per_poll_in_order() {
     b.sent();
     // Sixteen control writes, and a read of the same parameter behind them.
     for k in 1..=16 {
-        b.can.rx.push_back(set_kp(k, kp(k)));
+        b.can.rx.push_back(set_z_ref(k, z_ref(k)));
     }
     let first = poll(&mut b);
     assert_eq!(
         first,
-        [(1, value_reply(id::KP, Value::F32(kp(1))))],
+        [(1, value_reply(id::Z_REF, Value::F32(z_ref(1))))],
         "one write served in the first poll"
     );
-    assert_eq!(b.bg.params().kp, kp(1), "queued");
+    assert_eq!(b.bg.params().z_ref, z_ref(1), "queued");
     assert_eq!(
-        b.ctl().params().kp,
-        Params::default().kp,
+        b.ctl().params().z_ref,
+        Params::default().z_ref,
         "not before the next step"
     );
-    b.can.rx.push_back(request(17, Op::Get { id: id::KP }));
+    b.can.rx.push_back(request(17, Op::Get { id: id::Z_REF }));
     for k in 2..=16 {
-        let mut want = vec![(k, value_reply(id::KP, Value::F32(kp(k))))];
+        let mut want = vec![(k, value_reply(id::Z_REF, Value::F32(z_ref(k))))];
         if k == 16 {
             // the read waited behind the writes, and sees the last one
-            want.push((17, value_reply(id::KP, Value::F32(kp(16)))));
+            want.push((17, value_reply(id::Z_REF, Value::F32(z_ref(16)))));
         }
         assert_eq!(poll(&mut b), want, "poll {k}");
         assert_eq!(
-            b.ctl().params().kp,
-            kp(k - 1),
+            b.ctl().params().z_ref,
+            z_ref(k - 1),
             "installed at the step before poll {k}"
         );
     }
@@ -106,12 +107,12 @@ fn a_full_queue_refuses_with_busy_and_changes_nothing() {
     b.steps(2);
     b.sent();
     for k in 1..=16 {
-        b.can.rx.push_back(set_kp(k, kp(k)));
+        b.can.rx.push_back(set_z_ref(k, z_ref(k)));
     }
     assert_eq!(poll(&mut b).len(), 1); // 1 served, 15 wait
     // Sixteen more: one fits the queue, fifteen are refused at once.
     for k in 17..=32 {
-        b.can.rx.push_back(set_kp(k, kp(k)));
+        b.can.rx.push_back(set_z_ref(k, z_ref(k)));
     }
     let second = poll(&mut b);
     let busy = format!("{:?}", Reply::Error(ErrorCode::Busy));
@@ -124,7 +125,7 @@ fn a_full_queue_refuses_with_busy_and_changes_nothing() {
     assert_eq!(b.node.counters().refused_writes, 15);
     assert_eq!(
         second.last(),
-        Some(&(2, value_reply(id::KP, Value::F32(kp(2))))),
+        Some(&(2, value_reply(id::Z_REF, Value::F32(z_ref(2))))),
         "and the next queued write served"
     );
     // The rest are served in order; the refused ones never apply.
@@ -133,7 +134,7 @@ fn a_full_queue_refuses_with_busy_and_changes_nothing() {
         served.extend(poll(&mut b).into_iter().map(|(s, _)| s));
     }
     assert_eq!(served, (3..=17).collect::<Vec<u8>>());
-    assert_eq!(b.ctl().params().kp, kp(17));
+    assert_eq!(b.ctl().params().z_ref, z_ref(17));
 }
 
 #[test]
@@ -141,8 +142,8 @@ fn a_rebuild_waits_until_the_loop_has_installed_the_one_before() {
     let mut b = Bench::new();
     b.steps(2);
     b.sent();
-    b.can.rx.push_back(set_kp(1, kp(1)));
-    b.can.rx.push_back(set_kp(2, kp(2)));
+    b.can.rx.push_back(set_z_ref(1, z_ref(1)));
+    b.can.rx.push_back(set_z_ref(2, z_ref(2)));
     assert_eq!(poll(&mut b).len(), 1, "one rebuild per poll");
     // Polls with no step in between (a fast idle loop): the first tuning has not reached the
     // loop, so the second write waits rather than queue a second tuning behind it.
@@ -151,12 +152,12 @@ fn a_rebuild_waits_until_the_loop_has_installed_the_one_before() {
         assert!(responses(&b.sent()).is_empty());
     }
     assert!(b.bg.install_pending());
-    assert_eq!(b.ctl().params().kp, Params::default().kp);
+    assert_eq!(b.ctl().params().z_ref, Params::default().z_ref);
     assert_eq!(
         poll(&mut b),
-        [(2, value_reply(id::KP, Value::F32(kp(2))))],
+        [(2, value_reply(id::Z_REF, Value::F32(z_ref(2))))],
         "served once the loop has stepped"
     );
-    assert_eq!(b.ctl().params().kp, kp(1));
-    assert_eq!(b.boundary().params().kp, kp(2));
+    assert_eq!(b.ctl().params().z_ref, z_ref(1));
+    assert_eq!(b.boundary().params().z_ref, z_ref(2));
 }

@@ -4,6 +4,7 @@ mod auth;
 mod bearing;
 mod boundary;
 mod capture;
+mod guarded;
 mod inbox;
 mod j1939;
 mod j1939_dm;

@@ -1,0 +1,393 @@
+//! Guarded and transactional tuning in the node ([`crate::guard`], docs/tuning.md):
+//!
+//! - a `Set` that changes the law (`τ_a`, `τ_b`, `g_ob`, the PID gains, the mode) and every
+//!   `Commit` are parked before they are served while the stability guard checks the
+//!   candidate set, one stage per poll ([`Check::STAGES`] polls); the requests behind wait
+//!   in order. A failing check answers `GuardRefused` (the plant and its finding) and changes
+//!   nothing; a passing one is served as usual, rebuilt and installed at one period boundary;
+//! - `Stage` collects up to [`MAX_STAGED`] control parameters, `Commit` puts them in force
+//!   together; with a watch window the node compares the vibration with the level before and
+//!   restores the previous set by itself when it grows beyond `watch_ratio` or a fault trips;
+//!   `force` applies a set the guard refuses, only under a watch;
+//! - each outcome goes to the audit log ([`AuditLog`]), read with `ReadAudit`.
+
+use heapless::Vec;
+use proto::catalogue;
+use proto::tune::{self, Change, CommitReply, GuardVerdict, MAX_STAGED, Outcome};
+use proto::{Access, ErrorCode, Op, Raw, Reply, Request, U16Le};
+
+use super::settings::{self, Settings};
+use super::storage::Storage;
+use super::{Node, inbox};
+use crate::Params;
+use crate::guard::{AuditLog, Check, Trip, Watch, guards_law, judged};
+use crate::link::{Background, Report};
+
+/// A request held back while the guard checks what it would put in force.
+#[derive(Debug)]
+struct Parked {
+    req: Request,
+    check: Check,
+    /// The parameters in force when the check started (a change in between restarts it).
+    /// The verdict once the check is done (a pass may wait a poll for its rebuild).
+    decided: Option<GuardVerdict>,
+    base: Params,
+    at_ms: u32,
+}
+
+/// What [`Node::guard_gate`] made of a request.
+pub(super) enum Gate {
+    /// Serve it now.
+    Serve(Request),
+    /// Held for the guard's check (the requests behind it wait).
+    Parked,
+    /// Answered already.
+    Answered,
+}
+
+/// A committed change under watch.
+#[derive(Debug, Clone, Copy)]
+struct Watching {
+    audit: u16,
+    previous: Params,
+    applied: Params,
+}
+
+/// The node's tuning state: staged parameters, the check in progress, the watch, the log.
+#[derive(Debug, Default)]
+pub(super) struct Tuner {
+    staged: Vec<Change, MAX_STAGED>,
+    parked: Option<Parked>,
+    /// The verdict of the request being served after its check.
+    cleared: Option<(GuardVerdict, u32)>,
+    watch: Watch,
+    watching: Option<Watching>,
+    trip: Option<Trip>,
+    audit: AuditLog,
+}
+
+impl<S: Storage> Node<S> {
+    fn now_ms(&self) -> u32 {
+        (self.now_us / 1000).min(u32::MAX as u64) as u32
+    }
+
+    /// One report into the watch's windows (every report, so the level before a change is
+    /// always known).
+    pub(super) fn watch_report(&mut self, report: &Report, limit_v: f32) {
+        if let Some(trip) = self.tuner.watch.on_report(report, limit_v)
+            && self.tuner.watching.is_some()
+        {
+            self.tuner.trip.get_or_insert(trip);
+        }
+    }
+
+    /// Settles the watch: a rollback after a trip (it takes the poll's rebuild; without one it
+    /// waits for the next poll), the end of a quiet window, or another change taking over.
+    pub(super) fn guard_poll(&mut self, bg: &mut Background<'_>) {
+        let Some(w) = self.tuner.watching else {
+            self.tuner.trip = None;
+            return;
+        };
+        let now_ms = self.now_ms();
+        if *bg.params() != w.applied {
+            let ratio = self.tuner.watch.disarm();
+            self.tuner
+                .audit
+                .settle(w.audit, Outcome::Superseded, now_ms, ratio, 0);
+            self.tuner.watching = None;
+            self.tuner.trip = None;
+            return;
+        }
+        if let Some(trip) = self.tuner.trip {
+            if !self.inbox.take_rebuild() {
+                return;
+            }
+            let restored = bg.prepare(&w.previous).map(|t| bg.install(t));
+            if restored != Ok(Ok(())) {
+                return; // the loop has not taken the last tuning yet: next poll
+            }
+            let worst = self.tuner.watch.disarm();
+            let (outcome, ratio, faults) = match trip {
+                Trip::Vibration(r) => (Outcome::RolledBackVibration, r, 0),
+                Trip::Fault(f) => (Outcome::RolledBackFault, worst, f),
+            };
+            self.tuner
+                .audit
+                .settle(w.audit, outcome, now_ms, ratio, faults);
+            self.tuner.watching = None;
+            self.tuner.trip = None;
+        } else if self.tuner.watch.expired(self.now_us) {
+            let ratio = self.tuner.watch.disarm();
+            self.tuner
+                .audit
+                .settle(w.audit, Outcome::Applied, now_ms, ratio, 0);
+            self.tuner.watching = None;
+        }
+    }
+
+    /// Advances the parked request's check by one stage and serves or refuses it once
+    /// decided (a pass waits for the poll's rebuild). `true` when nothing is parked any more
+    /// (the inbox may go on).
+    pub(super) fn serve_parked(&mut self, bg: &mut Background<'_>) -> bool {
+        let Some(parked) = &mut self.tuner.parked else {
+            return true;
+        };
+        if *bg.params() != parked.base {
+            // Something else changed the set in force (a UDS write, the fallback): check again.
+            let req = parked.req;
+            self.tuner.parked = None;
+            return match self.guard_gate(req, bg) {
+                Gate::Serve(req) => {
+                    self.serve_now(req, bg);
+                    true
+                }
+                Gate::Answered => true,
+                Gate::Parked => false,
+            };
+        }
+        let verdict = match parked.decided {
+            Some(v) => v,
+            None => match parked.check.step() {
+                Some(v) => *parked.decided.insert(v),
+                None => return false,
+            },
+        };
+        let (req, at_ms) = (parked.req, parked.at_ms);
+        if !verdict.passed() && !matches!(req.op, Op::Commit { force: true, .. }) {
+            self.tuner.parked = None;
+            self.counters.refused_writes = self.counters.refused_writes.wrapping_add(1);
+            self.counters.rx_requests = self.counters.rx_requests.wrapping_add(1);
+            let changes = self.changes_of(&req.op);
+            let now = self.now_ms();
+            self.tuner.audit.push(
+                at_ms,
+                now,
+                &changes,
+                Outcome::Refused,
+                verdict,
+                watch_of(&req.op),
+            );
+            self.respond(req.seq, Reply::GuardRefused(verdict));
+            return true;
+        }
+        if !self.inbox.take_rebuild() {
+            return false; // decided; the rebuild waits for the next poll
+        }
+        self.tuner.parked = None;
+        self.tuner.cleared = Some((verdict, at_ms));
+        self.serve_now(req, bg);
+        true
+    }
+
+    fn serve_now(&mut self, req: Request, bg: &mut Background<'_>) {
+        self.counters.rx_requests = self.counters.rx_requests.wrapping_add(1);
+        let reply = self.serve(req.op, bg);
+        self.respond(req.seq, reply);
+    }
+
+    /// What to do with the next request: serve it now, or it was parked for the guard or
+    /// answered here (a control write during a watch).
+    pub(super) fn guard_gate(&mut self, req: Request, bg: &mut Background<'_>) -> Gate {
+        let watching = self.tuner.watching.is_some();
+        if watching && inbox::rebuilds(&req.op) {
+            self.counters.rx_requests = self.counters.rx_requests.wrapping_add(1);
+            self.counters.refused_writes = self.counters.refused_writes.wrapping_add(1);
+            self.respond(req.seq, Reply::Error(ErrorCode::WatchActive));
+            return Gate::Answered;
+        }
+        let candidate = match req.op {
+            Op::Set { id, raw } if settings::is_control(id) => {
+                self.candidate_of(&[Change { id, raw }], bg)
+            }
+            Op::Commit { .. } if !self.tuner.staged.is_empty() => {
+                let staged = self.tuner.staged.clone();
+                self.candidate_of(&staged, bg)
+            }
+            _ => None,
+        };
+        let Some(candidate) = candidate else {
+            return Gate::Serve(req);
+        };
+        let base = *bg.params();
+        if matches!(req.op, Op::Set { .. }) && !guards_law(&base, &candidate) {
+            return Gate::Serve(req); // the setpoint or current limit: nothing to judge
+        }
+        let judged = judged(&base, &candidate);
+        match Check::new(&judged, bg.model(), self.config.guard_peak_limit) {
+            Ok(check) => {
+                self.tuner.parked = Some(Parked {
+                    req,
+                    check,
+                    decided: None,
+                    base,
+                    at_ms: self.now_ms(),
+                });
+                Gate::Parked
+            }
+            Err(_) => Gate::Serve(req), // does not build: served, and refused as `Rejected`
+        }
+    }
+
+    /// The parameters in force with `changes` on top; `None` if one does not validate (the
+    /// request is then served and refused with its precise error).
+    fn candidate_of(&self, changes: &[Change], bg: &Background<'_>) -> Option<Params> {
+        let mut s = Settings {
+            params: *bg.params(),
+            config: self.config,
+        };
+        for c in changes {
+            let spec = catalogue::by_id(c.id)?;
+            let v = spec.validate(c.raw).ok()?;
+            if !s.set(c.id, v) {
+                return None;
+            }
+        }
+        Some(s.params)
+    }
+
+    fn changes_of(&self, op: &Op) -> Vec<Change, MAX_STAGED> {
+        let mut v = Vec::new();
+        match op {
+            Op::Set { id, raw } => {
+                let _ = v.push(Change { id: *id, raw: *raw });
+            }
+            Op::Commit { .. } => v = self.tuner.staged.clone(),
+            _ => {}
+        }
+        v
+    }
+
+    /// `Stage`: validated now, applied with the others at the commit.
+    pub(super) fn stage(
+        &mut self,
+        key: proto::ParamId,
+        raw: Raw,
+    ) -> Result<Reply<'static>, ErrorCode> {
+        let spec = catalogue::by_id(key).ok_or(ErrorCode::UnknownParam)?;
+        if spec.access != Access::ReadWrite {
+            return Err(ErrorCode::ReadOnly);
+        }
+        spec.validate(raw)?;
+        if !settings::is_control(key) {
+            return Err(ErrorCode::StageRefused);
+        }
+        let change = Change { id: key, raw };
+        match self.tuner.staged.iter_mut().find(|c| c.id == key) {
+            Some(c) => *c = change,
+            None => self
+                .tuner
+                .staged
+                .push(change)
+                .map_err(|_| ErrorCode::StageRefused)?,
+        }
+        Ok(Reply::Staged(self.tuner.staged.len() as u8))
+    }
+
+    /// `Discard`.
+    pub(super) fn discard(&mut self) -> Result<Reply<'static>, ErrorCode> {
+        if self.tuner.staged.is_empty() {
+            return Err(ErrorCode::NothingStaged);
+        }
+        self.tuner.staged.clear();
+        Ok(Reply::Done)
+    }
+
+    /// `ReadAudit`.
+    pub(super) fn read_audit(&self, back: u8) -> Result<Reply<'static>, ErrorCode> {
+        self.tuner
+            .audit
+            .get(back)
+            .map(|r| Reply::Audit(*r))
+            .ok_or(ErrorCode::IndexOutOfRange)
+    }
+
+    /// `Commit`, after its check (`cleared`): the staged set in force at one period boundary,
+    /// under a watch when asked for.
+    pub(super) fn commit_staged(
+        &mut self,
+        watch_ms: u16,
+        force: bool,
+        bg: &mut Background<'_>,
+    ) -> Result<Reply<'static>, ErrorCode> {
+        if self.tuner.watching.is_some() {
+            return Err(ErrorCode::WatchActive);
+        }
+        if self.tuner.staged.is_empty() {
+            return Err(ErrorCode::NothingStaged);
+        }
+        if watch_ms > tune::MAX_WATCH_MS || (force && watch_ms == 0) {
+            return Err(ErrorCode::WatchRequired);
+        }
+        let Some((verdict, at_ms)) = self.tuner.cleared.take() else {
+            return Err(ErrorCode::Rejected); // the set did not build: nothing was checked
+        };
+        if !verdict.passed() && !force {
+            return Ok(Reply::GuardRefused(verdict));
+        }
+        let mut s = Settings {
+            params: *bg.params(),
+            config: self.config,
+        };
+        for c in &self.tuner.staged {
+            let v = catalogue::by_id(c.id)
+                .and_then(|spec| spec.validate(c.raw).ok())
+                .ok_or(ErrorCode::Rejected)?;
+            if !s.set(c.id, v) {
+                return Err(ErrorCode::InvalidValue);
+            }
+        }
+        let previous = *bg.params();
+        self.commit(s, true, bg)?;
+        let outcome = match (watch_ms, verdict.passed()) {
+            (0, _) => Outcome::Applied,
+            (_, true) => Outcome::Watching,
+            (_, false) => Outcome::ForcedWatching,
+        };
+        let now = self.now_ms();
+        let staged = core::mem::take(&mut self.tuner.staged);
+        let audit = self
+            .tuner
+            .audit
+            .push(at_ms, now, &staged, outcome, verdict, watch_ms);
+        if watch_ms > 0 {
+            let until = self.now_us + u64::from(watch_ms) * 1000;
+            self.tuner
+                .watch
+                .arm(self.config.watch_ratio, until, bg.faults().bits());
+            self.tuner.watching = Some(Watching {
+                audit,
+                previous,
+                applied: *bg.params(),
+            });
+        }
+        Ok(Reply::Committed(CommitReply {
+            audit: U16Le(audit),
+            outcome,
+            verdict,
+        }))
+    }
+
+    /// After a guarded `Set` was served: its record in the audit log.
+    pub(super) fn audit_set(&mut self, key: proto::ParamId, raw: Raw, ok: bool) {
+        if let Some((verdict, at_ms)) = self.tuner.cleared.take()
+            && ok
+        {
+            let now = self.now_ms();
+            self.tuner.audit.push(
+                at_ms,
+                now,
+                &[Change { id: key, raw }],
+                Outcome::Applied,
+                verdict,
+                0,
+            );
+        }
+    }
+}
+
+fn watch_of(op: &Op) -> u16 {
+    match op {
+        Op::Commit { watch_ms, .. } => watch_ms.0,
+        _ => 0,
+    }
+}

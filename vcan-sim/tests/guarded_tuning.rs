@@ -1,0 +1,171 @@
+//! Guarded and transactional tuning against the simulated pump with the real node, over the
+//! in-process bus (virtual time): at −0.1 mm with the 0.4 A current stiffness a destabilising
+//! change is refused by host-tool's check and by the node's guard, naming that plant; forced
+//! under a watch window it is applied, the vibration grows, and the node rolls back by itself
+//! before any touchdown; the audit logs (the node's and host-tool's JSON lines) show both.
+
+use std::time::Duration;
+
+use controller::link::Link;
+use controller::node::{MemStorage, Node};
+use controller::{Mode, Params};
+use host_tool::client::Client;
+use host_tool::commands::params::Writes;
+use host_tool::commands::tune::{TuneOptions, audit, tune};
+use host_tool::error::Error;
+use proto::catalogue::id;
+use proto::tune::Outcome;
+use proto::{NodeId, Op, Value};
+use vcan_sim::can::pump_loop::{Board, Clock, LoopStats, step_batch};
+use vcan_sim::demo::lockstep::Lockstep;
+use vcan_sim::plant::cases::PlantCase;
+use vcan_sim::sim::scenario::Scenario;
+
+/// The destabilising change: the conventional DOB's fusion (`g_ob = 0`), unstable on the 0.4 A
+/// offsets (docs/control.md). No `τ` in the catalogue's range destabilises this design with
+/// the shipped `g_ob` (docs/tuning.md shows the radii), so `g_ob` carries the test.
+const BAD: &str = "g_ob=0";
+
+#[test]
+fn a_destabilising_change_is_refused_then_forced_and_rolled_back_before_touchdown() {
+    let case = PlantCase::Minus100um04A;
+    let mut sim = Scenario::new(case, Mode::Cdob, 10.0).build().unwrap();
+    // Levitated at the centre, moved to −0.1 mm in closed loop (as the paper's tests), settled.
+    let offset = case.offset_m();
+    for k in 0..5000u32 {
+        if k <= 1500 && k % 10 == 0 {
+            let p = Params {
+                z_ref: (offset * f64::from(k) / 1500.0) as f32,
+                ..*sim.law().params()
+            };
+            sim.law_mut().apply(&p).unwrap();
+        }
+        sim.step();
+    }
+    let before = *sim.law().params();
+    assert!((f64::from(before.z_ref) - offset).abs() < 1e-9);
+    let node_id = NodeId::DEFAULT;
+    let mut link = Link::new();
+    let board = Board::new(sim, Node::new(node_id, MemStorage::default()), &mut link);
+    let mut client = Client::new(
+        Lockstep::new(board, u64::MAX),
+        node_id,
+        Duration::from_secs(2),
+    );
+    let log = std::env::temp_dir().join(format!("guarded-tuning-{}.jsonl", std::process::id()));
+    let _ = std::fs::remove_file(&log);
+    let opts = |force: bool, watch_s: f64| TuneOptions {
+        writes: Writes::parse(&[BAD.to_owned()]).unwrap(),
+        watch_s,
+        force,
+        audit_log: Some(log.clone()),
+    };
+
+    // host-tool's fuller check refuses, naming the plant and the margin.
+    let e = tune(&mut client, &opts(false, 2.0)).unwrap_err();
+    let text = e.to_string();
+    eprintln!("{text}");
+    assert!(matches!(e, Error::Unstable { .. }), "{text}");
+    assert!(text.contains("host-tool's check"), "{text}");
+    assert!(text.contains("plant minus100um_0.4A"), "{text}");
+    assert!(text.contains("margin -"), "{text}");
+
+    // The node's own guard refuses the same change sent as a plain write.
+    let e = client
+        .request(
+            Op::Set {
+                id: id::G_OB,
+                raw: Value::F32(0.0).to_raw(),
+            },
+            "set g_ob",
+        )
+        .unwrap_err();
+    let text = e.to_string();
+    eprintln!("{text}");
+    assert!(text.contains("node 128's guard"), "{text}");
+    assert!(text.contains("unstable on plant minus100um_0.4A"), "{text}");
+    assert_eq!(client.bus_mut().board.controller().params(), &before);
+
+    // Forced under a 2 s watch: applied, the rotor starts to shake, the node restores the set
+    // before by itself.
+    let t_forced = client.bus_mut().board.sim.time();
+    let e = tune(&mut client, &opts(true, 2.0)).unwrap_err();
+    let text = e.to_string();
+    let Error::RolledBack { after_ms, .. } = e else {
+        panic!("{text}")
+    };
+    assert!(text.contains("vibration"), "{text}");
+    assert!(after_ms < 500, "rolled back after {after_ms} ms: {text}");
+    let board = &client.bus_mut().board;
+    assert_eq!(board.sim.contact().touchdowns, 0, "no touchdown");
+    assert_eq!(
+        board.controller().params(),
+        &before,
+        "the set before is back"
+    );
+    assert!(board.controller().faults().is_empty());
+    // The vibration grew while g_ob = 0 ran (the fusion's step at the offset and the unstable
+    // mode), and dies down once the set before is back: 0.5 s more of the loop and its node.
+    let ls = client.bus_mut();
+    let mut stats = LoopStats::default();
+    step_batch(
+        &mut ls.board,
+        &mut ls.node_end,
+        5000,
+        1,
+        Clock::Simulated,
+        &mut stats,
+    )
+    .unwrap();
+    let board = &ls.board;
+    assert_eq!(
+        board.sim.contact().touchdowns,
+        0,
+        "no touchdown after the rollback either"
+    );
+    let rec = board.sim.recorder();
+    let t_end = board.sim.time();
+    let t_back = t_forced + f64::from(after_ms) / 1000.0;
+    let quiet_um = rec.z_pp(t_forced - 0.1, t_forced) * 1e6;
+    let shaking_um = rec.z_pp(t_forced, t_back) * 1e6;
+    let ringing_um = rec.z_pp(t_back, t_back + 0.05) * 1e6;
+    let settled_um = rec.z_pp(t_end - 0.1, t_end) * 1e6;
+    eprintln!(
+        "z p-p {quiet_um:.2} um in the 0.1 s before, {shaking_um:.2} um in the {after_ms} ms \
+         under g_ob = 0, {ringing_um:.2} um in the 50 ms after the rollback, {settled_um:.2} um \
+         in the last 0.1 s ({:.2} s after the rollback): {text}",
+        t_end - t_back
+    );
+    // The simulator's own record agrees with the node's windows (which saw more than 2x).
+    assert!(shaking_um > 1.5 * quiet_um, "the vibration grew");
+    assert!(
+        settled_um < 1.5 * quiet_um,
+        "and died down after the rollback"
+    );
+
+    // The node's audit log: the guard's refusals and the rollback.
+    let report = audit(&mut client).unwrap();
+    let outcomes: Vec<&str> = report.records.iter().map(|r| r.outcome).collect();
+    assert_eq!(
+        outcomes,
+        [Outcome::RolledBackVibration.name(), Outcome::Refused.name()],
+        "{report:?}"
+    );
+    let rolled = &report.records[0];
+    assert!(rolled.ratio > 2.0, "{rolled:?}");
+    assert_eq!(rolled.changes, ["g_ob = 0"]);
+    assert!(rolled.verdict.contains("minus100um_0.4A"), "{rolled:?}");
+
+    // host-tool's local log: one JSON line per attempt.
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&log)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let outcomes: Vec<&str> = lines
+        .iter()
+        .map(|l| l["outcome"].as_str().unwrap())
+        .collect();
+    assert_eq!(outcomes, ["refused_by_host_check", "rolled_back_vibration"]);
+    let _ = std::fs::remove_file(&log);
+}
