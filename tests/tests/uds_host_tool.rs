@@ -1,8 +1,8 @@
 //! host-tool's UDS commands over real vcan against `vcan-sim run` provisioned with a key:
 //! `did read` of several DIDs, `did write g_ob` (SecurityAccess done by host-tool) visible
 //! through the project protocol's `host-tool get g_ob`, a value out of range refused with exit
-//! 3 and nothing changed, `dtc` listing a sensor fault injected into the simulator (its status
-//! bits, snapshots and counters), `dtc --clear` (then nothing listed), and `scan` showing the
+//! 3 and nothing changed, `dtc` listing a sensor fault injected into the simulator and recovered
+//! from (its status bits, snapshots and counters), `dtc --clear` (then nothing listed), and `scan` showing the
 //! node's J1939 address claim and its DM1.
 
 #[path = "host_tool_common/mod.rs"]
@@ -82,13 +82,18 @@ fn did_dtc_and_scan_with_the_nodes_key() {
         (e["spn"].as_u64(), e["fmi"].as_u64()),
         (Some(520_192), Some(2))
     );
-    assert!(
-        e["status_bits"]
-            .as_array()
-            .unwrap()
-            .contains(&Value::from("testFailed")),
-        "{e}"
-    );
+    // The break lasted 50 ms: the node landed, cleared the fault and lifted off again
+    // (docs/faults.md), so the test passes now (testFailed clear) while this cycle's and the
+    // since-clear bits keep the failure.
+    let bits = e["status_bits"].as_array().unwrap();
+    for bit in [
+        "testFailedThisOperationCycle",
+        "pendingDTC",
+        "testFailedSinceLastClear",
+    ] {
+        assert!(bits.contains(&Value::from(bit)), "{bit}: {e}");
+    }
+    assert!(!bits.contains(&Value::from("testFailed")), "recovered: {e}");
     assert_eq!(e["occurrence"], 1, "{e}");
     assert_eq!(e["snapshots"].as_array().unwrap().len(), 2, "{e}");
     let c = json(&host_tool_ok(
