@@ -145,6 +145,14 @@ pub fn read<B: Bus>(t: &mut Tester<B>, dids: &[u16]) -> Result<Vec<DidValue>> {
 
 /// Writes `value` (text) to the parameter DID `did`, unlocking as needed; returns it read back.
 pub fn write<B: Bus>(t: &mut Tester<B>, did: u16, value: &str) -> Result<DidValue> {
+    let req = write_request(did, value)?;
+    send_write(t, did, &req)
+}
+
+/// The `2E` request writing `value` (text) to the parameter DID `did`, checked as the node
+/// checks it (range, finiteness, access) without touching the bus: a bad value is exit 3
+/// before any interface is opened.
+pub fn write_request(did: u16, value: &str) -> Result<Vec<u8>> {
     let Some(DidKind::Parameter(spec)) = uds::lookup(did) else {
         return Err(Error::ReadOnly {
             name: format!("DID {did:04X}"),
@@ -154,14 +162,20 @@ pub fn write<B: Bus>(t: &mut Tester<B>, did: u16, value: &str) -> Result<DidValu
     let param = cat.by_id(spec.id.0).ok_or_else(|| Error::ReadOnly {
         name: spec.name.into(),
     })?;
-    let bits = param.parse(value)?; // range, finiteness, access: exit 3 before sending
+    let bits = param.parse(value)?;
     let mut rec = [0u8; 4];
     let n = uds::encode_param(spec.ty, Raw::from_bits(bits), &mut rec);
-    t.unlock()?;
     let mut req = vec![0x2E];
     req.extend(did.to_be_bytes());
     req.extend(&rec[..n]);
-    t.once(&req, &format!("WriteDataByIdentifier {did:04X} (2E)"))?;
+    Ok(req)
+}
+
+/// Sends a `2E` request built by [`write_request`] for `did`, unlocking as needed; returns the
+/// value read back.
+pub fn send_write<B: Bus>(t: &mut Tester<B>, did: u16, req: &[u8]) -> Result<DidValue> {
+    t.unlock()?;
+    t.once(req, &format!("WriteDataByIdentifier {did:04X} (2E)"))?;
     read(t, &[did])?.pop().ok_or_else(|| Error::BadAnswer {
         node: t.node().get(),
         what: "ReadDataByIdentifier (22)".into(),

@@ -198,7 +198,8 @@ pub fn run(cli: &Cli) -> Result<Exit> {
             }
             DidAction::Write { id, value } => {
                 let d = did::parse_did(id)?;
-                print_result(g, did::write(&mut uds_tester(g)?, d, value)?)
+                let req = did::write_request(d, value)?;
+                print_result(g, did::send_write(&mut uds_tester(g)?, d, &req)?)
             }
         },
         Command::Security {
