@@ -36,6 +36,9 @@ fn bad_values_are_refused_before_the_bus() {
         (&["set", "kp=1", "kp=2"], Exit::Usage, "kp given twice"),
         (&["set", "kp=1", "kd"], Exit::Usage, "NAME=VALUE"),
         (&["get", "kp", "kpp"], Exit::Refused, "no parameter `kpp`"),
+        (&["did", "write", "g_ob", "nan"], Exit::Refused, "NaN"),
+        (&["did", "write", "g_ob", "1.5"], Exit::Refused, "0 ..= 1"),
+        (&["did", "write", "F195", "x"], Exit::Refused, "read-only"),
     ] {
         let e = run(args);
         assert_eq!(e.exit(), exit, "{args:?}: {e}");
