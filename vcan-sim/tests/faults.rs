@@ -191,16 +191,10 @@ fn assert_relifted(spec: &str, p: &FaultyPump, tr: &Trace) {
 
 #[test]
 fn after_a_touchdown_the_rotor_lifts_off_again_without_touching_the_other_side() {
-    // The amplifier at either rail for 20 ms throws the rotor onto that side's bearing; a
-    // displacement reading stuck for 0.3 s lets it drift onto one unseen; a 30 um rms noise
-    // burst throws it about. Each time the law cannot lift it from there: it lands and lifts
-    // off again.
-    for spec in [
-        "amp-limit@1s+20ms:+",
-        "amp-limit@1s+20ms:-",
-        "sensor-stuck@1s+0.3s",
-        "sensor-noise@1s+0.2s:30um",
-    ] {
+    // The amplifier at either rail for 20 ms throws the rotor onto that side's bearing, the
+    // coil's current sensor reading out of range with it: the law cannot lift it from there, it
+    // lands and lifts off again.
+    for spec in ["amp-limit@1s+20ms:+", "amp-limit@1s+20ms:-"] {
         let mut p = pump(&[spec]);
         let tr = trace(&mut p, 1.0, 3.0);
         assert!(
@@ -208,6 +202,43 @@ fn after_a_touchdown_the_rotor_lifts_off_again_without_touching_the_other_side()
             "{spec}: {tr:?}"
         );
         assert_relifted(spec, &p, &tr);
+    }
+}
+
+#[test]
+fn after_a_stuck_reading_or_a_noise_burst_the_law_lifts_the_rotor_off_the_bearing_by_itself() {
+    // A displacement reading stuck for 0.3 s lets the rotor drift onto a bearing unseen (the
+    // controller sees the stuck value, so its 20 ms on-the-bearing rule cannot fire); a 30 um
+    // rms noise burst for 0.2 s throws it onto the bearings. When the reading is good again
+    // the law lifts it straight off: on the flux-map plant the current stiffness near the
+    // bearing at a few tenths of an ampere is about 50 N/A (docs/plant.md; the tabulated maps
+    // extrapolated it to 16 N/A, and the rotor stayed there until it was landed). CLEARANCE
+    // stays latched for a host to read and clear.
+    for spec in ["sensor-stuck@1s+0.3s", "sensor-noise@1s+0.2s:30um"] {
+        let mut p = pump(&[spec]);
+        p.run_until(1.0);
+        let before = p.stats.contact_steps;
+        let tr = trace(&mut p, 1.0, 3.0);
+        let after = p.stats.contact_steps;
+        let contact = [after[0] - before[0], after[1] - before[1]];
+        println!(
+            "{spec}: contact steps -z/+z after the fault {contact:?}, largest |z| {:.1} um",
+            tr.max_abs_z * 1e6
+        );
+        assert!(tr.landed.is_none(), "{spec}: {tr:?}");
+        assert!(
+            contact.iter().any(|&n| n > 10),
+            "{spec}: on the bearing: {contact:?}"
+        );
+        let ctl = p.board().controller();
+        assert_eq!(ctl.bearing_state(), BearingState::Levitating, "{spec}");
+        assert!(
+            ctl.faults().contains(Faults::CLEARANCE),
+            "{spec}: {:?}",
+            ctl.faults()
+        );
+        assert!(p.board().sim.plant().state().z.abs() < 10e-6, "{spec}");
+        assert_eq!(p.board().node.relifts(), 0, "{spec}");
     }
 }
 

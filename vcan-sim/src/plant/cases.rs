@@ -79,18 +79,16 @@ impl PlantCase {
     }
 
     /// The plant linearised at the case's rest point (its offset, the equilibrium current): the
-    /// local slopes of the simulated force map, in the form `controller::analysis` takes.
+    /// local slopes of the simulated flux map ([`crate::plant::flux::FluxMap::local`]), in the
+    /// form `controller::analysis` takes.
     pub fn operating_point(self) -> controller::nominal::PhysicalParams {
         let p = self.params();
-        let maps = crate::plant::maps::BearingMaps::new(&p);
-        let z0 = self.offset_m();
-        let i0 = maps.equilibrium_current(z0);
-        let (hz, hi) = (1e-8, 1e-6);
+        let (_, local) = crate::plant::flux::FluxMap::fit(&p).operating_point(self.offset_m());
         controller::nominal::PhysicalParams {
             mass: p.mass_kg,
-            kxz: (maps.force(z0 + hz, i0) - maps.force(z0 - hz, i0)) / (2.0 * hz),
-            kiz: (maps.force(z0, i0 + hi) - maps.force(z0, i0 - hi)) / (2.0 * hi),
-            inductance: maps.inductance(z0),
+            kxz: local.kxz,
+            kiz: local.kiz,
+            inductance: local.inductance,
             resistance: p.resistance_ohm,
             k_amp: p.k_amp,
             k_is: p.k_is,
@@ -113,15 +111,40 @@ mod tests {
     use super::*;
 
     #[test]
-    fn operating_points_are_the_tabulated_slopes() {
+    fn operating_points_are_the_flux_maps_slopes() {
+        // at the centre (no holding current) the printed small-signal figures, exactly
         let p = PlantCase::Centre.operating_point();
-        assert!((p.kxz - 65.58e3).abs() < 1.0, "{}", p.kxz);
-        assert!((p.kiz - 73.46).abs() < 1e-3, "{}", p.kiz);
+        assert!((p.kxz - 65.58e3).abs() < 1e-6, "{}", p.kxz);
+        assert!((p.kiz - 73.46).abs() < 1e-9, "{}", p.kiz);
+        assert!((p.inductance - 47.32e-3).abs() < 1e-12, "{}", p.inductance);
         // the unstable pole sqrt(Kxz/m) near 139 Hz
         let pole_hz = (p.kxz / p.mass).sqrt() / (2.0 * std::f64::consts::PI);
         assert!((pole_hz - 139.0).abs() < 0.5, "{pole_hz}");
-        let q = PlantCase::Plus100um04A.operating_point();
-        assert!((q.kiz - 43.39).abs() < 0.5, "{}", q.kiz);
-        assert_eq!(q.inductance, 45.76e-3);
+        // everywhere: the slopes of the simulated force and flux linkage at the rest point
+        for case in PlantCase::ALL {
+            let map = crate::plant::flux::FluxMap::fit(&case.params());
+            let (z, i) = (case.offset_m(), map.equilibrium_current(case.offset_m()));
+            assert!(map.force(z, i).abs() < 1e-9, "{case:?} at rest");
+            let q = case.operating_point();
+            let (hz, hi) = (1e-8, 1e-6);
+            let kxz = (map.force(z + hz, i) - map.force(z - hz, i)) / (2.0 * hz);
+            let kiz = (map.force(z, i + hi) - map.force(z, i - hi)) / (2.0 * hi);
+            let l = (map.flux(z, i + hi) - map.flux(z, i - hi)) / (2.0 * hi);
+            assert!(
+                (kxz - q.kxz).abs() < 1e-4 * kxz,
+                "{case:?}: {kxz} vs {}",
+                q.kxz
+            );
+            assert!(
+                (kiz - q.kiz).abs() < 1e-6 * kiz,
+                "{case:?}: {kiz} vs {}",
+                q.kiz
+            );
+            assert!(
+                (l - q.inductance).abs() < 1e-6 * l,
+                "{case:?}: {l} vs {}",
+                q.inductance
+            );
+        }
     }
 }

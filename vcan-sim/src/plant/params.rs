@@ -1,6 +1,6 @@
 //! Physical parameters of the axial bearing in SI units (paper section 3.1 and Table 2).
 //!
-//! The tables are given at three axial positions (−0.1 mm, centre, +0.1 mm); [`crate::plant::maps`]
+//! The tables are given at three axial positions (−0.1 mm, centre, +0.1 mm); [`crate::plant::flux`]
 //! interpolates between them. Stiffnesses are *local slopes* (`∂F/∂z`, `∂F/∂i`), which is what
 //! the paper's finite-element figures 5b and 6b show.
 
