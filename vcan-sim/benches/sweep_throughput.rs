@@ -38,7 +38,7 @@ fn single_run(seconds: f64) -> f64 {
     let impacts = ImpactSpec {
         rate_hz: 40.0,
         pulse_s: 1.5e-3,
-        median: 4.0,
+        median: 5.6,
         log_sigma: 0.5,
         positive_fraction: 1.0,
     };
