@@ -63,12 +63,29 @@ fn raw_id(f: &RawFrame) -> u32 {
     }
 }
 
+/// How the examples' comm timeout comes about on vcan: host-tool holds a host session (its
+/// logger) and is killed before it can close it.
+const HOST_GONE: &str =
+    "host-tool --iface vcan0 log --duration 10 --csv /dev/null & sleep 0.5; kill -9 $!";
+
 fn node_id() -> NodeId {
     NodeId::DEFAULT
 }
 
+/// The key of the documented node (any: the examples never show a MAC).
+const KEY: [u8; 16] = [7; 16];
+
 impl Tester {
+    /// A node provisioned with [`KEY`], as every node in service is.
     fn new() -> Self {
+        let mut t = Self::unkeyed();
+        t.node
+            .set_security_key(Some(proto::auth::Key::from_bytes(KEY)));
+        t
+    }
+
+    /// A node that holds no key.
+    fn unkeyed() -> Self {
         let mut node = Node::new(node_id(), MemStorage::default());
         node.set_serial_number(b"AMB0000000000128");
         let ctl = Controller::new(&node.boot_params()).unwrap();
@@ -321,23 +338,10 @@ fn gen_examples() -> String {
         }
         let mut timeout_lines = Vec::new();
         if ex.comm_timeout {
-            let open = proto::codec::request_frame::<RawFrame>(
-                node_id(),
-                &proto::Request {
-                    seq: 1,
-                    op: proto::Op::OpenSession {
-                        token: proto::U32Le(0xD1A6),
-                    },
-                },
-            )
-            .unwrap();
-            t.bus.rx.push_back(open);
-            t.steps(15_000);
-            let hex: String = open.data().iter().map(|b| format!("{b:02X}")).collect();
-            timeout_lines.push(format!(
-                "cansend vcan0 {:08X}#{hex}   # first",
-                raw_id(&open)
-            ));
+            t.open_session_and_time_out();
+            // The same on vcan: a host holds a session and disappears (killed, it never
+            // closes it); the node's comm timeout (1 s) runs out.
+            timeout_lines.push(format!("{HOST_GONE}   # first"));
             timeout_lines.push("sleep 1.5   # first".to_owned());
         }
         if ex.landed {
@@ -689,19 +693,52 @@ impl Tester {
         sent
     }
 
+    /// Queues `op` (seq `seq`) signed with [`KEY`] and the freshness after the node's last.
+    fn send_signed(&mut self, seq: u8, op: proto::Op) {
+        let key = proto::auth::Key::from_bytes(KEY);
+        let fresh = self.node.auth_freshness() + 1;
+        let mut buf = [0u8; proto::auth::MAX_AUTH_REQUEST_LEN];
+        let req = proto::Request { seq, op };
+        let payload = proto::auth::encode_signed(&req, &key, node_id(), fresh, &mut buf).unwrap();
+        let mut tx = isotp::Sender::<{ proto::auth::MAX_AUTH_REQUEST_LEN }>::new();
+        tx.start(payload).unwrap();
+        let mut out = [0u8; 8];
+        let id = proto::ids::request_id(node_id()).as_raw();
+        for _ in 0..4 {
+            match tx.poll(self.t_us, &mut out).unwrap() {
+                Some(n) => self
+                    .bus
+                    .rx
+                    .push_back(RawFrame::new(ext(id), &out[..n]).unwrap()),
+                None if tx.is_idle() => break,
+                // The node asks for every consecutive frame at once.
+                None => tx
+                    .on_flow_control(isotp::FlowControl::CTS_ALL, self.t_us)
+                    .unwrap(),
+            }
+        }
+    }
+
+    /// A signed `OpenSession` (token 0xD1A6), then 1.5 s without a keep-alive.
     fn open_session_and_time_out(&mut self) {
-        let open = proto::codec::request_frame::<RawFrame>(
-            node_id(),
-            &proto::Request {
-                seq: 1,
-                op: proto::Op::OpenSession {
-                    token: proto::U32Le(0xD1A6),
-                },
-            },
-        )
-        .unwrap();
-        self.bus.rx.push_back(open);
+        let fresh = self.node.auth_freshness() + 1;
+        let token = proto::U32Le(0xD1A6);
+        self.send_signed(1, proto::Op::OpenSession { token });
         self.steps(15_000);
+        assert_eq!(self.node.auth_freshness(), fresh, "the session was opened");
+    }
+
+    /// SecurityAccess level 1 in the extended session, after the power-up delay.
+    fn unlock(&mut self) {
+        let phys = uds::physical_request_id(node_id()).as_raw();
+        self.steps(100_001); // the 10 s delay from power-up
+        assert_eq!(self.request(phys, &[0x10, 0x03]).unwrap()[0], 0x50);
+        let seed = self.request(phys, &[0x27, 0x01]).unwrap();
+        let key = proto::auth::Key::from_bytes(KEY);
+        let answer = proto::auth::security_access_key(&key, node_id(), &seed[2..]);
+        let mut req = vec![0x27, 0x02];
+        req.extend_from_slice(&answer);
+        assert_eq!(self.request(phys, &req).unwrap(), [0x67, 0x02]);
     }
 
     fn j1939_request(&mut self, pgn: u32, da: u8) {
@@ -797,17 +834,10 @@ fn gen_j1939_dm() -> String {
         &j1939_lines(&sent),
     );
     // DM2 after the faults are cleared through the project protocol and the session reopened.
-    t.bus.rx.push_back(
-        proto::codec::request_frame::<RawFrame>(
-            node_id(),
-            &proto::Request {
-                seq: 2,
-                op: proto::Op::ClearFaults,
-            },
-        )
-        .unwrap(),
-    );
+    let fresh = t.node.auth_freshness() + 1;
+    t.send_signed(2, proto::Op::ClearFaults);
     t.run_ms(50, 0.0);
+    assert_eq!(t.node.auth_freshness(), fresh, "the faults were cleared");
     t.j1939_request(PGN_DM2, n);
     let sent = t.run_ms(400, 0.0);
     let dm2: Vec<String> = j1939_lines(&sent)
@@ -834,25 +864,24 @@ fn gen_j1939_dm() -> String {
         spaced(&j::encode_request(PGN_DM11))
     )
     .unwrap();
-    let cases: [(&str, bool, bool); 3] = [
-        ("rotor levitating", false, false),
+    // (condition, landed, node holds a key, SecurityAccess unlocked)
+    let cases: [(&str, bool, bool, bool); 4] = [
+        ("rotor levitating", false, true, false),
+        ("landed, SecurityAccess locked", true, true, false),
         (
-            "landed, a key provisioned, SecurityAccess locked",
-            true,
-            true,
-        ),
-        (
-            "landed, no key provisioned (or SecurityAccess unlocked)",
+            "landed, no key provisioned (nothing unlocks)",
             true,
             false,
+            false,
         ),
+        ("landed, SecurityAccess unlocked", true, true, true),
     ];
-    for (cond, landed, keyed) in cases {
-        let mut t = Tester::new();
-        if keyed {
-            t.node
-                .set_security_key(Some(proto::auth::Key::from_bytes([7; 16])));
-        }
+    for (cond, landed, keyed, unlocked) in cases {
+        let mut t = if keyed {
+            Tester::new()
+        } else {
+            Tester::unkeyed()
+        };
         if landed {
             t.bg.land().unwrap();
             t.steps(20_000);
@@ -861,6 +890,9 @@ fn gen_j1939_dm() -> String {
                 t.rt.controller().bearing_state(),
                 proto::BearingState::Levitating
             );
+        }
+        if unlocked {
+            t.unlock();
         }
         t.j1939_request(PGN_DM11, n);
         let sent = t.run_ms(5, 0.0);

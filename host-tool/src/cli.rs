@@ -57,7 +57,7 @@ pub struct Global {
     /// The node's key file (32 hex digits, mode 0600: refused if others can read it) that
     /// signs every write [default: the node's development key, `node-NN.key` in
     /// $AMB_KEY_DIR, else $XDG_CONFIG_HOME/amb-pump/keys, else ~/.config/amb-pump/keys, if it
-    /// exists; else writes go unsigned and a node with a key refuses them].
+    /// exists; else writes go unsigned and the node refuses them].
     #[arg(long, global = true, env = "AMB_KEY_FILE", value_name = "FILE")]
     pub key_file: Option<PathBuf>,
     /// Machine-readable JSON on stdout instead of text (errors too).

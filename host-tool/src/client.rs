@@ -124,7 +124,7 @@ impl<B: Bus> Client<B> {
     }
 
     /// Signs state-changing requests with `key` (see the module docs); `None`: sends them
-    /// unsigned (a node with a key refuses them).
+    /// unsigned (a node refuses them).
     pub fn with_key(mut self, key: Option<Key>) -> Self {
         self.key = key;
         self
@@ -444,6 +444,9 @@ impl<B: Bus> Client<B> {
                     .unwrap_or_else(|_| "the development key folder".into())
             ),
             ErrorCode::BadMac => format!("{code}: the key is not this node's"),
+            ErrorCode::NotProvisioned => format!(
+                "{code}: node 0x{node:02x} has no key yet; a target gets one at its provisioning                  step, the simulator at start (docs/security.md)"
+            ),
             ErrorCode::LockedOut => {
                 format!("{code}: retry after the lockout (`host-tool get lockout_s` says how long)")
             }

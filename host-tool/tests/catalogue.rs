@@ -72,10 +72,11 @@ fn a_get_with_this_builds_schema_costs_info_and_one_get_per_name() {
         );
         assert_eq!(c.node_catalogue().unwrap().source, CatalogueSource::BuiltIn);
     }
-    // A set costs the same: Info and one Set per value.
+    // A set: Info, the node's freshness read once (a Get), and a signed Set per value: its
+    // first frame, the node's flow control, two consecutive frames and the answer.
     let mut c = client();
     params::set(&mut c, &Writes::parse(&["kp=2100".into()]).unwrap()).unwrap();
-    assert_eq!(c.bus_mut().conversation().len(), info_cost + 2);
+    assert_eq!(c.bus_mut().conversation().len(), info_cost + get_cost + 5);
     assert_eq!(c.bus_mut().in_force().params().kp, 2100.0);
 }
 

@@ -15,6 +15,7 @@ use support::{Dir, Logged, Loopback};
 /// controls the host sent.
 fn describe_with(flow: FlowControl) -> Vec<Logged> {
     let mut c = Client::new(Loopback::new(), NodeId::DEFAULT, Duration::from_secs(2))
+        .with_key(Some(support::key()))
         .with_flow_control(flow);
     // The entry with the longest doc string gives the longest answer.
     let index = proto::CATALOGUE

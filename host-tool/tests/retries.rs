@@ -18,7 +18,9 @@ use support::{Dir, Loopback};
 
 /// A client of a fresh node that waits `ms` for each answer.
 fn quick(ms: u64, retries: u8) -> Client<Loopback> {
-    Client::new(Loopback::new(), NodeId::DEFAULT, Duration::from_millis(ms)).with_retries(retries)
+    Client::new(Loopback::new(), NodeId::DEFAULT, Duration::from_millis(ms))
+        .with_key(Some(support::key()))
+        .with_retries(retries)
 }
 
 /// Loses the `n`-th ISO-TP frame (from 0) of the conversation going `dir` whose PCI kind
@@ -66,8 +68,15 @@ fn each_kind_of_lost_frame_is_retried_once_and_the_answer_arrives() {
 fn a_retry_carries_the_same_sequence_number_and_the_node_serves_it_again() {
     let mut c = quick(300, DEFAULT_RETRIES);
     c.info().unwrap();
+    // A first write, so the client knows the node's freshness (it reads it once).
+    let set = |v: f32| Op::Set {
+        id: id::G_OB,
+        raw: Raw::from_bits(v.to_bits()),
+    };
+    c.request(set(0.5), "set g_ob").unwrap();
     let before = c.bus_mut().node.counters().rx_requests;
-    lose_nth(c.bus_mut(), Dir::ToHost, 0x0, 0); // the first answer of a Set
+    let sets_before = c.bus_mut().requests().len();
+    lose_nth(c.bus_mut(), Dir::ToHost, 0x0, 0); // the first answer of the next Set
     let r = c
         .request(
             Op::Set {
@@ -82,10 +91,14 @@ fn a_retry_carries_the_same_sequence_number_and_the_node_serves_it_again() {
         .bus_mut()
         .requests()
         .into_iter()
+        .skip(sets_before)
         .filter(|r| matches!(r.op, Op::Set { .. }))
         .collect();
     assert_eq!(sets.len(), 2, "sent twice");
-    assert_eq!(sets[0], sets[1], "the retry is the same request, same seq");
+    assert_eq!(
+        sets[0], sets[1],
+        "the retry is the same request, same seq (signed again with a new freshness value)"
+    );
     // The node served both (it keeps no record of seq numbers) and the state is that of one.
     assert_eq!(c.bus_mut().node.counters().rx_requests, before + 2);
     assert_eq!(c.bus_mut().in_force().params().g_ob, 0.4);

@@ -232,6 +232,21 @@ pub fn needs_auth(op: &crate::Op) -> bool {
 /// Longest request payload with its trailer: the longest single-frame request and 13 bytes.
 pub const MAX_AUTH_REQUEST_LEN: usize = crate::codec::MAX_REQUEST_LEN + TRAILER_LEN;
 
+/// The payload of an authenticated request: `request` encoded, then its trailer signed with
+/// `key` for `node` and `freshness` (sent with ISO-TP: at 14 bytes and more it spans frames).
+pub fn encode_signed<'b>(
+    request: &crate::Request,
+    key: &Key,
+    node: NodeId,
+    freshness: u32,
+    buf: &'b mut [u8; MAX_AUTH_REQUEST_LEN],
+) -> Result<&'b [u8], crate::codec::EncodeError> {
+    let n = crate::codec::encode_request(request, &mut buf[..crate::codec::MAX_REQUEST_LEN])?.len();
+    let trailer = AuthTrailer::sign(key, node, &buf[..n], freshness);
+    buf[n..n + TRAILER_LEN].copy_from_slice(&trailer.to_bytes());
+    Ok(&buf[..n + TRAILER_LEN])
+}
+
 /// Splits an ISO-TP request payload into the request and its trailer: the request is whatever
 /// postcard decodes first (its encoding says where it ends), the trailer the rest.
 ///

@@ -202,7 +202,7 @@ pub mod id {
 }
 
 /// Protocol revision, also a read-only parameter.
-pub const PROTOCOL_VERSION: u8 = 4;
+pub const PROTOCOL_VERSION: u8 = 5;
 
 const RW: Access = Access::ReadWrite;
 const RO: Access = Access::ReadOnly;

@@ -181,8 +181,7 @@ pub enum ErrorCode {
     FaultLatched,
     /// The request is not possible in the bearing's state (`Enable` while landing).
     StateConflict,
-    /// A write without an authentication trailer, or to a node that holds no key
-    /// (docs/security.md).
+    /// A write without an authentication trailer (docs/security.md).
     Unauthenticated,
     /// The authentication trailer names another node.
     WrongNode,
@@ -202,11 +201,14 @@ pub enum ErrorCode {
     WatchActive,
     /// A forced `Commit` without a watch window (or one above [`crate::tune::MAX_WATCH_MS`]).
     WatchRequired,
+    /// The node holds no key yet, so it serves no write (a target is provisioned at end of
+    /// line; the simulator provisions a development key): docs/security.md.
+    NotProvisioned,
 }
 
 impl ErrorCode {
     /// Every code, in wire order (the postcard variant index is the position here).
-    pub const ALL: [ErrorCode; 26] = [
+    pub const ALL: [ErrorCode; 27] = [
         ErrorCode::Malformed,
         ErrorCode::UnknownRequest,
         ErrorCode::UnknownParam,
@@ -233,6 +235,7 @@ impl ErrorCode {
         ErrorCode::StageRefused,
         ErrorCode::WatchActive,
         ErrorCode::WatchRequired,
+        ErrorCode::NotProvisioned,
     ];
 }
 
@@ -256,7 +259,7 @@ impl core::fmt::Display for ErrorCode {
             ErrorCode::NoSession => "no open session with this token",
             ErrorCode::FaultLatched => "a controller fault is latched: clear the faults first",
             ErrorCode::StateConflict => "not possible in the bearing's current state",
-            ErrorCode::Unauthenticated => "write not authenticated (no key, or no MAC)",
+            ErrorCode::Unauthenticated => "write not authenticated (no MAC)",
             ErrorCode::WrongNode => "authenticated for another node",
             ErrorCode::LockedOut => "writes locked after repeated authentication failures",
             ErrorCode::StaleFreshness => "stale or reused freshness value (a replay?)",
@@ -267,6 +270,7 @@ impl core::fmt::Display for ErrorCode {
             }
             ErrorCode::WatchActive => "a watch window runs: wait for its outcome",
             ErrorCode::WatchRequired => "a forced commit needs a watch window (1..=60000 ms)",
+            ErrorCode::NotProvisioned => "the node has no key provisioned: it serves no write",
         })
     }
 }

@@ -46,8 +46,34 @@ fn candump(f: &RawFrame) -> String {
     )
 }
 
-fn request(seq: u8, op: Op) -> RawFrame {
-    codec::request_frame(node(), &Request { seq, op }).unwrap()
+/// The key the examples' writes are signed with (docs/security.md: every node has its own;
+/// this one exists only here).
+const EXAMPLE_KEY: [u8; 16] = *b"example key 0x80";
+
+/// The frames of request `seq`: one single frame for a read; for a write, the request signed
+/// with [`EXAMPLE_KEY`] and the freshness value `seq`, as ISO-TP first and consecutive frames
+/// (what a host sends, unpadded).
+fn request(seq: u8, op: Op) -> Vec<RawFrame> {
+    let req = Request { seq, op };
+    if !proto::auth::needs_auth(&op) {
+        return vec![codec::request_frame(node(), &req).unwrap()];
+    }
+    let key = proto::auth::Key::from_bytes(EXAMPLE_KEY);
+    let mut buf = [0u8; proto::auth::MAX_AUTH_REQUEST_LEN];
+    let payload = proto::auth::encode_signed(&req, &key, node(), u32::from(seq), &mut buf).unwrap();
+    let mut tx = Sender::<{ proto::auth::MAX_AUTH_REQUEST_LEN }>::new();
+    tx.start(payload).unwrap();
+    let mut out = [0u8; 8];
+    let mut frames = Vec::new();
+    for t in 0..100 {
+        match tx.poll(t, &mut out).unwrap() {
+            Some(n) => frames
+                .push(RawFrame::new(Id::Extended(ids::request_id(node())), &out[..n]).unwrap()),
+            None if tx.is_idle() => break,
+            None => tx.on_flow_control(FlowControl::CTS_ALL, t).unwrap(),
+        }
+    }
+    frames
 }
 
 /// The frames of a response, as the node sends them (flow control answered by the host).
@@ -81,9 +107,31 @@ fn flow_control_frame() -> RawFrame {
     RawFrame::new(Id::Extended(ids::request_id(node())), &out[..n]).unwrap()
 }
 
-fn example(out: &mut String, title: &str, req: RawFrame, resp: &[RawFrame]) {
+/// The node's flow control for a multi-frame request (padded, as everything it sends).
+fn node_flow_control_frame() -> RawFrame {
+    let mut out = [0u8; 8];
+    let n = FlowControl::CTS_ALL.encode(&mut out);
+    RawFrame::new(
+        Id::Extended(ids::response_id(node())),
+        proto::frame::pad(&mut out, n),
+    )
+    .unwrap()
+}
+
+fn example(out: &mut String, title: &str, req: Vec<RawFrame>, resp: &[RawFrame]) {
     writeln!(out, "{title}:\n\n```sh").unwrap();
-    writeln!(out, "{}", cansend(&req)).unwrap();
+    writeln!(out, "{}", cansend(&req[0])).unwrap();
+    if req.len() > 1 {
+        writeln!(
+            out,
+            "# the node's flow control, then the rest of the signed request:"
+        )
+        .unwrap();
+        writeln!(out, "{}", candump(&node_flow_control_frame())).unwrap();
+        for f in &req[1..] {
+            writeln!(out, "{}", cansend(f)).unwrap();
+        }
+    }
     if resp.len() > 1 {
         writeln!(
             out,
@@ -700,27 +748,56 @@ fn spec_matches_code() {
 }
 
 /// The byte examples decode back to what they claim (a second, independent check of the
-/// exact bytes the spec shows for `cansend`).
+/// exact bytes the spec shows for `cansend`): each request's lines are reassembled, a signed
+/// one's trailer verifies under the examples' key with its seq as freshness, and encoding the
+/// decoded request again gives the same lines.
 #[test]
 fn spec_cansend_lines_decode() {
     let doc = std::fs::read_to_string(DOC).expect("docs/protocol.md");
-    let mut seen = 0;
+    let key = proto::auth::Key::from_bytes(EXAMPLE_KEY);
+    let (mut seen, mut signed) = (0, 0);
+    let mut rx = proto::isotp::Receiver::<{ proto::auth::MAX_AUTH_REQUEST_LEN }>::new();
+    let mut lines = Vec::new();
     for line in doc.lines().filter(|l| l.starts_with("cansend vcan0 ")) {
         let arg = line.trim_start_matches("cansend vcan0 ");
         let (id, data) = arg.split_once('#').unwrap();
-        let id = u32::from_str_radix(id, 16).unwrap();
+        assert_eq!(
+            u32::from_str_radix(id, 16).unwrap(),
+            ids::request_id(node()).as_raw()
+        );
         let data: Vec<u8> = (0..data.len())
             .step_by(2)
             .map(|i| u8::from_str_radix(&data[i..i + 2], 16).unwrap())
             .collect();
-        let f = RawFrame::new(
-            Id::Extended(embedded_can::ExtendedId::new(id).unwrap()),
-            &data,
-        )
-        .unwrap();
-        let req = codec::decode_request_frame(&f, node()).unwrap_or_else(|e| panic!("{line}: {e}"));
-        assert_eq!(cansend(&request(req.seq, req.op)), line);
+        lines.push(line.to_owned());
+        let payload = match rx
+            .on_frame(&data, 0)
+            .unwrap_or_else(|e| panic!("{line}: {e}"))
+        {
+            proto::isotp::RxEvent::Complete(p) => p.to_vec(),
+            _ => continue,
+        };
+        let (bytes, trailer) = proto::auth::split_payload(&payload).unwrap();
+        let req = codec::decode_request(bytes).unwrap_or_else(|e| panic!("{line}: {e}"));
+        assert_eq!(
+            trailer.is_some(),
+            proto::auth::needs_auth(&req.op),
+            "{line}"
+        );
+        if let Some(t) = trailer {
+            assert!(t.verifies(&key, node(), bytes), "{line}");
+            assert_eq!(t.freshness, u32::from(req.seq), "{line}");
+            signed += 1;
+        }
+        let again: Vec<String> = request(req.seq, req.op).iter().map(cansend).collect();
+        assert_eq!(again, lines);
+        lines.clear();
         seen += 1;
     }
+    assert!(
+        lines.is_empty(),
+        "an incomplete request at the end: {lines:?}"
+    );
     assert!(seen >= 5, "the spec should show cansend examples");
+    assert!(signed >= 5, "the spec should show signed writes");
 }

@@ -23,7 +23,9 @@ use std::time::{Duration, Instant};
 
 use common::{Sim, host_tool_ok, scratch};
 use socketcan_isotp::{ExtendedId, IsoTpSocket};
-use vcan_tests::{Background, DEFAULT_TIMEOUT, receivers, run_ok, vcan, wait_for_receivers};
+use vcan_tests::{
+    Background, DEFAULT_TIMEOUT, bin_path, receivers, run_ok, vcan, wait_for_receivers,
+};
 
 const DOC: &str = include_str!("../../docs/diagnostics.md");
 const PHYS: &str = "18DA80F1";
@@ -94,8 +96,13 @@ struct Tester {
 }
 
 impl Tester {
+    /// A document command for this test's interface, `host-tool` the binary under test.
     fn for_iface(&self, cmd: &str) -> String {
-        cmd.replace(" vcan0", &format!(" {}", self.iface))
+        let cmd = cmd.replace(" vcan0", &format!(" {}", self.iface));
+        match cmd.strip_prefix("host-tool ") {
+            Some(rest) => format!("{} {rest}", bin_path("host-tool").display()),
+            None => cmd,
+        }
     }
 
     fn exchange(&self, send_cmd: &str, wait: Duration) -> Option<Vec<u8>> {

@@ -34,11 +34,13 @@ fn run_capture() -> (Captured, Vec<Record>) {
         disturbances: Disturbances::single(Injection::RotorForce, Dist::Impacts(train)),
         ..Scenario::new(PlantCase::Centre, Mode::Cdob, 1.0)
     };
-    let node = Node::new(NodeId::DEFAULT, MemStorage::default());
+    let key = proto::auth::Key::from_bytes(*b"capture test key");
+    let mut node = Node::new(NodeId::DEFAULT, MemStorage::default());
+    node.set_security_key(Some(key.clone()));
     let mut link = Link::new();
     let board = Board::new(scenario.build().unwrap(), node, &mut link);
     let bus = Lockstep::new(board, 10_000);
-    let mut client = Client::new(bus, NodeId::DEFAULT, Duration::from_secs(2));
+    let mut client = Client::new(bus, NodeId::DEFAULT, Duration::from_secs(2)).with_key(Some(key));
     let opts = CaptureOptions {
         trigger: capture::parse_trigger(&format!("d_hat>{LEVEL_V}")).unwrap(),
         pre_percent: capture::parse_pre("20%").unwrap(),

@@ -7,12 +7,27 @@ use proto::Value;
 use proto::catalogue::id;
 use vcan_sim::demo::{DemoArgs, run};
 
+/// The command line's defaults with plots to `out`, and the node's key in a file of the test's
+/// own (`--key-file`), not in the user's development key folder.
+fn demo_args(out: std::path::PathBuf) -> DemoArgs {
+    static TEST: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = TEST.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let dir = std::env::temp_dir().join(format!("vcan-sim-demo-keys-{}", std::process::id()));
+    let key_file = dir.join(format!("node-{n}.key"));
+    let _ = std::fs::remove_file(&key_file);
+    host_tool::keys::write_key_file(&key_file, &host_tool::keys::generate().unwrap()).unwrap();
+    DemoArgs {
+        key_file: Some(key_file),
+        ..DemoArgs::new(out)
+    }
+}
+
 #[test]
 fn host_switches_to_cdob_and_telemetry_matches_the_record() {
     let dir = std::env::temp_dir().join(format!("vcan-sim-demo-test-{}", std::process::id()));
     let args = DemoArgs {
         duration: 2.2, // 0.5 s windows on both sides of the 1.5 s switch, CDOB settled by 1.7 s
-        ..DemoArgs::new(dir.clone())
+        ..demo_args(dir.clone())
     };
     let mut text = Vec::new();
     let r = run(&args, &mut text).expect("demo runs");
@@ -32,8 +47,10 @@ fn host_switches_to_cdob_and_telemetry_matches_the_record() {
         Some(Value::Enum(proto::Mode::Cdob as u8))
     );
     assert_eq!(r.host.switch_sent_at, 15_000);
-    // Served in the poll after the next step: CDOB from step 15002 on (virtual time, exact).
-    assert_eq!(r.cdob_from, Some(15_002), "{text}");
+    // Signed, three frames: the first frame, the node's flow control a poll later, the two
+    // consecutive frames; served in the poll after step 15002, CDOB from step 15003 on
+    // (virtual time, exact).
+    assert_eq!(r.cdob_from, Some(15_003), "{text}");
 
     // Every 10 kHz sample of both windows arrived and agrees with the record.
     assert_eq!(r.samples, (5_000, 5_000));
@@ -54,7 +71,9 @@ fn host_switches_to_cdob_and_telemetry_matches_the_record() {
     assert_eq!(r.node.rx_malformed, 0);
     assert_eq!(r.node.refused_writes, 0);
     assert_eq!(r.node.comm_timeouts, 0);
-    assert_eq!(r.node.rx_requests as usize, r.host.exchanges.len());
+    // Every exchange shown, and the client's one read of `auth_freshness` before its first
+    // signed write.
+    assert_eq!(r.node.rx_requests as usize, r.host.exchanges.len() + 1);
     assert!(text.contains("bus: in-process"), "{text}");
 
     // It powers up landed and the node lifts the rotor off, well before the PID window.
@@ -76,7 +95,7 @@ fn host_switches_to_cdob_and_telemetry_matches_the_record() {
 fn a_missing_interface_names_the_fix() {
     let args = DemoArgs {
         iface: Some("nosuchcan9".into()),
-        ..DemoArgs::new(std::env::temp_dir().join("vcan-sim-demo-unused"))
+        ..demo_args(std::env::temp_dir().join("vcan-sim-demo-unused"))
     };
     let err = run(&args, &mut Vec::new()).unwrap_err().to_string();
     assert!(
@@ -91,7 +110,7 @@ fn the_demo_injects_a_sensor_fault_and_refuses_a_bus_fault() {
     let args = DemoArgs {
         duration: 2.0,
         inject: vec!["current-sensor@1.7s".parse().unwrap()],
-        ..DemoArgs::new(dir.clone())
+        ..demo_args(dir.clone())
     };
     let mut text = Vec::new();
     run(&args, &mut text).expect("demo runs");
@@ -110,7 +129,7 @@ fn the_demo_injects_a_sensor_fault_and_refuses_a_bus_fault() {
 
     let args = DemoArgs {
         inject: vec!["reboot@1s".parse().unwrap()],
-        ..DemoArgs::new(std::env::temp_dir().join("vcan-sim-demo-unused"))
+        ..demo_args(std::env::temp_dir().join("vcan-sim-demo-unused"))
     };
     let err = run(&args, &mut Vec::new()).unwrap_err().to_string();
     assert!(err.contains("vcan-sim run --inject"), "{err}");

@@ -34,11 +34,16 @@ fn pump(specs: &[&str]) -> FaultyPump {
     s.record_every = 0;
     let mut sim = s.build().unwrap();
     sim.set_injector(Injector::new(&f, 1, sim.plant().params()));
-    FaultyPump::new(sim, MemStorage::default(), NodeId::DEFAULT, &f, 1)
+    FaultyPump::new(sim, MemStorage::default(), NodeId::DEFAULT, key(), &f, 1)
 }
 
 fn host(p: FaultyPump) -> Client<FaultyPump> {
-    Client::new(p, NodeId::DEFAULT, Duration::from_millis(50))
+    Client::new(p, NodeId::DEFAULT, Duration::from_millis(50)).with_key(Some(key()))
+}
+
+/// The simulated node's key, which the test's host signs with.
+fn key() -> proto::auth::Key {
+    proto::auth::Key::from_bytes(*b"faults test key!")
 }
 
 fn set_f32(c: &mut Client<FaultyPump>, key: proto::ParamId, v: f32) {
@@ -342,7 +347,8 @@ fn delayed_frames_are_answered_late_and_the_loop_does_not_wait() {
         pump(&["delay@0:30ms"]),
         NodeId::DEFAULT,
         Duration::from_millis(200),
-    );
+    )
+    .with_key(Some(key()));
     c.bus_mut().run_until(0.5);
     let t0 = c.bus_mut().time();
     c.request(Op::Get { id: id::G_OB }, "get g_ob")
@@ -365,13 +371,17 @@ fn delayed_frames_are_answered_late_and_the_loop_does_not_wait() {
 
 #[test]
 fn a_failing_flash_refuses_the_save_and_keeps_the_stored_set() {
-    let mut c = host(pump(&["store-fail@0+1s", "reboot@2s"]));
+    let mut c = host(pump(&["store-fail@0.6s+0.6s", "reboot@2s"]));
     c.bus_mut().run_until(0.5);
     set_f32(&mut c, id::G_OB, 0.4);
+    c.bus_mut().run_until(0.7);
     let e = c.request(Op::Save, "save").expect_err("refused");
     assert!(e.to_string().contains("storage"), "{e}");
     assert!(c.bus_mut().board().node.storage().refused() > 0);
-    c.bus_mut().run_until(1.2);
+    // A write that needs a new freshness block stored is refused too (it could not be told
+    // from a replay after a restart); this one is inside the block reserved at 0.5 s.
+    set_f32(&mut c, id::G_OB, 0.45);
+    c.bus_mut().run_until(1.3);
     set_f32(&mut c, id::G_OB, 0.5);
     c.request(Op::Save, "save").expect("the flash works again");
     c.bus_mut().run_until(2.5);

@@ -46,12 +46,16 @@ fn a_destabilising_change_is_refused_then_forced_and_rolled_back_before_touchdow
     assert!((f64::from(before.z_ref) - offset).abs() < 1e-9);
     let node_id = NodeId::DEFAULT;
     let mut link = Link::new();
-    let board = Board::new(sim, Node::new(node_id, MemStorage::default()), &mut link);
+    let key = proto::auth::Key::from_bytes(*b"guarded test key");
+    let mut node = Node::new(node_id, MemStorage::default());
+    node.set_security_key(Some(key.clone()));
+    let board = Board::new(sim, node, &mut link);
     let mut client = Client::new(
         Lockstep::new(board, u64::MAX),
         node_id,
         Duration::from_secs(2),
-    );
+    )
+    .with_key(Some(key));
     let log = std::env::temp_dir().join(format!("guarded-tuning-{}.jsonl", std::process::id()));
     let _ = std::fs::remove_file(&log);
     let opts = |force: bool, watch_s: f64| TuneOptions {

@@ -18,6 +18,15 @@
 //! (Keeping the DF1 histories instead made the new filters ring on the old ones' output noise:
 //! 1.5 µm p-p after a `tau_b` change 0.3 -> 1 ms, against 0.6 µm with the restart.)
 //!
+//! **A new `g_ob` slews.** Within CDOB a new `g_ob` is reached at
+//! [`G_OB_SLEW_PER_STEP`] per step (0.7 to 0 in 14 ms), the integrator shifted at each step as
+//! above. At an offset the two observers disagree by the model error, so a stepped weight is a
+//! step in what the law sees; a destabilising `g_ob` then kicked the rotor at once and its
+//! rollback kicked it again, which on the 0.4 A plant at -0.1 mm threw it onto the bearing at
+//! some phases of the loop (2 of 12 tried). Slewed, the unstable mode grows from the noise and
+//! the guard's watch takes it back while it is small. Mode switches and the fault fallback
+//! still change the weights at once.
+//!
 //! **Start-up.** The first valid sample (and the first after a state reset) starts the observers
 //! at rest for that sample (`ObserverCoeffs::steady_state`: an f32 multiply by each section's
 //! DC gain, built with the coefficients), so their start-up transient never reaches the
@@ -47,6 +56,10 @@ mod tuning;
 
 use tuning::Coefficients;
 pub use tuning::Tuning;
+
+/// How far the CDOB weight `g_ob` in force moves toward a new setting per 100 µs step: the
+/// whole range in 20 ms (module docs, "A new `g_ob` slews").
+pub const G_OB_SLEW_PER_STEP: f32 = 1.0 / 200.0;
 
 /// One synchronous sample of the two ADC channels (step 1 of the paper's procedure).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -117,6 +130,8 @@ pub struct Controller {
     u_prev: f32,
     /// Compensation weights `(wa, wb)` used at the previous step.
     weights: (f32, f32),
+    /// Whether [`Controller::weights`](Self) were CDOB's (a new `g_ob` then slews to).
+    weights_cdob: bool,
     faults: Faults,
     /// False until the observers have been initialised from a valid measurement.
     primed: bool,
@@ -154,6 +169,7 @@ impl Controller {
             obs: ObserverState::ZERO,
             u_prev: 0.0,
             weights: (0.0, 0.0),
+            weights_cdob: false,
             faults: Faults::empty(),
             primed: false,
             fallback: false,
@@ -289,6 +305,11 @@ impl Controller {
         }
     }
 
+    /// Whether the active law fuses both observers (CDOB with a healthy current sensor).
+    fn cdob_weights(&self) -> bool {
+        self.active_mode() == Mode::Cdob && !self.faults.contains(Faults::CURRENT_SENSOR)
+    }
+
     fn weights_for(&self, mode: Mode) -> (f32, f32) {
         match mode {
             Mode::Pid => (0.0, 0.0),
@@ -306,6 +327,7 @@ impl Controller {
         self.retuned_from = None;
         self.obs_retuned_from = None;
         self.weights = (0.0, 0.0);
+        self.weights_cdob = false;
         self.primed = false;
     }
 
@@ -368,6 +390,7 @@ impl Controller {
             // it and take the law as it is; there is no earlier command to be continuous with.
             self.obs = self.coeffs.obs.steady_state(i, z, self.u_prev);
             self.weights = self.weights_for(self.active_mode());
+            self.weights_cdob = self.cdob_weights();
             self.primed = true;
         }
         // After an observer retune, what the replaced observers would estimate now (once).
@@ -438,7 +461,15 @@ impl Controller {
     /// command: by the compensation the new law subtracts minus what the old one would have
     /// (`old` = the replaced observers' estimate, `None` if they were not replaced).
     fn bumpless(&mut self, est: &Estimates, old: Option<&Estimates>, e: f32, z: f32) {
-        let w = self.weights_for(self.active_mode());
+        let mut w = self.weights_for(self.active_mode());
+        let cdob = self.cdob_weights();
+        if cdob && self.weights_cdob {
+            // A new g_ob within CDOB: slewed, not stepped (module docs).
+            let (oa, ob) = self.weights;
+            w.0 = oa + (w.0 - oa).clamp(-G_OB_SLEW_PER_STEP, G_OB_SLEW_PER_STEP);
+            w.1 = ob + (w.1 - ob).clamp(-G_OB_SLEW_PER_STEP, G_OB_SLEW_PER_STEP);
+        }
+        self.weights_cdob = cdob;
         // Nothing changed (the every-step case): no shift to compute.
         if w != self.weights || old.is_some_and(|o| o != est) {
             let old = old.unwrap_or(est);
@@ -490,6 +521,8 @@ impl Controller {
         self.u_prev = u;
         let g = if self.params.mode == Mode::Dob {
             0.0
+        } else if self.weights_cdob {
+            self.weights.0 // the fusion in force, which slews after a new g_ob
         } else {
             self.params.g_ob
         };

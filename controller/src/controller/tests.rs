@@ -160,6 +160,57 @@ fn mode_switches_are_bumpless() {
     }
 }
 
+/// Within CDOB a new `g_ob` slews at `G_OB_SLEW_PER_STEP` (the reported fusion with it), the
+/// command staying continuous at every step; a mode switch still takes its weights at once.
+#[test]
+fn a_new_g_ob_slews_and_a_mode_switch_does_not() {
+    use super::G_OB_SLEW_PER_STEP;
+    let mut ctl = Controller::new(&with_mode(Mode::Cdob)).unwrap();
+    let mut plant = Plant::new(PhysicalParams::CENTRE);
+    run(&mut ctl, &mut plant, 20_000, 0.05);
+    let g0 = ctl.params().g_ob;
+    let mut p = *ctl.params();
+    p.g_ob = 0.0;
+    ctl.apply(&p).unwrap();
+    let steps = (g0 / G_OB_SLEW_PER_STEP).ceil() as usize;
+    let mut twin = ctl.clone();
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    for k in 1..=steps + 1 {
+        let m = plant.measure();
+        let u = ctl.step(m).u_volts;
+        if k == 1 {
+            let u_twin = twin.step(m).u_volts;
+            assert!((u - u_twin).abs() < 5e-4, "continuous: {u_twin} -> {u}");
+        }
+        plant.advance(u, 0.05);
+        let want = (g0 - k as f32 * G_OB_SLEW_PER_STEP).max(0.0);
+        assert!(
+            (ctl.weights.0 - want).abs() < 1e-5,
+            "step {k}: {:?}",
+            ctl.weights
+        );
+        assert!((ctl.weights.0 + ctl.weights.1 - 1.0).abs() < 1e-5);
+        assert!(
+            (ctl.sample().d_hat - ctl.sample().comp).abs() < 1e-4,
+            "the fusion in force"
+        );
+        lo = lo.min(ctl.sample().z);
+        hi = hi.max(ctl.sample().z);
+    }
+    assert_eq!(ctl.weights, (0.0, 1.0), "reached in {steps} steps");
+    assert!(hi - lo < 1e-6, "the rotor stays: {} m", hi - lo);
+    // PID, then CDOB again: each at once.
+    p.mode = Mode::Pid;
+    ctl.apply(&p).unwrap();
+    ctl.step(plant.measure());
+    assert_eq!(ctl.weights, (0.0, 0.0));
+    p.mode = Mode::Cdob;
+    p.g_ob = 0.7;
+    ctl.apply(&p).unwrap();
+    ctl.step(plant.measure());
+    assert_eq!(ctl.weights, (0.7, 1.0 - 0.7));
+}
+
 /// Without the integrator shift the same switch would jump by the whole estimate: the test
 /// above can fail.
 #[test]

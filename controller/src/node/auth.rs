@@ -6,10 +6,10 @@
 //! [`MAX_VERIFY_PER_POLL`](crate::security::guard::MAX_VERIFY_PER_POLL) times per poll, and
 //! only then does the request join the inbox. The 10 kHz step never sees any of it.
 //!
-//! A node provisioned with a key ([`Node::set_security_key`]) refuses every state-changing request
-//! ([`needs_auth`]) that does not carry a valid trailer, with a typed error. **Interim:** a node
-//! without a key still serves unauthenticated writes as before, so hosts and tests that do not
-//! sign yet keep working; docs/security.md says what is still to come.
+//! Every state-changing request ([`needs_auth`]) needs a valid trailer under the node's key
+//! ([`Node::set_security_key`]); one without is refused with a typed error. A node that holds
+//! no key yet serves no write at all ([`ErrorCode::NotProvisioned`]): an unprovisioned pump on
+//! a vehicle bus must not be the open door.
 
 use embedded_can::Frame;
 use proto::auth::{self, AuthTrailer, Key};
@@ -72,7 +72,7 @@ impl<S: Storage> Node<S> {
         self.auth.guard = Guard::new(self.id, key, state, self.now_us);
     }
 
-    /// Whether the node holds a key (and so refuses unauthenticated writes).
+    /// Whether the node holds a key (without one it serves no write).
     pub fn has_key(&self) -> bool {
         self.auth.guard.has_key()
     }
@@ -97,14 +97,14 @@ impl<S: Storage> Node<S> {
     }
 
     /// Whether `op`, encoded as `request` with `trailer`, may be served; the typed refusal
-    /// otherwise. Reads always may; writes need a valid trailer once the node holds a key.
+    /// otherwise. Reads always may; writes need a key on the node and a valid trailer.
     pub(super) fn authorize(
         &mut self,
         op: &Op,
         request: &[u8],
         trailer: Option<&AuthTrailer>,
     ) -> Result<(), ErrorCode> {
-        if !needs_auth(op) || !self.auth.guard.has_key() {
+        if !needs_auth(op) {
             return Ok(());
         }
         let storage = &mut self.storage;
@@ -115,6 +115,7 @@ impl<S: Storage> Node<S> {
             .guard
             .check(request, trailer, self.now_us, persist)
             .map_err(|e| match e {
+                AuthError::NotProvisioned => ErrorCode::NotProvisioned,
                 AuthError::Unauthenticated => ErrorCode::Unauthenticated,
                 AuthError::WrongNode => ErrorCode::WrongNode,
                 AuthError::LockedOut { .. } => ErrorCode::LockedOut,

@@ -267,6 +267,12 @@ impl<S: Storage> Node<S> {
         &self.storage
     }
 
+    /// The node's storage, to break it under a running node (tests).
+    #[cfg(test)]
+    pub(crate) fn storage_mut(&mut self) -> &mut S {
+        &mut self.storage
+    }
+
     /// Mode and flags as on the wire, for the background's live view.
     pub fn state(&self, bg: &Background<'_>) -> NodeState {
         self.state_of(bg.latest())

@@ -7,7 +7,8 @@
 //! bounded few MACs per poll and the loop is never late because of it.
 //!
 //! The checks, cheapest first, each with its own typed refusal ([`AuthError`]):
-//! 1. no trailer, or no key provisioned: [`AuthError::Unauthenticated`];
+//! 1. no key provisioned: [`AuthError::NotProvisioned`] (a node without a key serves no
+//!    write); no trailer: [`AuthError::Unauthenticated`];
 //! 2. trailer for another node: [`AuthError::WrongNode`];
 //! 3. lockout in force: [`AuthError::LockedOut`] (no MAC computed: guessing costs the
 //!    attacker time, not the node);
@@ -61,7 +62,9 @@ pub const fn lockout_s(level: u8) -> u64 {
 #[non_exhaustive]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum AuthError {
-    /// No authentication trailer, or the node holds no key.
+    /// The node holds no key: it serves no write until provisioned.
+    NotProvisioned,
+    /// No authentication trailer.
     Unauthenticated,
     /// The trailer names another node.
     WrongNode,
@@ -214,9 +217,17 @@ impl Guard {
         now_us: u64,
         mut persist: impl FnMut(&GuardState) -> bool,
     ) -> Result<(), AuthError> {
-        let (Some(key), Some(t)) = (self.key.as_ref(), trailer) else {
-            self.counters.unauthenticated = self.counters.unauthenticated.wrapping_add(1);
-            return Err(AuthError::Unauthenticated);
+        // Both counted as unauthenticated: neither proves anything nor costs a MAC.
+        let (key, t) = match (self.key.as_ref(), trailer) {
+            (Some(key), Some(t)) => (key, t),
+            (key, _) => {
+                self.counters.unauthenticated = self.counters.unauthenticated.wrapping_add(1);
+                return Err(if key.is_none() {
+                    AuthError::NotProvisioned
+                } else {
+                    AuthError::Unauthenticated
+                });
+            }
         };
         if t.node != self.node.get() {
             self.counters.wrong_node = self.counters.wrong_node.wrapping_add(1);
@@ -361,12 +372,17 @@ mod tests {
         assert_eq!((c.unauthenticated, c.wrong_node, c.bad_mac), (1, 1, 2));
         // None of that consumed the freshness value.
         assert_eq!(b.check(Some(&signed(1))), Ok(()));
-        // A node without a key refuses everything.
+        // A node without a key refuses everything, signed or not.
         let mut keyless = Guard::new(NODE, None, GuardState::default(), 0);
         assert_eq!(
             keyless.check(REQ, Some(&signed(9)), 0, |_| true),
-            Err(AuthError::Unauthenticated)
+            Err(AuthError::NotProvisioned)
         );
+        assert_eq!(
+            keyless.check(REQ, None, 0, |_| true),
+            Err(AuthError::NotProvisioned)
+        );
+        assert_eq!(keyless.counters().unauthenticated, 2);
     }
 
     #[test]

@@ -89,7 +89,7 @@ impl Default for Loopback {
 }
 
 impl Loopback {
-    /// The factory node 0x80 with default parameters.
+    /// The factory node 0x80 with default parameters, provisioned with [`key`].
     pub fn new() -> Self {
         let ctl = Controller::new(&Params::default()).expect("default params build");
         // leaked: a test's few kilobytes, for halves that live as long as the bench
@@ -97,7 +97,11 @@ impl Loopback {
         Self {
             rt,
             bg,
-            node: Node::new(NodeId::DEFAULT, MemStorage::default()),
+            node: {
+                let mut node = Node::new(NodeId::DEFAULT, MemStorage::default());
+                node.set_security_key(Some(key()));
+                node
+            },
             to_node: VecDeque::new(),
             to_host: VecDeque::new(),
             now_us: 0,
@@ -168,13 +172,23 @@ impl Loopback {
             .collect()
     }
 
-    /// Requests the node received (single frames to it), decoded.
+    /// Requests the node received (single frames, and signed multi-frame ones reassembled),
+    /// decoded.
     pub fn requests(&self) -> Vec<Request> {
-        self.conversation()
-            .into_iter()
-            .filter(|l| l.dir == Dir::ToNode && !l.lost)
-            .filter_map(|l| decode_single_frame_request(&l.frame))
-            .collect()
+        let mut rx = proto::isotp::Receiver::<{ proto::auth::MAX_AUTH_REQUEST_LEN }>::new();
+        let mut out = Vec::new();
+        for l in self.conversation() {
+            if l.dir != Dir::ToNode || l.lost {
+                continue;
+            }
+            if let Some(r) = decode_single_frame_request(&l.frame) {
+                out.push(r);
+            } else if let Ok(proto::isotp::RxEvent::Complete(p)) = rx.on_frame(l.frame.data(), 0) {
+                let (bytes, _) = proto::auth::split_payload(p).expect("a request and its trailer");
+                out.push(proto::codec::decode_request(bytes).expect("a request"));
+            }
+        }
+        out
     }
 }
 
@@ -214,9 +228,14 @@ impl Bus for Loopback {
     }
 }
 
-/// A client of a fresh [`Loopback`] node with a 2 s answer timeout.
+/// The key every [`Loopback`] node is provisioned with.
+pub fn key() -> proto::auth::Key {
+    proto::auth::Key::from_bytes(*b"loopback node 80")
+}
+
+/// A client of a fresh [`Loopback`] node with a 2 s answer timeout, holding its [`key`].
 pub fn client() -> Client<Loopback> {
-    Client::new(Loopback::new(), NodeId::DEFAULT, Duration::from_secs(2))
+    Client::new(Loopback::new(), NodeId::DEFAULT, Duration::from_secs(2)).with_key(Some(key()))
 }
 
 /// How many of `requests` are `Describe`.

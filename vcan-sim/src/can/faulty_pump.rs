@@ -16,6 +16,7 @@ use controller::link::Link;
 use controller::node::{MemStorage, Node};
 use host_tool::transport::{Bus, Received, TransportError};
 use proto::NodeId;
+use proto::auth::Key;
 use socketcan::CanFrame;
 
 use crate::can::count::Counting;
@@ -37,6 +38,8 @@ pub struct FaultyPump {
     host: Endpoint,
     faults: LoopFaults,
     node_id: NodeId,
+    /// The node's provisioned key (kept across power cuts, as a target's key store).
+    key: Key,
     clock: Clock,
     /// Loop measurements (contact steps per side, longest poll, ...).
     pub stats: LoopStats,
@@ -52,27 +55,31 @@ fn fresh_link() -> &'static mut Link {
 
 impl FaultyPump {
     /// The pump of `sim` (sensor and amplifier faults set on it by the caller, e.g. with
-    /// [`Simulation::set_injector`]) with a node `node_id` on flash `storage`, and the bus,
+    /// [`Simulation::set_injector`]) with a node `node_id` provisioned with `key` on flash
+    /// `storage`, and the bus,
     /// storage and power faults among `faults` (losses drawn from `seed`).
     pub fn new(
         sim: Simulation<Controller>,
         storage: MemStorage,
         node_id: NodeId,
+        key: Key,
         faults: &[Fault],
         seed: u64,
     ) -> Self {
         let bus = InprocBus::new();
         let loop_faults = LoopFaults::new(faults);
-        let node = Node::new(
+        let mut node = Node::new(
             node_id,
             FailingStorage::new(storage, loop_faults.store_switch()),
         );
+        node.set_security_key(Some(key.clone()));
         Self {
             board: Some(Board::new(sim, node, fresh_link())),
             can: Counting::new(FaultBus::new(bus.endpoint("node", 64), faults, seed)),
             host: bus.endpoint("inproc", 4096),
             faults: loop_faults,
             node_id,
+            key,
             clock: Clock::SimulatedSince(0),
             stats: LoopStats::default(),
             power: PowerLog::default(),
@@ -148,7 +155,9 @@ impl FaultyPump {
     fn power_up(&mut self) {
         let board = self.board.take().expect("present");
         let (sim, old) = board.into_parts();
-        let node = Node::new(self.node_id, old.storage().clone());
+        let mut node = Node::new(self.node_id, old.storage().clone());
+        // The key is in the target's key store, which a power cut does not touch.
+        node.set_security_key(Some(self.key.clone()));
         let sim = cold_start(sim, &node).expect("the stored set was validated when saved");
         self.board = Some(Board::new(sim, node, fresh_link()));
     }

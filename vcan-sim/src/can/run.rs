@@ -67,9 +67,11 @@ pub struct RunArgs {
     #[arg(long, default_value = "vcan-sim-params.bin")]
     pub store: PathBuf,
     /// The node's provisioned AES-128 key (hex, a 0600 file as host-tool's `--key-file`;
-    /// `host-tool keygen` writes one): every write must then be signed with it
-    /// (docs/security.md) and UDS SecurityAccess answers under it. Without one nothing
-    /// unlocks and, for now, unsigned protocol writes are served.
+    /// `host-tool keygen` writes one): every write must be signed with it
+    /// (docs/security.md) and UDS SecurityAccess answers under it. Without it the node gets
+    /// the per-user development key of its id (created when missing, in `$AMB_KEY_DIR`, else
+    /// `$XDG_CONFIG_HOME/amb-pump/keys`, else `~/.config/amb-pump/keys`), where host-tool
+    /// finds it.
     #[arg(long, value_name = "FILE")]
     pub key_file: Option<PathBuf>,
     /// Control steps per batch between sleeps (10 = 1 ms).
@@ -398,11 +400,8 @@ fn start_node(
 pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError> {
     let node_id = NodeId::new(args.node).ok_or(RunError::NodeId(args.node))?;
     // A bad key file stops the run before anything is on the bus.
-    let key = args
-        .key_file
-        .as_deref()
-        .map(host_tool::keys::read_key_file)
-        .transpose()?;
+    let (key, key_source) = crate::can::provision::node_key(args.key_file.as_deref(), node_id)?;
+    let key = Some(key);
     let sock = CanSocket::open(&args.iface).map_err(|source| RunError::Socket {
         iface: args.iface.clone(),
         source,
@@ -419,12 +418,7 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
     for f in &args.inject {
         eprintln!("vcan-sim run: will inject {f}");
     }
-    if let Some(path) = &args.key_file {
-        eprintln!(
-            "vcan-sim run: node {node_id} provisioned with the key in {}: writes must be signed",
-            path.display()
-        );
-    }
+    eprintln!("vcan-sim run: node {node_id} provisioned with {key_source}: writes must be signed");
     let node = start_node(node_id, args, key.clone(), &store);
     let mut link = Link::new();
     let mut board = Board::new(sim, node, &mut link);

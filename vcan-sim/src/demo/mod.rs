@@ -62,6 +62,10 @@ pub struct DemoArgs {
     /// repeatable; the bus, storage and power faults are `vcan-sim run --inject`'s.
     #[arg(long = "inject", value_name = "FAULT")]
     pub inject: Vec<crate::sim::faults::Fault>,
+    /// The node's key, which host-tool's client signs the demo's writes with (as `vcan-sim
+    /// run --key-file`); without it the per-user development key of the node's id.
+    #[arg(long, value_name = "FILE")]
+    pub key_file: Option<PathBuf>,
 }
 
 impl DemoArgs {
@@ -75,6 +79,7 @@ impl DemoArgs {
             decimation: 1,
             duration: FIG13_DURATION_S,
             inject: Vec::new(),
+            key_file: None,
         }
     }
 }
@@ -218,7 +223,10 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> 
     for f in &args.inject {
         writeln!(out, "injected: {f} (docs/faults.md)")?;
     }
-    let node = Node::new(node_id, MemStorage::default());
+    let (key, key_source) = crate::can::provision::node_key(args.key_file.as_deref(), node_id)?;
+    writeln!(out, "key: node {node_id} provisioned with {key_source}")?;
+    let mut node = Node::new(node_id, MemStorage::default());
+    node.set_security_key(Some(key.clone()));
     let end_steps = (args.duration * SAMPLES_PER_S).round() as u64;
     // The plant runs one telemetry pair past the last sample the host waits for: the node
     // sends a pair's displacements with its second sample.
@@ -239,7 +247,8 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> 
                 Tap::new(lockstep::Lockstep::new(board, run_steps), node_id),
                 node_id,
                 timeout,
-            );
+            )
+            .with_key(Some(key));
             let host = host::drive(&mut client, &plan)?;
             let tap = client.bus_mut();
             let log = std::mem::take(&mut tap.log);
@@ -268,7 +277,8 @@ pub fn run(args: &DemoArgs, out: &mut impl Write) -> anyhow::Result<DemoResult> 
         }
         Some((host_bus, sock)) => {
             let pump = iface::PumpThread::start(sim, node, sock, run_steps);
-            let mut client = Client::new(Tap::new(host_bus, node_id), node_id, timeout);
+            let mut client =
+                Client::new(Tap::new(host_bus, node_id), node_id, timeout).with_key(Some(key));
             let host = host::drive(&mut client, &plan);
             let mut p = pump.finish()?;
             let host = host?;

@@ -4,6 +4,7 @@
 //! on the target.
 
 use embedded_can::{Frame, Id};
+use proto::auth::{self, Key, MAX_AUTH_REQUEST_LEN};
 use proto::codec::{self, MAX_RESPONSE_LEN};
 use proto::ids::{self, NodeId};
 use proto::isotp::{self, IsoTpError, RxEvent};
@@ -90,6 +91,10 @@ pub const MALFORMED: [BadFrame; 16] = {
 pub struct ScriptedHost {
     node: NodeId,
     seq: u8,
+    /// The node's key, which writes are signed with.
+    key: Key,
+    /// The last freshness value used (a fresh node accepts any above 0).
+    freshness: u32,
     rx: isotp::Receiver<MAX_RESPONSE_LEN>,
     response: [u8; MAX_RESPONSE_LEN],
     response_len: Option<usize>,
@@ -97,11 +102,13 @@ pub struct ScriptedHost {
 }
 
 impl ScriptedHost {
-    /// A host talking to `node`.
-    pub const fn new(node: NodeId) -> Self {
+    /// A host talking to `node`, signing its writes with `key` (the node's).
+    pub const fn new(node: NodeId, key: Key) -> Self {
         Self {
             node,
             seq: 0,
+            key,
+            freshness: 0,
             rx: isotp::Receiver::new(),
             response: [0; MAX_RESPONSE_LEN],
             response_len: None,
@@ -114,14 +121,39 @@ impl ScriptedHost {
         self.broadcasts
     }
 
-    /// Sends `op` with the next sequence number, which it returns.
+    /// Sends `op` with the next sequence number, which it returns. A write is signed with the
+    /// next freshness value and sent as first and consecutive frames at once (the node's flow
+    /// control asks for all of them with no gap).
     pub fn send(&mut self, bus: &mut Mailbox, op: Op) -> Result<u8, HostError> {
         self.seq = self.seq.wrapping_add(1);
-        let frame: RawFrame = codec::request_frame(self.node, &Request { seq: self.seq, op })
-            .map_err(|_| HostError::Encode)?;
+        let request = Request { seq: self.seq, op };
         self.response_len = None;
-        bus.host_send(frame).map_err(|_| HostError::BusFull)?;
-        Ok(self.seq)
+        if !auth::needs_auth(&op) {
+            let frame: RawFrame =
+                codec::request_frame(self.node, &request).map_err(|_| HostError::Encode)?;
+            bus.host_send(frame).map_err(|_| HostError::BusFull)?;
+            return Ok(self.seq);
+        }
+        self.freshness = self.freshness.wrapping_add(1);
+        let mut buf = [0u8; MAX_AUTH_REQUEST_LEN];
+        let payload = auth::encode_signed(&request, &self.key, self.node, self.freshness, &mut buf)
+            .map_err(|_| HostError::Encode)?;
+        let mut tx = isotp::Sender::<MAX_AUTH_REQUEST_LEN>::new();
+        tx.start(payload).map_err(HostError::IsoTp)?;
+        let mut out = [0u8; 8];
+        loop {
+            match tx.poll(0, &mut out).map_err(HostError::IsoTp)? {
+                Some(n) => {
+                    let f = RawFrame::new(Id::Extended(ids::request_id(self.node)), &out[..n])
+                        .ok_or(HostError::Encode)?;
+                    bus.host_send(f).map_err(|_| HostError::BusFull)?;
+                }
+                None if tx.is_idle() => return Ok(self.seq),
+                None => tx
+                    .on_flow_control(isotp::FlowControl::CTS_ALL, 0)
+                    .map_err(HostError::IsoTp)?,
+            }
+        }
     }
 
     /// Sends raw frame data on this node's request id (the malformed burst).
@@ -139,6 +171,9 @@ impl ScriptedHost {
             if frame.id() != response_id {
                 self.broadcasts = self.broadcasts.wrapping_add(1);
                 continue;
+            }
+            if frame.data().first().is_some_and(|b| b >> 4 == 3) {
+                continue; // the node's flow control for a signed (multi-frame) request
             }
             match self.rx.on_frame(frame.data(), now_us) {
                 Ok(RxEvent::Complete(payload)) => {
@@ -207,12 +242,14 @@ mod tests {
     use proto::{Value, catalogue};
 
     const NODE: NodeId = NodeId::DEFAULT;
+    const KEY: Key = Key::from_bytes(*b"scripted host 80");
 
     /// The node and the loop stepped in lockstep, as the image's idle loop sees them.
     fn with_node(
         f: impl FnOnce(&mut ScriptedHost, &mut Mailbox, &mut dyn FnMut(&mut Mailbox) -> u64),
     ) {
-        let node = Node::new(NODE, MemStorage::default());
+        let mut node = Node::new(NODE, MemStorage::default());
+        node.set_security_key(Some(KEY));
         let ctl = Controller::new(&node.boot_params()).unwrap();
         let mut link = Link::new();
         let (mut rt, mut bg) = link.split(ctl);
@@ -224,7 +261,7 @@ mod tests {
             node.poll(bus, &mut bg, t);
             t
         };
-        let mut host = ScriptedHost::new(NODE);
+        let mut host = ScriptedHost::new(NODE, KEY);
         let mut bus = Mailbox::new();
         f(&mut host, &mut bus, &mut pump);
     }

@@ -43,7 +43,7 @@ use firmware_core::{replay, store};
 
 use out::Verdicts;
 use sample::{HANDOFF, Loop, PERIODS, RETURNED, STOP, STOPPED};
-use script::{Idle, NODE};
+use script::{IMAGE_KEY, Idle, NODE};
 
 /// Relative tolerance of the 50 Hz figures against the linear model (docs/performance.md).
 const REJECTION_TOLERANCE: f32 = 0.01;
@@ -79,7 +79,9 @@ fn run() -> bool {
     v.check("replay", replayed.is_ok(), format_args!("{replayed:?}"));
 
     // 2. the live run: node and background here, the controller's realtime half in SysTick
-    let node = Node::new(NODE, store::landed_until_enabled());
+    let mut node = Node::new(NODE, store::landed_until_enabled());
+    // The end-of-line provisioning step (docs/security.md): local code, not a bus request.
+    node.set_security_key(Some(IMAGE_KEY));
     let ctl = match Controller::new(&node.boot_params()) {
         Ok(c) => c.landed(),
         Err(e) => {
@@ -102,7 +104,7 @@ fn run() -> bool {
         node,
         bg,
         bus: Mailbox::new(),
-        host: ScriptedHost::new(NODE),
+        host: ScriptedHost::new(NODE, IMAGE_KEY),
     };
     let levitated = idle.session(&mut v);
     STOP.store(true, Ordering::Release);

@@ -23,6 +23,9 @@ use crate::sample::{DISTURBANCE_ON, PERIODS, WINDOW, WINDOW_SAMPLES, Window};
 
 /// The pump's node id.
 pub const NODE: NodeId = NodeId::DEFAULT;
+/// The key the image's node is provisioned with at start (its end-of-line step) and its
+/// scripted host signs with.
+pub const IMAGE_KEY: proto::auth::Key = proto::auth::Key::from_bytes(*b"firmware image!!");
 /// Periods allowed for one request's answer.
 const ANSWER_PERIODS: u32 = 100;
 /// Periods the loop gets after a law switch before its lock-in window (0.3 s).

@@ -20,8 +20,8 @@
 //! **DM11** (PGN 65235) on request, answered with an Acknowledgment (PGN 59392) to the global
 //! address naming the requester (policy): NACK while the rotor is not landed (a clear
 //! releases the latched faults; a service tool clears with the pump stopped), Access Denied
-//! when the node holds a key and no UDS tester has unlocked SecurityAccess (DM11 carries no
-//! authentication; `27` then `14 FF FF FF` is the way on a keyed node), else ACK after the
+//! while no UDS tester has unlocked SecurityAccess (DM11 carries no authentication; `27` then
+//! `14 FF FF FF` is the way; a node without a key never unlocks), else ACK after the
 //! same clear as `14 FF FF FF` (the DTC memory and the latched faults behind it).
 //!
 //! A destination-specific Request for a PGN the node does not serve is NACKed (J1939-21); a
@@ -236,7 +236,8 @@ impl<S: Storage> Node<S> {
         if bg.bearing_state() != BearingState::Landed {
             return AckControl::Nack;
         }
-        if self.has_key() && !self.uds.security_unlocked() {
+        // A keyless node can never unlock: it clears nothing, as it serves no write.
+        if !self.uds.security_unlocked() {
             return AckControl::AccessDenied;
         }
         self.clear_dtcs_and_faults(bg);

@@ -6,46 +6,11 @@ use crate::security::guard::{LOCKOUT_THRESHOLD, MAX_VERIFY_PER_POLL};
 use proto::auth::{AuthTrailer, Key};
 
 fn key() -> Key {
-    Key::from_bytes(*b"bench key 0x80!!")
+    bench_key()
 }
 
 fn keyed(storage: MemStorage) -> Bench {
-    let mut b = Bench::with_storage(storage);
-    b.node = Node::new(NODE, b.node.storage().clone());
-    b.node.set_security_key(Some(key()));
-    b
-}
-
-/// The frames of an ISO-TP payload on the request id (the node's flow control asks for all
-/// consecutive frames at once, with no gap).
-fn segments(payload: &[u8]) -> Vec<RawFrame> {
-    let id = Id::Extended(ids::request_id(NODE));
-    if payload.len() <= 7 {
-        let mut d = vec![payload.len() as u8];
-        d.extend_from_slice(payload);
-        return vec![RawFrame::new(id, &d).unwrap()];
-    }
-    let mut d = vec![0x10, payload.len() as u8];
-    d.extend_from_slice(&payload[..6]);
-    let mut out = vec![RawFrame::new(id, &d).unwrap()];
-    for (i, chunk) in payload[6..].chunks(7).enumerate() {
-        let mut d = vec![0x20 | ((i as u8 + 1) & 0x0F)];
-        d.extend_from_slice(chunk);
-        out.push(RawFrame::new(id, &d).unwrap());
-    }
-    out
-}
-
-/// The frames of `op` signed with `key` for `node` with `freshness`.
-fn signed_frames(seq: u8, op: Op, key: &Key, node: NodeId, freshness: u32) -> Vec<RawFrame> {
-    let mut buf = [0u8; 32];
-    let n = codec::encode_request(&Request { seq, op }, &mut buf)
-        .unwrap()
-        .len();
-    let t = AuthTrailer::sign(key, node, &buf[..n], freshness);
-    let mut payload = buf[..n].to_vec();
-    payload.extend_from_slice(&t.to_bytes());
-    segments(&payload)
+    Bench::with_storage(storage)
 }
 
 impl Bench {
@@ -89,7 +54,7 @@ fn unauthenticated_writes_are_refused_and_counted_reads_stay_open() {
     let before = b.mode();
     // A spoofed single-frame SetMode, as `cansend` would send it.
     assert_eq!(
-        b.reply(set_mode(Mode::Pid)),
+        b.reply_unsigned(set_mode(Mode::Pid)),
         Reply::Error(ErrorCode::Unauthenticated)
     );
     assert_eq!(b.mode(), before, "nothing changed");
@@ -103,13 +68,16 @@ fn unauthenticated_writes_are_refused_and_counted_reads_stay_open() {
         Op::OpenSession { token: U32Le(1) },
     ] {
         assert_eq!(
-            b.reply(op),
+            b.reply_unsigned(op),
             Reply::Error(ErrorCode::Unauthenticated),
             "{op:?}"
         );
     }
     assert_eq!(
-        b.set(id::G_OB, Value::F32(0.9)),
+        b.reply_unsigned(Op::Set {
+            id: id::G_OB,
+            raw: Value::F32(0.9).to_raw(),
+        }),
         Reply::Error(ErrorCode::Unauthenticated)
     );
     assert_eq!(b.get(id::AUTH_REFUSED), Value::U32(9));
@@ -284,12 +252,28 @@ fn a_restart_keeps_the_lockout_and_the_freshness() {
 }
 
 #[test]
-fn a_node_without_a_key_serves_unauthenticated_writes_for_now() {
-    let mut b = Bench::new();
+fn a_node_without_a_key_serves_no_write_and_reads_stay_open() {
+    let mut b = Bench::unkeyed(MemStorage::default());
     assert!(!b.node.has_key());
-    assert!(matches!(b.reply(set_mode(Mode::Pid)), Reply::Value { .. }));
-    b.step(); // the loop installs the new set at its next period
-    assert_eq!(b.mode(), Mode::Pid);
+    let before = *b.ctl().params();
+    // Neither unsigned nor signed (with any key: the node has none to check it with).
+    assert_eq!(
+        b.reply_unsigned(set_mode(Mode::Pid)),
+        Reply::Error(ErrorCode::NotProvisioned)
+    );
+    assert_eq!(
+        b.reply(set_mode(Mode::Pid)),
+        Reply::Error(ErrorCode::NotProvisioned)
+    );
+    assert_eq!(
+        b.set(id::G_OB, Value::F32(0.5)),
+        Reply::Error(ErrorCode::NotProvisioned)
+    );
+    b.step();
+    assert_eq!(b.ctl().params(), &before, "nothing changed");
+    assert_eq!(b.get(id::AUTH_REFUSED), Value::U32(3));
+    assert!(matches!(b.reply(Op::Info), Reply::Info(_)));
+    assert_eq!(b.get(id::G_OB), Value::F32(before.g_ob));
 }
 
 #[test]

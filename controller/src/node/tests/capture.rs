@@ -34,17 +34,13 @@ fn ramp_step(b: &mut Bench) -> u32 {
 
 #[test]
 fn arm_exact_frames() {
-    let mut b = Bench::new();
+    let mut b = spec_bench();
     b.steps(2);
-    // The spec's example: cansend vcan0 18EF80F9#060B0F02F40114 (|d_hat| > 50 mV, 20 % before)
-    let op = Op::CaptureArm {
-        trigger: Trigger::AbsDHat { level: U16Le(500) },
-        pre_percent: 20,
-    };
-    let frame: RawFrame = codec::request_frame(NODE, &Request { seq: 11, op }).unwrap();
-    assert_eq!(frame.data(), [0x06, 0x0B, 0x0F, 0x02, 0xF4, 0x01, 0x14]);
+    // The spec's example (|d_hat| > 50 mV, 20 % before), signed: its request bytes are
+    // 0B 0F 02 F4 01 14 (seq 11, CaptureArm, AbsDHat 500, 20 %).
+    let frames = spec_frames(&["10130B0F02F40114", "21800B0000005E33", "22FADBBC31EF2B"]);
     assert_eq!(b.node.capture().state(), CaptureState::Idle);
-    let bytes = b.transact_frame(frame).unwrap();
+    let bytes = b.transact_frames(&frames).unwrap();
     let resp = codec::decode_response(&bytes).unwrap();
     assert_eq!(resp.seq, 11);
     let Reply::Capture(s) = resp.reply else {
@@ -170,16 +166,17 @@ fn bad_capture_requests_are_refused_and_change_nothing() {
 #[test]
 fn a_keyed_node_arms_only_with_the_key_and_serves_reads_without() {
     let mut b = Bench::new();
-    b.node
-        .set_security_key(Some(proto::auth::Key::from_bytes(*b"bench key 0x80!!")));
     b.steps(2);
     let arm = Op::CaptureArm {
         trigger: Trigger::Manual,
         pre_percent: 20,
     };
-    assert_eq!(b.reply(arm), Reply::Error(ErrorCode::Unauthenticated));
     assert_eq!(
-        b.reply(Op::CaptureTrigger),
+        b.reply_unsigned(arm),
+        Reply::Error(ErrorCode::Unauthenticated)
+    );
+    assert_eq!(
+        b.reply_unsigned(Op::CaptureTrigger),
         Reply::Error(ErrorCode::Unauthenticated)
     );
     assert_eq!(status(&mut b, Op::CaptureStatus).state, CaptureState::Idle);

@@ -58,23 +58,20 @@ fn the_check_takes_one_stage_per_poll() {
     let mut b = Bench::new();
     b.steps(2);
     b.sent();
-    b.can.rx.push_back(
-        codec::request_frame(
-            NODE,
-            &Request {
-                seq: 9,
-                op: Op::Set {
-                    id: id::TAU_A,
-                    raw: Value::F32(2e-4).to_raw(),
-                },
-            },
-        )
-        .unwrap(),
-    );
+    b.can.rx.extend(signed_frames(
+        9,
+        Op::Set {
+            id: id::TAU_A,
+            raw: Value::F32(2e-4).to_raw(),
+        },
+        &bench_key(),
+        NODE,
+        1,
+    ));
     let resp = |b: &mut Bench| {
         b.sent()
             .iter()
-            .any(|f| f.id() == Id::Extended(ids::response_id(NODE)))
+            .any(|f| f.id() == Id::Extended(ids::response_id(NODE)) && f.data()[0] >> 4 != 3)
     };
     // The poll that receives it parks it; each poll after runs one stage.
     for _ in 0..Check::STAGES {

@@ -1,5 +1,9 @@
 //! One coefficient rebuild per poll: valid writes queued, served in order, refused when the
 //! queue is full; a rebuild also waits until the loop has installed the one before.
+//!
+//! Writes are signed (three frames each) and the node verifies at most
+//! [`MAX_VERIFY_PER_POLL`] per poll, so a host can queue writes faster than they are served
+//! only by that margin: the tests send two per poll.
 
 use std::vec::Vec;
 
@@ -16,14 +20,23 @@ fn request(seq: u8, op: Op) -> RawFrame {
     codec::request_frame(NODE, &Request { seq, op }).unwrap()
 }
 
-fn set_z_ref(seq: u8, z: f32) -> RawFrame {
-    request(
-        seq,
-        Op::Set {
-            id: id::Z_REF,
-            raw: Value::F32(z).to_raw(),
-        },
-    )
+use crate::security::guard::MAX_VERIFY_PER_POLL;
+
+/// A signed setpoint write, its freshness value its sequence number (a fresh node's first
+/// values).
+fn set_z_ref(seq: u8, z: f32) -> Vec<RawFrame> {
+    let op = Op::Set {
+        id: id::Z_REF,
+        raw: Value::F32(z).to_raw(),
+    };
+    signed_frames(seq, op, &bench_key(), NODE, u32::from(seq))
+}
+
+/// Queues writes `seqs` on the bus, at most the node's verifications per poll.
+fn send_writes(b: &mut Bench, seqs: impl IntoIterator<Item = u8>) {
+    for k in seqs {
+        b.can.rx.extend(set_z_ref(k, z_ref(k)));
+    }
 }
 
 /// The single-frame responses the node sent, as (seq, reply).
@@ -31,6 +44,8 @@ fn responses(frames: &[RawFrame]) -> Vec<(u8, String)> {
     frames
         .iter()
         .filter(|f| f.id() == Id::Extended(ids::response_id(NODE)))
+        // The node's flow control for each multi-frame (signed) request.
+        .filter(|f| f.data()[0] >> 4 != 3)
         .map(|f| match isotp::parse(f.data()) {
             Ok(Pci::Single(p)) => {
                 let r = codec::decode_response(p).unwrap();
@@ -63,14 +78,13 @@ fn z_ref(k: u8) -> f32 {
 }
 
 #[test]
-fn sixteen_writes_in_one_poll_are_applied_one_per_poll_in_order() {
+fn writes_arriving_faster_than_served_are_applied_one_per_poll_in_order() {
     let mut b = Bench::new();
     b.steps(2);
     b.sent();
-    // Sixteen control writes, and a read of the same parameter behind them.
-    for k in 1..=16 {
-        b.can.rx.push_back(set_z_ref(k, z_ref(k)));
-    }
+    assert_eq!(MAX_VERIFY_PER_POLL, 2, "the test sends two writes per poll");
+    // Sixteen control writes, two per poll, then a read of the same parameter behind them.
+    send_writes(&mut b, 1..=2);
     let first = poll(&mut b);
     assert_eq!(
         first,
@@ -83,8 +97,13 @@ fn sixteen_writes_in_one_poll_are_applied_one_per_poll_in_order() {
         Params::default().z_ref,
         "not before the next step"
     );
-    b.can.rx.push_back(request(17, Op::Get { id: id::Z_REF }));
-    for k in 2..=16 {
+    for k in 2..=16u8 {
+        let next = 2 * k - 1;
+        if next <= 16 {
+            send_writes(&mut b, next..=next + 1);
+        } else if next == 17 {
+            b.can.rx.push_back(request(17, Op::Get { id: id::Z_REF }));
+        }
         let mut want = vec![(k, value_reply(id::Z_REF, Value::F32(z_ref(k))))];
         if k == 16 {
             // the read waited behind the writes, and sees the last one
@@ -106,35 +125,42 @@ fn a_full_queue_refuses_with_busy_and_changes_nothing() {
     let mut b = Bench::new();
     b.steps(2);
     b.sent();
-    for k in 1..=16 {
-        b.can.rx.push_back(set_z_ref(k, z_ref(k)));
+    // Two in, one served per poll: the queue grows by one each poll until it is full.
+    let mut replies = Vec::new();
+    for k in 0..24u8 {
+        send_writes(&mut b, 2 * k + 1..=2 * k + 2);
+        replies.extend(poll(&mut b));
     }
-    assert_eq!(poll(&mut b).len(), 1); // 1 served, 15 wait
-    // Sixteen more: one fits the queue, fifteen are refused at once.
-    for k in 17..=32 {
-        b.can.rx.push_back(set_z_ref(k, z_ref(k)));
-    }
-    let second = poll(&mut b);
     let busy = format!("{:?}", Reply::Error(ErrorCode::Busy));
-    let refused: Vec<u8> = second
+    let refused: Vec<u8> = replies
         .iter()
         .filter(|(_, r)| *r == busy)
         .map(|(s, _)| *s)
         .collect();
-    assert_eq!(refused, (18..=32).collect::<Vec<u8>>(), "{second:?}");
-    assert_eq!(b.node.counters().refused_writes, 15);
+    assert!(!refused.is_empty(), "the queue filled up: {replies:?}");
     assert_eq!(
-        second.last(),
-        Some(&(2, value_reply(id::Z_REF, Value::F32(z_ref(2))))),
-        "and the next queued write served"
+        b.node.counters().refused_writes,
+        refused.len() as u32,
+        "{refused:?}"
     );
-    // The rest are served in order; the refused ones never apply.
-    let mut served = Vec::new();
-    for _ in 0..20 {
-        served.extend(poll(&mut b).into_iter().map(|(s, _)| s));
+    // The rest are served in order, once each; the refused ones never apply.
+    for _ in 0..40 {
+        replies.extend(poll(&mut b));
     }
-    assert_eq!(served, (3..=17).collect::<Vec<u8>>());
-    assert_eq!(b.ctl().params().z_ref, z_ref(17));
+    let served: Vec<u8> = replies
+        .iter()
+        .filter(|(_, r)| *r != busy)
+        .map(|(s, _)| *s)
+        .collect();
+    let want: Vec<u8> = (1..=48).filter(|s| !refused.contains(s)).collect();
+    assert_eq!(served, want);
+    let last = *served.last().unwrap();
+    assert_eq!(b.ctl().params().z_ref, z_ref(last));
+    assert_eq!(
+        served.len() + refused.len(),
+        48,
+        "every write answered once"
+    );
 }
 
 #[test]
@@ -142,8 +168,7 @@ fn a_rebuild_waits_until_the_loop_has_installed_the_one_before() {
     let mut b = Bench::new();
     b.steps(2);
     b.sent();
-    b.can.rx.push_back(set_z_ref(1, z_ref(1)));
-    b.can.rx.push_back(set_z_ref(2, z_ref(2)));
+    send_writes(&mut b, 1..=2);
     assert_eq!(poll(&mut b).len(), 1, "one rebuild per poll");
     // Polls with no step in between (a fast idle loop): the first tuning has not reached the
     // loop, so the second write waits rather than queue a second tuning behind it.

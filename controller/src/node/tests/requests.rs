@@ -268,13 +268,20 @@ fn save_load_defaults() {
     assert_eq!(b3.reply(Op::Load), Reply::Error(ErrorCode::StorageCorrupt));
     assert_eq!(b3.boundary().params().g_ob, 0.2);
 
-    // A failing medium.
-    let mut b4 = Bench::with_storage(MemStorage {
+    // A medium failing under a running node.
+    let mut b4 = Bench::new();
+    b4.node.storage_mut().fail = true;
+    assert_eq!(b4.reply(Op::Save), Reply::Error(ErrorCode::StorageFailed));
+    assert_eq!(b4.reply(Op::Load), Reply::Error(ErrorCode::StorageFailed));
+    // Failing from power-up: the security record is unreadable, so the node cannot tell a
+    // replay and locks writes for the longest lockout (docs/security.md); reads still work.
+    let mut b5 = Bench::with_storage(MemStorage {
         fail: true,
         ..Default::default()
     });
-    assert_eq!(b4.reply(Op::Save), Reply::Error(ErrorCode::StorageFailed));
-    assert_eq!(b4.reply(Op::Load), Reply::Error(ErrorCode::StorageFailed));
+    assert_eq!(b5.reply(Op::Save), Reply::Error(ErrorCode::LockedOut));
+    assert_eq!(b5.node.lockout_s(), 512);
+    assert!(matches!(b5.reply(Op::Info), Reply::Info(_)));
 }
 
 #[test]

@@ -286,20 +286,23 @@ fn telemetry_at_power_up_streams_the_stored_settings() {
     assert!((49..=51).contains(&telemetry(&b2.sent()).len()));
 }
 
-/// The spec's session examples, byte for byte (docs/protocol.md).
+/// The spec's session examples, byte for byte (docs/protocol.md): opening and closing are
+/// signed writes (three frames), the keep-alive a single frame.
 #[test]
 fn session_examples_exact_frames() {
-    let mut b = Bench::new();
+    let mut b = spec_bench();
     b.steps(2);
-    let mut exchange = |data: &[u8]| b.single_exchange(data);
-    // cansend vcan0 18EF80F9#06070A78563412 and the rest as in the spec.
-    let open = exchange(&[0x06, 0x07, 0x0A, 0x78, 0x56, 0x34, 0x12]);
+    let mut exchange = |lines: &[&str]| b.exchange_frames(&spec_frames(lines));
+    let open = exchange(&["1013070A78563412", "2180070000002467", "22966F8DA96D7B"]);
     // Answers come padded to 8 bytes with 0xCC.
     assert_eq!(open, [0x06, 0x07, 0x06, 0xE8, 0x03, 0x00, 0x00, 0xCC]);
-    let alive = exchange(&[0x06, 0x08, 0x0B, 0x78, 0x56, 0x34, 0x12]);
+    let alive = exchange(&["06080B78563412"]);
     assert_eq!(alive, [0x06, 0x08, 0x06, 0xE8, 0x03, 0x00, 0x00, 0xCC]);
-    let busy = exchange(&[0x06, 0x09, 0x0A, 0x0D, 0xF0, 0xFE, 0xCA]);
+    let busy = exchange(&["1013090A0DF0FECA", "2180090000005EF9", "225CF8A531D8AC"]);
     assert_eq!(busy, [0x03, 0x09, 0x00, 0x0D, 0xCC, 0xCC, 0xCC, 0xCC]);
-    let close = exchange(&[0x06, 0x0A, 0x0C, 0x78, 0x56, 0x34, 0x12]);
+    let close = exchange(&["10130A0C78563412", "21800A000000293F", "22E21D8FA7C7B6"]);
     assert_eq!(close, [0x02, 0x0A, 0x04, 0xCC, 0xCC, 0xCC, 0xCC, 0xCC]);
+    // The open request sent unsigned, as a spoofing ECU would: refused, no session.
+    let spoofed = exchange(&["06070A78563412"]);
+    assert_eq!(spoofed, [0x03, 0x07, 0x00, 0x11, 0xCC, 0xCC, 0xCC, 0xCC]);
 }

@@ -560,7 +560,7 @@ mod security_access {
 
     #[test]
     fn no_key_provisioned_nothing_unlocks() {
-        let mut b = Bench::new();
+        let mut b = Bench::unkeyed(MemStorage::default());
         ready(&mut b);
         assert_eq!(b.uds(&[0x27, 0x01]), nrc(0x27, 0x22));
         assert_eq!(send_key(&mut b, &[0; 16]), nrc(0x27, 0x24));
