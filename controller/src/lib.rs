@@ -12,6 +12,8 @@
 //! - [`link`]: the controller split for a target: [`link::Realtime`] (the 10 kHz interrupt) and
 //!   [`link::Background`] (where [`node::Node`] runs), joined by lock-free queues.
 //! - [`supervisor`]: landed, lift-off, levitating, landing; the "levitating and stable" interlock.
+//! - [`sysid`]: system identification: the stepped sine at the amplifier input and its
+//!   on-board correlation.
 //! - [`security`]: the node key's store and its provisioning (authenticated writes).
 //! - [`analysis`]: frequency responses, eq. 17, eq. 13-14, margins, estimate tracking (f64).
 //!
@@ -38,6 +40,7 @@ pub mod params;
 pub mod pid;
 pub mod security;
 pub mod supervisor;
+pub mod sysid;
 pub mod tf;
 pub mod units;
 

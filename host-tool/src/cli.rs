@@ -189,6 +189,40 @@ pub enum Command {
         #[arg(long, default_value = "60", value_parser = parse_seconds)]
         wait: Duration,
     },
+    /// System identification in closed loop (docs/sysid.md): at each of --points log-spaced
+    /// frequencies the node adds a sine of --amplitude volts to the amplifier input and
+    /// correlates i, z and u with it; host-tool fits G_w (k_wz, w_pz) and G_n (Kxz, Kiz; the
+    /// mass given) to i/u and z/u and writes sysid.json (points, fit, residuals), model.json
+    /// (for set-model) and Bode plots measured beside fitted into the output folder. The rotor
+    /// must levitate; the node stops the excitation on a fault, a landing, a mode change, or
+    /// when host-tool goes silent.
+    Sysid {
+        /// Lowest frequency, Hz (1 ..= 4500).
+        #[arg(long, default_value_t = 10.0)]
+        from: f64,
+        /// Highest frequency, Hz (up to 4500: 0.45 of the 10 kHz sampling rate).
+        #[arg(long, default_value_t = 2000.0)]
+        to: f64,
+        /// Frequencies, log-spaced (5 ..= 200).
+        #[arg(long, default_value_t = 40)]
+        points: u32,
+        /// Excitation amplitude at the amplifier input, V (the node refuses more than its
+        /// sysid_max_amplitude, 0.2 V by default).
+        #[arg(long, default_value_t = 0.02)]
+        amplitude: f64,
+        /// Fewest whole periods correlated per frequency (1 ..= 255).
+        #[arg(long, default_value_t = 10)]
+        periods: u8,
+        /// Shortest correlation per frequency, s: more periods where they fit in 255.
+        #[arg(long, default_value_t = 0.2)]
+        min_time: f64,
+        /// Rotor mass, kg: given, not fitted (only Kxz/m and Kiz/m are identifiable).
+        #[arg(long, default_value_t = controller::nominal::ROTOR_MASS)]
+        mass: f64,
+        /// Output folder.
+        #[arg(long, short, default_value = "sysid")]
+        output: PathBuf,
+    },
     /// Live view of the node's telemetry, updated in place until Ctrl-C (or --duration).
     Monitor {
         /// Seconds to run; without it, until Ctrl-C.

@@ -80,6 +80,8 @@ pub enum Answer {
     Committed(proto::tune::CommitReply),
     /// An audit record.
     Audit(proto::tune::AuditRecord),
+    /// An identification's state and phasors.
+    Sysid(proto::sysid::SysidStatus),
 }
 
 /// A client talking to one node.
@@ -370,6 +372,7 @@ impl<B: Bus> Client<B> {
             Reply::Staged(n) => Answer::Staged(n),
             Reply::Committed(c) => Answer::Committed(c),
             Reply::Audit(r) => Answer::Audit(r),
+            Reply::Sysid(s) => Answer::Sysid(s),
             Reply::GuardRefused(v) => {
                 return Err(Error::Unstable {
                     by: format!("node {}'s guard", self.node.get()),

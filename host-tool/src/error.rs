@@ -196,6 +196,9 @@ pub enum Error {
         /// The capture's state then.
         state: String,
     },
+    /// An identification that could not finish or be fitted (the excitation is off).
+    #[error("system identification: {0}")]
+    Sysid(String),
     /// An output file exists and `--force` was not given; nothing was sent.
     #[error("{} exists: pass --force to overwrite it, or choose another file", path.display())]
     WouldOverwrite {
@@ -223,6 +226,7 @@ impl Error {
             Error::PartlyApplied { source, .. } => source.exit(),
             Error::WouldOverwrite { .. } => Exit::Usage,
             Error::NotTriggered { .. } => Exit::Failure,
+            Error::Sysid(_) => Exit::Failure,
             Error::Key(_) => Exit::Failure,
         }
     }
@@ -249,6 +253,7 @@ impl Error {
             Error::PartlyApplied { source, .. } => source.kind(),
             Error::WouldOverwrite { .. } => "would_overwrite",
             Error::NotTriggered { .. } => "not_triggered",
+            Error::Sysid(_) => "sysid",
             Error::Key(_) => "key_file",
         }
     }

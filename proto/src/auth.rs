@@ -226,6 +226,7 @@ pub fn needs_auth(op: &crate::Op) -> bool {
             | Op::CaptureStatus
             | Op::CaptureRead { .. }
             | Op::ReadAudit { .. }
+            | Op::SysidStatus
     )
 }
 

@@ -157,6 +157,10 @@ pub mod id {
     pub const GUARD_PEAK_LIMIT: ParamId = ParamId(0x1C);
     /// The watch's vibration ratio that rolls a commit back.
     pub const WATCH_RATIO: ParamId = ParamId(0x1D);
+    /// System identification: settling time before the correlation.
+    pub const SYSID_SETTLE_MS: ParamId = ParamId(0x40);
+    /// System identification: the largest excitation amplitude the node accepts.
+    pub const SYSID_MAX_AMPLITUDE: ParamId = ParamId(0x41);
     /// Protocol version.
     pub const PROTOCOL_VERSION: ParamId = ParamId(0x20);
     /// Schema hash.
@@ -319,6 +323,11 @@ pub mod defaults {
     pub const GUARD_PEAK_LIMIT: f32 = 1.7;
     /// Default watch ratio: a rollback when a window's vibration doubles.
     pub const WATCH_RATIO: f32 = 2.0;
+    /// Default settling time of an identification, ms: the closed loop's slowest transient
+    /// (the PID's 50 ms integral time) has decayed well before the correlation starts.
+    pub const SYSID_SETTLE_MS: u32 = 100;
+    /// Default largest excitation amplitude, V: 13 % of the command range at 0.4 A.
+    pub const SYSID_MAX_AMPLITUDE: f32 = 0.2;
 }
 
 /// The catalogue, in `Describe` index order.
@@ -509,6 +518,24 @@ pub const CATALOGUE: &[ParamSpec] = &[
         100.0,
         defaults::WATCH_RATIO,
         "A commit's watch rolls back when a 10 ms window's z peak-to-peak or saturated-sample count exceeds this many times the level before (docs/tuning.md).",
+    ),
+    u32_rw(
+        id::SYSID_SETTLE_MS,
+        "sysid_settle_ms",
+        "ms",
+        1,
+        10_000,
+        defaults::SYSID_SETTLE_MS,
+        "System identification: time the excitation runs before the node starts correlating (docs/sysid.md).",
+    ),
+    f32_rw(
+        id::SYSID_MAX_AMPLITUDE,
+        "sysid_max_amplitude",
+        "V",
+        1.0e-3,
+        0.5,
+        defaults::SYSID_MAX_AMPLITUDE,
+        "System identification: the largest excitation amplitude SysidStart may ask for (docs/sysid.md).",
     ),
     u32_ro(
         id::PROTOCOL_VERSION,

@@ -13,6 +13,7 @@
 //! - [`capture`]: the full-rate capture's signals, codes, trigger and status.
 //! - [`auth`]: the node key, AES-128-CMAC and the authentication trailer of writes.
 //! - [`session`]: the host session's timing (keep-alive period);
+//! - [`sysid`]: system identification (stepped sine, on-board correlation);
 //! - [`schema`]: the compile-time schema hash; [`frame`]: [`RawFrame`], a plain frame value.
 #![cfg_attr(not(any(test, feature = "std")), no_std)]
 #![deny(missing_docs)]
@@ -28,6 +29,7 @@ pub mod j1939;
 pub mod messages;
 pub mod schema;
 pub mod session;
+pub mod sysid;
 pub mod telemetry;
 pub mod tune;
 pub mod uds;

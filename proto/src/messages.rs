@@ -204,11 +204,20 @@ pub enum ErrorCode {
     /// The node holds no key yet, so it serves no write (a target is provisioned at end of
     /// line; the simulator provisions a development key): docs/security.md.
     NotProvisioned,
+    /// `SysidStart` with an amplitude of 0 or above the node's `sysid_max_amplitude`.
+    AmplitudeOutOfRange,
+    /// `SysidStart` with a frequency above [`crate::sysid::MAX_FREQ_HZ`] (0.45 of the
+    /// sampling rate) or below [`crate::sysid::MIN_FREQ_HZ`].
+    BeyondNyquist,
+    /// The request needs a levitating rotor (`SysidStart` while landed, lifting or landing).
+    NotLevitating,
+    /// `SysidStart` while an identification runs: stop it or wait for it.
+    SysidRunning,
 }
 
 impl ErrorCode {
     /// Every code, in wire order (the postcard variant index is the position here).
-    pub const ALL: [ErrorCode; 27] = [
+    pub const ALL: [ErrorCode; 31] = [
         ErrorCode::Malformed,
         ErrorCode::UnknownRequest,
         ErrorCode::UnknownParam,
@@ -236,6 +245,10 @@ impl ErrorCode {
         ErrorCode::WatchActive,
         ErrorCode::WatchRequired,
         ErrorCode::NotProvisioned,
+        ErrorCode::AmplitudeOutOfRange,
+        ErrorCode::BeyondNyquist,
+        ErrorCode::NotLevitating,
+        ErrorCode::SysidRunning,
     ];
 }
 
@@ -271,6 +284,14 @@ impl core::fmt::Display for ErrorCode {
             ErrorCode::WatchActive => "a watch window runs: wait for its outcome",
             ErrorCode::WatchRequired => "a forced commit needs a watch window (1..=60000 ms)",
             ErrorCode::NotProvisioned => "the node has no key provisioned: it serves no write",
+            ErrorCode::AmplitudeOutOfRange => {
+                "excitation amplitude is 0 or above the node's sysid_max_amplitude"
+            }
+            ErrorCode::BeyondNyquist => {
+                "excitation frequency outside 1 Hz ..= 0.45 of the sampling rate (4500 Hz)"
+            }
+            ErrorCode::NotLevitating => "the rotor must levitate first (enable)",
+            ErrorCode::SysidRunning => "an identification runs: stop it or wait for it",
         })
     }
 }
@@ -394,6 +415,27 @@ pub enum Op {
         /// Records back from the newest.
         back: u8,
     },
+    /// Start a system identification at one frequency (`crate::sysid`): a sine of `amplitude`
+    /// added to the amplifier input, `sysid_settle_ms` to settle, then the node correlates the
+    /// coil current, the displacement and the amplifier input with it over `periods` whole
+    /// periods. Needs a levitating rotor and an open host session (its comm timeout stops the
+    /// excitation). Refused with [`ErrorCode::BeyondNyquist`], [`ErrorCode::AmplitudeOutOfRange`],
+    /// [`ErrorCode::OutOfRange`] (0 periods, or longer than
+    /// [`crate::sysid::MAX_MEASURE_STEPS`]), [`ErrorCode::NotLevitating`],
+    /// [`ErrorCode::NoSession`], [`ErrorCode::SysidRunning`]. Reply: [`Reply::Sysid`].
+    SysidStart {
+        /// Frequency, units of [`crate::sysid::FREQ_LSB_HZ`] (0.1 Hz).
+        freq: U16Le,
+        /// Amplitude, units of [`crate::sysid::AMPLITUDE_LSB_V`] (100 µV).
+        amplitude: U16Le,
+        /// Whole periods to correlate over (at least 1).
+        periods: u8,
+    },
+    /// Read the identification's state and, once done, its phasors. Reply: [`Reply::Sysid`].
+    SysidStatus,
+    /// Stop the identification now (excitation off at the next step; a no-op when none
+    /// runs). Reply: [`Reply::Sysid`].
+    SysidStop,
 }
 
 impl Op {
@@ -518,6 +560,8 @@ pub enum Reply<'a> {
     GuardRefused(crate::tune::GuardVerdict),
     /// Answer to `ReadAudit`.
     Audit(crate::tune::AuditRecord),
+    /// Answer to `SysidStart`, `SysidStatus` and `SysidStop`.
+    Sysid(crate::sysid::SysidStatus),
 }
 
 /// A response from a node.

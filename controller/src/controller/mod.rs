@@ -48,6 +48,8 @@ use crate::nominal::NominalModel;
 use crate::params::{Mode, ParamError, Params};
 use crate::pid::{PidCoeffs, PidState};
 use crate::supervisor::{BearingState, Drive, Refusal, Supervisor, Transition};
+use crate::sysid::{Excitation, Sums, Sysid};
+use proto::sysid::SysidAbort;
 use crate::units::{self, AdcCode};
 
 #[cfg(test)]
@@ -142,6 +144,8 @@ pub struct Controller {
     sample: Sample,
     /// Landed, lift-off, levitating, landing (`crate::supervisor`).
     supervisor: Supervisor,
+    /// The identification's excitation and correlation (`crate::sysid`).
+    sysid: Sysid,
 }
 
 impl Controller {
@@ -180,6 +184,7 @@ impl Controller {
                 ..Sample::default()
             },
             supervisor: Supervisor::levitating(),
+            sysid: Sysid::IDLE,
         })
     }
 
@@ -261,6 +266,22 @@ impl Controller {
         self.coeffs = coeffs;
         self.model = model;
         self.params = params;
+    }
+
+    /// Starts an identification at one frequency: from the next step on, `exc` is added to
+    /// the command while levitating (`crate::sysid`); replaces one that runs.
+    pub fn start_sysid(&mut self, exc: Excitation) {
+        self.sysid.start(exc);
+    }
+
+    /// Stops the identification for `why` (a no-op when none runs).
+    pub fn stop_sysid(&mut self, why: SysidAbort) {
+        self.sysid.abort(why);
+    }
+
+    /// The identification's phase and correlation sums.
+    pub fn sysid(&self) -> Sums {
+        self.sysid.sums()
     }
 
     /// The parameters in force.
@@ -439,7 +460,13 @@ impl Controller {
                 return self.coil_off(z, i);
             }
         }
-        self.finish(z, i, out.u, out.u_pid, est, comp - boost)
+        // the identification's sine, only under the law (never while lifting or landing)
+        let u = if drive == Drive::Law {
+            self.sysid.excite(out.u, u_max)
+        } else {
+            out.u
+        };
+        self.finish(z, i, u, out.u_pid, est, comp - boost)
     }
 
     /// Coil off (landed): command 0 V, every state at rest, except the PID's derivative, which
@@ -519,6 +546,18 @@ impl Controller {
 
     fn finish(&mut self, z: f32, i: f32, u: f32, u_pid: f32, est: Estimates, comp: f32) -> Command {
         self.u_prev = u;
+        if self.sysid.running() {
+            let stop = if !self.faults.is_empty() {
+                Some(SysidAbort::Fault)
+            } else if self.supervisor.state() != BearingState::Levitating {
+                Some(SysidAbort::NotLevitating)
+            } else if self.sysid.mode() != Some(self.active_mode()) {
+                Some(SysidAbort::ModeChanged)
+            } else {
+                None
+            };
+            self.sysid.record(i, z, u, stop);
+        }
         let g = if self.params.mode == Mode::Dob {
             0.0
         } else if self.weights_cdob {

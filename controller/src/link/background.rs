@@ -138,6 +138,31 @@ impl<'a> Background<'a> {
         Ok(())
     }
 
+    /// Queues the start of an identification at one frequency (the live view shows it
+    /// settling from now on).
+    pub fn start_sysid(&mut self, exc: crate::sysid::Excitation) -> Result<(), QueueFull> {
+        self.changes
+            .enqueue(Change::SysidStart(exc))
+            .map_err(|_| QueueFull)?;
+        self.live.sysid = crate::sysid::Sums {
+            phase: proto::sysid::SysidPhase::Settling,
+            ..Default::default()
+        };
+        Ok(())
+    }
+
+    /// Queues stopping the identification for `why` (the live view shows it aborted).
+    pub fn stop_sysid(&mut self, why: proto::sysid::SysidAbort) -> Result<(), QueueFull> {
+        self.changes
+            .enqueue(Change::SysidStop(why))
+            .map_err(|_| QueueFull)?;
+        if self.live.sysid.phase.running() {
+            self.live.sysid.phase = proto::sysid::SysidPhase::Aborted;
+            self.live.sysid.abort = why;
+        }
+        Ok(())
+    }
+
     /// The oldest report not yet read; it becomes the live view.
     pub fn next_report(&mut self) -> Option<Report> {
         let report = self.reports.dequeue()?;

@@ -66,7 +66,7 @@ pub const REPORT_CAPACITY: usize = 127;
 
 /// A small change the background hands the interrupt, applied at the next period boundary
 /// (after the tuning waiting there, if one is).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 #[non_exhaustive]
 pub enum Change {
     /// Start a lift-off ([`Controller::enable`]; refused there, changing nothing, if a fault
@@ -76,6 +76,10 @@ pub enum Change {
     Land,
     /// Clear the latched faults ([`Controller::clear_faults`]).
     ClearFaults,
+    /// Start an identification at one frequency ([`Controller::start_sysid`]).
+    SysidStart(crate::sysid::Excitation),
+    /// Stop the identification ([`Controller::stop_sysid`]).
+    SysidStop(proto::sysid::SysidAbort),
 }
 
 /// The queues between the halves. Owns no controller: [`Link::split`] moves one in.

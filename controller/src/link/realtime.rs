@@ -71,6 +71,8 @@ impl<'a> Realtime<'a> {
             }
             Change::Land => self.controller.land(),
             Change::ClearFaults => self.controller.clear_faults(),
+            Change::SysidStart(exc) => self.controller.start_sysid(exc),
+            Change::SysidStop(why) => self.controller.stop_sysid(why),
         }
     }
 

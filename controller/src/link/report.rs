@@ -18,6 +18,9 @@ pub struct Report {
     pub faults_since: Faults,
     /// The interlock held in this step and in every one dropped just before it.
     pub stable_throughout: bool,
+    /// The identification's phase and correlation sums after the step (a dropped report
+    /// loses nothing: the next carries the sums so far).
+    pub sysid: crate::sysid::Sums,
 }
 
 impl Report {
@@ -30,6 +33,7 @@ impl Report {
             dropped_before: 0,
             faults_since: ctl.sample().faults,
             stable_throughout: supervisor.stable(),
+            sysid: ctl.sysid(),
         }
     }
 

@@ -40,6 +40,7 @@ pub fn is_write(op: &Op) -> bool {
             | Op::Stage { .. }
             | Op::Commit { .. }
             | Op::Discard
+            | Op::SysidStart { .. }
     )
 }
 

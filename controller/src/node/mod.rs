@@ -32,6 +32,7 @@ mod serve;
 pub mod session;
 pub mod settings;
 pub mod storage;
+mod sysid;
 pub mod telemetry;
 pub mod tx;
 pub mod uds;
@@ -137,6 +138,8 @@ pub struct Node<S: Storage> {
     capture: crate::capture::Capture,
     /// Guarded and transactional tuning: staged set, stability check, watch, audit log.
     tuner: guarded::Tuner,
+    /// The last identification started (its frequency, amplitude and length).
+    sysid: Option<crate::sysid::Excitation>,
 }
 
 impl<S: Storage> Node<S> {
@@ -202,6 +205,7 @@ impl<S: Storage> Node<S> {
             auth,
             capture: crate::capture::Capture::new(),
             tuner: guarded::Tuner::default(),
+            sysid: None,
         }
     }
 
@@ -452,6 +456,10 @@ impl<S: Storage> Node<S> {
         }
         if self.config.comm_fallback && !self.inbox.take_rebuild() {
             return; // the fallback rebuilds: next poll
+        }
+        // the host is gone: no excitation it cannot see (a full change queue: next poll)
+        if !self.sysid_stop(proto::sysid::SysidAbort::CommTimeout, bg) {
+            return;
         }
         self.session.end();
         self.flags |= NodeState::FLAG_COMM_TIMEOUT;

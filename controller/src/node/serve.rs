@@ -77,6 +77,10 @@ impl<S: Storage> Node<S> {
                 .map(|()| self.session_reply()),
             Op::CloseSession { token } => {
                 let closed = self.session.close(token.0);
+                if closed.is_ok() {
+                    // best effort: a full change queue leaves the loop's own stops
+                    let _ = self.sysid_stop(proto::sysid::SysidAbort::Stopped, bg);
+                }
                 closed.map(|()| Reply::Done)
             }
             Op::Enable => bg
@@ -107,6 +111,19 @@ impl<S: Storage> Node<S> {
             Op::Commit { watch_ms, force } => self.commit_staged(watch_ms.0, force, bg),
             Op::Discard => self.discard(),
             Op::ReadAudit { back } => self.read_audit(back),
+            Op::SysidStart {
+                freq,
+                amplitude,
+                periods,
+            } => self.sysid_start(freq, amplitude, periods, bg),
+            Op::SysidStatus => Ok(self.sysid_reply(bg)),
+            Op::SysidStop => {
+                if self.sysid_stop(proto::sysid::SysidAbort::Stopped, bg) {
+                    Ok(self.sysid_reply(bg))
+                } else {
+                    Err(ErrorCode::Busy)
+                }
+            }
             // `Op` is non-exhaustive: a request this firmware does not know.
             _ => Err(ErrorCode::UnknownRequest),
         };

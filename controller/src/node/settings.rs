@@ -28,6 +28,10 @@ pub struct NodeConfig {
     pub guard_peak_limit: f32,
     /// The watch's rollback ratio (`crate::guard`).
     pub watch_ratio: f32,
+    /// An identification's settling time, ms (`crate::sysid`).
+    pub sysid_settle_ms: u32,
+    /// The largest excitation amplitude accepted, V (`crate::sysid`).
+    pub sysid_max_amplitude: f32,
 }
 
 impl NodeConfig {
@@ -57,6 +61,8 @@ impl Default for NodeConfig {
             levitate_at_power_up: defaults::LEVITATE_AT_POWER_UP,
             guard_peak_limit: defaults::GUARD_PEAK_LIMIT,
             watch_ratio: defaults::WATCH_RATIO,
+            sysid_settle_ms: defaults::SYSID_SETTLE_MS,
+            sysid_max_amplitude: defaults::SYSID_MAX_AMPLITUDE,
         }
     }
 }
@@ -106,6 +112,8 @@ impl Settings {
             id::LEVITATE_AT_POWER_UP => Value::Bool(c.levitate_at_power_up),
             id::GUARD_PEAK_LIMIT => Value::F32(c.guard_peak_limit),
             id::WATCH_RATIO => Value::F32(c.watch_ratio),
+            id::SYSID_SETTLE_MS => Value::U32(c.sysid_settle_ms),
+            id::SYSID_MAX_AMPLITUDE => Value::F32(c.sysid_max_amplitude),
             _ => return None,
         })
     }
@@ -138,6 +146,8 @@ impl Settings {
             (id::LEVITATE_AT_POWER_UP, Value::Bool(x)) => c.levitate_at_power_up = x,
             (id::GUARD_PEAK_LIMIT, Value::F32(x)) => c.guard_peak_limit = x,
             (id::WATCH_RATIO, Value::F32(x)) => c.watch_ratio = x,
+            (id::SYSID_SETTLE_MS, Value::U32(x)) => c.sysid_settle_ms = x,
+            (id::SYSID_MAX_AMPLITUDE, Value::F32(x)) => c.sysid_max_amplitude = x,
             _ => return false,
         }
         true

@@ -13,6 +13,7 @@ pub mod params;
 pub mod plot;
 pub mod scan;
 pub mod security;
+pub mod sysid;
 pub mod tune;
 pub mod uds;
 
@@ -176,6 +177,31 @@ pub fn run(cli: &Cli) -> Result<Exit> {
             let cap = capture::capture(&mut connect(g)?, &opts)?;
             capture::write_csv(&cap, output)?;
             print_result(g, capture::CaptureReport::new(&cap, output))
+        }
+        Command::Sysid {
+            from,
+            to,
+            points,
+            amplitude,
+            periods,
+            min_time,
+            mass,
+            output,
+        } => {
+            let opts = sysid::SysidOptions {
+                from_hz: *from,
+                to_hz: *to,
+                points: *points,
+                amplitude_v: *amplitude,
+                periods: *periods,
+                min_time_s: *min_time,
+                mass_kg: *mass,
+                output: output.clone(),
+                status_period: sysid::STATUS_PERIOD,
+                progress: !g.json,
+            };
+            opts.check()?;
+            print_result(g, sysid::sysid(&mut connect(g)?, &opts)?)
         }
         Command::Dtc { all, clear } => {
             print_result(g, dtc::dtc(&mut uds_tester(g)?, *all, *clear)?)

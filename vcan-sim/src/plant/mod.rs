@@ -18,6 +18,7 @@ pub mod cases;
 pub mod exponential;
 pub mod flux;
 pub mod integrator;
+pub mod linear;
 pub mod params;
 pub mod sensor;
 
