@@ -14,6 +14,7 @@ mod requests;
 mod robustness;
 mod session;
 mod streams;
+mod sysid;
 mod uds;
 
 use std::collections::VecDeque;

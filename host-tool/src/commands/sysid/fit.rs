@@ -17,8 +17,9 @@
 //! nothing of the sampling is left to bias the fit up to 0.45 fs.
 //!
 //! Levenberg-Marquardt on the five parameters (`k_wz, ω_pz, Kxz, Kiz, β`, each scaled by its
-//! start), residuals relative to the measured magnitude, started from two linear least-squares
-//! fits: `G_w` to `i/u` and `G_d` to `(z/u)/(i/u)`.
+//! start), each point's residual divided by its expected error ([`RELATIVE_FLOOR`] of the
+//! measured magnitude, or the sensor chain's noise where that is larger: [`noise`]), started
+//! from two linear least-squares fits: `G_w` to `i/u` and `G_d` to `(z/u)/(i/u)`.
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix4, Vector3};
 use serde::Serialize;
@@ -29,6 +30,9 @@ pub type Complex64 = nalgebra::Complex<f64>;
 /// Sampling period of the loop, s.
 pub const SAMPLE_PERIOD_S: f64 = 1e-4;
 
+/// The start's fit of `G_d` uses the frequencies up to this, Hz.
+const START_MAX_HZ: f64 = 500.0;
+
 /// One measured frequency: the plant's responses there.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Response {
@@ -38,6 +42,21 @@ pub struct Response {
     pub i_u: Complex64,
     /// `z/u`, m/V.
     pub z_u: Complex64,
+    /// Expected noise of `i/u` from the sensor chain, A/V (see [`noise`]).
+    pub sigma_i_u: f64,
+    /// Expected noise of `z/u` from the sensor chain, m/V.
+    pub sigma_z_u: f64,
+}
+
+/// The fit's floor on every point's error: 1 % of the measured magnitude (what the model
+/// cannot be expected to match better: the current stiffness's dependence on the current,
+/// the plant's nonlinearity at the excitation's amplitude).
+pub const RELATIVE_FLOOR: f64 = 0.01;
+
+/// Expected noise of a ratio `x/u` whose phasor `X` was correlated over `steps` steps, for a
+/// sensor whose noise is about one ADC code (`lsb`, rms): `lsb · sqrt(2/N) / |U|`.
+pub fn noise(lsb: f64, steps: u32, u_amp: f64) -> f64 {
+    lsb * (2.0 / f64::from(steps.max(1))).sqrt() / u_amp.max(f64::MIN_POSITIVE)
 }
 
 /// The fitted model.
@@ -120,9 +139,10 @@ impl Discrete {
 /// How well the model fits.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct FitQuality {
-    /// RMS of the relative residuals of `i/u`.
+    /// RMS of the residuals of `i/u`, each relative to its expected error's scale (the
+    /// measured magnitude, or the noise over [`RELATIVE_FLOOR`] where larger).
     pub rms_i_u: f64,
-    /// RMS of the relative residuals of `z/u`.
+    /// The same for `z/u`.
     pub rms_z_u: f64,
     /// Levenberg-Marquardt iterations.
     pub iterations: u32,
@@ -148,9 +168,11 @@ fn start(points: &[Response], mass: f64) -> Result<Model, FitError> {
     let mut y = DVector::<f64>::zeros(2 * n);
     for (r, p) in points.iter().enumerate() {
         let w = 2.0 * std::f64::consts::PI * p.freq_hz;
-        let h = p.i_u * (1.0 / p.i_u.norm());
-        let lhs = p.i_u * Complex64::new(0.0, w) * (1.0 / p.i_u.norm());
-        a[(2 * r, 0)] = 1.0 / p.i_u.norm();
+        // the loop's delay (one step and the hold's half) taken out, roughly
+        let i_u = p.i_u * Complex64::from_polar(1.0, 1.5 * w * SAMPLE_PERIOD_S);
+        let h = i_u * (1.0 / i_u.norm());
+        let lhs = i_u * Complex64::new(0.0, w) * (1.0 / i_u.norm());
+        a[(2 * r, 0)] = 1.0 / i_u.norm();
         a[(2 * r, 1)] = -h.re;
         a[(2 * r + 1, 1)] = -h.im;
         y[2 * r] = lhs.re;
@@ -159,18 +181,27 @@ fn start(points: &[Response], mass: f64) -> Result<Model, FitError> {
     let kw = lstsq(a, y)?;
     let w_pz = kw[1];
     let k_wz = kw[0] / w_pz;
-    // z/i ≈ Kiz / (m (jω)² − Kxz):  −m ω² H = Kxz H + Kiz
-    let mut a = DMatrix::<f64>::zeros(2 * n, 2);
-    let mut y = DVector::<f64>::zeros(2 * n);
-    for (r, p) in points.iter().enumerate() {
+    // z/i ≈ Kiz / (m (jω)² − Kxz):  Kiz Re(i/z) + Kxz = −m ω², rows scaled by |z/i|, from
+    // the points below START_MAX_HZ (above, the samples' aliases of the coil current's
+    // sample-and-hold images move z/i by a few degrees; the exact fit that follows has them)
+    let low: Vec<&Response> = points
+        .iter()
+        .filter(|p| p.freq_hz <= START_MAX_HZ)
+        .collect();
+    if low.len() < 2 {
+        return Err(FitError::NoStart(format!(
+            "fewer than 2 frequencies below {START_MAX_HZ} Hz"
+        )));
+    }
+    let mut a = DMatrix::<f64>::zeros(low.len(), 2);
+    let mut y = DVector::<f64>::zeros(low.len());
+    for (r, p) in low.iter().enumerate() {
         let w = 2.0 * std::f64::consts::PI * p.freq_hz;
         let h = p.z_u / p.i_u;
-        let s = 1.0 / h.norm();
-        a[(2 * r, 0)] = h.re * s;
-        a[(2 * r, 1)] = s;
-        a[(2 * r + 1, 0)] = h.im * s;
-        y[2 * r] = -mass * w * w * h.re * s;
-        y[2 * r + 1] = -mass * w * w * h.im * s;
+        let s = h.norm();
+        a[(r, 0)] = s;
+        a[(r, 1)] = h.inv().re * s;
+        y[r] = -mass * w * w * s;
     }
     let g = lstsq(a, y)?;
     let m = Model {
@@ -204,8 +235,10 @@ fn residuals(model: &Model, points: &[Response]) -> DVector<f64> {
     let mut r = DVector::zeros(4 * points.len());
     for (k, p) in points.iter().enumerate() {
         let (hi, hz) = d.at(p.freq_hz);
-        let ei = (hi - p.i_u) / p.i_u.norm();
-        let ez = (hz - p.z_u) / p.z_u.norm();
+        // each point weighted by its expected error: the relative floor, or the sensor
+        // chain's noise where the response is small (z/u above 1 kHz is a fraction of a code)
+        let ei = (hi - p.i_u) / p.i_u.norm().hypot(p.sigma_i_u / RELATIVE_FLOOR);
+        let ez = (hz - p.z_u) / p.z_u.norm().hypot(p.sigma_z_u / RELATIVE_FLOOR);
         r[4 * k] = ei.re;
         r[4 * k + 1] = ei.im;
         r[4 * k + 2] = ez.re;
@@ -324,6 +357,8 @@ mod tests {
                     freq_hz: f,
                     i_u: i_u * wobble,
                     z_u: z_u * wobble.conj(),
+                    sigma_i_u: 0.0,
+                    sigma_z_u: 0.0,
                 }
             })
             .collect();
@@ -346,6 +381,8 @@ mod tests {
             freq_hz: 100.0,
             i_u,
             z_u,
+            sigma_i_u: 0.0,
+            sigma_z_u: 0.0,
         };
         assert_eq!(fit(&[p; 4], t.mass), Err(FitError::TooFewPoints(4)));
     }

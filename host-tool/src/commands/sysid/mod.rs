@@ -355,10 +355,13 @@ fn expect_status<B: Bus>(client: &Client<B>, answer: Answer) -> Result<SysidStat
 
 fn point(s: &SysidStatus) -> Point {
     let [i, z, u] = s.phasors().map(|(re, im)| Complex64::new(re.into(), im.into()));
+    let steps = s.steps.0;
     let response = Response {
         freq_hz: f64::from(SysidStatus::f(s.freq_hz)),
         i_u: i / u,
         z_u: z / u,
+        sigma_i_u: fit::noise(controller::units::AMPERE_PER_LSB.into(), steps, u.norm()),
+        sigma_z_u: fit::noise(controller::units::METRE_PER_LSB.into(), steps, u.norm()),
     };
     Point {
         freq_hz: response.freq_hz,
