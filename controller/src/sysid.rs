@@ -25,6 +25,7 @@ use proto::sysid::{MAX_FREQ_HZ, MAX_MEASURE_STEPS, MIN_FREQ_HZ, SysidAbort, Sysi
 
 /// The oscillator is pulled back to the unit circle once every this many steps.
 pub const RENORMALISE_EVERY: u32 = 256;
+const _: () = assert!(RENORMALISE_EVERY.is_power_of_two());
 
 /// The control loop's sampling rate, Hz.
 const FS_HZ: f64 = 1.0 / crate::filter::SAMPLE_PERIOD;
@@ -261,7 +262,8 @@ impl Sysid {
         self.c = c * e.cos_step - s * e.sin_step;
         self.s = s * e.cos_step + c * e.sin_step;
         self.k = self.k.wrapping_add(1);
-        if self.k % RENORMALISE_EVERY == 0 {
+        // a mask, not a remainder: no division in the step
+        if self.k & (RENORMALISE_EVERY - 1) == 0 {
             // one Newton step of 1/sqrt(c² + s²) from 1: exact to second order in the drift
             let g = 1.5 - 0.5 * (self.c * self.c + self.s * self.s);
             self.c *= g;

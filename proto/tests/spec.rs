@@ -725,6 +725,67 @@ fn gen_telemetry_example() -> String {
     s
 }
 
+/// The identification's requests (docs/sysid.md): a start and a finished status, encoded.
+fn gen_sysid_examples() -> String {
+    use proto::sysid::{SysidAbort, SysidPhase, SysidStatus, amplitude_code, freq_code};
+    let mut s = String::new();
+    let f = |v: f32| Raw::from_bits(v.to_bits());
+    let settling = SysidStatus {
+        phase: SysidPhase::Settling,
+        abort: SysidAbort::None,
+        freq_hz: f(100.0),
+        amplitude_v: f(0.02),
+        periods: 21,
+        measured: U32Le(0),
+        steps: U32Le(2100),
+        ..SysidStatus::default()
+    };
+    example(
+        &mut s,
+        "Start at 100 Hz (1000 units of 0.1 Hz = 0x03E8), 20 mV (200 units of 100 µV = 0x00C8),          21 whole periods (seq 11); the reply is the status, settling, 2100 steps to correlate",
+        request(
+            11,
+            Op::SysidStart {
+                freq: freq_code(100.0).unwrap(),
+                amplitude: amplitude_code(0.02).unwrap(),
+                periods: 21,
+            },
+        ),
+        &response_frames(11, Reply::Sysid(settling)),
+    );
+    let done = SysidStatus {
+        phase: SysidPhase::Done,
+        measured: U32Le(2100),
+        i_re: f(0.0178),
+        i_im: f(-0.0015),
+        z_re: f(-1.30e-5),
+        z_im: f(1.0e-6),
+        u_re: f(0.0181),
+        u_im: f(0.0002),
+        ..settling
+    };
+    example(
+        &mut s,
+        "Its status once done (seq 12): the phasors of i (A), z (m) and u (V), f32 each",
+        request(12, Op::SysidStatus),
+        &response_frames(12, Reply::Sysid(done)),
+    );
+    example(
+        &mut s,
+        "A frequency beyond 0.45 fs refused (seq 13, 4600 Hz): nothing changed",
+        request(
+            13,
+            Op::SysidStart {
+                freq: freq_code(4600.0).unwrap(),
+                amplitude: amplitude_code(0.02).unwrap(),
+                periods: 10,
+            },
+        ),
+        &response_frames(13, Reply::Error(proto::ErrorCode::BeyondNyquist)),
+    );
+    s
+}
+
 fn sections() -> Vec<(&'static str, String)> {
     vec![
         ("ids", gen_ids()),
@@ -732,6 +793,7 @@ fn sections() -> Vec<(&'static str, String)> {
         ("errors", gen_errors()),
         ("examples", gen_examples()),
         ("tuning-examples", gen_tuning_examples()),
+        ("sysid-examples", gen_sysid_examples()),
         ("bus-load", gen_bus_load()),
         ("telemetry", gen_telemetry()),
         ("telemetry-example", gen_telemetry_example()),

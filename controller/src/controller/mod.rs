@@ -49,8 +49,8 @@ use crate::params::{Mode, ParamError, Params};
 use crate::pid::{PidCoeffs, PidState};
 use crate::supervisor::{BearingState, Drive, Refusal, Supervisor, Transition};
 use crate::sysid::{Excitation, Sums, Sysid};
-use proto::sysid::SysidAbort;
 use crate::units::{self, AdcCode};
+use proto::sysid::SysidAbort;
 
 #[cfg(test)]
 mod tests;

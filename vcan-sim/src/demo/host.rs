@@ -313,6 +313,10 @@ pub fn describe(a: &Answer) -> String {
         Answer::Staged(n) => format!("{n} staged"),
         Answer::Committed(c) => format!("committed, {}", c.outcome.name()),
         Answer::Audit(r) => format!("audit #{} {}", r.number.0, r.outcome.name()),
-        Answer::Sysid(s) => format!("sysid {:?} at {:.1} Hz", s.phase, proto::sysid::SysidStatus::f(s.freq_hz)),
+        Answer::Sysid(s) => format!(
+            "sysid {:?} at {:.1} Hz",
+            s.phase,
+            proto::sysid::SysidStatus::f(s.freq_hz)
+        ),
     }
 }

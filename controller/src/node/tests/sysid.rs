@@ -40,7 +40,11 @@ fn bad_requests_are_refused_and_change_nothing() {
     ];
     for (f, a, n, code) in cases {
         let refused_before = b.node.counters().refused_writes;
-        assert_eq!(start(&mut b, f, a, n), Reply::Error(code), "{f} Hz {a} V {n}");
+        assert_eq!(
+            start(&mut b, f, a, n),
+            Reply::Error(code),
+            "{f} Hz {a} V {n}"
+        );
         assert_eq!(b.node.counters().refused_writes, refused_before + 1);
         b.steps(3);
         assert_eq!(b.ctl().sysid().phase, SysidPhase::Idle, "{f} Hz {a} V {n}");
@@ -65,7 +69,10 @@ fn a_run_adds_the_sine_and_ends_with_its_phasors() {
     b.open_session(7);
     // PID: with the bench's still measurement an observer would take the sine for a
     // disturbance (the current does not follow it) and cancel it
-    assert!(matches!(b.reply(Op::SetMode(Mode::Pid)), Reply::Value { .. }));
+    assert!(matches!(
+        b.reply(Op::SetMode(Mode::Pid)),
+        Reply::Value { .. }
+    ));
     b.steps(2);
     let Reply::Sysid(s) = start(&mut b, 500.0, 0.02, 5) else {
         panic!()
@@ -100,7 +107,10 @@ fn a_mode_change_and_the_comm_timeout_stop_the_excitation() {
     assert!(matches!(start(&mut b, 50.0, 0.02, 10), Reply::Sysid(_)));
     b.steps(20);
     assert!(b.ctl().sysid().phase.running());
-    assert!(matches!(b.reply(Op::SetMode(Mode::Pid)), Reply::Value { .. }));
+    assert!(matches!(
+        b.reply(Op::SetMode(Mode::Pid)),
+        Reply::Value { .. }
+    ));
     b.steps(3);
     assert_eq!(b.ctl().sysid().phase, SysidPhase::Aborted);
     assert_eq!(b.ctl().sysid().abort, SysidAbort::ModeChanged);

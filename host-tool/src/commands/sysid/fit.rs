@@ -155,7 +155,9 @@ pub enum FitError {
     #[error("{0} frequencies measured: the fit needs at least 5 (use more --points)")]
     TooFewPoints(usize),
     /// The linear start gave no physical model.
-    #[error("the responses give no physical start ({0}): is the rotor levitating, the amplitude large enough?")]
+    #[error(
+        "the responses give no physical start ({0}): is the rotor levitating, the amplitude large enough?"
+    )]
     NoStart(String),
 }
 
@@ -344,7 +346,7 @@ mod tests {
     }
 
     /// Responses computed from a known model, with 1 % of multiplicative noise, are fitted
-    /// back to it; the start alone (no back-EMF, no delay) is far off.
+    /// back to it; the start alone (no back-EMF, the delay approximated) is off by more.
     #[test]
     fn the_fit_recovers_a_known_model() {
         let t = truth();
@@ -370,7 +372,10 @@ mod tests {
         assert!(rel(m.k_wz, t.k_wz) < 0.01, "{m:?}");
         assert!(rel(m.back_emf, t.back_emf) < 0.05, "{m:?}");
         let s = start(&points, t.mass).unwrap();
-        assert!(rel(s.w_pz, t.w_pz) > 0.03, "{s:?}");
+        assert!(
+            rel(s.w_pz, t.w_pz) > 0.02,
+            "the start is off by more: {s:?}"
+        );
     }
 
     #[test]

@@ -20,9 +20,9 @@ use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use indicatif::{ProgressBar, ProgressStyle};
+use proto::U32Le;
 use proto::messages::Op;
 use proto::sysid::{self, SysidPhase, SysidStatus};
-use proto::U32Le;
 use serde::Serialize;
 
 use crate::client::{Answer, Client};
@@ -234,8 +234,10 @@ pub fn sysid<B: Bus>(client: &mut Client<B>, opts: &SysidOptions) -> Result<Sysi
     let bar = if opts.progress && std::io::stderr().is_terminal() {
         let bar = ProgressBar::new(freqs.len() as u64);
         bar.set_style(
-            ProgressStyle::with_template("sysid {bar:40} {pos}/{len} frequencies {msg} ({eta} left)")
-                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+            ProgressStyle::with_template(
+                "sysid {bar:40} {pos}/{len} frequencies {msg} ({eta} left)",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
         );
         bar
     } else {
@@ -354,7 +356,9 @@ fn expect_status<B: Bus>(client: &Client<B>, answer: Answer) -> Result<SysidStat
 }
 
 fn point(s: &SysidStatus) -> Point {
-    let [i, z, u] = s.phasors().map(|(re, im)| Complex64::new(re.into(), im.into()));
+    let [i, z, u] = s
+        .phasors()
+        .map(|(re, im)| Complex64::new(re.into(), im.into()));
     let steps = s.steps.0;
     let response = Response {
         freq_hz: f64::from(SysidStatus::f(s.freq_hz)),
@@ -419,7 +423,10 @@ fn write_outputs(report: &SysidReport, dir: &Path) -> Result<Vec<String>> {
     };
     write("sysid.json", pretty(report), &mut files)?;
     write("model.json", pretty(&model), &mut files)?;
-    for (name, which) in [("bode_i_u.svg", plot::Which::IU), ("bode_z_u.svg", plot::Which::ZU)] {
+    for (name, which) in [
+        ("bode_i_u.svg", plot::Which::IU),
+        ("bode_z_u.svg", plot::Which::ZU),
+    ] {
         let path = dir.join(name);
         plot::bode(&report.points, which, &path).map_err(|e| Error::File {
             path: path.clone(),
@@ -432,4 +439,63 @@ fn write_outputs(report: &SysidReport, dir: &Path) -> Result<Vec<String>> {
 
 fn pretty<T: Serialize>(v: &T) -> String {
     serde_json::to_string_pretty(v).unwrap_or_default() + "\n"
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn opts() -> SysidOptions {
+        SysidOptions {
+            from_hz: 10.0,
+            to_hz: 2000.0,
+            points: 40,
+            amplitude_v: 0.02,
+            periods: 10,
+            min_time_s: 0.2,
+            mass_kg: 0.086,
+            output: PathBuf::from("sysid"),
+            status_period: Duration::ZERO,
+            progress: false,
+        }
+    }
+
+    #[test]
+    fn bad_flags_are_refused_naming_the_flag() {
+        assert!(opts().check().is_ok());
+        type Change = fn(&mut SysidOptions);
+        let cases: [(&str, Change); 8] = [
+            ("--to", |o| o.to_hz = 4600.0),
+            ("--from", |o| o.from_hz = 0.5),
+            ("--to", |o| o.to_hz = 5.0),
+            ("--points", |o| o.points = 4),
+            ("--amplitude", |o| o.amplitude_v = 0.0),
+            ("--amplitude", |o| o.amplitude_v = f64::NAN),
+            ("--periods", |o| o.periods = 0),
+            ("--mass", |o| o.mass_kg = -1.0),
+        ];
+        for (flag, change) in cases {
+            let mut o = opts();
+            change(&mut o);
+            let e = o.check().unwrap_err();
+            assert!(
+                matches!(e, Error::BadValue { ref name, .. } if name == flag),
+                "{e}"
+            );
+            assert_eq!(e.exit(), crate::exit::Exit::Usage);
+        }
+    }
+
+    #[test]
+    fn frequencies_are_log_spaced_and_periods_fill_the_time() {
+        let o = opts();
+        let f = o.frequencies();
+        assert_eq!(f.len(), 40);
+        assert!((f[0] - 10.0).abs() < 1e-9 && (f[39] - 2000.0).abs() < 1e-6);
+        let r = f[1] / f[0];
+        assert!(f.windows(2).all(|w| (w[1] / w[0] - r).abs() < 1e-9));
+        assert_eq!(o.periods_at(10.0), 10);
+        assert_eq!(o.periods_at(100.0), 20);
+        assert_eq!(o.periods_at(2000.0), 255);
+    }
 }

@@ -54,7 +54,10 @@ pub(super) fn bode(points: &[Point], which: Which, out: &Path) -> Result<(), Str
         .titled(title, ("sans-serif", 20))
         .map_err(|e| e.to_string())?;
     let areas = root.split_evenly((2, 1));
-    let panels = [("magnitude", unit, m0, m1, true), ("phase", "degrees", p0, p1, false)];
+    let panels = [
+        ("magnitude", unit, m0, m1, true),
+        ("phase", "degrees", p0, p1, false),
+    ];
     for ((caption, y_desc, y0, y1, mag), area) in panels.into_iter().zip(areas.iter()) {
         let mut chart = ChartBuilder::on(area)
             .margin(8)
