@@ -35,12 +35,17 @@ fn identify(case: PlantCase, tag: &str) -> (SysidReport, SmallSignal) {
     }
     let node_id = NodeId::DEFAULT;
     let mut link = Link::new();
-    let board = Board::new(sim, Node::new(node_id, MemStorage::default()), &mut link);
+    // every write is signed: the node holds a key, the client the same
+    let key = proto::auth::Key::from_bytes(*b"sysid test key!!");
+    let mut node = Node::new(node_id, MemStorage::default());
+    node.set_security_key(Some(key.clone()));
+    let board = Board::new(sim, node, &mut link);
     let mut client = Client::new(
         Lockstep::new(board, u64::MAX),
         node_id,
         Duration::from_secs(2),
-    );
+    )
+    .with_key(Some(key));
     let output = std::env::temp_dir().join(format!("sysid-{tag}-{}", std::process::id()));
     let opts = SysidOptions {
         from_hz: 10.0,
