@@ -1,6 +1,6 @@
 //! Power cut at every byte operation of a save: the node starts with the old or the new
 //! parameter set, never a mix, never factory defaults while a valid slot exists; the same for
-//! the security record (freshness high-water mark and lockout).
+//! the security record (freshness high-water mark and lockout) and the DTC memory.
 
 use super::*;
 use crate::security::GuardState;
@@ -113,4 +113,50 @@ fn a_cut_security_record_keeps_the_old_or_the_new_state() {
             assert_eq!(got, old, "cut {cut}: new before its CRC was complete");
         }
     }
+}
+
+/// The DTC memory's record, cut at every byte operation of its save: a node started from the
+/// flash afterwards holds the old or the new DTC memory, whole.
+#[test]
+fn a_cut_dtc_record_boots_the_old_or_the_new_memory() {
+    use crate::node::uds::dtc::RECORD_LEN;
+    let encode = |b: &Bench| {
+        let mut rec = [0u8; RECORD_LEN];
+        b.node.dtcs().encode(&mut rec);
+        rec
+    };
+    // Old: what a fresh node stores; new: after a host session timed out (the comm DTC).
+    let mut b = Bench::new();
+    b.steps(10);
+    let old = encode(&b);
+    assert!(matches!(b.open_session(0xD1A6), Reply::Session { .. }));
+    b.steps(15_000);
+    let new = encode(&b);
+    assert_ne!(old, new, "the timeout is in the DTC memory");
+    let mut before = MemStorage::default();
+    save_record(&mut before, RecordKind::Dtc, &old).unwrap();
+    let total = ops(&before, RecordKind::Dtc, &new);
+    // What a node boots with from each record whole (a power-up starts a new operation cycle,
+    // so that is not the record's bytes).
+    let mut after = before.clone();
+    save_record(&mut after, RecordKind::Dtc, &new).unwrap();
+    let (old, new_record) = (encode(&Bench::with_storage(before.clone())), new);
+    let new = encode(&Bench::with_storage(after));
+    assert_ne!(old, new);
+    let (mut saw_old, mut saw_new) = (false, false);
+    for cut in 0..=total {
+        let mut store = PowerCut {
+            inner: before.clone(),
+            budget: cut,
+        };
+        let _ = save_record(&mut store, RecordKind::Dtc, &new_record);
+        let booted = encode(&Bench::with_storage(store.inner));
+        assert!(booted == old || booted == new, "cut {cut}: a mix");
+        saw_old |= booted == old;
+        saw_new |= booted == new;
+    }
+    assert!(
+        saw_old && saw_new,
+        "cuts before and after the record completed"
+    );
 }
