@@ -66,7 +66,7 @@ fn raw_id(f: &RawFrame) -> u32 {
 /// How the examples' comm timeout comes about on vcan: host-tool holds a host session (its
 /// logger) and is killed before it can close it.
 const HOST_GONE: &str =
-    "host-tool --iface vcan0 log --duration 10 --csv /dev/null & sleep 0.5; kill -9 $!";
+    "host-tool --iface vcan0 log --duration 10 --force --csv session.csv & sleep 1.5; kill -9 $!";
 
 fn node_id() -> NodeId {
     NodeId::DEFAULT

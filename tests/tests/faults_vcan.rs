@@ -161,7 +161,11 @@ fn with_frame_loss_host_tool_retries_get_every_answer_and_monitor_counts_the_los
         .last()
         .and_then(|l| l["lost"].as_u64())
         .expect("a view");
-    assert!(lost > 0, "monitor counted no telemetry loss: {lines:?}");
+    assert!(
+        lost > 0,
+        "monitor counted no telemetry loss: {lines:?}; stderr: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let summary = sim.stop(Duration::from_secs(30));
     let fb = &summary["fault_bus"];
     assert!(

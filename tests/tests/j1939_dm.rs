@@ -28,8 +28,6 @@ const TP_DT_ID: u32 = 0x1CEB_FF80;
 const EMPTY_DM1: [u8; 8] = [0x00, 0xFF, 0x00, 0x00, 0x00, 0x00, 0xFF, 0xFF];
 /// The comm timeout U1100-87 (SPN 520198, FMI 9, occurrence 1), amber lamp on.
 const COMM_TIMEOUT_DM1: [u8; 8] = [0x04, 0xFF, 0x06, 0xF0, 0xE9, 0x01, 0xFF, 0xFF];
-/// OpenSession (token 0xD1A6) from the host, as docs/diagnostics.md's comm-timeout examples.
-const OPEN_SESSION: &str = "18EF80F9#06010AA6D10000";
 const SPN_COMM_TIMEOUT: (u32, u8) = (520_198, 9);
 const SPN_STORAGE: (u32, u8) = (520_199, 12);
 
@@ -58,6 +56,25 @@ fn read_for(sock: &CanSocket, d: Duration) -> Vec<(u32, Vec<u8>)> {
         }
     }
     out
+}
+
+/// A host session left without keep-alive, as docs/diagnostics.md's comm-timeout examples
+/// make it: host-tool's logger holds one (a signed `OpenSession`) and is killed.
+fn leave_a_session(iface: &str) {
+    let csv = std::env::temp_dir().join(format!("j1939-dm-session-{}.csv", std::process::id()));
+    let logger = vcan_tests::Background::spawn(&mut common::host_tool_command(
+        iface,
+        &[
+            "log",
+            "--duration",
+            "10",
+            "--force",
+            "--csv",
+            &csv.to_string_lossy(),
+        ],
+    ));
+    std::thread::sleep(Duration::from_millis(1500));
+    logger.kill();
 }
 
 fn cansend(iface: &str, frame: &str) {
@@ -133,7 +150,7 @@ fn dm1_at_one_hertz_empty_then_with_the_comm_timeout() {
     );
 
     // A session left without keep-alive: the comm timeout DTC, SPN 520198 FMI 9.
-    cansend(iface.name(), OPEN_SESSION);
+    leave_a_session(iface.name());
     let start = Instant::now();
     let mut seen = None;
     while start.elapsed() < Duration::from_secs(10) && seen.is_none() {
@@ -193,7 +210,7 @@ fn two_active_dtcs_arrive_through_bam_and_dm2_on_request() {
     let dtc = &one.last().unwrap().1;
     assert_eq!(spn_fmi(&dtc[2..6]), SPN_STORAGE, "{dtc:02X?}");
 
-    cansend(iface.name(), OPEN_SESSION);
+    leave_a_session(iface.name());
     let mut msgs = Vec::new();
     let start = Instant::now();
     while start.elapsed() < Duration::from_secs(15) && msgs.len() < 2 {
