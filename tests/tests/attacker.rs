@@ -83,7 +83,7 @@ fn assert_undisturbed(summary: &serde_json::Value, what: &str) {
 
 #[test]
 fn a_spoofed_write_and_a_replayed_session_are_refused_counted_and_change_nothing() {
-    let iface = vcan("amb-attack-spoof");
+    let iface = vcan("amb-spoof");
     let dir = scratch("attack-spoof");
     let sim = Sim::start(iface.name(), &dir, 60.0, &[]);
     let n = iface.name();
@@ -168,7 +168,7 @@ fn random_mac_log(iface: &str, count: u32, freshness: u32, gap_us: u64) -> Strin
 
 #[test]
 fn random_macs_engage_the_lockout_which_a_restart_keeps_and_the_right_key_ends() {
-    let iface = vcan("amb-attack-macs");
+    let iface = vcan("amb-macs");
     let dir = scratch("attack-macs");
     let n = iface.name();
     let flags = ["--poll-every", "1", "--batch", "20"];
