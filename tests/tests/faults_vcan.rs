@@ -6,10 +6,11 @@
 
 mod host_tool_common;
 
+use std::process::Command;
 use std::time::{Duration, Instant};
 
 use host_tool_common::{Sim, get_number, host_tool_command, host_tool_ok, scratch};
-use vcan_tests::{Background, vcan};
+use vcan_tests::{Background, bin_path, vcan};
 
 /// Re-levitation after the power is back, simulated s (docs/faults.md: 0.157 s measured).
 const RELEVITATE_WITHIN_S: f64 = 0.25;
@@ -150,11 +151,21 @@ fn with_frame_loss_host_tool_retries_get_every_answer_and_monitor_counts_the_los
         let text = host_tool_ok(iface.name(), &["--retries", "4", "--json", "get", "g_ob"]);
         assert!(text.contains("g_ob"), "{text}");
     }
-    let out = Background::spawn(&mut host_tool_command(
+    // At host-tool's default answer timeout (0.5 s), not the tests' 3 s: the session's own
+    // requests wait for their answers without keep-alives, and a wait longer than the node's
+    // 1 s comm timeout ends the session meanwhile (docs/host-tool.md): with 10 % loss and
+    // signed, multi-frame session requests, monitor then spent its 3 s reopening it.
+    let mut monitor = Command::new(bin_path("host-tool"));
+    monitor.args([
+        "--iface",
         iface.name(),
-        &["--retries", "4", "--json", "monitor", "--duration", "3"],
-    ))
-    .finish(Duration::from_secs(60));
+        "--timeout",
+        "0.5",
+        "--retries",
+        "4",
+    ]);
+    monitor.args(["--json", "monitor", "--duration", "3"]);
+    let out = Background::spawn(&mut monitor).finish(Duration::from_secs(60));
     assert!(out.status.success(), "{out:?}");
     let lines = json_lines(&out.stdout);
     let lost = lines
