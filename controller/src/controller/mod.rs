@@ -248,6 +248,20 @@ impl Controller {
         Ok(())
     }
 
+    /// Moves the setpoint alone: what [`Controller::apply`] does with `params` differing only
+    /// in `z_ref`, without rebuilding the coefficients (none depends on `z_ref`): validated
+    /// the same way, and on `Err` nothing changes. For a caller that ramps the setpoint every
+    /// step (the simulator's scenarios), where a build per step is most of its cost.
+    pub fn set_z_ref(&mut self, z_ref: f32) -> Result<(), ParamError> {
+        let params = Params {
+            z_ref,
+            ..self.params
+        };
+        params.validate()?;
+        self.params = params;
+        Ok(())
+    }
+
     /// Swaps in a finished [`Tuning`] for the next step: copies and two comparisons, no
     /// build (what [`crate::link::Realtime`] does at a period boundary). The step after it is
     /// bumpless as after [`Controller::apply`].

@@ -521,3 +521,33 @@ fn install_of_an_earlier_prepared_tuning_equals_apply() {
         assert_eq!(a.sample(), b.sample(), "step {k}");
     }
 }
+
+/// `set_z_ref` is `apply` with only the setpoint changed: the same tuning in force, the same
+/// commands step for step, and a refused setpoint changes nothing.
+#[test]
+fn set_z_ref_is_apply_with_the_setpoint_alone() {
+    let base = with_mode(Mode::Cdob);
+    let (mut a, mut b) = (
+        Controller::new(&base).unwrap(),
+        Controller::new(&base).unwrap(),
+    );
+    let mut plant = Plant::new(PhysicalParams::CENTRE);
+    for k in 0..400u32 {
+        let z_ref = 50e-6 * (k as f32 / 200.0).min(1.0);
+        a.apply(&Params { z_ref, ..base }).unwrap();
+        b.set_z_ref(z_ref).unwrap();
+        assert_eq!(a.tuning(), b.tuning(), "step {k}");
+        let m = plant.measure();
+        let (ua, ub) = (a.step(m).u_volts, b.step(m).u_volts);
+        assert_eq!(ua.to_bits(), ub.to_bits(), "step {k}");
+        plant.advance(ua, 0.0);
+    }
+    assert!(
+        plant.x[0] > 40e-6,
+        "the setpoint moved the rotor: {}",
+        plant.x[0]
+    );
+    let before = b.tuning();
+    assert!(b.set_z_ref(f32::NAN).is_err());
+    assert_eq!(b.tuning(), before, "a refused setpoint changes nothing");
+}

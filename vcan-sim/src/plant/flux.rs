@@ -54,6 +54,7 @@ pub const FALL_AT_TABLE_CURRENT: f64 = 0.7;
 
 impl ThreePoint {
     /// Slope on the side of `z` (per metre).
+    #[inline]
     fn slope(&self, z: f64) -> f64 {
         if z >= 0.0 {
             (self.plus - self.centre) / TABLE_OFFSET_M
@@ -97,12 +98,28 @@ pub const FALL_EASE_M: f64 = 0.02e-3;
 /// The fall `a(z)`: linear through its three points within ±0.1 mm (a kink at the centre),
 /// its slope easing linearly to zero over [`FALL_EASE_M`] beyond, then held.
 #[derive(Debug, Clone, Copy)]
-struct FallProfile(ThreePoint);
+struct FallProfile {
+    points: ThreePoint,
+    /// The slope on the minus and the plus side, per metre, away from the centre.
+    slopes: [f64; 2],
+}
 
 impl FallProfile {
+    fn new(points: ThreePoint) -> Self {
+        let t = TABLE_OFFSET_M;
+        Self {
+            points,
+            slopes: [
+                (points.minus - points.centre) / t,
+                (points.plus - points.centre) / t,
+            ],
+        }
+    }
+
     /// `(a, a', A = ∫₀ᶻ a)` at `z`.
+    #[inline]
     fn eval(&self, z: f64) -> (f64, f64, f64) {
-        let p = self.0;
+        let p = self.points;
         let (t, e) = (TABLE_OFFSET_M, FALL_EASE_M);
         let (outer, sign) = if z >= 0.0 {
             (p.plus, 1.0)
@@ -110,7 +127,7 @@ impl FallProfile {
             (p.minus, -1.0)
         };
         let u = z.abs();
-        let m = (outer - p.centre) / t;
+        let m = self.slopes[usize::from(z >= 0.0)];
         let (a, da, big_a) = if u <= t {
             (p.centre + m * u, m, p.centre * u + 0.5 * m * u * u)
         } else {
@@ -199,6 +216,10 @@ pub struct FluxMap {
     model: KizModel,
     clearance: f64,
     current_limit: f64,
+    /// The slopes of `kxz` and `k0` on the minus and the plus side, per metre (what
+    /// [`ThreePoint::at`] divides out at every call).
+    kxz_slope: [f64; 2],
+    k0_slope: [f64; 2],
 }
 
 impl FluxMap {
@@ -212,7 +233,7 @@ impl FluxMap {
         let mut map = Self {
             kxz: params.kxz,
             k0: params.kiz_small,
-            fall: FallProfile(ThreePoint {
+            fall: FallProfile::new(ThreePoint {
                 minus: 0.0,
                 centre: 0.0,
                 plus: 0.0,
@@ -224,6 +245,8 @@ impl FluxMap {
             model: params.kiz_model,
             clearance: params.clearance_m,
             current_limit: params.current_limit_a,
+            kxz_slope: [0.0; 2],
+            k0_slope: [0.0; 2],
         };
         let x = solve(&map, params);
         map.k0 = ThreePoint {
@@ -231,12 +254,14 @@ impl FluxMap {
             centre: x[1],
             plus: x[2],
         };
-        map.fall = FallProfile(ThreePoint {
+        map.fall = FallProfile::new(ThreePoint {
             minus: x[3],
             centre: x[4],
             plus: x[5],
         });
         map.l = [x[6], x[7], x[8]];
+        map.kxz_slope = [map.kxz.slope(-1.0), map.kxz.slope(1.0)];
+        map.k0_slope = [map.k0.slope(-1.0), map.k0.slope(1.0)];
         map
     }
 
@@ -273,15 +298,20 @@ impl FluxMap {
         out
     }
 
+    #[inline(always)]
     fn profiles(&self, z: f64) -> Profiles {
         let c = self.clearance;
         let zc = z.clamp(-c, c);
         let [l0, l1, l2] = self.l;
         let dl = l1 + 2.0 * l2 * zc;
         let (a, _, big_a) = self.fall.eval(z);
+        // ThreePoint::integral and ::at with the side's slope read, not divided out
+        let side = usize::from(zc >= 0.0);
+        let (sx, s0) = (self.kxz_slope[side], self.k0_slope[side]);
+        let kxz_c = self.kxz.centre + sx * zc;
         Profiles {
-            f0: self.kxz.integral(z, c),
-            k0: self.k0.at(z, c),
+            f0: self.kxz.centre * zc + 0.5 * sx * zc * zc + kxz_c * (z - zc),
+            k0: self.k0.centre + s0 * zc,
             l: l0 + l1 * zc + l2 * zc * zc + dl * (z - zc),
             dl,
             a,
@@ -289,6 +319,7 @@ impl FluxMap {
         }
     }
 
+    #[inline(always)]
     fn shapes(&self, i: f64) -> Shapes {
         let y = i * self.inv_ig;
         let q2 = 1.0 + y * y;
@@ -373,6 +404,7 @@ impl FluxMap {
 
     /// `(F, Kiz, L_i)` at `(z, i)` from one evaluation of the profiles and shapes: what the
     /// plant's derivative needs.
+    #[inline]
     pub fn force_kiz_inductance(&self, z: f64, i: f64) -> (f64, f64, f64) {
         let (p, g) = (self.profiles(z), self.shapes(i));
         (

@@ -135,14 +135,41 @@ impl ImpactTrain {
     /// Mean and first moment over `[a, a + h]` (see [`Signal::moments`]).
     pub fn moments(&self, a: f64, h: f64) -> (f64, f64) {
         let d = self.spec.pulse_s;
-        let w = std::f64::consts::PI / d;
         // pulses that started in (a - d, a + h)
         let end = self.pulses.partition_point(|p| p.0 < a + h);
+        let first = self.pulses[..end].partition_point(|p| p.0 + d <= a);
+        self.sum_moments(first, end, a, h)
+    }
+
+    /// [`ImpactTrain::moments`] for successive periods: `cursor` holds the index of the first
+    /// pulse that had not ended at the last call's `a`, so a period costs the pulses it
+    /// overlaps, not a search of the train (the same pulses, summed in the same order).
+    fn moments_from(&self, a: f64, h: f64, cursor: &mut Cursor) -> (f64, f64) {
+        let d = self.spec.pulse_s;
+        if a < cursor.a || cursor.first > self.pulses.len() {
+            // time went back (a new run on the same cache): search afresh
+            cursor.first = self.pulses.partition_point(|p| p.0 + d <= a);
+        }
+        cursor.a = a;
+        let pulses = &self.pulses;
+        let mut first = cursor.first;
+        while first < pulses.len() && pulses[first].0 + d <= a {
+            first += 1;
+        }
+        cursor.first = first;
+        let mut end = first;
+        while end < pulses.len() && pulses[end].0 < a + h {
+            end += 1;
+        }
+        self.sum_moments(first, end, a, h)
+    }
+
+    /// The moments of pulses `first..end` over `[a, a + h]`, the latest first.
+    fn sum_moments(&self, first: usize, end: usize, a: f64, h: f64) -> (f64, f64) {
+        let d = self.spec.pulse_s;
+        let w = std::f64::consts::PI / d;
         let (mut m0, mut m1) = (0.0, 0.0);
-        for &(t0, peak) in self.pulses[..end].iter().rev() {
-            if t0 + d <= a {
-                break;
-            }
+        for &(t0, peak) in self.pulses[first..end].iter().rev() {
             let (p0, p1) = clipped_sine_moments(peak, w, 0.0, (t0, t0 + d), a, h);
             m0 += p0;
             m1 += p1;
@@ -321,7 +348,8 @@ impl Disturbances {
 
     /// [`Disturbances::affine`] for successive periods, a sine's `sin_cos` carried from one
     /// period to the next in `cache` (to the rounding of its phase, about 1e-12 of the
-    /// amplitude after 20 s).
+    /// amplitude after 20 s), an impact train's pulses found from where the last period left
+    /// them (the same values as [`Disturbances::affine`], bit for bit).
     pub fn affine_cached(
         &self,
         t0: f64,
@@ -344,6 +372,7 @@ impl Disturbances {
                     let (mid, series) = cache.sin_cos(k, w, h, theta);
                     whole_period_moments(*amplitude, series, mid)
                 }
+                Signal::Impacts(train) => train.moments_from(t0, h, cache.cursor(k)),
                 _ => s.moments(t0, h),
             };
             let c1 = 12.0 * (m1 - 0.5 * m0);
@@ -410,15 +439,33 @@ struct Phasor {
 }
 
 /// `(sin θ, cos θ)` of each sine of a [`Disturbances`] at successive period middles, by
-/// rotating the last one by the period's phase step instead of a `sin_cos` each period: what
+/// rotating the last one by the period's phase step instead of a `sin_cos` each period, and
+/// each impact train's position (its first pulse not yet ended): what
 /// [`Disturbances::affine_cached`] keeps between periods. A phase that is not the expected next
-/// one (another signal, a skipped period) is evaluated afresh.
+/// one (another signal, a skipped period) is evaluated afresh, a time earlier than the last
+/// searched afresh.
 #[derive(Debug, Clone, Default)]
 pub struct PhasorCache {
     slots: Vec<Option<Phasor>>,
+    cursors: Vec<Cursor>,
+}
+
+/// Where an impact train's last period started, and its first pulse not ended then.
+#[derive(Debug, Clone, Copy, Default)]
+struct Cursor {
+    a: f64,
+    first: usize,
 }
 
 impl PhasorCache {
+    /// The impact cursor of signal `item`.
+    fn cursor(&mut self, item: usize) -> &mut Cursor {
+        if self.cursors.len() <= item {
+            self.cursors.resize(item + 1, Cursor::default());
+        }
+        &mut self.cursors[item]
+    }
+
     /// `((sin θ, cos θ), midpoint_series(w h))` of sine `item` at phase `theta`.
     fn sin_cos(&mut self, item: usize, w: f64, h: f64, theta: f64) -> ((f64, f64), (f64, f64)) {
         if self.slots.len() <= item {

@@ -152,11 +152,8 @@ impl Scenario {
                 && sim.time() <= self.ramp_s + 0.5 * crate::sim::CONTROL_PERIOD_S
             {
                 let z_ref = (offset * (sim.time() / self.ramp_s).min(1.0)) as f32;
-                let p = Params {
-                    z_ref,
-                    ..*sim.law().params()
-                };
-                sim.law_mut().apply(&p)?;
+                // `apply` with only `z_ref` changed, without a coefficient build per step
+                sim.law_mut().set_z_ref(z_ref)?;
             }
             let report = sim.step();
             observe(&report, sim.law());

@@ -72,6 +72,19 @@ pub struct MergeArgs {
     pub json: bool,
 }
 
+/// CPU time of this process (every thread), s; 0 where the clock cannot be read.
+fn process_cpu_s() -> f64 {
+    nix::time::clock_gettime(nix::time::ClockId::CLOCK_PROCESS_CPUTIME_ID)
+        .map_or(0.0, |t| t.tv_sec() as f64 + t.tv_nsec() as f64 * 1e-9)
+}
+
+/// The 1, 5 and 15 minute load averages (`/proc/loadavg`): what else ran on the machine.
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "unknown".to_owned())
+}
+
 /// Run `vcan-sim sweep`.
 pub fn main(args: &SweepArgs) -> anyhow::Result<()> {
     if let Some(SweepCommand::Merge(m)) = &args.command {
@@ -120,7 +133,9 @@ pub fn main(args: &SweepArgs) -> anyhow::Result<()> {
     .context("installing the Ctrl-C handler")?;
 
     let pb = progress_bar(n, spec.duration_s, a.quiet);
+    let (load_before, cpu_before) = (load_average(), process_cpu_s());
     let done = execute(&spec, indices, a.threads.map(usize::from), &pb, &stop)?;
+    let cpu_s = process_cpu_s() - cpu_before;
     pb.finish_and_clear();
     let (summary, files) = write_outputs(
         &out,
@@ -135,12 +150,15 @@ pub fn main(args: &SweepArgs) -> anyhow::Result<()> {
         &files,
         a.json,
         Some(format!(
-            "{} runs, {:.0} simulated s in {:.1} s wall: {rate:.0} simulated s/s on {} threads",
+            "{} runs, {:.0} simulated s in {:.1} s wall, {cpu_s:.1} s CPU: {rate:.0} simulated \
+             s/s on {} threads, {:.0} per CPU s; load average {load_before} before, {} after",
             done.rows.len(),
             done.simulated_s,
             done.wall_s,
             a.threads
-                .map_or_else(rayon::current_num_threads, usize::from)
+                .map_or_else(rayon::current_num_threads, usize::from),
+            done.simulated_s / cpu_s.max(1e-9),
+            load_average(),
         )),
     )?;
     if done.skipped > 0 {
