@@ -153,6 +153,10 @@ pub mod id {
     pub const TELEMETRY_AT_POWER_UP: ParamId = ParamId(0x15);
     /// Lift off at power-up.
     pub const LEVITATE_AT_POWER_UP: ParamId = ParamId(0x16);
+    /// Bus bitrate, kbit/s (for the bus budget).
+    pub const BUS_BITRATE: ParamId = ParamId(0x17);
+    /// Share of the bus the node's telemetry and heartbeat may take.
+    pub const BUS_BUDGET_PCT: ParamId = ParamId(0x18);
     /// The stability guard's limit on eq. 17's sensitivity peak.
     pub const GUARD_PEAK_LIMIT: ParamId = ParamId(0x1C);
     /// The watch's vibration ratio that rolls a commit back.
@@ -318,6 +322,10 @@ pub mod defaults {
     pub const TELEMETRY_AT_POWER_UP: bool = false;
     /// Default: lift off at power-up when no fault is latched (a pump ECU's expectation).
     pub const LEVITATE_AT_POWER_UP: bool = true;
+    /// Default bus bitrate, kbit/s: a vehicle's powertrain bus.
+    pub const BUS_BITRATE: u32 = 500;
+    /// Default bus budget, %: the node's unasked traffic may take 30 % of the bus.
+    pub const BUS_BUDGET_PCT: u32 = 30;
     /// Default limit on eq. 17's peak: above the conventional DOB's 1.61 (`g_ob = 0`, equal
     /// `tau`), so the peak alone refuses only a fusion worse than the paper's baseline.
     pub const GUARD_PEAK_LIMIT: f32 = 1.7;
@@ -433,7 +441,7 @@ pub const CATALOGUE: &[ParamSpec] = &[
         1,
         10_000,
         defaults::TELEMETRY_DECIMATION,
-        "One telemetry sample every N control steps (10 kHz / N). In a host session the session's own (ends with it); outside, the stored setting. Check the bus load before lowering it.",
+        "One telemetry sample every N control steps (10 kHz / N). In a host session the session's own (ends with it); outside, the stored setting. Refused with the load when it would put the bus over bus_budget_pct.",
     ),
     u32_rw(
         id::TELEMETRY_CHANNELS,
@@ -501,6 +509,24 @@ pub const CATALOGUE: &[ParamSpec] = &[
         choices: NONE,
         doc: "Lift off at power-up when no fault is latched (saved with Save); false: stay landed until an Enable request.",
     },
+    u32_rw(
+        id::BUS_BITRATE,
+        "bus_bitrate",
+        "kbit/s",
+        10,
+        1000,
+        defaults::BUS_BITRATE,
+        "Bitrate of the node's CAN bus, for the bus budget (it does not set the controller's bit timing). A change that puts the telemetry over bus_budget_pct is refused.",
+    ),
+    u32_rw(
+        id::BUS_BUDGET_PCT,
+        "bus_budget_pct",
+        "%",
+        1,
+        100,
+        defaults::BUS_BUDGET_PCT,
+        "Share of the bus the node's telemetry and heartbeat may take, worst case with bit stuffing: a telemetry_decimation, telemetry_channels, heartbeat_ms, bus_bitrate or budget beyond it is refused with the load (BudgetExceeded).",
+    ),
     f32_rw(
         id::GUARD_PEAK_LIMIT,
         "guard_peak_limit",

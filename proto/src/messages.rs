@@ -473,6 +473,9 @@ pub struct InfoReply {
     pub uptime_s: U32Le,
     /// Mode and flags.
     pub state: NodeState,
+    /// Writes refused by authentication since start (unauthenticated, wrong node, locked
+    /// out, stale, bad MAC: the `auth_refused` parameter); wraps at 2^32.
+    pub auth_refused: U32Le,
 }
 
 /// A catalogue entry with the parameter's current value.
@@ -562,6 +565,10 @@ pub enum Reply<'a> {
     Audit(crate::tune::AuditRecord),
     /// Answer to `SysidStart`, `SysidStatus` and `SysidStop`.
     Sysid(crate::sysid::SysidStatus),
+    /// A telemetry or bus setting refused because the node's telemetry and heartbeat would
+    /// exceed `bus_budget_pct` of the bus (`crate::telemetry::budget`): nothing changed; it
+    /// carries the load the setting would give.
+    BudgetExceeded(crate::telemetry::BudgetRefusal),
 }
 
 /// A response from a node.
@@ -581,8 +588,13 @@ pub struct Heartbeat {
     pub protocol_version: u8,
     /// Mode and flags (byte 1).
     pub state: NodeState,
-    /// Controller fault bits (bytes 2-3, LE).
-    pub faults: U16Le,
+    /// Controller fault bits 0-7 (byte 2; every fault of this firmware fits, checked by the
+    /// controller at compile time; fault events carry 16 bits).
+    pub faults: u8,
+    /// Writes refused by authentication since start, mod 256 (byte 3): the low byte of
+    /// [`InfoReply::auth_refused`]. A listener counts refusals from its steps between
+    /// heartbeats (fewer than 256 a heartbeat) and sees an attack without a request.
+    pub auth_refused: u8,
     /// Seconds since start (bytes 4-7, LE): a decrease means the node rebooted.
     pub uptime_s: U32Le,
 }

@@ -107,8 +107,9 @@ fn any_reply_owned() -> impl Strategy<
             any::<u8>(),
             any::<u32>(),
             any_state(),
+            any::<u32>(),
         )
-            .prop_map(|(p, h, fw, n, c, up, st)| InfoReply {
+            .prop_map(|(p, h, fw, n, c, up, st, refused)| InfoReply {
                 protocol_version: p,
                 schema_hash: U32Le(h),
                 firmware: fw,
@@ -116,6 +117,7 @@ fn any_reply_owned() -> impl Strategy<
                 param_count: c,
                 uptime_s: U32Le(up),
                 state: st,
+                auth_refused: U32Le(refused),
             }),
         any_raw(),
         any_state(),
@@ -227,7 +229,7 @@ proptest! {
         let [a, b, c] = [code(bits), code(bits >> 12), code(counter ^ 0x5A5A)];
         let slot = if counter & 1 == 0 { Slot::First } else { Slot::Second };
         let msgs = [
-            Broadcast::Heartbeat(Heartbeat { protocol_version: pv, state: st, faults: U16Le(f), uptime_s: U32Le(up) }),
+            Broadcast::Heartbeat(Heartbeat { protocol_version: pv, state: st, faults: f as u8, auth_refused: (f >> 8) as u8, uptime_s: U32Le(up) }),
             Broadcast::FaultEvent(FaultEvent { raised: U16Le(f), active: U16Le(!f), state: st }),
             Broadcast::Measured(Measured { counter: (counter & 0xF) as u8, z: [a, b], i: [c, a], faults: [(f & 0x3F) as u8, (f >> 10) as u8] }),
             Broadcast::Estimates(Estimates { slot, counter: counter as u8, u: a, d1: b, d2: c, d_hat: code(up), state: st }),

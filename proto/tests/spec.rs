@@ -228,11 +228,12 @@ fn gen_examples() -> String {
         param_count: CATALOGUE.len() as u8,
         uptime_s: U32Le(42),
         state: NodeState::new(Mode::Cdob, 0),
+        auth_refused: U32Le(3),
     };
     example(
         &mut s,
         &format!(
-            "Info (seq 6), a multi-frame response: protocol {PROTOCOL_VERSION}, schema hash 0x{SCHEMA_HASH:08X}, firmware 0.1.0, {} parameters, uptime 42 s",
+            "Info (seq 6), a multi-frame response: protocol {PROTOCOL_VERSION}, schema hash 0x{SCHEMA_HASH:08X}, firmware 0.1.0, {} parameters, uptime 42 s, 3 writes refused by authentication",
             CATALOGUE.len()
         ),
         request(6, Op::Info),
@@ -272,7 +273,43 @@ fn gen_examples() -> String {
         &response_frames(10, Reply::Done),
     );
     capture_examples(&mut s);
+    budget_example(&mut s);
     s
+}
+
+/// A telemetry setting over the bus budget, refused with its load.
+fn budget_example(s: &mut String) {
+    use proto::catalogue::defaults;
+    use proto::telemetry::{BusBudget, Traffic};
+    let budget = BusBudget {
+        bitrate_kbps: defaults::BUS_BITRATE,
+        budget_pct: defaults::BUS_BUDGET_PCT,
+    };
+    let refusal = budget
+        .check(Traffic {
+            decimation: 1,
+            channels: ChannelMask(defaults::TELEMETRY_CHANNELS),
+            heartbeat_ms: defaults::HEARTBEAT_MS,
+        })
+        .unwrap_err();
+    example(
+        s,
+        &format!(
+            "Set `telemetry_decimation` = 1 (seq 14) with every channel, at the default {} kbit/s and budget {} %: refused with `BudgetExceeded`, the load it would give ({} per-mille, 0x{:04X}), the budget and the bitrate; nothing changes",
+            defaults::BUS_BITRATE,
+            defaults::BUS_BUDGET_PCT,
+            refusal.load_permille.0,
+            refusal.load_permille.0
+        ),
+        request(
+            14,
+            Op::Set {
+                id: id::TELEMETRY_DECIMATION,
+                raw: Value::U32(1).to_raw(),
+            },
+        ),
+        &response_frames(14, Reply::BudgetExceeded(refusal)),
+    );
 }
 
 fn capture_examples(s: &mut String) {
@@ -561,8 +598,13 @@ fn gen_errors() -> String {
 
 fn gen_bus_load() -> String {
     let mut s = String::from(
-        "| decimation | rate | channels | frames/s | load at 500 kbit/s | load at 1 Mbit/s |\n| --- | --- | --- | --- | --- | --- |\n",
+        "| decimation | rate | channels | frames/s | load at 500 kbit/s | load at 1 Mbit/s | default budget (30 % of 500 kbit/s) |\n| --- | --- | --- | --- | --- | --- | --- |\n",
     );
+    let budget = proto::telemetry::BusBudget {
+        bitrate_kbps: proto::catalogue::defaults::BUS_BITRATE,
+        budget_pct: proto::catalogue::defaults::BUS_BUDGET_PCT,
+    };
+    assert_eq!(budget.budget_pct, 30, "the header names the default");
     let hb = proto::catalogue::defaults::HEARTBEAT_MS;
     let all = ChannelMask::ALL;
     let zi = ChannelMask(0b11); // z and i: the `measured` frame alone, one frame a pair
@@ -580,9 +622,17 @@ fn gen_bus_load() -> String {
         let (n5, w5) = b.load(500_000);
         let (n1, w1) = b.load(1_000_000);
         let names: Vec<_> = m.iter().map(|c| c.name()).collect();
+        let verdict = match budget.check(proto::telemetry::Traffic {
+            decimation: d,
+            channels: m,
+            heartbeat_ms: hb,
+        }) {
+            Ok(load) => format!("accepted ({load} per-mille)"),
+            Err(r) => format!("refused ({} per-mille)", r.load_permille.0),
+        };
         writeln!(
             s,
-            "| {d} | {:.0} Hz | {} | {:.0} | {:.1} % - {:.1} % | {:.1} % - {:.1} % |",
+            "| {d} | {:.0} Hz | {} | {:.0} | {:.1} % - {:.1} % | {:.1} % - {:.1} % | {verdict} |",
             10_000.0 / d as f32,
             names.join(", "),
             b.frames_per_s,

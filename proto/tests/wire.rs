@@ -127,12 +127,13 @@ fn response_bytes() {
         param_count: 29,
         uptime_s: U32Le(3600),
         state: NodeState::new(Mode::Cdob, 0),
+        auth_refused: U32Le(0x0102_0304),
     };
     assert_eq!(
         resp(9, Reply::Info(info)),
         [
             0x09, 0x01, 0x01, 0xD4, 0xC3, 0xB2, 0xA1, 0x00, 0x01, 0x02, 0x80, 29, 0x10, 0x0E, 0x00,
-            0x00, 0x02
+            0x00, 0x02, 0x04, 0x03, 0x02, 0x01
         ]
     );
     let d = Descriptor {
@@ -167,6 +168,16 @@ fn response_bytes() {
             0x01, b'd', // doc
         ]
     );
+    // Refused over the bus budget: 1604 per-mille (0x0644) against 30 % of 500 kbit/s.
+    let over = proto::telemetry::BudgetRefusal {
+        load_permille: U16Le(1604),
+        budget_pct: 30,
+        bitrate_kbps: U16Le(500),
+    };
+    assert_eq!(
+        resp(4, Reply::BudgetExceeded(over)),
+        [0x04, 0x0E, 0x44, 0x06, 30, 0xF4, 0x01]
+    );
 }
 
 fn bcast(msg: Broadcast) -> (u32, Vec<u8>) {
@@ -185,7 +196,8 @@ fn broadcast_bytes() {
         bcast(Broadcast::Heartbeat(Heartbeat {
             protocol_version: 1,
             state: st,
-            faults: U16Le(0x0102),
+            faults: 0x02,
+            auth_refused: 0x01,
             uptime_s: U32Le(0x1234_5678)
         })),
         (
@@ -312,6 +324,11 @@ fn every_response_fits_its_transport() {
     let big = Raw::from_bits(u32::MAX);
     // Single-frame replies.
     let mut single = vec![
+        Reply::BudgetExceeded(proto::telemetry::BudgetRefusal {
+            load_permille: U16Le(u16::MAX),
+            budget_pct: 0xFF,
+            bitrate_kbps: U16Le(u16::MAX),
+        }),
         Reply::Value {
             id: ParamId(0xFF),
             raw: big,
@@ -340,6 +357,7 @@ fn every_response_fits_its_transport() {
         param_count: 0xFF,
         uptime_s: U32Le(u32::MAX),
         state: NodeState(0xFF),
+        auth_refused: U32Le(u32::MAX),
     };
     assert!(resp(0xFF, Reply::Info(info)).len() <= MAX_RESPONSE_LEN);
     for (i, p) in CATALOGUE.iter().enumerate() {
@@ -354,7 +372,8 @@ fn every_broadcast_has_its_fixed_layout_and_is_sent_as_8_bytes() {
     let hb = Heartbeat {
         protocol_version: 0xFF,
         state: st,
-        faults: U16Le(0xFFFF),
+        faults: 0xFF,
+        auth_refused: 0xFF,
         uptime_s: U32Le(u32::MAX),
     };
     assert_eq!(bcast(Broadcast::Heartbeat(hb)).1.len(), Heartbeat::LEN);

@@ -32,9 +32,11 @@
 use postcard_schema::Schema;
 use serde::{Deserialize, Serialize};
 
+pub mod budget;
 pub mod bus_load;
 pub mod layout;
 
+pub use budget::{BudgetRefusal, BusBudget, Traffic, worst_case_permille};
 pub use bus_load::{BusLoad, bus_load, frame_bits, min_decimation};
 pub use layout::{Estimates, Field, FieldKind, Measured, SamplePart, Slot};
 
@@ -136,6 +138,13 @@ impl Channel {
         }
     }
 
+    /// The channel named `name` (as [`Channel::name`] gives it, any case).
+    pub fn from_name(name: &str) -> Option<Channel> {
+        Self::ALL
+            .into_iter()
+            .find(|c| c.name().eq_ignore_ascii_case(name))
+    }
+
     /// SI unit of the value (empty for the status channel).
     pub const fn unit(self) -> &'static str {
         match self {
@@ -218,6 +227,20 @@ impl ChannelMask {
     /// Number of selected channels.
     pub const fn count(self) -> u32 {
         (self.0 & Self::ALL.0).count_ones()
+    }
+
+    /// The mask of a comma-separated list of channel names (`z,i,d_hat`; spaces around a
+    /// name are ignored, `none` is the empty mask); `Err` carries the first name that is no
+    /// channel.
+    pub fn from_names(text: &str) -> Result<ChannelMask, &str> {
+        if text.trim().eq_ignore_ascii_case("none") {
+            return Ok(ChannelMask(0));
+        }
+        text.split(',').map(str::trim).try_fold(ChannelMask(0), |m, name| {
+            Channel::from_name(name)
+                .map(|c| ChannelMask(m.0 | 1 << c as u32))
+                .ok_or(name)
+        })
     }
 }
 
@@ -304,6 +327,18 @@ impl TelemetryFrame {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn channel_masks_from_names() {
+        use super::ChannelMask;
+        assert_eq!(ChannelMask::from_names("z,i,d_hat"), Ok(ChannelMask(0b10_0011)));
+        assert_eq!(ChannelMask::from_names(" Z , status"), Ok(ChannelMask(0b100_0001)));
+        let all = "z,i,u,d1,d2,d_hat,status";
+        assert_eq!(ChannelMask::from_names(all), Ok(ChannelMask::ALL));
+        assert_eq!(ChannelMask::from_names("none"), Ok(ChannelMask(0)));
+        assert_eq!(ChannelMask::from_names("z,dhat"), Err("dhat"));
+        assert_eq!(ChannelMask::from_names(""), Err(""));
+    }
+
     use super::*;
 
     #[test]
