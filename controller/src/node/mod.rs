@@ -23,6 +23,7 @@
 //! valid request from the host to this node; everything else is counted.
 
 pub mod auth;
+mod budget;
 mod capture;
 mod guarded;
 pub mod inbox;
@@ -98,6 +99,15 @@ const fn parse_u8(s: &str) -> u8 {
     }
     v
 }
+
+// The heartbeat carries the fault bits in one byte: every fault must fit.
+const _: () = {
+    let mut i = 0;
+    while i < crate::Faults::ALL.len() {
+        assert!(crate::Faults::ALL[i].0.bits() <= u8::MAX as u16);
+        i += 1;
+    }
+};
 
 /// Node flags that raise a fault event when they rise.
 const EVENT_FLAGS: u8 =
@@ -178,7 +188,7 @@ impl<S: Storage> Node<S> {
         let config = if flags & NodeState::FLAG_STORE_DEFAULTED != 0 {
             NodeConfig::default()
         } else {
-            settings.config
+            budget::within_budget_at_boot(settings.config)
         };
         let uds = uds::Uds::boot(&mut storage);
         Node {
@@ -436,11 +446,28 @@ impl<S: Storage> Node<S> {
         let hb = Heartbeat {
             protocol_version: proto::PROTOCOL_VERSION,
             state: self.state(bg),
-            faults: U16Le(bg.faults().bits()),
+            // Every fault fits the byte (checked at compile time below).
+            faults: bg.faults().bits() as u8,
+            // The low byte: a listener counts refusals from its steps.
+            auth_refused: self.auth_refused() as u8,
             uptime_s: U32Le(self.uptime_s()),
         };
         self.tx.overflowed_since_heartbeat = false;
         self.broadcast(&Broadcast::Heartbeat(hb));
+    }
+
+    /// Writes refused by authentication since start, every kind (wraps).
+    pub fn auth_refused(&self) -> u32 {
+        let a = self.auth_counters();
+        [
+            a.unauthenticated,
+            a.wrong_node,
+            a.locked_out,
+            a.stale,
+            a.bad_mac,
+        ]
+        .iter()
+        .fold(0u32, |sum, n| sum.wrapping_add(*n))
     }
 
     fn uptime_s(&self) -> u32 {

@@ -10,6 +10,8 @@ use proto::{
     SessionReply, U16Le, U32Le, Value,
 };
 
+use super::budget::WriteError;
+use super::session::Telemetry;
 use super::settings::{self, NodeConfig, Settings};
 use super::storage::{self, RecordError, RecordKind, Storage, StorageError};
 use super::{FIRMWARE_VERSION, Node};
@@ -28,17 +30,23 @@ impl<S: Storage> Node<S> {
                 param_count: CATALOGUE.len() as u8,
                 uptime_s: U32Le(self.uptime_s()),
                 state: self.state(bg),
+                auth_refused: U32Le(self.auth_refused()),
             })),
             Op::Get { id } => self.read(id, bg).map(|raw| Reply::Value { id, raw }),
             Op::Set { id, raw } => {
                 let written = self.write(id, raw, bg);
                 self.audit_set(id, raw, written.is_ok());
-                written.map(|()| self.value_reply(id, bg))
+                match written {
+                    Ok(()) => Ok(self.value_reply(id, bg)),
+                    Err(e) => return e.reply(),
+                }
             }
             Op::SetMode(m) => {
                 let raw = Value::Enum(m as u8).to_raw();
-                self.write(id::MODE, raw, bg)
-                    .map(|()| self.value_reply(id::MODE, bg))
+                match self.write(id::MODE, raw, bg) {
+                    Ok(()) => Ok(self.value_reply(id::MODE, bg)),
+                    Err(e) => return e.reply(),
+                }
             }
             Op::Describe { index } => match CATALOGUE.get(index as usize) {
                 Some(spec) => {
@@ -48,13 +56,19 @@ impl<S: Storage> Node<S> {
                 None => Err(ErrorCode::IndexOutOfRange),
             },
             Op::Save => self.save(bg).map(|()| Reply::Done),
-            Op::Load => self.load(bg).map(|()| Reply::Done),
+            Op::Load => match self.load(bg) {
+                Ok(()) => Ok(Reply::Done),
+                Err(e) => return e.reply(),
+            },
             Op::Defaults => {
                 let s = Settings {
                     params: Params::default(),
                     config: NodeConfig::default(),
                 };
-                self.commit(s, true, bg).map(|()| Reply::Done)
+                match self.commit_checked(s, bg) {
+                    Ok(()) => Ok(Reply::Done),
+                    Err(e) => return e.reply(),
+                }
             }
             Op::ReadFaults => Ok(self.faults_reply(bg)),
             Op::ClearFaults => bg
@@ -195,18 +209,7 @@ impl<S: Storage> Node<S> {
             id::COMM_TIMEOUTS => c.comm_timeouts,
             id::REFUSED_WRITES => c.refused_writes,
             id::AUTH_FRESHNESS => self.auth_freshness(),
-            id::AUTH_REFUSED => {
-                let a = self.auth_counters();
-                [
-                    a.unauthenticated,
-                    a.wrong_node,
-                    a.locked_out,
-                    a.stale,
-                    a.bad_mac,
-                ]
-                .iter()
-                .fold(0u32, |sum, n| sum.wrapping_add(*n))
-            }
+            id::AUTH_REFUSED => self.auth_refused(),
             id::AUTH_BAD_MAC => self.auth_counters().bad_mac,
             id::AUTH_STALE => self.auth_counters().stale,
             id::LOCKOUT_S => self.lockout_s(),
@@ -220,27 +223,36 @@ impl<S: Storage> Node<S> {
         key: ParamId,
         raw: Raw,
         bg: &mut Background<'_>,
-    ) -> Result<(), ErrorCode> {
+    ) -> Result<(), WriteError> {
         let outcome = (|| {
             let spec = catalogue::by_id(key).ok_or(ErrorCode::UnknownParam)?;
             if spec.access != Access::ReadWrite {
-                return Err(ErrorCode::ReadOnly);
+                return Err(ErrorCode::ReadOnly.into());
             }
             let v = spec.validate(raw)?;
-            if settings::is_session_scoped(key) && self.session.is_open() {
-                return Ok(None);
+            if settings::is_session_scoped(key)
+                && let Some(now) = self.session.telemetry()
+            {
+                let t = session_telemetry_with(now, key, raw);
+                self.check_budget(&self.config, Some(t))
+                    .map_err(WriteError::OverBudget)?;
+                return Ok(Err(t));
             }
             let mut s = self.settings(bg);
             if !s.set(key, v) {
-                return Err(ErrorCode::InvalidValue);
+                return Err(ErrorCode::InvalidValue.into());
             }
-            Ok(Some((s, settings::is_control(key))))
+            self.check_budget(&s.config, self.session.telemetry())
+                .map_err(WriteError::OverBudget)?;
+            Ok(Ok((s, settings::is_control(key))))
         })();
         match outcome {
-            Ok(Some((s, control))) => self.commit(s, control, bg),
-            Ok(None) => {
-                // Validated above: a telemetry setting of the open session.
-                self.set_session_telemetry(key, raw);
+            Ok(Ok((s, control))) => Ok(self.commit(s, control, bg)?),
+            Ok(Err(t)) => {
+                // Validated and within the budget: a telemetry setting of the open session.
+                if let Some(now) = self.session.telemetry_mut() {
+                    *now = t;
+                }
                 Ok(())
             }
             Err(e) => {
@@ -250,14 +262,14 @@ impl<S: Storage> Node<S> {
         }
     }
 
-    fn set_session_telemetry(&mut self, key: ParamId, raw: Raw) {
-        if let Some(t) = self.session.telemetry_mut() {
-            match key {
-                id::TELEMETRY_DECIMATION => t.decimation = raw.bits(),
-                id::TELEMETRY_CHANNELS => t.channels = ChannelMask(raw.bits()),
-                _ => {}
-            }
+    /// [`Node::commit`] of a whole new settings set (`Load`, `Defaults`) after the bus
+    /// budget's check.
+    fn commit_checked(&mut self, s: Settings, bg: &mut Background<'_>) -> Result<(), WriteError> {
+        if let Err(r) = self.check_budget(&s.config, self.session.telemetry()) {
+            self.counters.refused_writes = self.counters.refused_writes.wrapping_add(1);
+            return Err(WriteError::OverBudget(r));
         }
+        Ok(self.commit(s, true, bg)?)
     }
 
     /// Makes `s` the settings in force: the controller's part built here and queued for the
@@ -302,11 +314,11 @@ impl<S: Storage> Node<S> {
             .map_err(|_| ErrorCode::StorageFailed)
     }
 
-    fn load(&mut self, bg: &mut Background<'_>) -> Result<(), ErrorCode> {
+    fn load(&mut self, bg: &mut Background<'_>) -> Result<(), WriteError> {
         let mut buf = [0u8; storage::RECORD_MAX];
-        let refused = |node: &mut Self, e| {
+        let refused = |node: &mut Self, e: ErrorCode| {
             node.counters.refused_writes = node.counters.refused_writes.wrapping_add(1);
-            Err(e)
+            Err(e.into())
         };
         let n = match storage::load_record(&mut self.storage, RecordKind::Params, &mut buf) {
             Ok(n) => n,
@@ -320,9 +332,24 @@ impl<S: Storage> Node<S> {
         match storage::decode_record(&buf[..n], |k, v| {
             s.set(k, v);
         }) {
-            Ok(()) => self.commit(s, true, bg),
+            Ok(()) => self.commit_checked(s, bg),
             Err(RecordError::Empty) => refused(self, ErrorCode::StorageEmpty),
             Err(RecordError::Corrupt) => refused(self, ErrorCode::StorageCorrupt),
         }
+    }
+}
+
+/// The session's telemetry `now` with the session-scoped setting `key` set to `raw`.
+fn session_telemetry_with(now: Telemetry, key: ParamId, raw: Raw) -> Telemetry {
+    match key {
+        id::TELEMETRY_DECIMATION => Telemetry {
+            decimation: raw.bits(),
+            ..now
+        },
+        id::TELEMETRY_CHANNELS => Telemetry {
+            channels: ChannelMask(raw.bits()),
+            ..now
+        },
+        _ => now,
     }
 }

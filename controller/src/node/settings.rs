@@ -2,6 +2,7 @@
 //! [`Params`] and the node's own [`NodeConfig`].
 
 use proto::catalogue::{defaults, id};
+use proto::telemetry::{BusBudget, Traffic};
 use proto::{ChannelMask, ParamId, Value};
 
 use super::session::Telemetry;
@@ -32,6 +33,10 @@ pub struct NodeConfig {
     pub sysid_settle_ms: u32,
     /// The largest excitation amplitude accepted, V (`crate::sysid`).
     pub sysid_max_amplitude: f32,
+    /// Bitrate of the node's bus, kbit/s (for the bus budget only).
+    pub bus_bitrate_kbps: u32,
+    /// Share of the bus the node's telemetry and heartbeat may take, %.
+    pub bus_budget_pct: u32,
 }
 
 impl NodeConfig {
@@ -45,6 +50,32 @@ impl NodeConfig {
             } else {
                 ChannelMask(0)
             },
+        }
+    }
+
+    /// The stored telemetry settings, whether or not they stream now (the bus budget holds
+    /// them to it: `telemetry_at_power_up` may start them at any time).
+    pub fn stored_telemetry(&self) -> Telemetry {
+        Telemetry {
+            decimation: self.telemetry_decimation,
+            channels: self.telemetry_channels,
+        }
+    }
+
+    /// The bus and the share of it the node may fill.
+    pub fn bus_budget(&self) -> BusBudget {
+        BusBudget {
+            bitrate_kbps: self.bus_bitrate_kbps,
+            budget_pct: self.bus_budget_pct,
+        }
+    }
+
+    /// What the node sends unasked while `stream` streams: it and the heartbeat.
+    pub fn traffic(&self, stream: Telemetry) -> Traffic {
+        Traffic {
+            decimation: stream.decimation,
+            channels: stream.channels,
+            heartbeat_ms: self.heartbeat_ms,
         }
     }
 }
@@ -63,6 +94,8 @@ impl Default for NodeConfig {
             watch_ratio: defaults::WATCH_RATIO,
             sysid_settle_ms: defaults::SYSID_SETTLE_MS,
             sysid_max_amplitude: defaults::SYSID_MAX_AMPLITUDE,
+            bus_bitrate_kbps: defaults::BUS_BITRATE,
+            bus_budget_pct: defaults::BUS_BUDGET_PCT,
         }
     }
 }
@@ -114,6 +147,8 @@ impl Settings {
             id::WATCH_RATIO => Value::F32(c.watch_ratio),
             id::SYSID_SETTLE_MS => Value::U32(c.sysid_settle_ms),
             id::SYSID_MAX_AMPLITUDE => Value::F32(c.sysid_max_amplitude),
+            id::BUS_BITRATE => Value::U32(c.bus_bitrate_kbps),
+            id::BUS_BUDGET_PCT => Value::U32(c.bus_budget_pct),
             _ => return None,
         })
     }
@@ -148,6 +183,8 @@ impl Settings {
             (id::WATCH_RATIO, Value::F32(x)) => c.watch_ratio = x,
             (id::SYSID_SETTLE_MS, Value::U32(x)) => c.sysid_settle_ms = x,
             (id::SYSID_MAX_AMPLITUDE, Value::F32(x)) => c.sysid_max_amplitude = x,
+            (id::BUS_BITRATE, Value::U32(x)) => c.bus_bitrate_kbps = x,
+            (id::BUS_BUDGET_PCT, Value::U32(x)) => c.bus_budget_pct = x,
             _ => return false,
         }
         true

@@ -140,7 +140,12 @@ mod tests {
 
     #[test]
     fn agrees_with_the_bus_load_calculator() {
-        for (d, m, hb) in [(100, 0x7F, 100), (10, 0x03, 100), (1, 0x01, 0), (7, 0x40, 33)] {
+        for (d, m, hb) in [
+            (100, 0x7F, 100),
+            (10, 0x03, 100),
+            (1, 0x01, 0),
+            (7, 0x40, 33),
+        ] {
             for kbps in [125, 500, 1000] {
                 let exact = bus_load(d, ChannelMask(m), hb).load(kbps * 1000).1 * 1000.0;
                 let permille = worst_case_permille(traffic(d, m, hb), kbps);

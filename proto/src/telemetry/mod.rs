@@ -236,11 +236,13 @@ impl ChannelMask {
         if text.trim().eq_ignore_ascii_case("none") {
             return Ok(ChannelMask(0));
         }
-        text.split(',').map(str::trim).try_fold(ChannelMask(0), |m, name| {
-            Channel::from_name(name)
-                .map(|c| ChannelMask(m.0 | 1 << c as u32))
-                .ok_or(name)
-        })
+        text.split(',')
+            .map(str::trim)
+            .try_fold(ChannelMask(0), |m, name| {
+                Channel::from_name(name)
+                    .map(|c| ChannelMask(m.0 | 1 << c as u32))
+                    .ok_or(name)
+            })
     }
 }
 
@@ -330,8 +332,14 @@ mod tests {
     #[test]
     fn channel_masks_from_names() {
         use super::ChannelMask;
-        assert_eq!(ChannelMask::from_names("z,i,d_hat"), Ok(ChannelMask(0b10_0011)));
-        assert_eq!(ChannelMask::from_names(" Z , status"), Ok(ChannelMask(0b100_0001)));
+        assert_eq!(
+            ChannelMask::from_names("z,i,d_hat"),
+            Ok(ChannelMask(0b10_0011))
+        );
+        assert_eq!(
+            ChannelMask::from_names(" Z , status"),
+            Ok(ChannelMask(0b100_0001))
+        );
         let all = "z,i,u,d1,d2,d_hat,status";
         assert_eq!(ChannelMask::from_names(all), Ok(ChannelMask::ALL));
         assert_eq!(ChannelMask::from_names("none"), Ok(ChannelMask(0)));

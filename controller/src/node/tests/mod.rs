@@ -3,6 +3,7 @@
 mod auth;
 mod bearing;
 mod boundary;
+mod budget;
 mod capture;
 mod guarded;
 mod inbox;
@@ -10,6 +11,7 @@ mod j1939;
 mod j1939_dm;
 mod power_cut;
 mod priority;
+mod refusals;
 mod requests;
 mod robustness;
 mod session;
@@ -327,6 +329,13 @@ impl Bench {
             id: key,
             raw: v.to_raw(),
         })
+    }
+
+    /// Lifts the bus budget past what any bus carries, behind the catalogue's back (which
+    /// allows at most 100 %): for tests of the packing and the transmit queues at rates that
+    /// no bus takes and the node refuses otherwise (`budget`).
+    fn lift_budget(&mut self) {
+        self.node.config.bus_budget_pct = 100_000;
     }
 
     /// Streams the stored telemetry settings without a session (as the factory defaults

@@ -76,6 +76,7 @@ fn unknown_malformed_and_multiframe_requests() {
 #[test]
 fn tx_overflow_counted_never_blocks() {
     let mut b = Bench::new();
+    b.lift_budget();
     b.stream_stored();
     b.set(id::TELEMETRY_DECIMATION, Value::U32(1));
     b.can.blocked = true;
@@ -280,6 +281,7 @@ fn poll_work_is_bounded() {
         "one poll reads at most MAX_RX_PER_POLL frames"
     );
     b.can.rx.clear();
+    b.lift_budget();
     b.stream_stored();
     b.set(id::TELEMETRY_DECIMATION, Value::U32(1));
     b.sent();

@@ -197,6 +197,9 @@ fn at_most_the_pending_first_sample(t: &[(TelemetryFrame, u8)]) -> bool {
 #[test]
 fn telemetry_set_in_a_session_belongs_to_it() {
     let mut b = Bench::new();
+    // 1500 frames/s are 48 % of 500 kbit/s, 24 % of 1 Mbit/s: within the budget there.
+    let fast = b.set(id::BUS_BITRATE, Value::U32(1000));
+    assert!(matches!(fast, Reply::Value { .. }), "{fast:?}");
     b.open_session(TOKEN);
     // The session starts with what streamed before: nothing.
     assert_eq!(b.get(id::TELEMETRY_CHANNELS), Value::U32(0));

@@ -21,6 +21,11 @@ fn counters(t: &[(TelemetryFrame, u8)], frame: TelemetryFrame) -> Vec<u8> {
 #[test]
 fn telemetry_decimation_and_counter_continuity() {
     let mut b = Bench::new();
+    // 1510 frames/s: 24 % of 1 Mbit/s, within the budget.
+    assert!(matches!(
+        b.set(id::BUS_BITRATE, Value::U32(1000)),
+        Reply::Value { .. }
+    ));
     b.stream_stored();
     b.set(id::TELEMETRY_DECIMATION, Value::U32(10));
     b.set(id::TELEMETRY_CHANNELS, Value::U32(ChannelMask::ALL.0));
@@ -160,6 +165,7 @@ fn check_part(part: &SamplePart, s: &crate::Sample, mask: ChannelMask, frame: Te
 fn telemetry_values_are_the_controller_sample() {
     for mask in [ChannelMask::ALL.0, 0b000_0101, 0b000_0011, 0b011_1000] {
         let mut b = Bench::new();
+        b.lift_budget();
         b.stream_stored();
         b.set(id::TELEMETRY_DECIMATION, Value::U32(1));
         b.set(id::TELEMETRY_CHANNELS, Value::U32(mask));
@@ -220,6 +226,7 @@ fn telemetry_values_are_the_controller_sample() {
 fn odd_decimations_place_every_sample_at_its_step() {
     for d in [3u32, 7, 101] {
         let mut b = Bench::new();
+        b.lift_budget();
         b.stream_stored();
         b.set(id::TELEMETRY_DECIMATION, Value::U32(d));
         b.set(id::TELEMETRY_CHANNELS, Value::U32(ChannelMask::ALL.0));
@@ -257,6 +264,7 @@ fn odd_decimations_place_every_sample_at_its_step() {
 #[test]
 fn a_stream_ending_or_starting_mid_pair_sends_what_was_taken() {
     let mut b = Bench::new();
+    b.lift_budget();
     b.open_session(0xABCD);
     b.set(id::TELEMETRY_DECIMATION, Value::U32(2));
     b.set(id::TELEMETRY_CHANNELS, Value::U32(ChannelMask::ALL.0));

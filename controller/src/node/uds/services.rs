@@ -11,6 +11,7 @@ use proto::{Access, BearingState, ErrorCode};
 use super::Request;
 use super::state::ResetKind;
 use crate::link::Background;
+use crate::node::budget::WriteError;
 use crate::node::storage::Storage;
 use crate::node::{Node, settings};
 
@@ -270,7 +271,7 @@ impl<S: Storage> Node<S> {
         }
         Some(match self.write(spec.id, raw, bg) {
             Ok(()) => positive(out, 0x2E, &b[1..3], false),
-            Err(ErrorCode::StorageFailed) => Err(Nrc::GeneralProgrammingFailure),
+            Err(WriteError::Code(ErrorCode::StorageFailed)) => Err(Nrc::GeneralProgrammingFailure),
             Err(_) => Err(Nrc::RequestOutOfRange),
         })
     }
