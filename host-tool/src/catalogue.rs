@@ -212,8 +212,21 @@ impl Param {
                 }
                 Value::F32(v)
             }
+            ParamType::U32 if self.name == CHANNELS => {
+                let v = parse_channels(t).map_err(|unknown| {
+                    bad(&format!(
+                        "a channel mask such as 0x7f, or channel names separated by commas, \
+                         each one of {} (or none); `{unknown}` is no channel",
+                        channel_names()
+                    ))
+                })?;
+                if !(self.raw.min..=self.raw.max).contains(&v) {
+                    return Err(self.range_error(text, ""));
+                }
+                Value::U32(v)
+            }
             ParamType::U32 => {
-                let v: u32 = t.parse().map_err(|_| bad("a whole number"))?;
+                let v = parse_u32(t).ok_or_else(|| bad("a whole number, or hex as 0x..."))?;
                 if !(self.raw.min..=self.raw.max).contains(&v) {
                     return Err(self.range_error(text, ""));
                 }
@@ -315,6 +328,33 @@ impl Catalogue {
     }
 }
 
+/// The parameter whose value is a channel mask, which also takes channel names.
+const CHANNELS: &str = "telemetry_channels";
+
+/// A whole number, decimal or hex (`0x7f`).
+fn parse_u32(t: &str) -> Option<u32> {
+    match t.strip_prefix("0x").or_else(|| t.strip_prefix("0X")) {
+        Some(hex) => u32::from_str_radix(hex, 16).ok(),
+        None => t.parse().ok(),
+    }
+}
+
+/// A channel mask as a number (`0x7f`, `127`) or names (`z,i,d_hat`); `Err` names the first
+/// word that is neither.
+fn parse_channels(t: &str) -> std::result::Result<u32, String> {
+    if let Some(v) = parse_u32(t) {
+        return Ok(v);
+    }
+    proto::telemetry::ChannelMask::from_names(t)
+        .map(|m| m.0)
+        .map_err(str::to_owned)
+}
+
+/// The channel names, comma-separated.
+fn channel_names() -> String {
+    proto::telemetry::Channel::ALL.map(|c| c.name()).join(", ")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -354,6 +394,30 @@ mod tests {
             p.parse("abc").unwrap_err(),
             Error::BadValue { .. }
         ));
+    }
+
+    #[test]
+    fn telemetry_channels_by_mask_or_names() {
+        let cat = Catalogue::built_in();
+        let p = cat.find("telemetry_channels").unwrap();
+        assert_eq!(p.parse("0x7f").unwrap(), 0x7F);
+        assert_eq!(p.parse("127").unwrap(), 0x7F);
+        assert_eq!(p.parse("z,i,d_hat").unwrap(), 0b10_0011);
+        assert_eq!(p.parse("z, status").unwrap(), 0b100_0001);
+        assert_eq!(p.parse("none").unwrap(), 0);
+        assert!(matches!(p.parse("0x80").unwrap_err(), Error::OutOfRange(_)));
+        let e = p.parse("z,dhat").unwrap_err();
+        assert!(matches!(e, Error::BadValue { .. }), "{e:?}");
+        let text = e.to_string();
+        assert!(text.contains("`dhat` is no channel"), "{text}");
+        assert!(
+            text.contains("z, i, u, d1, d2, d_hat, status"),
+            "lists the valid names: {text}"
+        );
+        // Other whole numbers take hex too.
+        let d = cat.find("telemetry_decimation").unwrap();
+        assert_eq!(d.parse("0x10").unwrap(), 16);
+        assert!(matches!(d.parse("z").unwrap_err(), Error::BadValue { .. }));
     }
 
     #[test]

@@ -91,6 +91,7 @@ pub struct Client<B: Bus> {
     timeout: Duration,
     seq: u8,
     last_heartbeat: Option<Heartbeat>,
+    last_info: Option<InfoReply>,
     retries: u8,
     resent: u32,
     flow: FlowControl,
@@ -115,6 +116,7 @@ impl<B: Bus> Client<B> {
             timeout,
             seq,
             last_heartbeat: None,
+            last_info: None,
             retries: DEFAULT_RETRIES,
             resent: 0,
             flow: FlowControl::default(),
@@ -173,6 +175,11 @@ impl<B: Bus> Client<B> {
     /// The last heartbeat of the node seen while waiting for answers.
     pub fn last_heartbeat(&self) -> Option<Heartbeat> {
         self.last_heartbeat
+    }
+
+    /// The node's last answer to [`Client::info`].
+    pub fn last_info(&self) -> Option<InfoReply> {
+        self.last_info
     }
 
     /// Sends `op` once, without waiting for its answer or retrying; returns its sequence
@@ -373,6 +380,13 @@ impl<B: Bus> Client<B> {
             Reply::Committed(c) => Answer::Committed(c),
             Reply::Audit(r) => Answer::Audit(r),
             Reply::Sysid(s) => Answer::Sysid(s),
+            Reply::BudgetExceeded(refusal) => {
+                return Err(Error::OverBudget {
+                    by: format!("node {}", self.node.get()),
+                    what: what.to_owned(),
+                    refusal,
+                });
+            }
             Reply::GuardRefused(v) => {
                 return Err(Error::Unstable {
                     by: format!("node {}'s guard", self.node.get()),
@@ -395,6 +409,7 @@ impl<B: Bus> Client<B> {
             other => return Err(self.bad("info", format!("unexpected answer {other:?}"))),
         };
         self.check_protocol(info.protocol_version, info.schema_hash.0)?;
+        self.last_info = Some(info);
         if self.catalogue.as_ref().map(|c| c.schema_hash) != Some(info.schema_hash.0) {
             let cache = self.catalogue_cache.clone();
             self.catalogue = Some(node_catalogue::resolve(self, &info, &cache)?);

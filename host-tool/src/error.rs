@@ -100,6 +100,20 @@ pub enum Error {
         /// Which plant fails which check, by how much.
         finding: String,
     },
+    /// A telemetry or bus setting that would put the node's telemetry and heartbeat over its
+    /// bus budget (`bus_budget_pct` of `bus_bitrate`): refused by the node, or by host-tool's
+    /// check with the node's values before sending; nothing changed.
+    #[error(
+        "{by} refused {what}: {refusal}; lower the rate or the channels, or raise bus_budget_pct"
+    )]
+    OverBudget {
+        /// `node 128` or `host-tool's check`.
+        by: String,
+        /// The write.
+        what: String,
+        /// The load it would give, the budget and the bitrate.
+        refusal: proto::telemetry::BudgetRefusal,
+    },
     /// A watched change that the node took back by itself.
     #[error(
         "node {node} rolled back {what} after {after_ms} ms: {reason}; the parameters before are in force again"
@@ -218,7 +232,8 @@ impl Error {
             | Error::Refused { .. }
             | Error::UnknownParameter { .. }
             | Error::ReadOnly { .. }
-            | Error::Unstable { .. } => Exit::Refused,
+            | Error::Unstable { .. }
+            | Error::OverBudget { .. } => Exit::Refused,
             Error::RolledBack { .. } => Exit::RolledBack,
             Error::BadValue { .. } | Error::BadFile { .. } | Error::BadLog { .. } => Exit::Usage,
             Error::File { .. } => Exit::Failure,
@@ -242,6 +257,7 @@ impl Error {
             Error::OutOfRange(_) => "out_of_range",
             Error::Refused { .. } => "refused",
             Error::Unstable { .. } => "refused_by_guard",
+            Error::OverBudget { .. } => "over_bus_budget",
             Error::RolledBack { .. } => "rolled_back",
             Error::UnknownParameter { .. } => "unknown_parameter",
             Error::ReadOnly { .. } => "read_only",

@@ -230,7 +230,8 @@ fn heartbeat_message(node: NodeId) -> Message {
     let bytes = encode(&Heartbeat {
         protocol_version: 0x11,
         state: NodeState(0x12),
-        faults: U16Le(0x1413),
+        faults: 0x13,
+        auth_refused: 0x14,
         uptime_s: U32Le(0x1817_1615),
     });
     let mut signals = vec![sig(
@@ -244,11 +245,19 @@ fn heartbeat_message(node: NodeId) -> Message {
     signals.extend(state_signals("", offset(&bytes, &[0x12])));
     signals.push(sig(
         "faults",
-        offset(&bytes, &[0x13, 0x14]),
-        16,
+        offset(&bytes, &[0x13]),
+        8,
         SignalKind::Unsigned,
         "",
         "controller fault bits",
+    ));
+    signals.push(sig(
+        "auth_refused",
+        offset(&bytes, &[0x14]),
+        8,
+        SignalKind::Unsigned,
+        "",
+        "writes refused by authentication since start, mod 256",
     ));
     signals.push(sig(
         "uptime",
@@ -264,7 +273,9 @@ fn heartbeat_message(node: NodeId) -> Message {
         name: "AMB_heartbeat".into(),
         dlc: Heartbeat::LEN as u8,
         sender: SENDER.into(),
-        comment: "periodic heartbeat: protocol version, state, faults, uptime".into(),
+        comment:
+            "periodic heartbeat: protocol version, state, faults, authentication refusals, uptime"
+                .into(),
         signals,
     }
 }
@@ -417,14 +428,16 @@ mod tests {
         let bytes = encode(&Heartbeat {
             protocol_version: 1,
             state,
-            faults: U16Le(0x8001),
+            faults: 0x81,
+            auth_refused: 0xFE,
             uptime_s: U32Le(77),
         });
         assert_eq!(get(&hb, "protocol_version", &bytes), 1.0);
         assert_eq!(get(&hb, "mode", &bytes), Mode::Dob as u8 as f64);
         assert_eq!(get(&hb, "comm_timeout", &bytes), 1.0);
         assert_eq!(get(&hb, "fallback", &bytes), 0.0);
-        assert_eq!(get(&hb, "faults", &bytes), f64::from(0x8001u16));
+        assert_eq!(get(&hb, "faults", &bytes), f64::from(0x81u8));
+        assert_eq!(get(&hb, "auth_refused", &bytes), 254.0);
         assert_eq!(get(&hb, "uptime", &bytes), 77.0);
         assert_eq!(get(&hb, "session", &bytes), 1.0, "bit 7");
         assert_eq!(get(&hb, "levitating_stable", &bytes), 0.0);

@@ -253,6 +253,7 @@ impl Bus for OtherProtocol {
             param_count: 1,
             uptime_s: proto::U32Le(1),
             state: proto::NodeState(0),
+            auth_refused: proto::U32Le(0),
         };
         let resp = proto::Response {
             seq: req.seq,

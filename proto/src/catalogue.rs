@@ -513,10 +513,10 @@ pub const CATALOGUE: &[ParamSpec] = &[
         id::BUS_BITRATE,
         "bus_bitrate",
         "kbit/s",
-        10,
+        0,
         1000,
         defaults::BUS_BITRATE,
-        "Bitrate of the node's CAN bus, for the bus budget (it does not set the controller's bit timing). A change that puts the telemetry over bus_budget_pct is refused.",
+        "Bitrate of the node's CAN bus, for the bus budget (it does not set the controller's bit timing); 0: a virtual bus without one (vcan, the simulator's in-process bus), nothing budgeted. A change that puts the telemetry over bus_budget_pct is refused.",
     ),
     u32_rw(
         id::BUS_BUDGET_PCT,

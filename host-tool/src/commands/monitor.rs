@@ -32,6 +32,9 @@ struct View {
     flags: Vec<&'static str>,
     faults: u16,
     uptime_s: u32,
+    /// Writes the node refused by authentication since it started (`Info`'s count, then the
+    /// heartbeat's steps); `None` until the node answered `Info`.
+    auth_refused: Option<u32>,
     frames_per_s: f64,
     lost: u64,
     dropped: u32,
@@ -55,10 +58,11 @@ fn render(v: &View) -> Vec<String> {
         ));
     }
     lines.push(format!(
-        "  mode {}   flags: {}   faults 0x{:04X}   uptime {} s   heartbeat {}",
+        "  mode {}   flags: {}   faults 0x{:04X}   auth refused {}   uptime {} s   heartbeat {}",
         v.mode,
         flags_text(&v.flags, ","),
         v.faults,
+        v.auth_refused.map_or("?".to_owned(), |n| n.to_string()),
         v.uptime_s,
         v.heartbeat_age_s
             .map_or("never seen".to_owned(), |a| format!("{a:.1} s ago"))
@@ -83,6 +87,37 @@ fn render(v: &View) -> Vec<String> {
         }
     ));
     lines
+}
+
+/// The node's count of writes refused by authentication: `Info`'s full count, then the
+/// steps of the heartbeat's low byte (fewer than 256 between two heartbeats, see
+/// docs/protocol.md). A step of 128 or more is an older heartbeat that arrived late and is
+/// skipped; after a reboot the count starts again from the byte.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct RefusalCount {
+    total: u32,
+    last: u8,
+}
+
+impl RefusalCount {
+    fn new(total: u32) -> Self {
+        Self {
+            total,
+            last: total as u8,
+        }
+    }
+
+    fn on_heartbeat(&mut self, byte: u8, rebooted: bool) {
+        if rebooted {
+            *self = Self::new(u32::from(byte));
+            return;
+        }
+        let step = byte.wrapping_sub(self.last);
+        if step < 128 {
+            self.total = self.total.wrapping_add(u32::from(step));
+            self.last = byte;
+        }
+    }
 }
 
 /// `monitor`: redraws the view every 200 ms until `duration` or Ctrl-C.
@@ -130,6 +165,9 @@ fn watch<B: Bus>(
     // The latest mode and flags, named only when the view is drawn.
     let mut state: Option<NodeState> = None;
     let mut drawn = 0usize;
+    let mut refusals = client
+        .last_info()
+        .map(|i| RefusalCount::new(i.auth_refused.0));
     let mut j1939 = super::j1939_watch::J1939Watch::default();
     let mut out = std::io::stdout().lock();
     let io = |source| Error::File {
@@ -182,8 +220,12 @@ fn watch<B: Bus>(
                     }
                 }
                 Ok(Broadcast::Heartbeat(h)) => {
+                    let rebooted = h.uptime_s.0 < view.uptime_s;
+                    if let Some(r) = refusals.as_mut() {
+                        r.on_heartbeat(h.auth_refused, rebooted);
+                    }
                     state = Some(h.state);
-                    view.faults = h.faults.0;
+                    view.faults = u16::from(h.faults);
                     view.uptime_s = h.uptime_s.0;
                     last_heartbeat = Some(rx.time);
                 }
@@ -201,6 +243,7 @@ fn watch<B: Bus>(
             view.flags = flag_names(st);
         }
         view.lost = tracker.as_ref().map_or(0, CounterTracker::lost);
+        view.auth_refused = refusals.as_ref().map(|r| r.total);
         view.dropped = client.bus_mut().dropped();
         view.dm1 = j1939.dm1_of(node.get()).cloned();
         view.j1939_claims = j1939.claims();
@@ -228,4 +271,24 @@ fn watch<B: Bus>(
         out.flush().map_err(io)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::RefusalCount;
+
+    #[test]
+    fn refusals_count_on_from_info_by_the_heartbeat_byte() {
+        let mut r = RefusalCount::new(510); // low byte 0xFE
+        r.on_heartbeat(0xFE, false);
+        assert_eq!(r.total, 510);
+        r.on_heartbeat(0x03, false); // +5, across the wrap
+        assert_eq!(r.total, 515);
+        r.on_heartbeat(0x01, false); // an older heartbeat, late: skipped
+        assert_eq!(r.total, 515);
+        r.on_heartbeat(0x04, false);
+        assert_eq!(r.total, 516);
+        r.on_heartbeat(0x02, true); // rebooted: counts from the node's new count
+        assert_eq!(r.total, 2);
+    }
 }

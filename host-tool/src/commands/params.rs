@@ -8,7 +8,7 @@ use proto::messages::{ErrorCode, Mode, Op};
 use proto::value::{ParamId, Raw};
 use serde::{Deserialize, Serialize};
 
-use super::info::{BusLoadReport, get_raw, node_bus_load};
+use super::info::{BusLoadReport, NodeBus, get_raw, node_bus, node_bus_load};
 use crate::catalogue::{Catalogue, Param};
 use crate::client::{Answer, Client};
 use crate::error::{Error, Result};
@@ -299,7 +299,33 @@ fn apply<B: Bus>(
 pub fn set<B: Bus>(client: &mut Client<B>, writes: &Writes) -> Result<Vec<ValueReport>> {
     let cat = client.catalogue()?;
     let planned = writes.against(&cat)?;
+    check_budget(client, &planned)?;
     apply(client, &planned)
+}
+
+/// host-tool's bus-budget check before anything is sent: the node's budget inputs (read
+/// from it) with each write applied in order must pass the node's own check
+/// ([`NodeBus::check`]); else [`Error::OverBudget`] with the load, and nothing is sent.
+fn check_budget<B: Bus>(client: &mut Client<B>, planned: &[(Param, u32, String)]) -> Result<()> {
+    let is_input = |p: &Param| NodeBus::PARAMS.contains(&ParamId(p.id));
+    if !planned.iter().any(|(p, _, _)| is_input(p)) {
+        return Ok(());
+    }
+    let mut bus = node_bus(client)?;
+    for (p, raw, text) in planned.iter().filter(|(p, _, _)| is_input(p)) {
+        bus = bus.with(ParamId(p.id), *raw);
+        if let Err(refusal) = bus.check() {
+            return Err(Error::OverBudget {
+                by: format!(
+                    "host-tool's check of node {}'s bus budget (nothing sent)",
+                    client.node().get()
+                ),
+                what: format!("set {} = {text}", p.name),
+                refusal,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// `mode pid|dob|cdob`.
@@ -523,12 +549,28 @@ pub fn restore<B: Bus>(client: &mut Client<B>, restore: &Restore) -> Result<File
     let mut parameters = BTreeMap::new();
     let mut changed = Vec::new();
     for (p, raw, text) in writes {
-        if read_value(client, &p)? == raw {
+        let now = read_value(client, &p)?;
+        if now == raw {
             parameters.insert(p.name.clone(), p.json_value(raw));
             continue; // already in force: no write, no bump
         }
-        changed.push((p, raw, text));
+        changed.push(((p, raw, text), now));
     }
+    // The node holds every step to its bus budget: room is made before the telemetry
+    // settings change and taken back after (each end fits, so every step between does).
+    let room = |(p, raw, _): &(Param, u32, String), now: u32| {
+        let bus = [
+            proto::catalogue::id::BUS_BITRATE,
+            proto::catalogue::id::BUS_BUDGET_PCT,
+        ];
+        match bus.contains(&ParamId(p.id)) {
+            true if *raw > now => 0,
+            true => 2,
+            false => 1,
+        }
+    };
+    changed.sort_by_key(|(w, now)| room(w, *now));
+    let changed: Vec<_> = changed.into_iter().map(|(w, _)| w).collect();
     for v in apply(client, &changed)? {
         parameters.insert(v.name, v.value);
     }

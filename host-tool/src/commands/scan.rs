@@ -167,7 +167,7 @@ pub fn scan<B: Bus>(bus: &mut B, duration: Duration) -> Result<ScanReport> {
                 seen.compatible = Some(h.protocol_version == proto::PROTOCOL_VERSION);
                 seen.mode = Some(mode_name(h.state));
                 seen.flags = flag_names(h.state);
-                seen.faults = Some(h.faults.0);
+                seen.faults = Some(u16::from(h.faults));
                 seen.uptime_s = Some(h.uptime_s.0);
             }
             Ok(Broadcast::Measured(_) | Broadcast::Estimates(_)) => seen.telemetry_frames += 1,
@@ -197,7 +197,7 @@ mod tests {
 
     use proto::codec::Broadcast as Wire;
     use proto::messages::{Heartbeat, NodeState};
-    use proto::{Measured, NodeId, TelemetryFrame, U16Le, U32Le};
+    use proto::{Measured, NodeId, TelemetryFrame, U32Le};
     use socketcan::{CanFrame, ExtendedId, StandardId};
 
     use super::*;
@@ -240,7 +240,8 @@ mod tests {
             &Wire::Heartbeat(Heartbeat {
                 protocol_version: version,
                 state: NodeState(2), // cdob, no flags
-                faults: U16Le(0),
+                faults: 0,
+                auth_refused: 0,
                 uptime_s: U32Le(uptime),
             }),
         )

@@ -335,6 +335,7 @@ impl OtherNode {
                 param_count: self.entries.len() as u8,
                 uptime_s: U32Le(1),
                 state: proto::NodeState(proto::Mode::Cdob as u8),
+                auth_refused: U32Le(0),
             }),
             Op::Describe { index } => match self.entries.get(usize::from(index)) {
                 Some(d) => Reply::Descriptor(proto::Descriptor {

@@ -16,6 +16,9 @@
 //! The load is computed from the worst case, in exact integer arithmetic and rounded up to
 //! the next per-mille, so a setting is within its budget exactly when its load in per-mille
 //! is at most ten times the budget in percent.
+//!
+//! A bitrate of 0 is a virtual bus without one (vcan, the simulator's in-process bus): it
+//! takes anything, and nothing is refused (`vcan-sim demo` streams every 10 kHz sample so).
 
 use postcard_schema::Schema;
 use serde::{Deserialize, Serialize};
@@ -27,7 +30,7 @@ use crate::wire::U16Le;
 /// The node's bus and the share of it the node may fill.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct BusBudget {
-    /// Bus bitrate, kbit/s (`bus_bitrate`).
+    /// Bus bitrate, kbit/s (`bus_bitrate`); 0: a virtual bus, no budget.
     pub bitrate_kbps: u32,
     /// Share of the bus the node's telemetry and heartbeat may take, % (`bus_budget_pct`).
     pub budget_pct: u32,
@@ -70,14 +73,22 @@ pub fn worst_case_permille(traffic: Traffic, bitrate_kbps: u32) -> u32 {
 }
 
 impl BusBudget {
+    /// Whether the bus is a virtual one without a bitrate (no budget).
+    pub const fn is_virtual(&self) -> bool {
+        self.bitrate_kbps == 0
+    }
+
     /// The budget in per-mille.
     pub const fn budget_permille(&self) -> u32 {
         self.budget_pct.saturating_mul(10)
     }
 
     /// The worst-case load of `traffic` in per-mille if it is within the budget, else the
-    /// refusal that says by how much it is not.
+    /// refusal that says by how much it is not. On a virtual bus (bitrate 0) always `Ok(0)`.
     pub fn check(&self, traffic: Traffic) -> Result<u32, BudgetRefusal> {
+        if self.is_virtual() {
+            return Ok(0);
+        }
         let load = worst_case_permille(traffic, self.bitrate_kbps);
         if load <= self.budget_permille() {
             Ok(load)
@@ -213,5 +224,10 @@ mod tests {
         .unwrap_err();
         assert_eq!(r.load_permille, U16Le(u16::MAX));
         assert!(std::format!("{r}").contains("at least 6553.5 %"));
+        let virtual_bus = BusBudget {
+            bitrate_kbps: 0,
+            budget_pct: 1,
+        };
+        assert_eq!(virtual_bus.check(traffic(1, 0x7F, 10)), Ok(0));
     }
 }

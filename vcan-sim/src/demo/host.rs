@@ -88,6 +88,21 @@ pub fn drive<B: Bus>(client: &mut Client<Tap<B>>, plan: &Plan) -> host_tool::Res
             info.firmware[2]
         ),
     });
+    // Every 10 kHz sample is more than any CAN bus carries: on the virtual buses the demo
+    // runs on (in-process, vcan) the node is told it has no bitrate, else it would refuse
+    // the stream (docs/protocol.md, "Bus load and the bus budget").
+    let factory = proto::telemetry::BusBudget {
+        bitrate_kbps: proto::catalogue::defaults::BUS_BITRATE,
+        budget_pct: proto::catalogue::defaults::BUS_BUDGET_PCT,
+    };
+    let stream = proto::telemetry::Traffic {
+        decimation: plan.decimation,
+        channels: proto::ChannelMask(CHANNELS),
+        heartbeat_ms: proto::catalogue::defaults::HEARTBEAT_MS,
+    };
+    if factory.check(stream).is_err() {
+        set(client, &mut ex, id::BUS_BITRATE, Value::U32(0))?;
+    }
     let token = U32Le(TOKEN);
     request(
         client,

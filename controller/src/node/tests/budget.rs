@@ -81,6 +81,12 @@ fn a_bus_or_budget_change_that_puts_the_setting_over_is_refused() {
     accepted(b.set(id::BUS_BUDGET_PCT, Value::U32(17)));
     let r = over(b.set(id::HEARTBEAT_MS, Value::U32(10)));
     assert_eq!(r.load_permille.0, 192);
+    // A virtual bus (vcan, in-process) takes anything.
+    accepted(b.set(id::BUS_BITRATE, Value::U32(0)));
+    accepted(b.set(id::TELEMETRY_DECIMATION, Value::U32(1)));
+    let r = over(b.set(id::BUS_BITRATE, Value::U32(1000)));
+    assert_eq!(r.load_permille.0, 802); // 5000 + 10 heartbeats of 160 bits, of 1 Mbit/s
+    accepted(b.set(id::TELEMETRY_DECIMATION, Value::U32(10)));
     // A faster bus makes room.
     accepted(b.set(id::BUS_BITRATE, Value::U32(1000)));
     accepted(b.set(id::HEARTBEAT_MS, Value::U32(10)));
