@@ -28,6 +28,44 @@ pub fn emit<R: Report>(json: bool, report: &R) -> io::Result<()> {
     out.flush()
 }
 
+/// Prints a result like [`emit`], with `resent`, the requests that had to be sent again
+/// because an answer was lost ([`crate::client::Client::resent`]): under `--json` as the
+/// field `resent` of the result's object (every command's result is one), in text on
+/// stderr when there were any ([`resent_note`]).
+pub fn emit_counted<R: Report>(json: bool, report: &R, resent: u32) -> io::Result<()> {
+    if !json {
+        return emit(false, report);
+    }
+    let v = with_resent(report, resent).map_err(io::Error::other)?;
+    let mut out = io::stdout().lock();
+    serde_json::to_writer(&mut out, &v).map_err(io::Error::other)?;
+    out.write_all(b"\n")?;
+    out.flush()
+}
+
+/// `report` as JSON with the field `resent` added (a report that is no object is wrapped:
+/// `{"result": ..., "resent": n}`).
+pub fn with_resent<R: Serialize>(report: &R, resent: u32) -> serde_json::Result<serde_json::Value> {
+    let v = serde_json::to_value(report)?;
+    Ok(match v {
+        serde_json::Value::Object(mut m) => {
+            m.insert("resent".into(), resent.into());
+            serde_json::Value::Object(m)
+        }
+        other => serde_json::json!({ "result": other, "resent": resent }),
+    })
+}
+
+/// The stderr line that says how many requests had to be resent; `None` when none had.
+pub fn resent_note(resent: u32) -> Option<String> {
+    (resent > 0).then(|| {
+        format!(
+            "host-tool: {resent} request{} resent after a lost frame (of the request or its answer; --retries sets how often at most)",
+            if resent == 1 { "" } else { "s" },
+        )
+    })
+}
+
 /// The JSON document printed on stdout for a failed command under `--json`.
 #[derive(Debug, Serialize)]
 pub struct ErrorReport {
@@ -117,6 +155,26 @@ mod tests {
     }
 
     use super::*;
+
+    #[test]
+    fn the_resent_count_goes_into_the_json_object_and_a_note() {
+        #[derive(Serialize)]
+        struct R {
+            name: &'static str,
+        }
+        let v = with_resent(&R { name: "g_ob" }, 3).unwrap();
+        assert_eq!(v, serde_json::json!({"name": "g_ob", "resent": 3}));
+        let v = with_resent(&vec![1, 2], 0).unwrap();
+        assert_eq!(v, serde_json::json!({"result": [1, 2], "resent": 0}));
+        assert_eq!(resent_note(0), None);
+        let one = resent_note(1).unwrap();
+        assert!(
+            one.starts_with("host-tool: 1 request resent after a lost frame"),
+            "{one}"
+        );
+        let two = resent_note(2).unwrap();
+        assert!(two.starts_with("host-tool: 2 requests resent"), "{two}");
+    }
 
     #[test]
     fn si_formatting() {

@@ -9,7 +9,7 @@ mod host_tool_common;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use host_tool_common::{Sim, get_number, host_tool_command, host_tool_ok, scratch};
+use host_tool_common::{Sim, get_number, host_tool, host_tool_command, host_tool_ok, scratch};
 use vcan_tests::{Background, bin_path, vcan};
 
 /// Re-levitation after the power is back, simulated s (docs/faults.md: 0.157 s measured).
@@ -147,10 +147,23 @@ fn with_frame_loss_host_tool_retries_get_every_answer_and_monitor_counts_the_los
         600.0,
         &["--inject", "frame-loss@0:10%", "--inject-seed", "3"],
     );
+    let mut resent = 0;
     for _ in 0..10 {
-        let text = host_tool_ok(iface.name(), &["--retries", "4", "--json", "get", "g_ob"]);
-        assert!(text.contains("g_ob"), "{text}");
+        let out = host_tool(iface.name(), &["--retries", "4", "--json", "get", "g_ob"]);
+        assert!(out.status.success(), "{out:?}");
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+        assert_eq!(v["name"], "g_ob", "{v}");
+        // The resent count: in the JSON and, when any, on stderr.
+        let n = v["resent"].as_u64().expect("a resent count");
+        let note = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(
+            note.contains(&format!("{n} request")),
+            n > 0,
+            "{n} resent, stderr: {note}"
+        );
+        resent += n;
     }
+    assert!(resent > 0, "10 % frame loss and no request resent");
     // At host-tool's default answer timeout (0.5 s), not the tests' 3 s: the session's own
     // requests wait for their answers without keep-alives, and a wait longer than the node's
     // 1 s comm timeout ends the session meanwhile (docs/host-tool.md): with 10 % loss and

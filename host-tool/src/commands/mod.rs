@@ -77,19 +77,19 @@ pub fn run(cli: &Cli) -> Result<Exit> {
             let mut bus = CanBus::open(&g.iface)?;
             print_result(g, scan::scan(&mut bus, *duration)?)
         }
-        Command::Info => print_result(g, info::info(&mut connect(g)?)?),
-        Command::Params => print_result(g, params::params(&mut connect(g)?)?),
+        Command::Info => on_client(g, info::info),
+        Command::Params => on_client(g, params::params),
         Command::Get { names } => {
             let reads = params::Reads::new(names)?;
-            print_all(g, params::get(&mut connect(g)?, &reads)?)
+            on_client_all(g, |c| params::get(c, &reads))
         }
         Command::Set { assignments } => {
             let writes = params::Writes::parse(assignments)?;
-            print_all(g, params::set(&mut connect(g)?, &writes)?)
+            on_client_all(g, |c| params::set(c, &writes))
         }
         Command::SetGob { value } => {
             let writes = params::Writes::one("g_ob", value)?;
-            print_all(g, params::set(&mut connect(g)?, &writes)?)
+            on_client_all(g, |c| params::set(c, &writes))
         }
         Command::Tune {
             set,
@@ -103,33 +103,24 @@ pub fn run(cli: &Cli) -> Result<Exit> {
                 force: *force,
                 audit_log: audit_log.clone().or_else(tune::default_audit_log),
             };
-            print_result(g, tune::tune(&mut connect(g)?, &opts)?)
+            on_client(g, |c| tune::tune(c, &opts))
         }
-        Command::Audit => print_result(g, tune::audit(&mut connect(g)?)?),
-        Command::Mode { mode } => print_result(g, params::mode(&mut connect(g)?, *mode)?),
-        Command::Save => print_result(
-            g,
-            simple(&mut connect(g)?, proto::messages::Op::Save, "save")?,
-        ),
-        Command::Load => print_result(
-            g,
-            simple(&mut connect(g)?, proto::messages::Op::Load, "load")?,
-        ),
-        Command::Defaults => print_result(
-            g,
-            simple(&mut connect(g)?, proto::messages::Op::Defaults, "defaults")?,
-        ),
+        Command::Audit => on_client(g, tune::audit),
+        Command::Mode { mode } => on_client(g, |c| params::mode(c, *mode)),
+        Command::Save => on_client(g, |c| simple(c, proto::messages::Op::Save, "save")),
+        Command::Load => on_client(g, |c| simple(c, proto::messages::Op::Load, "load")),
+        Command::Defaults => on_client(g, |c| simple(c, proto::messages::Op::Defaults, "defaults")),
         Command::Backup { file } => {
             params::check_backup_target(file)?;
-            print_result(g, params::backup(&mut connect(g)?, file)?)
+            on_client(g, |c| params::backup(c, file))
         }
         Command::Restore { file } => {
             let restore = params::Restore::read(file)?;
-            print_result(g, params::restore(&mut connect(g)?, &restore)?)
+            on_client(g, |c| params::restore(c, &restore))
         }
-        Command::Faults { clear } => print_result(g, faults::faults(&mut connect(g)?, *clear)?),
-        Command::Enable => print_result(g, bearing::enable(&mut connect(g)?)?),
-        Command::Land => print_result(g, bearing::land(&mut connect(g)?)?),
+        Command::Faults { clear } => on_client(g, |c| faults::faults(c, *clear)),
+        Command::Enable => on_client(g, bearing::enable),
+        Command::Land => on_client(g, bearing::land),
         Command::Log {
             duration,
             csv,
@@ -145,8 +136,8 @@ pub fn run(cli: &Cli) -> Result<Exit> {
             };
             opts.check_outputs()?;
             let mut client = connect(g)?;
-            let summary = log_telemetry(&mut client, &opts)?;
-            print(g, &summary)?;
+            let summary = counted(log_telemetry(&mut client, &opts), client.resent())?;
+            print_counted(g, &summary, client.resent())?;
             Ok(if summary.lost_total() > 0 {
                 Exit::Lost
             } else {
@@ -174,9 +165,15 @@ pub fn run(cli: &Cli) -> Result<Exit> {
                 progress: !g.json,
             };
             opts.check_output()?;
-            let cap = capture::capture(&mut connect(g)?, &opts)?;
+            let mut client = connect(g)?;
+            let cap = counted(capture::capture(&mut client, &opts), client.resent())?;
             capture::write_csv(&cap, output)?;
-            print_result(g, capture::CaptureReport::new(&cap, output))
+            print_counted(
+                g,
+                &capture::CaptureReport::new(&cap, output),
+                client.resent(),
+            )?;
+            Ok(Exit::Success)
         }
         Command::Sysid {
             from,
@@ -232,7 +229,11 @@ pub fn run(cli: &Cli) -> Result<Exit> {
             action: SecurityAction::Unlock,
         } => print_result(g, security::unlock(&mut uds_tester(g)?)?),
         Command::Monitor { duration } => {
-            monitor::monitor(&mut connect(g)?, *duration, g.json)?;
+            let mut client = connect(g)?;
+            counted(
+                monitor::monitor(&mut client, *duration, g.json),
+                client.resent(),
+            )?;
             Ok(Exit::Success)
         }
     }
@@ -282,6 +283,45 @@ pub fn uds_tester(g: &Global) -> Result<uds::Tester<CanBus>> {
     ))
 }
 
+/// Runs `f` on a client of `--node` ([`connect`]) and prints its report with the number of
+/// requests that had to be resent ([`print_counted`]).
+fn on_client<R: Report>(
+    g: &Global,
+    f: impl FnOnce(&mut Client<CanBus>) -> Result<R>,
+) -> Result<Exit> {
+    on_client_all(g, |c| f(c).map(|r| vec![r]))
+}
+
+/// [`on_client`] for a command with a report per item (`get`, `set`: one line each).
+fn on_client_all<R: Report>(
+    g: &Global,
+    f: impl FnOnce(&mut Client<CanBus>) -> Result<Vec<R>>,
+) -> Result<Exit> {
+    let mut client = connect(g)?;
+    for r in &counted(f(&mut client), client.resent())? {
+        print_counted(g, r, client.resent())?;
+    }
+    Ok(Exit::Success)
+}
+
+/// Says on stderr how many requests had to be resent (`resent`, when any), whatever `out`
+/// is: a failed command lost frames too.
+fn counted<T>(out: Result<T>, resent: u32) -> Result<T> {
+    if let Some(note) = crate::output::resent_note(resent) {
+        eprintln!("{note}");
+    }
+    out
+}
+
+/// Prints `r` with the resent count (`resent` in the JSON object; the text form has the
+/// stderr note of [`counted`]).
+fn print_counted<R: Report>(g: &Global, r: &R, resent: u32) -> Result<()> {
+    crate::output::emit_counted(g.json, r, resent).map_err(|source| Error::File {
+        path: "<stdout>".into(),
+        source,
+    })
+}
+
 fn print<R: Report>(g: &Global, r: &R) -> Result<()> {
     emit(g.json, r).map_err(|source| Error::File {
         path: "<stdout>".into(),
@@ -291,14 +331,6 @@ fn print<R: Report>(g: &Global, r: &R) -> Result<()> {
 
 fn print_result<R: Report>(g: &Global, r: R) -> Result<Exit> {
     print(g, &r)?;
-    Ok(Exit::Success)
-}
-
-/// Prints each report in turn (under `--json`, one JSON object per line).
-fn print_all<R: Report>(g: &Global, reports: Vec<R>) -> Result<Exit> {
-    for r in &reports {
-        print(g, r)?;
-    }
     Ok(Exit::Success)
 }
 

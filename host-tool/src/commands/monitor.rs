@@ -38,6 +38,8 @@ struct View {
     frames_per_s: f64,
     lost: u64,
     dropped: u32,
+    /// Requests resent after a lost frame (keep-alives and the opening requests).
+    resent: u32,
     heartbeat_age_s: Option<f64>,
     /// The node's latest J1939 DM1 (its active DTCs), if heard.
     dm1: Option<super::j1939_watch::Dm1Seen>,
@@ -47,8 +49,8 @@ struct View {
 
 fn render(v: &View) -> Vec<String> {
     let mut lines = vec![format!(
-        "sample {:>10}   {:>6.0} frames/s   lost {}   socket drops {}",
-        v.counter, v.frames_per_s, v.lost, v.dropped
+        "sample {:>10}   {:>6.0} frames/s   lost {}   socket drops {}   resent {}",
+        v.counter, v.frames_per_s, v.lost, v.dropped, v.resent
     )];
     for (name, value) in &v.values {
         lines.push(format!(
@@ -245,6 +247,7 @@ fn watch<B: Bus>(
         view.lost = tracker.as_ref().map_or(0, CounterTracker::lost);
         view.auth_refused = refusals.as_ref().map(|r| r.total);
         view.dropped = client.bus_mut().dropped();
+        view.resent = client.resent();
         view.dm1 = j1939.dm1_of(node.get()).cloned();
         view.j1939_claims = j1939.claims();
         view.heartbeat_age_s = last_heartbeat.map(|t| {

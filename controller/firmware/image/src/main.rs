@@ -32,7 +32,7 @@ use core::sync::atomic::Ordering;
 
 use controller::Controller;
 use controller::link::Link;
-use controller::node::Node;
+use controller::node::{MemStorage, Node};
 use cortex_m_semihosting::debug;
 use firmware_core::generated::{PID_AMPLITUDE_M, PLANT, RATIO_CDOB, RATIO_DOB};
 use firmware_core::host::ScriptedHost;
@@ -78,8 +78,14 @@ fn run() -> bool {
     });
     v.check("replay", replayed.is_ok(), format_args!("{replayed:?}"));
 
-    // 2. the live run: node and background here, the controller's realtime half in SysTick
-    let mut node = Node::new(NODE, store::landed_until_enabled());
+    // 2. the live run: node and background here, the controller's realtime half in SysTick.
+    // The node (with the capture's 24 KiB ring) lives in a static, built there once: on the
+    // stack and moved into `Idle` it took the stack's high-water mark from 25 to 75-89 KiB.
+    let Some(node) = cortex_m::singleton!(
+        NODE_SLOT: Node<MemStorage> = Node::new(NODE, store::landed_until_enabled())
+    ) else {
+        return false;
+    };
     // The end-of-line provisioning step (docs/security.md): local code, not a bus request.
     node.set_security_key(Some(IMAGE_KEY));
     let ctl = match Controller::new(&node.boot_params()) {
@@ -193,6 +199,7 @@ fn run() -> bool {
     );
     out::value("periods", periods as f32);
     out::value("stack_bytes", stack::high_water_bytes() as f32);
+    out::value("node_bytes", core::mem::size_of::<Node<MemStorage>>() as f32);
     out::value("stack_region_bytes", stack::size_bytes() as f32);
     let ok = v.all_ok();
     report!("end {}", if ok { "ok" } else { "FAIL" });

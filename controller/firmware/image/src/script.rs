@@ -41,7 +41,7 @@ pub fn now_us(periods: u32) -> u64 {
 /// The idle loop's state.
 pub struct Idle {
     /// The CAN node.
-    pub node: Node<MemStorage>,
+    pub node: &'static mut Node<MemStorage>,
     /// The controller's background half.
     pub bg: Background<'static>,
     /// The RAM CAN bus.
