@@ -36,10 +36,46 @@ pub const CAPTURE_LEN: usize = 2048;
 
 const _: () = assert!(CAPTURE_LEN < CaptureStatus::NO_GAP as usize);
 
+/// The ring's steps, each as its wire bytes (a chunk is a slice of it).
+pub type Ring = [[u8; STEP_BYTES]; CAPTURE_LEN];
+
+/// An empty ring (`const`: a static of it is zero-initialised, in `.bss`).
+pub const fn empty_ring() -> Ring {
+    [[0; STEP_BYTES]; CAPTURE_LEN]
+}
+
+/// Where a capture keeps its 24 KiB ring: in itself ([`Ring`], the default), or elsewhere
+/// (`&'static mut Ring`: a firmware image's static, so the node that holds the capture is
+/// built without the ring passing through the stack).
+pub trait RingStore {
+    /// The ring.
+    fn steps(&self) -> &Ring;
+    /// The ring, to record into.
+    fn steps_mut(&mut self) -> &mut Ring;
+}
+
+impl RingStore for Ring {
+    fn steps(&self) -> &Ring {
+        self
+    }
+    fn steps_mut(&mut self) -> &mut Ring {
+        self
+    }
+}
+
+impl RingStore for &mut Ring {
+    fn steps(&self) -> &Ring {
+        self
+    }
+    fn steps_mut(&mut self) -> &mut Ring {
+        self
+    }
+}
+
 /// The ring and its state machine (idle → armed → triggered → done).
-pub struct Capture {
+pub struct Capture<R: RingStore = Ring> {
     /// Each step's codes as their wire bytes (a chunk is a slice of it).
-    ring: [[u8; STEP_BYTES]; CAPTURE_LEN],
+    ring: R,
     state: CaptureState,
     trigger: Trigger,
     /// Pre-trigger steps asked for.
@@ -68,10 +104,17 @@ impl Default for Capture {
 }
 
 impl Capture {
-    /// An idle capture (`const`: it can live in a static).
+    /// An idle capture with its ring inside (`const`: it can live in a static).
     pub const fn new() -> Self {
+        Self::with_ring(empty_ring())
+    }
+}
+
+impl<R: RingStore> Capture<R> {
+    /// An idle capture recording into `ring`.
+    pub const fn with_ring(ring: R) -> Self {
         Self {
-            ring: [[0; STEP_BYTES]; CAPTURE_LEN],
+            ring,
             state: CaptureState::Idle,
             trigger: Trigger::Manual,
             pre_target: 0,
@@ -104,10 +147,17 @@ impl Capture {
         {
             return Err(ArmError::LevelOutOfRange);
         }
-        *self = Self {
-            ring: self.ring,
-            ..Self::new()
-        };
+        // The last capture's state goes, its steps stay until overwritten (not copied).
+        self.state = CaptureState::Idle;
+        self.pre_target = 0;
+        self.head = 0;
+        self.recorded = 0;
+        self.pre = 0;
+        self.post_left = 0;
+        self.trigger_counter = 0;
+        self.gap_at = CaptureStatus::NO_GAP;
+        self.lost = 0;
+        self.gaps = 0;
         self.state = CaptureState::Armed;
         self.trigger = trigger;
         self.pre_target = (CAPTURE_LEN * pre_percent as usize / 100) as u16;
@@ -160,7 +210,7 @@ impl Capture {
                 self.trigger_counter = report.sample.counter.wrapping_sub(report.dropped_before);
             }
         }
-        self.ring[self.head as usize] = encode_step(codes(report));
+        self.ring.steps_mut()[self.head as usize] = encode_step(codes(report));
         self.head = (self.head + 1) % CAPTURE_LEN as u16;
         if self.state == CaptureState::Armed {
             self.recorded = (self.recorded + 1).min(CAPTURE_LEN as u16);
@@ -233,7 +283,7 @@ impl Capture {
             return None;
         }
         // done: the ring is full and its oldest step is where the next would go
-        Some(decode_step(&self.ring[self.ring_index(index)]))
+        Some(decode_step(&self.ring.steps()[self.ring_index(index)]))
     }
 
     fn ring_index(&self, index: usize) -> usize {
@@ -256,7 +306,7 @@ impl Capture {
             .min(CAPTURE_LEN - start);
         Ok(CaptureChunk {
             index: U16Le(index as u16),
-            samples: self.ring[start..start + n].as_flattened(),
+            samples: self.ring.steps()[start..start + n].as_flattened(),
         })
     }
 }

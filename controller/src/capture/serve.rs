@@ -6,11 +6,11 @@ use proto::{ErrorCode, Op, Reply};
 use super::{ArmError, Capture};
 use crate::Faults;
 
-impl Capture {
+impl<R: super::RingStore> Capture<R> {
     /// Serves `CaptureArm`, `CaptureTrigger` and `CaptureStatus`; `None` for any other
     /// request. `faults` are the faults latched now. A refused request changes nothing.
     pub fn serve(&mut self, op: Op, faults: Faults) -> Option<Result<Reply<'static>, ErrorCode>> {
-        let status = |c: &Capture| Reply::Capture(c.status());
+        let status = |c: &Self| Reply::Capture(c.status());
         Some(match op {
             Op::CaptureArm {
                 trigger,

@@ -21,6 +21,7 @@ use proto::{ErrorCode, NodeId, Op, RawFrame};
 use super::Node;
 use super::storage::{self, RecordKind, Storage};
 use super::tx::Lane;
+use crate::capture::RingStore;
 use crate::security::guard::{AuthCounters, AuthError, Guard, GuardState};
 
 pub use proto::auth::{MAX_AUTH_REQUEST_LEN, needs_auth};
@@ -64,7 +65,7 @@ fn lost_state() -> GuardState {
     }
 }
 
-impl<S: Storage> Node<S> {
+impl<S: Storage, R: RingStore> Node<S, R> {
     /// The write guard's key (set with the UDS key by [`Node::set_security_key`], the one
     /// provisioning call).
     pub(super) fn set_write_key(&mut self, key: Option<Key>) {

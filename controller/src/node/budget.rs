@@ -17,6 +17,7 @@ use super::Node;
 use super::session::Telemetry;
 use super::settings::NodeConfig;
 use super::storage::Storage;
+use crate::capture::RingStore;
 
 /// Why a write was refused: a plain error code, or the bus budget with the load.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -50,7 +51,7 @@ fn bus_changed(a: &NodeConfig, b: &NodeConfig) -> bool {
         || a.bus_budget_pct != b.bus_budget_pct
 }
 
-impl<S: Storage> Node<S> {
+impl<S: Storage, R: RingStore> Node<S, R> {
     /// Checks the node's settings after a write, `config`, and the open session's telemetry
     /// after it, `session`, against the budget of `config`, for what the write changes
     /// (nothing changed: nothing to check, so a stored setting from an older firmware does

@@ -6,8 +6,9 @@ use proto::codec::{self, MAX_RESPONSE_LEN};
 use proto::{Reply, Response};
 
 use super::{Node, Storage};
+use crate::capture::RingStore;
 
-impl<S: Storage> Node<S> {
+impl<S: Storage, R: RingStore> Node<S, R> {
     /// Answers `CaptureRead { index }` with the chunk from `index`, or the refusal.
     pub(super) fn respond_capture_read(&mut self, seq: u8, index: usize) {
         let mut buf = [0u8; MAX_RESPONSE_LEN];

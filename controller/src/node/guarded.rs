@@ -20,6 +20,7 @@ use super::settings::{self, Settings};
 use super::storage::Storage;
 use super::{Node, inbox};
 use crate::Params;
+use crate::capture::RingStore;
 use crate::guard::{AuditLog, Check, Trip, Watch, guards_law, judged};
 use crate::link::{Background, Report};
 
@@ -66,7 +67,7 @@ pub(super) struct Tuner {
     audit: AuditLog,
 }
 
-impl<S: Storage> Node<S> {
+impl<S: Storage, R: RingStore> Node<S, R> {
     fn now_ms(&self) -> u32 {
         (self.now_us / 1000).min(u32::MAX as u64) as u32
     }

@@ -51,6 +51,7 @@ use proto::{Broadcast, FaultEvent, Heartbeat, NodeState, RawFrame, Reply, Respon
 use proto::{U16Le, U32Le};
 
 use crate::Params;
+use crate::capture::RingStore;
 use crate::link::{Background, Report};
 use inbox::Inbox;
 pub use session::{Session, Telemetry};
@@ -113,8 +114,10 @@ const _: () = {
 const EVENT_FLAGS: u8 =
     NodeState::FLAG_COMM_TIMEOUT | NodeState::FLAG_FALLBACK | NodeState::FLAG_STORE_DEFAULTED;
 
-/// The CAN node of one pump.
-pub struct Node<S: Storage> {
+/// The CAN node of one pump. `R` is where the full-rate capture keeps its 24 KiB ring: in
+/// the node by default, or a `&'static mut` [`crate::capture::Ring`] a firmware image keeps in
+/// a static ([`Node::with_capture_ring`]).
+pub struct Node<S: Storage, R: RingStore = crate::capture::Ring> {
     id: NodeId,
     storage: S,
     config: NodeConfig,
@@ -145,7 +148,7 @@ pub struct Node<S: Storage> {
     /// Authenticated writes: the guard and multi-frame request reassembly.
     auth: auth::Auth,
     /// The full-rate capture, fed every report.
-    capture: crate::capture::Capture,
+    capture: crate::capture::Capture<R>,
     /// Guarded and transactional tuning: staged set, stability check, watch, audit log.
     tuner: guarded::Tuner,
     /// The last identification started (its frequency, amplitude and length).
@@ -153,12 +156,20 @@ pub struct Node<S: Storage> {
 }
 
 impl<S: Storage> Node<S> {
-    /// A node with address `node_id`; reads the saved parameters from `storage` (the newest
+    /// A node with address `node_id` and its capture ring inside; see
+    /// [`Node::with_capture_ring`].
+    pub fn new(node_id: NodeId, storage: S) -> Self {
+        Self::with_capture_ring(node_id, storage, crate::capture::empty_ring())
+    }
+}
+
+impl<S: Storage, R: RingStore> Node<S, R> {
+    /// A node with address `node_id` whose capture records into `ring`; reads the saved parameters from `storage` (the newest
     /// valid of its two parameter slots, [`storage::slots`]; applied to the controller at the
     /// first [`Node::poll`], or use [`Node::boot_params`] to build it). An empty store means
     /// factory defaults; a corrupt or unreadable one also means factory defaults, and the
     /// `FLAG_STORE_DEFAULTED` flag says so.
-    pub fn new(node_id: NodeId, mut storage: S) -> Self {
+    pub fn with_capture_ring(node_id: NodeId, mut storage: S, ring: R) -> Self {
         let mut flags = 0;
         let mut settings = Settings {
             params: Params::default(),
@@ -213,7 +224,7 @@ impl<S: Storage> Node<S> {
             uds,
             j1939: j1939::J1939::new(node_id.get()),
             auth,
-            capture: crate::capture::Capture::new(),
+            capture: crate::capture::Capture::with_ring(ring),
             tuner: guarded::Tuner::default(),
             sysid: None,
         }
@@ -272,7 +283,7 @@ impl<S: Storage> Node<S> {
     }
 
     /// The full-rate capture (tests compare it with the simulator's record).
-    pub fn capture(&self) -> &crate::capture::Capture {
+    pub fn capture(&self) -> &crate::capture::Capture<R> {
         &self.capture
     }
 

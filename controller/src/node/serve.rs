@@ -16,10 +16,11 @@ use super::settings::{self, NodeConfig, Settings};
 use super::storage::{self, RecordError, RecordKind, Storage, StorageError};
 use super::{FIRMWARE_VERSION, Node};
 use crate::Params;
+use crate::capture::RingStore;
 use crate::link::{Background, EnableError};
 use crate::supervisor::Refusal;
 
-impl<S: Storage> Node<S> {
+impl<S: Storage, R: RingStore> Node<S, R> {
     pub(super) fn serve(&mut self, op: Op, bg: &mut Background<'_>) -> Reply<'static> {
         let result = match op {
             Op::Info => Ok(Reply::Info(InfoReply {

@@ -10,7 +10,7 @@
 use core::sync::atomic::Ordering;
 
 use controller::link::Background;
-use controller::node::{MemStorage, Node};
+use crate::node_slot::TheNode;
 use firmware_core::generated::CDOB_G_OB;
 use firmware_core::host::{HostError, MALFORMED, ScriptedHost};
 use firmware_core::mailbox::Mailbox;
@@ -41,7 +41,7 @@ pub fn now_us(periods: u32) -> u64 {
 /// The idle loop's state.
 pub struct Idle {
     /// The CAN node.
-    pub node: &'static mut Node<MemStorage>,
+    pub node: &'static mut TheNode,
     /// The controller's background half.
     pub bg: Background<'static>,
     /// The RAM CAN bus.
@@ -51,7 +51,7 @@ pub struct Idle {
 }
 
 /// Waits for the next period, then polls the node once; returns the node's time.
-fn pump(node: &mut Node<MemStorage>, bg: &mut Background<'static>, bus: &mut Mailbox) -> u64 {
+fn pump(node: &mut TheNode, bg: &mut Background<'static>, bus: &mut Mailbox) -> u64 {
     let p = PERIODS.load(Ordering::Acquire);
     while PERIODS.load(Ordering::Acquire) == p {
         // sleep until the next interrupt (a `yield` spin would make QEMU leave its

@@ -40,6 +40,7 @@ use proto::uds::dtc::{DTCS, FAILED_SINCE_CLEAR, TEST_FAILED, WARNING_INDICATOR};
 
 use super::bam::{BamSender, MAX_MESSAGE};
 use crate::BearingState;
+use crate::capture::RingStore;
 use crate::link::Background;
 use crate::node::Node;
 use crate::node::storage::Storage;
@@ -145,7 +146,7 @@ fn was_active(e: &Entry) -> bool {
     !is_active(e) && e.occurrence > 0 && e.status & FAILED_SINCE_CLEAR != 0
 }
 
-impl<S: Storage> Node<S> {
+impl<S: Storage, R: RingStore> Node<S, R> {
     /// The DM1 the node would send now: its bytes in `out`, their length.
     pub fn dm1(&self, out: &mut [u8; MAX_MESSAGE]) -> usize {
         let e = self.dtcs().entries();

@@ -20,6 +20,7 @@ use proto::RawFrame;
 
 use super::Node;
 use super::storage::Storage;
+use crate::capture::RingStore;
 use crate::link::Background;
 pub use proto::j1939::{GLOBAL_ADDRESS, NULL_ADDRESS, PGN_ADDRESS_CLAIMED, PGN_REQUEST};
 /// Priority of network-management messages.
@@ -139,7 +140,7 @@ const fn pdu1_id(pf: u8, da: u8, sa: u8) -> u32 {
     (PRIORITY as u32) << 26 | (pf as u32) << 16 | (da as u32) << 8 | sa as u32
 }
 
-impl<S: Storage> Node<S> {
+impl<S: Storage, R: RingStore> Node<S, R> {
     /// The J1939 state.
     pub fn j1939(&self) -> &J1939 {
         &self.j1939

@@ -23,6 +23,7 @@ use proto::uds::dtc::{
     TEST_FAILED_THIS_CYCLE, WARNING_INDICATOR,
 };
 
+use crate::capture::RingStore;
 use crate::link::Background;
 use crate::node::Node;
 use crate::node::storage::{self, RecordKind, Storage};
@@ -257,7 +258,7 @@ impl DtcMemory {
     }
 }
 
-impl<S: Storage> Node<S> {
+impl<S: Storage, R: RingStore> Node<S, R> {
     /// The DTC memory.
     pub fn dtcs(&self) -> &DtcMemory {
         &self.uds.dtcs

@@ -33,6 +33,7 @@ use proto::uds::{self, MAX_REQUEST_LEN, MAX_RESPONSE_LEN, Nrc, Target};
 
 use super::Node;
 use super::storage::Storage;
+use crate::capture::RingStore;
 use crate::link::Background;
 pub use security::{DELAY_US, MAX_ATTEMPTS, SEED_LEN};
 use state::DiagState;
@@ -163,7 +164,7 @@ impl Uds {
     }
 }
 
-impl<S: Storage> Node<S> {
+impl<S: Storage, R: RingStore> Node<S, R> {
     /// The UDS server's state.
     pub fn uds(&self) -> &Uds {
         &self.uds

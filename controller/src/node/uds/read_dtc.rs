@@ -10,6 +10,7 @@ use proto::uds::{MAX_RESPONSE_LEN, Nrc, POSITIVE_OFFSET};
 
 use super::dtc::Entry;
 use super::services::{Outcome, Served, exact_len};
+use crate::capture::RingStore;
 use crate::link::Background;
 use crate::node::Node;
 use crate::node::storage::Storage;
@@ -41,7 +42,7 @@ fn entry_of<'a>(entries: &'a [Entry], b: &[u8]) -> Result<(usize, &'a Entry), Nr
         .ok_or(Nrc::RequestOutOfRange)
 }
 
-impl<S: Storage> Node<S> {
+impl<S: Storage, R: RingStore> Node<S, R> {
     /// `19`: ReadDTCInformation.
     pub(super) fn read_dtc_information(
         &self,

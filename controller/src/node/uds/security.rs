@@ -19,6 +19,7 @@ use proto::auth::{Key, TAG_SECURITY_ACCESS};
 use proto::uds::{Nrc, TAG_SEED};
 
 use super::services::{Outcome, exact_len, positive, sub_function};
+use crate::capture::RingStore;
 use crate::node::Node;
 use crate::node::storage::Storage;
 
@@ -87,7 +88,7 @@ impl Guard {
     }
 }
 
-impl<S: Storage> Node<S> {
+impl<S: Storage, R: RingStore> Node<S, R> {
     /// The node's provisioned key (from its `controller::security::KeyStore` at boot: local
     /// code, never a bus request); without one, `27 01` is NRC 0x22 and nothing can unlock.
     /// With one, every state-changing protocol request must be signed with it (`node::auth`).

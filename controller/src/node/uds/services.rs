@@ -10,6 +10,7 @@ use proto::{Access, BearingState, ErrorCode};
 
 use super::Request;
 use super::state::ResetKind;
+use crate::capture::RingStore;
 use crate::link::Background;
 use crate::node::budget::WriteError;
 use crate::node::storage::Storage;
@@ -71,7 +72,7 @@ fn ascii(text: &[u8], out: &mut [u8]) {
     out[..n].copy_from_slice(&text[..n]);
 }
 
-impl<S: Storage> Node<S> {
+impl<S: Storage, R: RingStore> Node<S, R> {
     /// Serves one request; `None` when it needs a coefficient rebuild and this poll's is
     /// spent (it stays queued).
     pub(super) fn serve_uds_request(
