@@ -2,20 +2,17 @@
 //! the heartbeat's byte 3 (mod 256) and `Info`.
 
 use super::*;
-use proto::auth::Key;
 
 #[test]
 fn refused_writes_are_counted_in_the_heartbeat_and_info() {
     let mut b = Bench::new();
-    b.node
-        .set_security_key(Some(Key::from_bytes(*b"refusal count 80")));
     b.steps(2);
     let hb = heartbeats(&b.sent());
     assert_eq!(hb.last().map(|h| h.auth_refused), Some(0), "{hb:?}");
     // Three spoofed, unauthenticated writes.
     for _ in 0..3 {
         assert_eq!(
-            b.reply(Op::SetMode(Mode::Pid)),
+            b.reply_unsigned(Op::SetMode(Mode::Pid)),
             Reply::Error(ErrorCode::Unauthenticated)
         );
     }
@@ -34,8 +31,6 @@ fn refused_writes_are_counted_in_the_heartbeat_and_info() {
 #[test]
 fn the_heartbeat_count_is_the_low_byte_and_wraps() {
     let mut b = Bench::new();
-    b.node
-        .set_security_key(Some(Key::from_bytes(*b"refusal count 80")));
     for _ in 0..258 {
         let f: RawFrame = codec::request_frame(
             NODE,
