@@ -15,13 +15,18 @@ mod support;
 
 use support::{Dir, Loopback, client};
 
-/// The `Set` requests the node received.
+/// The `Set` requests the node received (signed, so each starts with an ISO-TP first frame:
+/// PCI and length, seq, op 2 = Set; a single frame would be PCI, seq, op).
 fn sets(lb: &Loopback) -> usize {
     lb.log
         .iter()
         .filter(|l| l.dir == Dir::ToNode && !l.lost)
         .filter(|l| classify(l.frame.id()).is_some_and(|a| a.kind == Kind::Request))
-        .filter(|l| l.frame.data().get(2) == Some(&2)) // single frame: len, seq, op 2 = Set
+        .filter(|l| match l.frame.data() {
+            [pci, _, _, op, ..] if pci >> 4 == 1 => *op == 2,
+            [pci, _, op, ..] if pci >> 4 == 0 => *op == 2,
+            _ => false,
+        })
         .count()
 }
 
