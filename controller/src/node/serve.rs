@@ -237,7 +237,7 @@ impl<S: Storage, R: RingStore> Node<S, R> {
                 let t = session_telemetry_with(now, key, raw);
                 self.check_budget(&self.config, Some(t))
                     .map_err(WriteError::OverBudget)?;
-                return Ok(Err(t));
+                return Ok(Planned::Session(t));
             }
             let mut s = self.settings(bg);
             if !s.set(key, v) {
@@ -245,11 +245,11 @@ impl<S: Storage, R: RingStore> Node<S, R> {
             }
             self.check_budget(&s.config, self.session.telemetry())
                 .map_err(WriteError::OverBudget)?;
-            Ok(Ok((s, settings::is_control(key))))
+            Ok(Planned::Settings(s, settings::is_control(key)))
         })();
         match outcome {
-            Ok(Ok((s, control))) => Ok(self.commit(s, control, bg)?),
-            Ok(Err(t)) => {
+            Ok(Planned::Settings(s, control)) => Ok(self.commit(s, control, bg)?),
+            Ok(Planned::Session(t)) => {
                 // Validated and within the budget: a telemetry setting of the open session.
                 if let Some(now) = self.session.telemetry_mut() {
                     *now = t;
@@ -338,6 +338,14 @@ impl<S: Storage, R: RingStore> Node<S, R> {
             Err(RecordError::Corrupt) => refused(self, ErrorCode::StorageCorrupt),
         }
     }
+}
+
+/// What a validated write changes.
+enum Planned {
+    /// The node's settings, becoming these (and whether a control parameter changes).
+    Settings(Settings, bool),
+    /// The open session's telemetry, becoming this.
+    Session(Telemetry),
 }
 
 /// The session's telemetry `now` with the session-scoped setting `key` set to `raw`.
