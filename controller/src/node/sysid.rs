@@ -12,10 +12,11 @@ use proto::{ErrorCode, Raw, Reply, U16Le, U32Le};
 
 use super::{Node, Storage};
 use crate::BearingState;
+use crate::capture::RingStore;
 use crate::link::Background;
 use crate::sysid::{Excitation, ExcitationError};
 
-impl<S: Storage> Node<S> {
+impl<S: Storage, R: RingStore> Node<S, R> {
     /// Checks and queues the excitation; answers its status (settling).
     pub(super) fn sysid_start(
         &mut self,
