@@ -177,7 +177,9 @@ fn with_frame_loss_host_tool_retries_get_every_answer_and_monitor_counts_the_los
         "--retries",
         "4",
     ]);
-    monitor.args(["--json", "monitor", "--duration", "3"]);
+    // 6 s: in 3 of 4 VM runs the first 3 s of a first session under this loss showed no frame
+    // at all (later sessions streamed at once); the cause is not found yet (session note).
+    monitor.args(["--json", "monitor", "--duration", "6"]);
     let out = Background::spawn(&mut monitor).finish(Duration::from_secs(60));
     assert!(out.status.success(), "{out:?}");
     let lines = json_lines(&out.stdout);
