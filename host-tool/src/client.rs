@@ -22,6 +22,7 @@
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use proto::U32Le;
 use proto::auth::{AuthTrailer, Key};
 use proto::catalogue::id as param_id;
 use proto::codec::{self, Broadcast, DecodeError};
@@ -100,6 +101,16 @@ pub struct Client<B: Bus> {
     key: Option<Key>,
     /// The freshness value to sign the next write with (read from the node when `None`).
     next_freshness: Option<u32>,
+    /// The host session this client keeps alive between its requests' attempts.
+    keepalive: Option<SessionKeepAlive>,
+}
+
+/// A host session's keep-alive the client sends by itself while its own requests wait.
+#[derive(Debug, Clone, Copy)]
+struct SessionKeepAlive {
+    token: u32,
+    period: Duration,
+    next: Instant,
 }
 
 impl<B: Bus> Client<B> {
@@ -124,6 +135,7 @@ impl<B: Bus> Client<B> {
             catalogue: None,
             key: None,
             next_freshness: None,
+            keepalive: None,
         }
     }
 
@@ -212,6 +224,39 @@ impl<B: Bus> Client<B> {
         codec::decode_response(payload).ok()
     }
 
+    /// Keeps the host session `token` alive every `period` from this client's own requests
+    /// (before each attempt) as well as from the caller's receive loop: a session's setup
+    /// requests retried after lost frames would otherwise outlast the node's comm timeout and
+    /// end the session they set up. `None` stops it (the session closed).
+    pub fn keep_session_alive(&mut self, session: Option<(u32, Duration)>) {
+        self.keepalive = session.map(|(token, period)| SessionKeepAlive {
+            token,
+            period,
+            next: Instant::now() + period,
+        });
+    }
+
+    /// Sends the session's keep-alive if it is due (fire and forget: its answer is skipped by
+    /// whichever receive loop meets it, as an answer to another sequence number).
+    fn keepalive_if_due(&mut self) {
+        let Some(k) = self.keepalive else {
+            return;
+        };
+        let now = Instant::now();
+        if now < k.next {
+            return;
+        }
+        self.keepalive = Some(SessionKeepAlive {
+            next: now + k.period,
+            ..k
+        });
+        let op = Op::KeepAlive {
+            token: U32Le(k.token),
+        };
+        // A lost keep-alive is what the period's margin is for; the request goes on.
+        let _ = self.send(op, "keep-alive");
+    }
+
     /// Sends `op` and waits for its answer, retrying a lost one (see the module docs). A
     /// refusal by the node is `Error::Refused` naming `what`; no answer after every attempt is
     /// `Error::Silent`.
@@ -220,6 +265,7 @@ impl<B: Bus> Client<B> {
         let mut attempts = 1u32;
         let mut refreshed = false;
         loop {
+            self.keepalive_if_due();
             // Signed again on every attempt: a new freshness value each time.
             let payload = self.payload(seq, op, what)?;
             match self.attempt(seq, &payload, what) {

@@ -73,6 +73,8 @@ impl HostSession {
         };
         let answer = client.request(op, "open session")?;
         self.accept(client, &answer, "open session")?;
+        // The setup below (and any request later) keeps the session alive while it waits.
+        client.keep_session_alive(Some((self.token, self.period)));
         if let Some(st) = self.stream {
             for (key, v, what) in [
                 (
@@ -181,6 +183,7 @@ impl HostSession {
     /// Closes the session: the node disarms the comm timeout and ends the session's telemetry.
     /// A session the node had already lost is not an error.
     pub fn close<B: Bus>(self, client: &mut Client<B>) -> Result<()> {
+        client.keep_session_alive(None);
         let op = Op::CloseSession {
             token: U32Le(self.token),
         };

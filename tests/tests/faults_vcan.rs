@@ -164,10 +164,12 @@ fn with_frame_loss_host_tool_retries_get_every_answer_and_monitor_counts_the_los
         resent += n;
     }
     assert!(resent > 0, "10 % frame loss and no request resent");
-    // At host-tool's default answer timeout (0.5 s), not the tests' 3 s: the session's own
-    // requests wait for their answers without keep-alives, and a wait longer than the node's
-    // 1 s comm timeout ends the session meanwhile (docs/host-tool.md): with 10 % loss and
-    // signed, multi-frame session requests, monitor then spent its 3 s reopening it.
+    // At host-tool's default answer timeout (0.5 s), not the tests' 3 s: a request waits that
+    // long before its retry, and the node's comm timeout is 1 s (docs/host-tool.md). The
+    // session's own setup (its telemetry settings, signed, five frames each) retried after
+    // lost frames used to outlast it with no keep-alive sent, so the node ended the session
+    // while it was being set up, and monitor spent its time reopening it (3 of 4 VM runs
+    // showed nothing); the client now keeps the session alive between its attempts.
     let mut monitor = Command::new(bin_path("host-tool"));
     monitor.args([
         "--iface",
@@ -177,9 +179,7 @@ fn with_frame_loss_host_tool_retries_get_every_answer_and_monitor_counts_the_los
         "--retries",
         "4",
     ]);
-    // 6 s: in 3 of 4 VM runs the first 3 s of a first session under this loss showed no frame
-    // at all (later sessions streamed at once); the cause is not found yet (session note).
-    monitor.args(["--json", "monitor", "--duration", "6"]);
+    monitor.args(["--json", "monitor", "--duration", "3"]);
     let out = Background::spawn(&mut monitor).finish(Duration::from_secs(60));
     assert!(out.status.success(), "{out:?}");
     let lines = json_lines(&out.stdout);
