@@ -61,14 +61,26 @@ fn request(seq: u8, op: Op) -> Vec<RawFrame> {
     let key = proto::auth::Key::from_bytes(EXAMPLE_KEY);
     let mut buf = [0u8; proto::auth::MAX_AUTH_REQUEST_LEN];
     let payload = proto::auth::encode_signed(&req, &key, node(), u32::from(seq), &mut buf).unwrap();
-    let mut tx = Sender::<{ proto::auth::MAX_AUTH_REQUEST_LEN }>::new();
+    isotp_frames(ids::request_id(node()), payload, false)
+}
+
+/// `payload` as ISO-TP frames on `id` (flow control "all frames, no gap" granted), padded to
+/// 8 bytes as the node pads what it sends, or not, as a host's `cansend` lines are.
+fn isotp_frames(id: embedded_can::ExtendedId, payload: &[u8], padded: bool) -> Vec<RawFrame> {
+    let mut tx = Sender::<{ MAX_RESPONSE_LEN }>::new();
     tx.start(payload).unwrap();
     let mut out = [0u8; 8];
     let mut frames = Vec::new();
     for t in 0..100 {
         match tx.poll(t, &mut out).unwrap() {
-            Some(n) => frames
-                .push(RawFrame::new(Id::Extended(ids::request_id(node())), &out[..n]).unwrap()),
+            Some(n) => {
+                let data = if padded {
+                    proto::frame::pad(&mut out, n)
+                } else {
+                    &out[..n]
+                };
+                frames.push(RawFrame::new(Id::Extended(id), data).unwrap());
+            }
             None if tx.is_idle() => break,
             None => tx.on_flow_control(FlowControl::CTS_ALL, t).unwrap(),
         }
@@ -80,25 +92,7 @@ fn request(seq: u8, op: Op) -> Vec<RawFrame> {
 fn response_frames(seq: u8, reply: Reply<'_>) -> Vec<RawFrame> {
     let mut buf = [0u8; MAX_RESPONSE_LEN];
     let bytes = codec::encode_response(&Response { seq, reply }, &mut buf).unwrap();
-    let mut tx = Sender::<MAX_RESPONSE_LEN>::new();
-    tx.start(bytes).unwrap();
-    let mut out = [0u8; 8];
-    let mut frames = Vec::new();
-    for t in 0..100 {
-        match tx.poll(t, &mut out).unwrap() {
-            // The node pads every frame it sends to 8 bytes.
-            Some(n) => frames.push(
-                RawFrame::new(
-                    Id::Extended(ids::response_id(node())),
-                    proto::frame::pad(&mut out, n),
-                )
-                .unwrap(),
-            ),
-            None if tx.is_idle() => break,
-            None => tx.on_flow_control(FlowControl::CTS_ALL, t).unwrap(),
-        }
-    }
-    frames
+    isotp_frames(ids::response_id(node()), bytes, true)
 }
 
 fn flow_control_frame() -> RawFrame {
