@@ -82,9 +82,9 @@ fn run() -> bool {
     // 2. the live run: node and background here, the controller's realtime half in SysTick.
     // The node (with the capture's 24 KiB ring) lives in a static, built there once: on the
     // stack and moved into `Idle` it took the stack's high-water mark from 25 to 75-89 KiB.
-    let Some(node) = node_slot::place(|ring| {
-        Node::with_capture_ring(NODE, store::landed_until_enabled(), ring)
-    }) else {
+    let Some(node) =
+        node_slot::place(|ring| Node::with_capture_ring(NODE, store::landed_until_enabled(), ring))
+    else {
         return false;
     };
     // The end-of-line provisioning step (docs/security.md): local code, not a bus request.
@@ -200,7 +200,10 @@ fn run() -> bool {
     );
     out::value("periods", periods as f32);
     out::value("stack_bytes", stack::high_water_bytes() as f32);
-    out::value("node_bytes", core::mem::size_of::<node_slot::TheNode>() as f32);
+    out::value(
+        "node_bytes",
+        core::mem::size_of::<node_slot::TheNode>() as f32,
+    );
     out::value("stack_region_bytes", stack::size_bytes() as f32);
     let ok = v.all_ok();
     report!("end {}", if ok { "ok" } else { "FAIL" });

@@ -31,6 +31,8 @@ impl<T> Once<T> {
         }
     }
 
+    // A `&mut` out of `&self` is what this type is for: `taken` hands it out once.
+    #[allow(clippy::mut_from_ref)]
     fn take(&'static self) -> Option<&'static mut T> {
         if self.taken.swap(true, Ordering::AcqRel) {
             return None;

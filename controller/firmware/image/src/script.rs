@@ -9,8 +9,8 @@
 
 use core::sync::atomic::Ordering;
 
-use controller::link::Background;
 use crate::node_slot::TheNode;
+use controller::link::Background;
 use firmware_core::generated::CDOB_G_OB;
 use firmware_core::host::{HostError, MALFORMED, ScriptedHost};
 use firmware_core::mailbox::Mailbox;
@@ -67,7 +67,7 @@ impl Idle {
     /// Lets `periods` periods pass, polling the node and reading what it broadcasts.
     pub fn idle(&mut self, periods: u32) {
         for _ in 0..periods {
-            let now = pump(&mut self.node, &mut self.bg, &mut self.bus);
+            let now = pump(self.node, &mut self.bg, &mut self.bus);
             // heartbeats and telemetry: read (and counted) so the bus never fills
             let _ = self.host.receive(&mut self.bus, now);
         }
@@ -266,7 +266,7 @@ impl Idle {
         let expected = MALFORMED.iter().filter_map(|f| f.answer);
         let mut expected = expected.peekable();
         for _ in 0..ANSWER_PERIODS {
-            let now = pump(&mut self.node, &mut self.bg, &mut self.bus);
+            let now = pump(self.node, &mut self.bg, &mut self.bus);
             while let Ok(true) = self.host.receive(&mut self.bus, now) {
                 let got = self.host.response().map(|r| (r.seq, r.reply));
                 let want = expected.next().map(|(seq, e)| (seq, Reply::Error(e)));
