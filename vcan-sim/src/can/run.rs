@@ -254,7 +254,7 @@ pub enum RunError {
     #[error("controller parameters refused: {0:?}")]
     Params(ParamError),
     /// The key file could not be read.
-    #[error("key file: {0}")]
+    #[error(transparent)]
     Key(#[from] host_tool::keys::KeyFileError),
     /// The loop could not time its steps (it stops rather than report no overrun).
     #[error(transparent)]
