@@ -11,6 +11,8 @@ use std::time::Duration;
 use common::{
     Sim, get_number, host_tool_ok, next_z, scratch, socket, socket_for, stream_without_session,
 };
+use rand::{Rng, RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use socketcan::{
     CanDataFrame, CanFrame, CanRemoteFrame, EmbeddedFrame, ExtendedId, Socket, SocketOptions,
     StandardId,
@@ -68,22 +70,9 @@ impl Sent {
     }
 }
 
-/// xorshift64*: a fixed, seedable stream so a failure can be replayed.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
-    }
-    fn bytes(&mut self, n: usize) -> Vec<u8> {
-        (0..n).map(|_| self.next() as u8).collect()
-    }
+/// `n` bytes from the seeded stream.
+fn random_bytes(rng: &mut ChaCha8Rng, n: usize) -> Vec<u8> {
+    (0..n).map(|_| rng.random()).collect()
 }
 
 fn ext(id: u32, data: &[u8]) -> CanFrame {
@@ -92,14 +81,14 @@ fn ext(id: u32, data: &[u8]) -> CanFrame {
 
 /// A malformed request to the node: every one of these must be refused or ignored, never
 /// executed. None is a well-formed request. Returns the frame, its kind and its counter.
-fn malformed_request(rng: &mut Rng) -> (CanFrame, &'static str, Counted) {
+fn malformed_request(rng: &mut ChaCha8Rng) -> (CanFrame, &'static str, Counted) {
     use Counted::{Malformed, Unknown};
-    match rng.below(9) {
+    match rng.random_range(0..9) {
         // Single frame claiming more bytes than it carries.
         0 => {
-            let have = rng.below(6) as usize;
-            let mut d = vec![(have as u8 + 1 + rng.below(3) as u8).min(7)];
-            d.extend(rng.bytes(have));
+            let have = rng.random_range(0..6) as usize;
+            let mut d = vec![(have as u8 + 1 + rng.random_range(0..3) as u8).min(7)];
+            d.extend(random_bytes(rng, have));
             (
                 ext(REQUEST, &d),
                 "single frame shorter than its length",
@@ -115,14 +104,17 @@ fn malformed_request(rng: &mut Rng) -> (CanFrame, &'static str, Counted) {
         // First frame announcing a long message that never continues (every request fits a
         // single frame: refused with flow-control overflow).
         2 => {
-            let mut d = vec![0x10 | rng.below(16) as u8, 0x20 + rng.below(200) as u8];
-            d.extend(rng.bytes(6));
+            let mut d = vec![
+                0x10 | rng.random_range(0..16) as u8,
+                0x20 + rng.random_range(0..200) as u8,
+            ];
+            d.extend(random_bytes(rng, 6));
             (ext(REQUEST, &d), "first frame", Malformed)
         }
         // Consecutive frame out of the blue.
         3 => {
-            let mut d = vec![0x20 | rng.below(16) as u8];
-            d.extend(rng.bytes(7));
+            let mut d = vec![0x20 | rng.random_range(0..16) as u8];
+            d.extend(random_bytes(rng, 7));
             (ext(REQUEST, &d), "consecutive frame", Malformed)
         }
         // Flow control when nothing is being sent (every answer in the flood is a single
@@ -131,9 +123,9 @@ fn malformed_request(rng: &mut Rng) -> (CanFrame, &'static str, Counted) {
             ext(
                 REQUEST,
                 &[
-                    0x30 | rng.below(16) as u8,
-                    rng.next() as u8,
-                    rng.next() as u8,
+                    0x30 | rng.random_range(0..16) as u8,
+                    rng.next_u64() as u8,
+                    rng.next_u64() as u8,
                 ],
             ),
             "flow control with nothing in flight",
@@ -144,21 +136,28 @@ fn malformed_request(rng: &mut Rng) -> (CanFrame, &'static str, Counted) {
         5 => (
             ext(
                 REQUEST,
-                &[0x02, rng.next() as u8, 64 + rng.below(192) as u8],
+                &[
+                    0x02,
+                    rng.next_u64() as u8,
+                    64 + rng.random_range(0..192) as u8,
+                ],
             ),
             "unknown op",
             Unknown,
         ),
         // Reserved PCI types 4..=15.
         6 => {
-            let mut d = vec![(4 + rng.below(12) as u8) << 4];
-            let n = rng.below(8) as usize;
-            d.extend(rng.bytes(n));
+            let mut d = vec![(4 + rng.random_range(0..12) as u8) << 4];
+            let n = rng.random_range(0..8) as usize;
+            d.extend(random_bytes(rng, n));
             (ext(REQUEST, &d), "reserved PCI type", Malformed)
         }
         // A Set (op 2) with a truncated value (needs 4 bytes).
         7 => (
-            ext(REQUEST, &[0x05, rng.next() as u8, 0x02, 0x02, 0x00, 0x00]),
+            ext(
+                REQUEST,
+                &[0x05, rng.next_u64() as u8, 0x02, 0x02, 0x00, 0x00],
+            ),
             "Set with a truncated value",
             Malformed,
         ),
@@ -195,33 +194,37 @@ fn counter_of_extended(id: u32) -> Counted {
 
 /// Anything else a bus might carry: foreign standard and extended ids, other nodes' requests,
 /// spoofed responses, heartbeats and telemetry, remote frames.
-fn foreign(rng: &mut Rng) -> (CanFrame, &'static str, Counted) {
+fn foreign(rng: &mut ChaCha8Rng) -> (CanFrame, &'static str, Counted) {
     let data = {
-        let n = rng.below(9) as usize;
-        rng.bytes(n)
+        let n = rng.random_range(0..9) as usize;
+        random_bytes(rng, n)
     };
     let extended = |id: u32, kind| (ext(id, &data), kind, counter_of_extended(id));
-    match rng.below(6) {
+    match rng.random_range(0..6) {
         // A standard frame is never this protocol's (it uses 29-bit ids only).
         0 => (
             CanFrame::Data(
-                CanDataFrame::new(StandardId::new(rng.below(0x800) as u16).unwrap(), &data)
-                    .unwrap(),
+                CanDataFrame::new(
+                    StandardId::new(rng.random_range(0..0x800) as u16).unwrap(),
+                    &data,
+                )
+                .unwrap(),
             ),
             "standard id",
             Counted::Ignored,
         ),
-        1 => extended(rng.below(1 << 29) as u32, "random extended id"),
+        1 => extended(rng.random_range(0..1 << 29) as u32, "random extended id"),
         // Requests to nodes 0..=127.
         2 => extended(
-            0x18EF_00F9 | (rng.below(0x80) as u32) << 8,
+            0x18EF_00F9 | (rng.random_range(0..0x80) as u32) << 8,
             "request to another node",
         ),
         3 => extended(0x18EF_F980, "spoofed response from node 0x80"),
         4 => {
-            let ge = u64::from(*TELEMETRY_GE.start()) + rng.below(TELEMETRY_GE.len() as u64);
+            let ge =
+                u64::from(*TELEMETRY_GE.start()) + rng.random_range(0..TELEMETRY_GE.len() as u64);
             extended(
-                0x1CFF_0000 | (ge as u32) << 8 | rng.below(0x80) as u32,
+                0x1CFF_0000 | (ge as u32) << 8 | rng.random_range(0..0x80) as u32,
                 "another node's telemetry",
             )
         }
@@ -230,7 +233,7 @@ fn foreign(rng: &mut Rng) -> (CanFrame, &'static str, Counted) {
             CanFrame::Remote(
                 CanRemoteFrame::new_remote(
                     ExtendedId::new(REQUEST).unwrap(),
-                    rng.below(9) as usize,
+                    rng.random_range(0..9) as usize,
                 )
                 .unwrap(),
             ),
@@ -329,11 +332,11 @@ fn ten_thousand_bad_frames_change_nothing_and_the_rotor_stays_up() {
 
     let tx = iface_socket(iface.name());
     let watch = socket(iface.name());
-    let mut rng = Rng(0x5EED_CAFE_F00D_0001);
+    let mut rng = ChaCha8Rng::seed_from_u64(0x5EED_CAFE_F00D_0001);
     let mut sent = Sent::default();
     let mut worst_z = 0.0f32;
     for k in 0..10_000u32 {
-        let (f, kind, counted) = if rng.below(2) == 0 {
+        let (f, kind, counted) = if rng.random_range(0..2) == 0 {
             malformed_request(&mut rng)
         } else {
             foreign(&mut rng)

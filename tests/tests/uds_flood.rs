@@ -12,42 +12,29 @@ mod common;
 use std::time::Duration;
 
 use common::{Sim, get_number, host_tool_ok, scratch};
+use rand::{Rng, RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use socketcan::{CanFrame, EmbeddedFrame, ExtendedId, Socket};
 use vcan_tests::{TestClock, vcan};
-
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        // xorshift64*
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    fn below(&mut self, n: u64) -> u64 {
-        self.next() % n
-    }
-}
 
 fn frame(id: u32, data: &[u8]) -> CanFrame {
     CanFrame::new(ExtendedId::new(id).unwrap(), data).unwrap()
 }
 
-fn random_frame(rng: &mut Rng) -> CanFrame {
+fn random_frame(rng: &mut ChaCha8Rng) -> CanFrame {
     let mut d = [0u8; 8];
-    d.iter_mut().for_each(|b| *b = rng.next() as u8);
-    let len = rng.below(9) as usize;
-    match rng.below(6) {
+    d.iter_mut().for_each(|b| *b = rng.next_u64() as u8);
+    let len = rng.random_range(0..9) as usize;
+    match rng.random_range(0..6) {
         // A UDS request in a single frame: a random service of the node's or any byte.
         0 | 1 => {
             let sids = [0x10, 0x11, 0x14, 0x19, 0x22, 0x27, 0x28, 0x2E, 0x3E, 0x85];
-            let n = 1 + rng.below(7) as usize;
+            let n = 1 + rng.random_range(0..7) as usize;
             d[0] = n as u8;
-            if rng.below(4) != 0 {
-                d[1] = sids[rng.below(sids.len() as u64) as usize];
+            if rng.random_range(0..4) != 0 {
+                d[1] = sids[rng.random_range(0..sids.len() as u64) as usize];
             }
-            let id = if rng.below(2) == 0 {
+            let id = if rng.random_range(0..2) == 0 {
                 0x18DA_80F1
             } else {
                 0x18DB_33F1
@@ -58,30 +45,40 @@ fn random_frame(rng: &mut Rng) -> CanFrame {
         2 => frame(0x18DA_80F1, &d[..len]),
         // J1939 Requests, to the node or global.
         3 => {
-            let pgns = [0xFECA, 0xFECB, 0xFED3, 0xEE00, rng.next() as u32 & 0x3_FFFF];
-            let pgn = pgns[rng.below(pgns.len() as u64) as usize];
+            let pgns = [
+                0xFECA,
+                0xFECB,
+                0xFED3,
+                0xEE00,
+                rng.next_u64() as u32 & 0x3_FFFF,
+            ];
+            let pgn = pgns[rng.random_range(0..pgns.len() as u64) as usize];
             d[..3].copy_from_slice(&[pgn as u8, (pgn >> 8) as u8, (pgn >> 16) as u8]);
-            let da = if rng.below(2) == 0 { 0x80 } else { 0xFF };
+            let da = if rng.random_range(0..2) == 0 {
+                0x80
+            } else {
+                0xFF
+            };
             frame(0x18EA_00F9 | da << 8, &d[..len.max(3)])
         }
         // Address claims: other addresses, or ours with a higher NAME (ours is 0x0000820000000080).
         4 => {
-            let sa = if rng.below(2) == 0 {
+            let sa = if rng.random_range(0..2) == 0 {
                 0x80
             } else {
-                rng.below(0xFE) as u32
+                rng.random_range(0..0xFE) as u32
             };
             d[7] = d[7].max(1);
             frame(0x18EE_FF00 | sa, &d)
         }
         // Transport frames from other sources.
         _ => {
-            let id = if rng.below(2) == 0 {
+            let id = if rng.random_range(0..2) == 0 {
                 0x1CEC_FF00
             } else {
                 0x1CEB_FF00
             };
-            frame(id | (0x81 + rng.below(0x70) as u32), &d[..len])
+            frame(id | (0x81 + rng.random_range(0..0x70) as u32), &d[..len])
         }
     }
 }
@@ -118,7 +115,7 @@ fn ten_thousand_random_diagnostic_frames_while_levitating_change_nothing() {
 
     let tx = socketcan::CanSocket::open(iface.name()).expect("open");
     tx.set_write_timeout(Duration::from_secs(1)).unwrap();
-    let mut rng = Rng(0xD1A6_5EED_0000_0008);
+    let mut rng = ChaCha8Rng::seed_from_u64(0xD1A6_5EED_0000_0008);
     for k in 0..10_000u32 {
         tx.write_frame_insist(&random_frame(&mut rng))
             .expect("send");

@@ -7,6 +7,8 @@ use proto::catalogue::{self, defaults, id};
 use proto::codec;
 use proto::ids::{self, Kind};
 use proto::*;
+use rand::{Rng, RngCore, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 use super::*;
 use crate::{Controller, Measurement, Params};
@@ -99,20 +101,6 @@ fn tx_overflow_counted_never_blocks() {
     assert_eq!(b.get(id::G_OB), Value::F32(defaults::G_OB));
 }
 
-/// xorshift64*: deterministic, no dependency.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    fn byte(&mut self) -> u8 {
-        self.next() as u8
-    }
-}
-
 /// Whether `f` is, by the spec (docs/protocol.md, "Encoding"), a well-formed write from the
 /// host to this node with a value the catalogue allows: the frames a random generator may hit
 /// that are allowed to change something. Read from the bytes, not with proto's decoder, so a
@@ -174,32 +162,34 @@ fn ten_thousand_random_frames_change_no_parameter() {
     b.set(id::TELEMETRY_DECIMATION, Value::U32(7));
     b.steps(10);
     let before = (*b.ctl().params(), *b.node.config());
-    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    let mut rng = ChaCha8Rng::seed_from_u64(0x9E37_79B9_7F4A_7C15);
     let (mut sent, mut skipped) = (0, 0);
     while sent < 10_000 {
-        let len = (rng.next() % 9) as usize;
+        let len = (rng.next_u64() % 9) as usize;
         let mut data = [0u8; 8];
         for d in data.iter_mut().take(len) {
-            *d = rng.byte();
+            *d = rng.random::<u8>();
         }
         // Make frames interesting: valid PCI and op tags, our ids, truncations.
-        match rng.next() % 4 {
+        match rng.next_u64() % 4 {
             0 => {}
             1 => data[0] = (len.saturating_sub(1)) as u8,
             2 => {
                 data[0] = (len.saturating_sub(1)) as u8;
-                data[2] = (rng.next() % 12) as u8;
+                data[2] = (rng.next_u64() % 12) as u8;
             }
-            _ => data[0] = 0x10 | (rng.byte() & 0x3F),
+            _ => data[0] = 0x10 | (rng.random::<u8>() & 0x3F),
         }
-        let id = match rng.next() % 6 {
-            0 => Id::Standard(StandardId::new((rng.next() % 0x800) as u16).unwrap()),
-            1 => ext((rng.next() % 0x2000_0000) as u32),
-            2 => Id::Extended(ids::request_id(NodeId::new(rng.byte() % 248).unwrap())),
-            3 => ext(0x18EF_8000 | rng.byte() as u32),
+        let id = match rng.next_u64() % 6 {
+            0 => Id::Standard(StandardId::new((rng.next_u64() % 0x800) as u16).unwrap()),
+            1 => ext((rng.next_u64() % 0x2000_0000) as u32),
+            2 => Id::Extended(ids::request_id(
+                NodeId::new(rng.random::<u8>() % 248).unwrap(),
+            )),
+            3 => ext(0x18EF_8000 | rng.random::<u8>() as u32),
             _ => Id::Extended(ids::request_id(NODE)),
         };
-        let f = if rng.next().is_multiple_of(50) {
+        let f = if rng.next_u64().is_multiple_of(50) {
             RawFrame::new_remote(id, len).unwrap()
         } else {
             RawFrame::new(id, &data[..len]).unwrap()
