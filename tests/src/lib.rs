@@ -26,6 +26,7 @@
 //! `PATH` there holds busybox, iproute2's `ip`, can-utils and the workspace's binaries.
 #![deny(missing_docs)]
 
+mod candump;
 mod clock;
 mod frame;
 mod iface;
@@ -33,6 +34,7 @@ mod process;
 
 use std::time::{Duration, Instant};
 
+pub use candump::candump_log;
 pub use clock::{SKIP_MARKER, TestClock};
 pub use frame::{FrameKind, LogLine, PlainFrame, TextError};
 pub use iface::{Iface, IfaceKind, receivers, vcan, vcan_fd, wait_for_receivers};

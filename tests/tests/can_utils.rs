@@ -7,7 +7,7 @@ use std::process::Command;
 
 use socketcan::Socket;
 use vcan_tests::{
-    Background, DEFAULT_TIMEOUT, LogLine, PlainFrame, can_util, run_ok, vcan, vcan_fd,
+    Background, DEFAULT_TIMEOUT, LogLine, PlainFrame, can_util, candump_log, run_ok, vcan, vcan_fd,
     wait_for_receivers,
 };
 
@@ -74,13 +74,7 @@ fn rust_frames_appear_in_candump() {
             (0..64u8).map(|b| format!("{b:02X}")).collect::<String>()
         ),
     ];
-    let candump = Background::spawn(Command::new(can_util("candump")).args([
-        "-L",
-        "-n",
-        &sent.len().to_string(),
-        iface.name(),
-    ]));
-    wait_for_receivers(iface.name(), 1, DEFAULT_TIMEOUT);
+    let candump = candump_log(iface.name(), Some(sent.len()), &[]);
     let tx = iface.fd_socket();
     for frame in &sent {
         tx.write_frame(&frame.to_socketcan()).expect("write frame");

@@ -12,7 +12,6 @@
 mod common;
 
 use std::io::Write;
-use std::process::Command;
 use std::time::{Duration, Instant};
 
 use common::{
@@ -20,9 +19,7 @@ use common::{
     next_frame, scratch, socket, socket_for,
 };
 use socketcan::{EmbeddedFrame, Id, Socket};
-use vcan_tests::{
-    Background, LogLine, TestClock, can_util, receivers, run, vcan, wait_for_receivers,
-};
+use vcan_tests::{Background, LogLine, TestClock, candump_log, run, vcan};
 
 const FLAG_FALLBACK: u8 = 1 << 3;
 const FLAG_SESSION: u8 = 1 << 7;
@@ -183,9 +180,7 @@ fn power_up_with_defaults_sends_only_the_heartbeat() {
     let iface = vcan("amb-sess-quiet");
     let dir = scratch("sess-quiet");
     let sim = Sim::start(iface.name(), &dir, 60.0, &[]);
-    let listening = receivers(iface.name());
-    let dump = Background::spawn(Command::new(can_util("candump")).args(["-L", iface.name()]));
-    wait_for_receivers(iface.name(), listening + 1, Duration::from_secs(20));
+    let dump = candump_log(iface.name(), None, &[]);
     let capture = Duration::from_secs(3);
     std::thread::sleep(capture);
     let out = dump.terminate(Duration::from_secs(20));

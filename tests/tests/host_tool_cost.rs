@@ -15,8 +15,8 @@ use std::process::Command;
 use std::time::Duration;
 
 use common::{Sim, host_tool, scratch};
-use vcan_tests::{Background, DEFAULT_TIMEOUT, LogLine, bin_path, can_util, receivers, vcan};
-use vcan_tests::{run, wait_for_receivers};
+use vcan_tests::run;
+use vcan_tests::{DEFAULT_TIMEOUT, LogLine, bin_path, candump_log, vcan};
 
 const REQUEST_ID: u32 = 0x18EF_80F9;
 const RESPONSE_ID: u32 = 0x18EF_F980;
@@ -45,12 +45,11 @@ impl Seen {
 /// Runs `host-tool --node 0x80 ARGS` on `iface` (the node id in hex, as the docs write it)
 /// while `candump` records the request and response ids; returns stdout and the frames.
 fn counted(iface: &str, args: &[&str]) -> (String, Vec<Seen>) {
-    let before = receivers(iface);
-    let candump = Background::spawn(Command::new(can_util("candump")).args([
-        "-L".to_owned(),
-        format!("{iface},{REQUEST_ID:08X}:1FFFFFFF,{RESPONSE_ID:08X}:1FFFFFFF"),
-    ]));
-    wait_for_receivers(iface, before + 1, DEFAULT_TIMEOUT);
+    let filters = [
+        format!("{REQUEST_ID:08X}:1FFFFFFF"),
+        format!("{RESPONSE_ID:08X}:1FFFFFFF"),
+    ];
+    let candump = candump_log(iface, None, &[&filters[0], &filters[1]]);
     let out = run(
         Command::new(bin_path("host-tool"))
             .args(["--iface", iface, "--node", "0x80", "--timeout", "3"])

@@ -13,10 +13,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use common::{Sim, scratch};
-use vcan_tests::{
-    Background, DEFAULT_TIMEOUT, LogLine, PlainFrame, can_util, receivers, run_ok, vcan,
-    wait_for_receivers,
-};
+use vcan_tests::{DEFAULT_TIMEOUT, LogLine, PlainFrame, can_util, candump_log, run_ok, vcan};
 
 const SPEC: &str = include_str!("../../docs/protocol.md");
 
@@ -57,15 +54,7 @@ fn cansend_example_gets_the_documented_response_in_candump() {
 
     // candump -L of responses only (id/mask filter with the extended flag), stopped after one.
     // Counted against the receivers already there (a socket may hold several entries).
-    let before = receivers(iface.name());
-    let dump = Background::spawn(Command::new(can_util("candump")).args([
-        "-L",
-        "-n",
-        "1",
-        &format!("{},18EFF980:1FFFFFFF", iface.name()),
-    ]));
-    // candump's filter is registered: it is listening.
-    wait_for_receivers(iface.name(), before + 1, DEFAULT_TIMEOUT);
+    let dump = candump_log(iface.name(), Some(1), &["18EFF980:1FFFFFFF"]);
     // A plain socket watches too, to tell a silent node from a candump problem.
     let watch = common::socket_for(iface.name(), 0x18EF_F980);
     // Up to three attempts (the request is a read, repeating it changes nothing); every answer

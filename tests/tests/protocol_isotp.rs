@@ -23,7 +23,7 @@ use proto::value::ParamId;
 use proto::{Access, CATALOGUE, PROTOCOL_VERSION, SCHEMA_HASH};
 use socketcan_isotp::{ExtendedId, FlowControlOptions, IsoTpSocket};
 use vcan_tests::{
-    Background, DEFAULT_TIMEOUT, LogLine, TestClock, can_util, receivers, run_ok, vcan,
+    Background, DEFAULT_TIMEOUT, LogLine, TestClock, candump_log, receivers, run_ok, vcan,
     wait_for_receivers,
 };
 
@@ -217,15 +217,11 @@ fn node_keeps_the_block_size_and_separation_time_the_kernel_asks_for() {
     let index = u8::try_from(index).unwrap();
 
     // candump -L (kernel timestamps) of both directions of the pair.
-    let before = receivers(iface.name());
-    let dump = Background::spawn(Command::new(can_util("candump")).args([
-        "-L",
-        &format!(
-            "{},{RESPONSE_ID:08X}:1FFFFFFF,{REQUEST_ID:08X}:1FFFFFFF",
-            iface.name()
-        ),
-    ]));
-    wait_for_receivers(iface.name(), before + 2, DEFAULT_TIMEOUT);
+    let filters = [
+        format!("{RESPONSE_ID:08X}:1FFFFFFF"),
+        format!("{REQUEST_ID:08X}:1FFFFFFF"),
+    ];
+    let dump = candump_log(iface.name(), None, &[&filters[0], &filters[1]]);
     let flow = FlowControlOptions::new(BLOCK_SIZE, ST_MIN_MS, 0);
     let mut peer = KernelIsoTp::open(iface.name(), Some(flow));
     let bytes = peer.ask(Op::Describe { index });

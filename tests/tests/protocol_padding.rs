@@ -19,9 +19,7 @@ use std::time::Duration;
 
 use common::{HEARTBEAT_ID, Sim, host_tool_ok, scratch};
 use proto::telemetry::{ChannelMask, bus_load, frame_bits};
-use vcan_tests::{
-    Background, DEFAULT_TIMEOUT, LogLine, can_util, receivers, run_ok, vcan, wait_for_receivers,
-};
+use vcan_tests::{DEFAULT_TIMEOUT, LogLine, can_util, candump_log, run_ok, vcan};
 
 /// Fault events of node 0x80 (a start-up fault may raise one during the capture).
 const FAULT_EVENT_ID: u32 = 0x14FF_A180;
@@ -49,14 +47,7 @@ fn padded_requests_from_cansend_get_padded_answers_in_candump() {
     let sim = Sim::start(iface.name(), &dir, 20.0, &[]);
     let watch = common::socket_for(iface.name(), 0x18EF_F980);
     for (request, answer) in PADDED {
-        let before = receivers(iface.name());
-        let dump = Background::spawn(Command::new(can_util("candump")).args([
-            "-L",
-            "-n",
-            "1",
-            &format!("{},18EFF980:1FFFFFFF", iface.name()),
-        ]));
-        wait_for_receivers(iface.name(), before + 1, DEFAULT_TIMEOUT);
+        let dump = candump_log(iface.name(), Some(1), &["18EFF980:1FFFFFFF"]);
         // Reads: repeating one changes nothing, so a lost first frame is sent again (twice
         // at most), as in protocol_cansend.rs.
         let mut seen = None;
@@ -111,14 +102,7 @@ fn packed_telemetry_counted_in_a_capture_is_three_frames_a_pair_under_6_percent(
 
     // Every frame node 0x80 sends (source address 0x80), 5 s of them at 160 frames/s.
     let n_frames = 800;
-    let before = receivers(iface.name());
-    let dump = Background::spawn(Command::new(can_util("candump")).args([
-        "-L",
-        "-n",
-        &n_frames.to_string(),
-        &format!("{},00000080:000000FF", iface.name()),
-    ]));
-    wait_for_receivers(iface.name(), before + 1, DEFAULT_TIMEOUT);
+    let dump = candump_log(iface.name(), Some(n_frames), &["00000080:000000FF"]);
     let out = dump.finish(Duration::from_secs(120));
     let text = String::from_utf8_lossy(&out.stdout);
     let lines = LogLine::parse_all(&text).expect("candump -L output");
