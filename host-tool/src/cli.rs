@@ -189,6 +189,26 @@ pub enum Command {
         #[arg(long, default_value = "60", value_parser = parse_seconds)]
         wait: Duration,
     },
+    /// Send an identified nominal model to the node (docs/sysid.md, "set-model"): FILE is the
+    /// model.json or sysid.json that `sysid` writes (or the same keys by hand: mass kg, kxz
+    /// N/m, kiz N/A, k_wz A/V, w_pz rad/s). Each value is checked against the catalogue
+    /// (model_*) first; then the five are checked as `tune` checks a change (host-tool's 20
+    /// plants, then the node's guard), staged and committed together, the observers rebuilt
+    /// from the model, under a watch window. A refused model changes nothing (exit 2 for a bad
+    /// file, 3 for a guard's refusal, 8 for a rollback).
+    SetModel {
+        /// The model file (JSON).
+        file: PathBuf,
+        /// Watch window, s (0 = none, at most 60): the node rolls back on growing vibration.
+        #[arg(long, default_value_t = 2.0, value_name = "SECONDS")]
+        watch: f64,
+        /// Apply even if a guard refuses (the watch window is then mandatory).
+        #[arg(long)]
+        force: bool,
+        /// Append a JSON line per change here [default: $XDG_STATE_HOME/amb-host-tool/audit.jsonl].
+        #[arg(long, value_name = "FILE")]
+        audit_log: Option<PathBuf>,
+    },
     /// System identification in closed loop (docs/sysid.md): at each of --points log-spaced
     /// frequencies the node adds a sine of --amplitude volts to the amplifier input and
     /// correlates i, z and u with it; host-tool fits G_w (k_wz, w_pz) and G_n (Kxz, Kiz; the

@@ -165,6 +165,16 @@ pub mod id {
     pub const SYSID_SETTLE_MS: ParamId = ParamId(0x40);
     /// System identification: the largest excitation amplitude the node accepts.
     pub const SYSID_MAX_AMPLITUDE: ParamId = ParamId(0x41);
+    /// Nominal model the observers invert: rotor mass.
+    pub const MODEL_MASS: ParamId = ParamId(0x42);
+    /// Nominal model: displacement stiffness `Kxz`.
+    pub const MODEL_KXZ: ParamId = ParamId(0x43);
+    /// Nominal model: current stiffness `Kiz`.
+    pub const MODEL_KIZ: ParamId = ParamId(0x44);
+    /// Nominal model: amplifier DC gain `k_wz`.
+    pub const MODEL_K_WZ: ParamId = ParamId(0x45);
+    /// Nominal model: amplifier bandwidth `w_pz`.
+    pub const MODEL_W_PZ: ParamId = ParamId(0x46);
     /// Protocol version.
     pub const PROTOCOL_VERSION: ParamId = ParamId(0x20);
     /// Schema hash.
@@ -210,7 +220,7 @@ pub mod id {
 }
 
 /// Protocol revision, also a read-only parameter.
-pub const PROTOCOL_VERSION: u8 = 5;
+pub const PROTOCOL_VERSION: u8 = 6;
 
 const RW: Access = Access::ReadWrite;
 const RO: Access = Access::ReadOnly;
@@ -336,6 +346,17 @@ pub mod defaults {
     pub const SYSID_SETTLE_MS: u32 = 100;
     /// Default largest excitation amplitude, V: 13 % of the command range at 0.4 A.
     pub const SYSID_MAX_AMPLITUDE: f32 = 0.2;
+    /// Default nominal model: the centre plant of section 3.1 (`controller::NominalModel::centre`,
+    /// a controller test checks it), rotor mass, kg.
+    pub const MODEL_MASS: f32 = 0.086;
+    /// Default `Kxz`, N/m (65.58 N/mm; positive: the unstable bearing).
+    pub const MODEL_KXZ: f32 = 65_580.0;
+    /// Default `Kiz`, N/A.
+    pub const MODEL_KIZ: f32 = 73.46;
+    /// Default `k_wz = k_amp / (R + k_amp k_is)` = 232/236 A/V.
+    pub const MODEL_K_WZ: f32 = 232.0 / 236.0;
+    /// Default `w_pz = (R + k_amp k_is) / L` = 236 Ω / 47.32 mH, rad/s.
+    pub const MODEL_W_PZ: f32 = 236.0 / 47.32e-3;
 }
 
 /// The catalogue, in `Describe` index order.
@@ -562,6 +583,51 @@ pub const CATALOGUE: &[ParamSpec] = &[
         0.5,
         defaults::SYSID_MAX_AMPLITUDE,
         "System identification: the largest excitation amplitude SysidStart may ask for (docs/sysid.md).",
+    ),
+    f32_rw(
+        id::MODEL_MASS,
+        "model_mass",
+        "kg",
+        0.01,
+        10.0,
+        defaults::MODEL_MASS,
+        "Nominal model the observers invert (eq. 1-4, docs/sysid.md): rotor mass m. Set the five model_* together with host-tool set-model (one staged commit, guarded).",
+    ),
+    f32_rw(
+        id::MODEL_KXZ,
+        "model_kxz",
+        "N/m",
+        1.0e3,
+        1.0e6,
+        defaults::MODEL_KXZ,
+        "Nominal model: displacement stiffness Kxz of m z'' = Kxz z + Kiz i, positive (the open-loop unstable bearing; the paper prints it negative).",
+    ),
+    f32_rw(
+        id::MODEL_KIZ,
+        "model_kiz",
+        "N/A",
+        1.0,
+        1.0e3,
+        defaults::MODEL_KIZ,
+        "Nominal model: current stiffness Kiz, positive.",
+    ),
+    f32_rw(
+        id::MODEL_K_WZ,
+        "model_k_wz",
+        "A/V",
+        0.01,
+        10.0,
+        defaults::MODEL_K_WZ,
+        "Nominal model: amplifier DC gain k_wz of G_w = k_wz w_pz / (s + w_pz) (eq. 3), positive.",
+    ),
+    f32_rw(
+        id::MODEL_W_PZ,
+        "model_w_pz",
+        "rad/s",
+        100.0,
+        3.0e4,
+        defaults::MODEL_W_PZ,
+        "Nominal model: amplifier bandwidth w_pz (eq. 3), clamped rotor; below the 10 kHz loop's Nyquist frequency (31416 rad/s).",
     ),
     u32_ro(
         id::PROTOCOL_VERSION,

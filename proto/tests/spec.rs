@@ -399,6 +399,19 @@ fn gen_tuning_examples() -> String {
         ),
         &response_frames(11, Reply::Staged(1)),
     );
+    example(
+        &mut s,
+        "`host-tool set-model` stages the five `model_*` in turn and commits them together; \
+         here its second, `model_kxz` = 69557 N/m (seq 15), the second staged",
+        request(
+            15,
+            Op::Stage {
+                id: id::MODEL_KXZ,
+                raw: Value::F32(69_557.0).to_raw(),
+            },
+        ),
+        &response_frames(15, Reply::Staged(2)),
+    );
     let refused = GuardVerdict {
         plant: 4,
         check: GuardCheck::PoleRadius,

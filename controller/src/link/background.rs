@@ -92,6 +92,12 @@ impl<'a> Background<'a> {
         Tuning::new(params, &self.model)
     }
 
+    /// [`Background::prepare`] for another nominal model: the observers' coefficients rebuilt
+    /// from `model` (a `set-model`). Changes nothing.
+    pub fn prepare_for(&self, params: &Params, model: &NominalModel) -> Result<Tuning, ParamError> {
+        Tuning::new(params, model)
+    }
+
     /// Whether the tuning queued before still waits for the loop: the next one waits too
     /// ([`Background::install`] refuses it), so one period boundary copies at most one.
     pub fn install_pending(&self) -> bool {

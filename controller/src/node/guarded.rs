@@ -16,23 +16,23 @@ use proto::catalogue;
 use proto::tune::{self, Change, CommitReply, GuardVerdict, MAX_STAGED, Outcome};
 use proto::{Access, ErrorCode, Op, Raw, Reply, Request, U16Le};
 
-use super::settings::{self, Settings};
+use super::settings;
 use super::storage::Storage;
 use super::{Node, inbox};
-use crate::Params;
 use crate::capture::RingStore;
 use crate::guard::{AuditLog, Check, Trip, Watch, guards_law, judged};
 use crate::link::{Background, Report};
+use crate::{NominalModel, Params};
 
 /// A request held back while the guard checks what it would put in force.
 #[derive(Debug)]
 struct Parked {
     req: Request,
     check: Check,
-    /// The parameters in force when the check started (a change in between restarts it).
     /// The verdict once the check is done (a pass may wait a poll for its rebuild).
     decided: Option<GuardVerdict>,
-    base: Params,
+    /// The law in force when the check started (a change in between restarts it).
+    base: InForce,
     at_ms: u32,
 }
 
@@ -46,12 +46,28 @@ pub(super) enum Gate {
     Answered,
 }
 
+/// What the loop runs: its parameters and the nominal model its observers invert.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct InForce {
+    params: Params,
+    model: NominalModel,
+}
+
+impl InForce {
+    fn of(bg: &Background<'_>) -> Self {
+        InForce {
+            params: *bg.params(),
+            model: *bg.model(),
+        }
+    }
+}
+
 /// A committed change under watch.
 #[derive(Debug, Clone, Copy)]
 struct Watching {
     audit: u16,
-    previous: Params,
-    applied: Params,
+    previous: InForce,
+    applied: InForce,
 }
 
 /// The node's tuning state: staged parameters, the check in progress, the watch, the log.
@@ -90,7 +106,7 @@ impl<S: Storage, R: RingStore> Node<S, R> {
             return;
         };
         let now_ms = self.now_ms();
-        if *bg.params() != w.applied {
+        if InForce::of(bg) != w.applied {
             let ratio = self.tuner.watch.disarm();
             self.tuner
                 .audit
@@ -103,7 +119,8 @@ impl<S: Storage, R: RingStore> Node<S, R> {
             if !self.inbox.take_rebuild() {
                 return;
             }
-            let restored = bg.prepare(&w.previous).map(|t| bg.install(t));
+            let (params, model) = (w.previous.params, w.previous.model);
+            let restored = bg.prepare_for(&params, &model).map(|t| bg.install(t));
             if restored != Ok(Ok(())) {
                 return; // the loop has not taken the last tuning yet: next poll
             }
@@ -133,7 +150,7 @@ impl<S: Storage, R: RingStore> Node<S, R> {
         let Some(parked) = &mut self.tuner.parked else {
             return true;
         };
-        if *bg.params() != parked.base {
+        if InForce::of(bg) != parked.base {
             // Something else changed the set in force (a UDS write, the fallback): check again.
             let req = parked.req;
             self.tuner.parked = None;
@@ -209,12 +226,17 @@ impl<S: Storage, R: RingStore> Node<S, R> {
         let Some(candidate) = candidate else {
             return Gate::Serve(req);
         };
-        let base = *bg.params();
-        if matches!(req.op, Op::Set { .. }) && !guards_law(&base, &candidate) {
+        let base = InForce::of(bg);
+        if matches!(req.op, Op::Set { .. })
+            && !guards_law(&base.params, &candidate.params)
+            && candidate.model == base.model
+        {
             return Gate::Serve(req); // the setpoint or current limit: nothing to judge
         }
-        let judged = judged(&base, &candidate);
-        match Check::new(&judged, bg.model(), self.config.guard_peak_limit) {
+        // A new model is judged like a change of the law: the observers it builds, on every
+        // plant of the uncertainty set.
+        let judged = judged(&base.params, &candidate.params);
+        match Check::new(&judged, &candidate.model, self.config.guard_peak_limit) {
             Ok(check) => {
                 self.tuner.parked = Some(Parked {
                     req,
@@ -229,13 +251,10 @@ impl<S: Storage, R: RingStore> Node<S, R> {
         }
     }
 
-    /// The parameters in force with `changes` on top; `None` if one does not validate (the
-    /// request is then served and refused with its precise error).
-    fn candidate_of(&self, changes: &[Change], bg: &Background<'_>) -> Option<Params> {
-        let mut s = Settings {
-            params: *bg.params(),
-            config: self.config,
-        };
+    /// The law in force with `changes` on top; `None` if one does not validate (the request
+    /// is then served and refused with its precise error).
+    fn candidate_of(&self, changes: &[Change], bg: &Background<'_>) -> Option<InForce> {
+        let mut s = self.settings(bg);
         for c in changes {
             let spec = catalogue::by_id(c.id)?;
             let v = spec.validate(c.raw).ok()?;
@@ -243,7 +262,10 @@ impl<S: Storage, R: RingStore> Node<S, R> {
                 return None;
             }
         }
-        Some(s.params)
+        Some(InForce {
+            params: s.params,
+            model: s.model,
+        })
     }
 
     fn changes_of(&self, op: &Op) -> Vec<Change, MAX_STAGED> {
@@ -325,10 +347,7 @@ impl<S: Storage, R: RingStore> Node<S, R> {
         if !verdict.passed() && !force {
             return Ok(Reply::GuardRefused(verdict));
         }
-        let mut s = Settings {
-            params: *bg.params(),
-            config: self.config,
-        };
+        let mut s = self.settings(bg);
         for c in &self.tuner.staged {
             let v = catalogue::by_id(c.id)
                 .and_then(|spec| spec.validate(c.raw).ok())
@@ -337,7 +356,7 @@ impl<S: Storage, R: RingStore> Node<S, R> {
                 return Err(ErrorCode::InvalidValue);
             }
         }
-        let previous = *bg.params();
+        let previous = InForce::of(bg);
         self.commit(s, true, bg)?;
         let outcome = match (watch_ms, verdict.passed()) {
             (0, _) => Outcome::Applied,
@@ -358,7 +377,7 @@ impl<S: Storage, R: RingStore> Node<S, R> {
             self.tuner.watching = Some(Watching {
                 audit,
                 previous,
-                applied: *bg.params(),
+                applied: InForce::of(bg),
             });
         }
         Ok(Reply::Committed(CommitReply {

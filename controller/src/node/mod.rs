@@ -50,9 +50,9 @@ use proto::isotp::{self, Pci};
 use proto::{Broadcast, FaultEvent, Heartbeat, NodeState, RawFrame, Reply, Response};
 use proto::{U16Le, U32Le};
 
-use crate::Params;
 use crate::capture::RingStore;
 use crate::link::{Background, Report};
+use crate::{NominalModel, Params};
 use inbox::Inbox;
 pub use session::{Session, Telemetry};
 pub use settings::{NodeConfig, Settings};
@@ -121,7 +121,8 @@ pub struct Node<S: Storage, R: RingStore = crate::capture::Ring> {
     id: NodeId,
     storage: S,
     config: NodeConfig,
-    boot: Option<Params>,
+    /// The saved control parameters and nominal model, until the first poll installs them.
+    boot: Option<(Params, NominalModel)>,
     tx: TxQueues,
     responder: isotp::Sender<MAX_RESPONSE_LEN>,
     counters: Counters,
@@ -171,25 +172,22 @@ impl<S: Storage, R: RingStore> Node<S, R> {
     /// `FLAG_STORE_DEFAULTED` flag says so.
     pub fn with_capture_ring(node_id: NodeId, mut storage: S, ring: R) -> Self {
         let mut flags = 0;
-        let mut settings = Settings {
-            params: Params::default(),
-            config: NodeConfig::default(),
-        };
+        let mut settings = Settings::factory();
         let mut buf = [0u8; storage::RECORD_MAX];
         let boot = match storage::load_record(&mut storage, storage::RecordKind::Params, &mut buf) {
             Ok(n) => match storage::decode_record(&buf[..n], |k, v| {
                 settings.set(k, v);
             }) {
-                Ok(()) => Some(settings.params),
+                Ok(()) => Some((settings.params, settings.model)),
                 Err(storage::RecordError::Empty) => None,
                 Err(storage::RecordError::Corrupt) => {
                     flags |= NodeState::FLAG_STORE_DEFAULTED;
-                    Some(Params::default())
+                    Some((Params::default(), NominalModel::centre()))
                 }
             },
             Err(_) => {
                 flags |= NodeState::FLAG_STORE_DEFAULTED;
-                Some(Params::default())
+                Some((Params::default(), NominalModel::centre()))
             }
         };
         let auth = auth::Auth::load(node_id, &mut storage);
@@ -232,7 +230,14 @@ impl<S: Storage, R: RingStore> Node<S, R> {
 
     /// The control parameters the node starts with (saved ones, else factory defaults).
     pub fn boot_params(&self) -> Params {
-        self.boot.unwrap_or_default()
+        self.boot.map(|(p, _)| p).unwrap_or_default()
+    }
+
+    /// The nominal model the node starts with (the saved `model_*`, else the centre model);
+    /// build the controller with both (`Controller::with_model`), or the first
+    /// [`Node::poll`] rebuilds it.
+    pub fn boot_model(&self) -> NominalModel {
+        self.boot.map(|(_, m)| m).unwrap_or_default()
     }
 
     /// This node's address.
@@ -376,12 +381,12 @@ impl<S: Storage, R: RingStore> Node<S, R> {
         self.inbox.start_poll(!bg.install_pending());
         self.auth_start_poll();
         self.guard_poll(bg);
-        if let Some(p) = self.boot
-            && bg.params() != &p
+        if let Some((p, m)) = self.boot
+            && (bg.params() != &p || bg.model() != &m)
         {
             if self.inbox.take_rebuild() {
                 self.boot = None;
-                let installed = bg.prepare(&p).map(|t| bg.install(t));
+                let installed = bg.prepare_for(&p, &m).map(|t| bg.install(t));
                 if !matches!(installed, Ok(Ok(()))) {
                     self.flags |= NodeState::FLAG_STORE_DEFAULTED;
                 }

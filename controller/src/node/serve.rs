@@ -12,10 +12,9 @@ use proto::{
 
 use super::budget::WriteError;
 use super::session::Telemetry;
-use super::settings::{self, NodeConfig, Settings};
+use super::settings::{self, Settings};
 use super::storage::{self, RecordError, RecordKind, Storage, StorageError};
 use super::{FIRMWARE_VERSION, Node};
-use crate::Params;
 use crate::capture::RingStore;
 use crate::link::{Background, EnableError};
 use crate::supervisor::Refusal;
@@ -61,16 +60,10 @@ impl<S: Storage, R: RingStore> Node<S, R> {
                 Ok(()) => Ok(Reply::Done),
                 Err(e) => return e.reply(),
             },
-            Op::Defaults => {
-                let s = Settings {
-                    params: Params::default(),
-                    config: NodeConfig::default(),
-                };
-                match self.commit_checked(s, bg) {
-                    Ok(()) => Ok(Reply::Done),
-                    Err(e) => return e.reply(),
-                }
-            }
+            Op::Defaults => match self.commit_checked(Settings::factory(), bg) {
+                Ok(()) => Ok(Reply::Done),
+                Err(e) => return e.reply(),
+            },
             Op::ReadFaults => Ok(self.faults_reply(bg)),
             Op::ClearFaults => bg
                 .clear_faults()
@@ -165,9 +158,10 @@ impl<S: Storage, R: RingStore> Node<S, R> {
         }
     }
 
-    fn settings(&self, bg: &Background<'_>) -> Settings {
+    pub(super) fn settings(&self, bg: &Background<'_>) -> Settings {
         Settings {
             params: *bg.params(),
+            model: *bg.model(),
             config: self.config,
         }
     }
@@ -283,8 +277,8 @@ impl<S: Storage, R: RingStore> Node<S, R> {
         control: bool,
         bg: &mut Background<'_>,
     ) -> Result<(), ErrorCode> {
-        if control && s.params != *bg.params() {
-            let queued = match bg.prepare(&s.params) {
+        if control && (s.params != *bg.params() || s.model != *bg.model()) {
+            let queued = match bg.prepare_for(&s.params, &s.model) {
                 Ok(tuning) => bg.install(tuning).map_err(|_| ErrorCode::Busy),
                 Err(_) => Err(ErrorCode::Rejected),
             };
@@ -326,10 +320,7 @@ impl<S: Storage, R: RingStore> Node<S, R> {
             Err(StorageError::Corrupt) => return refused(self, ErrorCode::StorageCorrupt),
             Err(_) => return refused(self, ErrorCode::StorageFailed),
         };
-        let mut s = Settings {
-            params: Params::default(),
-            config: NodeConfig::default(),
-        };
+        let mut s = Settings::factory();
         match storage::decode_record(&buf[..n], |k, v| {
             s.set(k, v);
         }) {

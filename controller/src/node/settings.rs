@@ -6,7 +6,7 @@ use proto::telemetry::{BusBudget, Traffic};
 use proto::{ChannelMask, ParamId, Value};
 
 use super::session::Telemetry;
-use crate::{Mode, Params};
+use crate::{Mode, NominalModel, Params};
 
 /// The node's own settings (communication, not control).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -105,8 +105,21 @@ impl Default for NodeConfig {
 pub struct Settings {
     /// Control parameters.
     pub params: Params,
+    /// The nominal model the observers invert (`model_*`).
+    pub model: NominalModel,
     /// Node settings.
     pub config: NodeConfig,
+}
+
+impl Settings {
+    /// Factory settings: the shipped parameters, the centre model, the default node settings.
+    pub fn factory() -> Self {
+        Settings {
+            params: Params::default(),
+            model: NominalModel::centre(),
+            config: NodeConfig::default(),
+        }
+    }
 }
 
 /// Whether `id` is a telemetry setting that, while a host session is open, belongs to the
@@ -115,9 +128,21 @@ pub(crate) fn is_session_scoped(id: ParamId) -> bool {
     id == id::TELEMETRY_DECIMATION || id == id::TELEMETRY_CHANNELS
 }
 
-/// Whether `id` addresses the controller's [`Params`] (a write goes through `Controller::apply`).
+/// Whether `id` addresses the controller's [`Params`] or its nominal model (a write rebuilds
+/// the coefficients and goes to the loop as a new [`crate::Tuning`]).
 pub(crate) fn is_control(id: ParamId) -> bool {
-    (id::MODE.0..=id::CURRENT_LIMIT.0).contains(&id.0)
+    (id::MODE.0..=id::CURRENT_LIMIT.0).contains(&id.0) || is_model(id)
+}
+
+/// Whether `id` is one of the nominal model's parameters (`model_*`).
+pub(crate) fn is_model(id: ParamId) -> bool {
+    (id::MODEL_MASS.0..=id::MODEL_W_PZ.0).contains(&id.0)
+}
+
+/// `x` as the model's f64 value: `now` itself when `x` is `now` rounded to f32 (the wire's
+/// value of it), so writing back what was read changes nothing.
+fn model_value(now: f64, x: f32) -> f64 {
+    if now as f32 == x { now } else { f64::from(x) }
 }
 
 impl Settings {
@@ -125,6 +150,7 @@ impl Settings {
     pub fn get(&self, key: ParamId) -> Option<Value> {
         let p = &self.params;
         let c = &self.config;
+        let m = &self.model;
         Some(match key {
             id::MODE => Value::Enum(p.mode as u8),
             id::G_OB => Value::F32(p.g_ob),
@@ -149,6 +175,11 @@ impl Settings {
             id::SYSID_MAX_AMPLITUDE => Value::F32(c.sysid_max_amplitude),
             id::BUS_BITRATE => Value::U32(c.bus_bitrate_kbps),
             id::BUS_BUDGET_PCT => Value::U32(c.bus_budget_pct),
+            id::MODEL_MASS => Value::F32(m.mass as f32),
+            id::MODEL_KXZ => Value::F32(m.kxz as f32),
+            id::MODEL_KIZ => Value::F32(m.kiz as f32),
+            id::MODEL_K_WZ => Value::F32(m.k_wz as f32),
+            id::MODEL_W_PZ => Value::F32(m.w_pz as f32),
             _ => return None,
         })
     }
@@ -158,6 +189,7 @@ impl Settings {
     pub fn set(&mut self, key: ParamId, v: Value) -> bool {
         let p = &mut self.params;
         let c = &mut self.config;
+        let m = &mut self.model;
         match (key, v) {
             (id::MODE, Value::Enum(m)) => match Mode::from_index(m as u32) {
                 Some(m) => p.mode = m,
@@ -185,6 +217,11 @@ impl Settings {
             (id::SYSID_MAX_AMPLITUDE, Value::F32(x)) => c.sysid_max_amplitude = x,
             (id::BUS_BITRATE, Value::U32(x)) => c.bus_bitrate_kbps = x,
             (id::BUS_BUDGET_PCT, Value::U32(x)) => c.bus_budget_pct = x,
+            (id::MODEL_MASS, Value::F32(x)) => m.mass = model_value(m.mass, x),
+            (id::MODEL_KXZ, Value::F32(x)) => m.kxz = model_value(m.kxz, x),
+            (id::MODEL_KIZ, Value::F32(x)) => m.kiz = model_value(m.kiz, x),
+            (id::MODEL_K_WZ, Value::F32(x)) => m.k_wz = model_value(m.k_wz, x),
+            (id::MODEL_W_PZ, Value::F32(x)) => m.w_pz = model_value(m.w_pz, x),
             _ => return false,
         }
         true

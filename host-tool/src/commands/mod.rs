@@ -13,6 +13,7 @@ pub mod params;
 pub mod plot;
 pub mod scan;
 pub mod security;
+pub mod set_model;
 pub mod sysid;
 pub mod tune;
 pub mod uds;
@@ -104,6 +105,21 @@ pub fn run(cli: &Cli) -> Result<Exit> {
                 audit_log: audit_log.clone().or_else(tune::default_audit_log),
             };
             on_client(g, |c| tune::tune(c, &opts))
+        }
+        Command::SetModel {
+            file,
+            watch,
+            force,
+            audit_log,
+        } => {
+            let opts = set_model::SetModelOptions {
+                file: file.clone(),
+                watch_s: *watch,
+                force: *force,
+                audit_log: audit_log.clone().or_else(tune::default_audit_log),
+            };
+            set_model::model_writes(file)?; // the file, checked before the bus
+            on_client(g, |c| set_model::set_model(c, &opts))
         }
         Command::Audit => on_client(g, tune::audit),
         Command::Mode { mode } => on_client(g, |c| params::mode(c, *mode)),

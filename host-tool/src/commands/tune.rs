@@ -232,19 +232,33 @@ const LAW_FIELDS: [ParamId; 8] = [
     id::KF,
 ];
 
-/// The node's law parameters now.
-fn node_params<B: Bus>(client: &mut Client<B>) -> Result<Params> {
-    let mut p = Params::default();
-    for key in LAW_FIELDS {
+/// The nominal model's parameters (`set-model`).
+pub const MODEL_FIELDS: [ParamId; 5] = [
+    id::MODEL_MASS,
+    id::MODEL_KXZ,
+    id::MODEL_KIZ,
+    id::MODEL_K_WZ,
+    id::MODEL_W_PZ,
+];
+
+/// The node's law parameters and the nominal model its observers invert, now.
+fn node_law<B: Bus>(client: &mut Client<B>) -> Result<(Params, NominalModel)> {
+    let mut law = (Params::default(), NominalModel::centre());
+    for key in LAW_FIELDS.into_iter().chain(MODEL_FIELDS) {
         let raw = get_raw(client, key, "the parameters in force")?;
-        apply(&mut p, key, raw);
+        apply(&mut law, key, raw);
     }
-    Ok(p)
+    Ok(law)
 }
 
-fn apply(p: &mut Params, key: ParamId, raw: u32) {
+fn apply((p, m): &mut (Params, NominalModel), key: ParamId, raw: u32) {
     let f = f32::from_bits(raw);
     match key {
+        id::MODEL_MASS => m.mass = f.into(),
+        id::MODEL_KXZ => m.kxz = f.into(),
+        id::MODEL_KIZ => m.kiz = f.into(),
+        id::MODEL_K_WZ => m.k_wz = f.into(),
+        id::MODEL_W_PZ => m.w_pz = f.into(),
         id::MODE => p.mode = Mode::from_index(raw).unwrap_or(p.mode),
         id::G_OB => p.g_ob = f,
         id::TAU_A => p.tau_a = f,
@@ -286,12 +300,12 @@ pub fn tune<B: Bus>(client: &mut Client<B>, opts: &TuneOptions) -> Result<TuneRe
     let what = format!("tune {}", changes.join(", "));
     let mut log = LocalAudit::new(client.node().get(), &changes, opts);
 
-    let mut candidate = node_params(client)?;
+    let mut candidate = node_law(client)?;
     for (p, raw, _) in &values {
         apply(&mut candidate, p.key(), *raw);
     }
     let peak_limit = f32::from_bits(get_raw(client, id::GUARD_PEAK_LIMIT, "guard_peak_limit")?);
-    let check = host_check(&candidate, &NominalModel::centre(), peak_limit.into())?;
+    let check = host_check(&candidate.0, &candidate.1, peak_limit.into())?;
     log.host_check = check.failure();
     if let (Some(finding), false) = (check.failure(), opts.force) {
         log.outcome = "refused_by_host_check";

@@ -70,15 +70,14 @@ impl LoopFaults {
 }
 
 /// The simulation with its controller as at power-up: built from what `node` (just made from
-/// its storage) would boot with, on the same nominal model, coil off on the protective
+/// its storage) would boot with, its parameters and nominal model, coil off on the protective
 /// bearing; the plant, its state and its clock go on. The caller pairs it with `node` (whose
 /// first poll lifts off when `levitate_at_power_up` is set).
 pub fn cold_start<S: Storage>(
     mut sim: Simulation<Controller>,
     node: &Node<S>,
 ) -> Result<Simulation<Controller>, ParamError> {
-    let model = *sim.law().model();
-    *sim.law_mut() = Controller::with_model(&node.boot_params(), &model)?.landed();
+    *sim.law_mut() = Controller::with_model(&node.boot_params(), &node.boot_model())?.landed();
     Ok(sim)
 }
 

@@ -9,6 +9,7 @@ mod guarded;
 mod inbox;
 mod j1939;
 mod j1939_dm;
+mod model;
 mod power_cut;
 mod priority;
 mod refusals;

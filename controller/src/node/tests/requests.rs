@@ -16,6 +16,7 @@ fn catalogue_defaults_match_controller_defaults() {
     let p = Params::default();
     let s = Settings {
         params: p,
+        model: crate::NominalModel::centre(),
         config: NodeConfig::default(),
     };
     for spec in CATALOGUE.iter().filter(|p| p.access == Access::ReadWrite) {
@@ -45,6 +46,7 @@ fn catalogue_defaults_match_controller_defaults() {
     p.mode = CtlMode::Dob;
     let s = Settings {
         params: p,
+        model: crate::NominalModel::centre(),
         config: NodeConfig::default(),
     };
     for field in crate::Field::NUMERIC {
