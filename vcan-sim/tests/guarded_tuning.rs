@@ -127,11 +127,19 @@ fn a_destabilising_change_is_refused_then_forced_and_rolled_back_before_touchdow
         0,
         "no touchdown after the rollback either"
     );
-    let rec = board.sim.recorder();
     let t_end = board.sim.time();
-    let t_back = t_forced + f64::from(after_ms) / 1000.0;
+
+    // The node's audit log: the guard's refusals and the rollback.
+    let report = audit(&mut client).unwrap();
+    // When the node was asked to commit and when it rolled back: its clock is the simulator's
+    // step count (the staging before the commit takes virtual time of its own).
+    let rolled = &report.records[0];
+    let (t_commit, t_back) = (rolled.at_s, rolled.decided_s);
+    assert!(((rolled.decided_s - rolled.at_s) * 1e3 - f64::from(after_ms)).abs() < 0.5);
+    assert!(t_commit >= t_forced);
+    let rec = client.bus_mut().board.sim.recorder();
     let quiet_um = rec.z_pp(t_forced - 0.1, t_forced) * 1e6;
-    let shaking_um = rec.z_pp(t_forced, t_back) * 1e6;
+    let shaking_um = rec.z_pp(t_commit, t_back) * 1e6;
     let ringing_um = rec.z_pp(t_back, t_back + 0.05) * 1e6;
     let settled_um = rec.z_pp(t_end - 0.1, t_end) * 1e6;
     eprintln!(
@@ -147,15 +155,12 @@ fn a_destabilising_change_is_refused_then_forced_and_rolled_back_before_touchdow
         "and died down after the rollback"
     );
 
-    // The node's audit log: the guard's refusals and the rollback.
-    let report = audit(&mut client).unwrap();
     let outcomes: Vec<&str> = report.records.iter().map(|r| r.outcome).collect();
     assert_eq!(
         outcomes,
         [Outcome::RolledBackVibration.name(), Outcome::Refused.name()],
         "{report:?}"
     );
-    let rolled = &report.records[0];
     assert!(rolled.ratio > 2.0, "{rolled:?}");
     assert_eq!(rolled.changes, ["g_ob = 0"]);
     assert!(rolled.verdict.contains("minus100um_0.4A"), "{rolled:?}");

@@ -5,11 +5,8 @@
 //! naming the field or the plant, with nothing changed.
 
 use std::path::PathBuf;
-use std::time::Duration;
 
 use controller::NominalModel;
-use controller::link::Link;
-use controller::node::{MemStorage, Node};
 use controller::{Mode, Params};
 use host_tool::client::Client;
 use host_tool::commands::params::{Reads, get};
@@ -17,55 +14,19 @@ use host_tool::commands::set_model::{SetModelOptions, model_writes, set_model};
 use host_tool::error::Error;
 use host_tool::exit::Exit;
 use proto::catalogue::id;
-use proto::{NodeId, Op, Value};
-use vcan_sim::can::pump_loop::{Board, Clock, LoopStats, step_batch};
+use proto::{Op, Value};
 use vcan_sim::demo::lockstep::Lockstep;
 use vcan_sim::plant::cases::PlantCase;
 use vcan_sim::plant::linear::SmallSignal;
 use vcan_sim::sim::scenario::Scenario;
 
-/// The rotor levitated at the centre, moved to the case's offset in closed loop and settled
-/// (0.5 s), beside its node and host-tool's client (signing with the node's key).
-fn levitated_at(case: PlantCase) -> Client<Lockstep<'static>> {
-    let mut sim = Scenario::new(case, Mode::Cdob, 60.0).build().unwrap();
-    let offset = case.offset_m();
-    for k in 0..5000u32 {
-        if k <= 1500 && k % 10 == 0 {
-            let p = Params {
-                z_ref: (offset * f64::from(k) / 1500.0) as f32,
-                ..*sim.law().params()
-            };
-            sim.law_mut().apply(&p).unwrap();
-        }
-        sim.step();
-    }
-    let node_id = NodeId::DEFAULT;
-    let key = proto::auth::Key::from_bytes(*b"set-model tests!");
-    let mut node = Node::new(node_id, MemStorage::default());
-    node.set_security_key(Some(key.clone()));
-    let link: &'static mut Link = Box::leak(Box::new(Link::new()));
-    let board = Board::new(sim, node, link);
-    Client::new(
-        Lockstep::new(board, u64::MAX),
-        node_id,
-        Duration::from_secs(2),
-    )
-    .with_key(Some(key))
-}
+mod common;
+use common::run;
 
-/// Runs the loop and its node `steps` more steps.
-fn run(client: &mut Client<Lockstep<'static>>, steps: u32) {
-    let ls = client.bus_mut();
-    let mut stats = LoopStats::default();
-    step_batch(
-        &mut ls.board,
-        &mut ls.node_end,
-        steps,
-        1,
-        Clock::Simulated,
-        &mut stats,
-    )
-    .unwrap();
+/// The rotor levitated at the case's offset beside its node and client.
+fn levitated_at(case: PlantCase) -> Client<Lockstep<'static>> {
+    let sim = Scenario::new(case, Mode::Cdob, 60.0).build().unwrap();
+    common::levitated_at(sim, case.offset_m(), *b"set-model tests!")
 }
 
 /// Means of z (m) and of DOB B's estimate d2 (V) over the last `seconds` recorded.
