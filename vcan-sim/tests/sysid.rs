@@ -57,7 +57,11 @@ fn identify(case: PlantCase, tag: &str) -> (SysidReport, SmallSignal, PathBuf) {
     for f in &report.files {
         assert!(std::fs::metadata(f).unwrap().len() > 100, "{f}");
     }
-    (report, SmallSignal::at(&case.params(), case.offset_m()), output)
+    (
+        report,
+        SmallSignal::at(&case.params(), case.offset_m()),
+        output,
+    )
 }
 
 /// Removes an identification's outputs unless `SYSID_OUT` keeps them.
@@ -161,7 +165,10 @@ fn cdob_through_the_node(
     assert_eq!(board.sim.contact().touchdowns, 0, "{case:?} {injection:?}");
     assert!(board.controller().faults().is_empty());
     let rec = board.sim.recorder();
-    let rms = WINDOWS.iter().map(|&(a, b)| rms_um(rec.window(a, b))).collect();
+    let rms = WINDOWS
+        .iter()
+        .map(|&(a, b)| rms_um(rec.window(a, b)))
+        .collect();
     let pp = WINDOWS.iter().map(|&(a, b)| rec.z_pp(a, b) * 1e6).collect();
     (rms, pp, *board.controller().model())
 }
@@ -230,7 +237,11 @@ fn fitted_model_against_the_centre_model(case: PlantCase) {
             let (rf, pf, held_f) =
                 cdob_through_the_node(case, &fitted_file, injection, amplitude, seed);
             assert_eq!(held_c.kxz, f64::from(c.kxz as f32), "the centre model ran");
-            assert_eq!(held_f.kxz, f64::from(fitted.kxz as f32), "the fitted model ran");
+            assert_eq!(
+                held_f.kxz,
+                f64::from(fitted.kxz as f32),
+                "the fitted model ran"
+            );
             paired.extend(rf.iter().zip(&rc).map(|(f, c)| f / c));
             rms[0].extend(rc);
             rms[1].extend(rf);
@@ -259,7 +270,11 @@ fn fitted_model_against_the_centre_model(case: PlantCase) {
             pp_c.1,
             pp_f.0,
             pp_f.1,
-            if measured <= 1.0 { "holds" } else { "does not hold" },
+            if measured <= 1.0 {
+                "holds"
+            } else {
+                "does not hold"
+            },
         );
         // The measured ratio is what the loop's structure predicts (to the spread of the
         // window-by-window ratios, at most 0.5 %), not an artefact of one seed or window.

@@ -428,12 +428,17 @@ impl Controller {
             self.weights_cdob = self.cdob_weights();
             self.primed = true;
         }
-        // After an observer retune, what the replaced observers would estimate now (once).
+        // After an observer retune (once): the old filters' output histories would make the
+        // new ones ring (the displacement inverse has a high-frequency gain of ~35 kV/m at
+        // 0.3 ms), so the new observers restart at rest for this step's inputs. The integrator
+        // takes over what the new observers estimate differently *at rest for the same
+        // inputs* (a new model's view of the offset), not the difference to the old filters'
+        // running estimate: that one is this step's noise against its filtered history, which
+        // the new filters forget within a few τ, and shifted into the integrator it stayed for
+        // its integral time (up to 17 µm p-p at −0.1 mm, docs/sysid.md).
         let est_old = self.obs_retuned_from.take().map(|old| {
-            let mut s = self.obs;
-            let est = old.step(&mut s, i, z, self.u_prev);
-            // The old filters' output histories would make the new ones ring (the displacement
-            // inverse has a high-frequency gain of ~35 kV/m at 0.3 ms): restart at rest instead.
+            let mut at_rest = old.steady_state(i, z, self.u_prev);
+            let est = old.step(&mut at_rest, i, z, self.u_prev);
             self.obs = self.coeffs.obs.steady_state(i, z, self.u_prev);
             est
         });
