@@ -436,12 +436,10 @@ impl Controller {
         // running estimate: that one is this step's noise against its filtered history, which
         // the new filters forget within a few τ, and shifted into the integrator it stayed for
         // its integral time (up to 17 µm p-p at −0.1 mm, docs/sysid.md).
-        let est_old = self.obs_retuned_from.take().map(|old| {
-            let mut at_rest = old.steady_state(i, z, self.u_prev);
-            let est = old.step(&mut at_rest, i, z, self.u_prev);
-            self.obs = self.coeffs.obs.steady_state(i, z, self.u_prev);
-            est
-        });
+        let est_old = self
+            .obs_retuned_from
+            .take()
+            .map(|old| self.restart_observers(&old, i, z));
         let est = self.coeffs.obs.step(&mut self.obs, i, z, self.u_prev);
         let e = z_ref - z;
         self.bumpless(&est, est_old.as_ref().or(current_failed_now.as_ref()), e, z);
@@ -486,6 +484,18 @@ impl Controller {
             out.u
         };
         self.finish(z, i, u, out.u_pid, est, comp - boost)
+    }
+
+    /// The new observers at rest for this step's inputs; returns what the replaced ones
+    /// estimate at rest for the same inputs (see the retune in [`Controller::step`]). Once
+    /// per retune: kept out of line so the every-step path stays as it was.
+    #[cold]
+    #[inline(never)]
+    fn restart_observers(&mut self, old: &ObserverCoeffs, i: f32, z: f32) -> Estimates {
+        let mut at_rest = old.steady_state(i, z, self.u_prev);
+        let est = old.step(&mut at_rest, i, z, self.u_prev);
+        self.obs = self.coeffs.obs.steady_state(i, z, self.u_prev);
+        est
     }
 
     /// Coil off (landed): command 0 V, every state at rest, except the PID's derivative, which
