@@ -58,6 +58,23 @@ fn files_are_checked_before_the_bus() {
     let e = run(&["restore", bad.to_str().unwrap()]);
     assert_eq!(e.exit(), Exit::Usage, "{e}");
 
+    // set-model: the file read and every value checked against the catalogue first.
+    let e = run(&["set-model", "/nonexistent/model.json"]);
+    assert!(matches!(e, Error::File { .. }), "{e}");
+    let model = dir.join("model.json");
+    let text = r#"{ "mass": 0.086, "kxz": 69557.0, "kiz": 0.0, "k_wz": 0.983, "w_pz": 4345.7 }"#;
+    std::fs::write(&model, text).unwrap();
+    let e = run(&["set-model", model.to_str().unwrap()]);
+    assert_eq!(e.exit(), Exit::Usage, "{e}");
+    assert!(e.to_string().contains("model_kiz = 0 refused"), "{e}");
+    std::fs::write(&model, text.replace(r#""kiz": 0.0"#, r#""kiz": 74.2"#)).unwrap();
+    let e = run(&["set-model", model.to_str().unwrap()]);
+    assert_eq!(
+        e.exit(),
+        Exit::Transport,
+        "a good model gets as far as the bus: {e}"
+    );
+
     let e = run(&["backup", "/nonexistent/dir/backup.toml"]);
     assert!(e.to_string().contains("does not exist"), "{e}");
 

@@ -227,6 +227,7 @@ fn fitted_model_against_the_centre_model(case: PlantCase) {
         kiz: c.kiz,
         k_wz: c.k_wz,
         w_pz: c.w_pz,
+        back_emf: None,
     };
     std::fs::write(&centre_file, serde_json::to_string(&centre_model).unwrap()).unwrap();
     for (injection, amplitude) in [(Injection::Amplifier, 0.2), (Injection::RotorForce, 2.0)] {

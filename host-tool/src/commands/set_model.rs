@@ -17,7 +17,7 @@
 
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use super::params::Writes;
 use super::tune::{TuneOptions, TuneReport, tune};
@@ -25,8 +25,8 @@ use crate::client::Client;
 use crate::error::{Error, Result};
 use crate::transport::Bus;
 
-/// The model as a file holds it.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+/// The model as a file holds it (what `sysid` writes as `model.json`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ModelValues {
     /// Rotor mass, kg.
@@ -40,7 +40,7 @@ pub struct ModelValues {
     /// Amplifier bandwidth (clamped rotor), rad/s.
     pub w_pz: f64,
     /// Back-EMF per inductance, A/m: read, not sent (the observers have no such term).
-    #[serde(default)]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub back_emf: Option<f64>,
 }
 
@@ -162,6 +162,17 @@ mod tests {
             ]
         );
         assert_eq!(w.items()[4].1, "4345.7");
+    }
+
+    /// What `sysid` writes as `model.json` reads back as it was.
+    #[test]
+    fn reads_what_sysid_writes() {
+        let m = ModelValues {
+            back_emf: Some(1374.0),
+            ..parse(MODEL).unwrap()
+        };
+        let text = serde_json::to_string_pretty(&m).unwrap();
+        assert_eq!(parse(&text).unwrap(), m);
     }
 
     #[test]

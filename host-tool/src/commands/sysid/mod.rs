@@ -387,20 +387,8 @@ fn point(s: &SysidStatus) -> Point {
     }
 }
 
-/// The model as `set-model` reads it.
-#[derive(Debug, Clone, Serialize, serde::Deserialize)]
-pub struct ModelFile {
-    /// Rotor mass, kg.
-    pub mass: f64,
-    /// Displacement stiffness, N/m.
-    pub kxz: f64,
-    /// Current stiffness, N/A.
-    pub kiz: f64,
-    /// Amplifier DC gain, A/V.
-    pub k_wz: f64,
-    /// Amplifier bandwidth, rad/s.
-    pub w_pz: f64,
-}
+/// The model as `set-model` reads it (`model.json`).
+pub use super::set_model::ModelValues as ModelFile;
 
 fn write_outputs(report: &SysidReport, dir: &Path) -> Result<Vec<String>> {
     let mut files = Vec::new();
@@ -420,6 +408,7 @@ fn write_outputs(report: &SysidReport, dir: &Path) -> Result<Vec<String>> {
         kiz: m.kiz,
         k_wz: m.k_wz,
         w_pz: m.w_pz,
+        back_emf: Some(m.back_emf),
     };
     write("sysid.json", pretty(report), &mut files)?;
     write("model.json", pretty(&model), &mut files)?;
