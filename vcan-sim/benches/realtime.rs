@@ -16,13 +16,16 @@
 
 #![allow(missing_docs)] // criterion_group! generates an undocumented fn
 
+mod support;
+
 use std::hint::black_box;
 
 use controller::link::Link;
 use controller::node::{MemStorage, Node};
 use controller::{Controller, Mode, Params};
-use criterion::measurement::{Measurement, ValueFormatter};
+use criterion::measurement::Measurement;
 use criterion::{BenchmarkGroup, Criterion, Throughput, criterion_group, criterion_main};
+use support::ThreadCpuTime;
 use vcan_sim::can::count::Counting;
 use vcan_sim::can::inproc_bus::InprocBus;
 use vcan_sim::can::pump_loop::{Board, Clock, LoopStats, step_batch};
@@ -33,68 +36,6 @@ use vcan_sim::sim::scenario::Scenario;
 use vcan_sim::sim::{SimConfig, Simulation};
 
 const STEPS: u64 = 1000; // 0.1 s simulated
-
-/// The benchmark thread's CPU time, in nanoseconds.
-struct ThreadCpuTime;
-
-fn thread_cpu_ns() -> u64 {
-    let t = nix::time::clock_gettime(nix::time::ClockId::CLOCK_THREAD_CPUTIME_ID)
-        .expect("the thread CPU clock");
-    t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64
-}
-
-impl Measurement for ThreadCpuTime {
-    type Intermediate = u64;
-    type Value = u64;
-    fn start(&self) -> u64 {
-        thread_cpu_ns()
-    }
-    fn end(&self, start: u64) -> u64 {
-        thread_cpu_ns() - start
-    }
-    fn add(&self, a: &u64, b: &u64) -> u64 {
-        a + b
-    }
-    fn zero(&self) -> u64 {
-        0
-    }
-    fn to_f64(&self, v: &u64) -> f64 {
-        *v as f64
-    }
-    fn formatter(&self) -> &dyn ValueFormatter {
-        &CpuNanos
-    }
-}
-
-/// Formats CPU nanoseconds as criterion formats wall time.
-struct CpuNanos;
-
-impl ValueFormatter for CpuNanos {
-    fn scale_values(&self, typical: f64, values: &mut [f64]) -> &'static str {
-        let (div, unit) = if typical < 1e3 {
-            (1.0, "ns cpu")
-        } else if typical < 1e6 {
-            (1e3, "µs cpu")
-        } else if typical < 1e9 {
-            (1e6, "ms cpu")
-        } else {
-            (1e9, "s cpu")
-        };
-        values.iter_mut().for_each(|v| *v /= div);
-        unit
-    }
-    fn scale_throughputs(&self, _typical: f64, t: &Throughput, values: &mut [f64]) -> &'static str {
-        let n = match t {
-            Throughput::Elements(n) | Throughput::Bytes(n) | Throughput::BytesDecimal(n) => *n,
-            _ => 1,
-        } as f64;
-        values.iter_mut().for_each(|v| *v = n * 1e9 / *v);
-        "elem/s cpu"
-    }
-    fn scale_for_machines(&self, _values: &mut [f64]) -> &'static str {
-        "ns cpu"
-    }
-}
 
 fn simulation(mode: Mode, integrator: Integrator, record_every: u32) -> Simulation<Controller> {
     let config = SimConfig {
