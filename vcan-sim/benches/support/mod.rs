@@ -66,4 +66,3 @@ impl ValueFormatter for CpuNanos {
         "ns cpu"
     }
 }
-

@@ -144,6 +144,7 @@ impl ImpactTrain {
     /// [`ImpactTrain::moments`] for successive periods: `cursor` holds the index of the first
     /// pulse that had not ended at the last call's `a`, so a period costs the pulses it
     /// overlaps, not a search of the train (the same pulses, summed in the same order).
+    #[inline(never)]
     fn moments_from(&self, a: f64, h: f64, cursor: &mut Cursor) -> (f64, f64) {
         let d = self.spec.pulse_s;
         if a < cursor.a || cursor.first > self.pulses.len() {
@@ -356,7 +357,8 @@ impl Disturbances {
         h: f64,
         cache: &mut PhasorCache,
     ) -> (DisturbanceValue, DisturbanceValue) {
-        let (mut start, mut change) = (DisturbanceValue::default(), DisturbanceValue::default());
+        // sums in locals, the rare paths out of line: the every-period sine is a few flops
+        let (mut force, mut volts) = ((0.0, 0.0), (0.0, 0.0));
         for (k, (inj, s)) in self.items.iter().enumerate() {
             let (m0, m1) = match s {
                 Signal::Sine {
@@ -373,18 +375,27 @@ impl Disturbances {
                     whole_period_moments(*amplitude, series, mid)
                 }
                 Signal::Impacts(train) => train.moments_from(t0, h, cache.cursor(k)),
-                _ => s.moments(t0, h),
+                _ => other_moments(s, t0, h),
             };
             let c1 = 12.0 * (m1 - 0.5 * m0);
             let c0 = m0 - 0.5 * c1;
-            let (v, dv) = match inj {
-                Injection::RotorForce => (&mut start.rotor_force_n, &mut change.rotor_force_n),
-                Injection::Amplifier => (&mut start.amplifier_v, &mut change.amplifier_v),
+            let sums = match inj {
+                Injection::RotorForce => &mut force,
+                Injection::Amplifier => &mut volts,
             };
-            *v += c0;
-            *dv += c1;
+            sums.0 += c0;
+            sums.1 += c1;
         }
-        (start, change)
+        (
+            DisturbanceValue {
+                rotor_force_n: force.0,
+                amplifier_v: volts.0,
+            },
+            DisturbanceValue {
+                rotor_force_n: force.1,
+                amplifier_v: volts.1,
+            },
+        )
     }
 
     /// Value of every injection point at `t`.
@@ -398,6 +409,13 @@ impl Disturbances {
         }
         d
     }
+}
+
+/// [`Signal::moments`] out of line: the signals [`Disturbances::affine_cached`] has no
+/// cached path for (a sine starting or too fast for its series, a step).
+#[inline(never)]
+fn other_moments(s: &Signal, a: f64, h: f64) -> (f64, f64) {
+    s.moments(a, h)
 }
 
 /// The two series of [`whole_period_moments`] for a phase step `x = w h`
@@ -467,12 +485,9 @@ impl PhasorCache {
     }
 
     /// `((sin θ, cos θ), midpoint_series(w h))` of sine `item` at phase `theta`.
+    #[inline]
     fn sin_cos(&mut self, item: usize, w: f64, h: f64, theta: f64) -> ((f64, f64), (f64, f64)) {
-        if self.slots.len() <= item {
-            self.slots.resize(item + 1, None);
-        }
-        let slot = &mut self.slots[item];
-        if let Some(p) = slot
+        if let Some(Some(p)) = self.slots.get_mut(item)
             && p.w == w
             && p.h == h
             && p.age < PHASOR_RESYNC
@@ -484,8 +499,25 @@ impl PhasorCache {
             p.age += 1;
             return (p.sin_cos, p.series);
         }
+        self.start_phasor(item, w, h, theta)
+    }
+
+    /// A sine's phasor evaluated afresh (the first period, a jump, every
+    /// [`PHASOR_RESYNC`] periods): out of line, the rotation above is the every-period path.
+    #[cold]
+    #[inline(never)]
+    fn start_phasor(
+        &mut self,
+        item: usize,
+        w: f64,
+        h: f64,
+        theta: f64,
+    ) -> ((f64, f64), (f64, f64)) {
+        if self.slots.len() <= item {
+            self.slots.resize(item + 1, None);
+        }
         let sin_cos = theta.sin_cos();
-        *slot = Some(Phasor {
+        self.slots[item] = Some(Phasor {
             w,
             h,
             theta_next: theta + w * h,
