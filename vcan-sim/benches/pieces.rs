@@ -29,7 +29,7 @@ use vcan_sim::plant::PlantState;
 use vcan_sim::plant::integrator::Integrator;
 use vcan_sim::plant::sensor::{SensorNoise, Sensors};
 use vcan_sim::sim::disturbance::{Disturbances, Injection, PhasorCache, Signal};
-use vcan_sim::sim::recorder::{Record, Recorder};
+use vcan_sim::sim::recorder::Recorder;
 use vcan_sim::sim::{CONTROL_PERIOD_S, SimConfig, Simulation};
 use vcan_sim::sweep::Spec;
 use vcan_sim::sweep::run::Point;
@@ -167,26 +167,20 @@ fn pieces(c: &mut Criterion<ThreadCpuTime>) {
             BatchSize::LargeInput,
         )
     });
+    // what a recorded loop records, pushed again
+    let records = {
+        let mut sim = simulation(1);
+        for _ in 0..STEPS {
+            sim.step();
+        }
+        sim.take_recorder().records().to_vec()
+    };
     g.bench_function("record", |b| {
         b.iter_batched(
             Recorder::default,
             |mut rec| {
-                for (k, s) in w.states.iter().enumerate() {
-                    rec.push(black_box(Record {
-                        t: k as f64 * CONTROL_PERIOD_S,
-                        z: s.z,
-                        z_meas: s.z,
-                        i: s.i,
-                        i_meas: s.i,
-                        u_applied: w.applied[k],
-                        u_cmd: w.applied[k],
-                        amplifier_v: 0.0,
-                        rotor_force_n: 0.0,
-                        d1: 0.0,
-                        d2: 0.0,
-                        d_hat: 0.0,
-                        faulted: false,
-                    }));
+                for &r in &records {
+                    rec.push(black_box(r));
                 }
                 rec
             },
