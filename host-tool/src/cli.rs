@@ -205,6 +205,10 @@ pub enum Command {
         /// Apply even if a guard refuses (the watch window is then mandatory).
         #[arg(long)]
         force: bool,
+        /// Keep the designed loop: retune kp, ki, kd from the node's PID and model so that
+        /// C' + 1/G_n' = C + 1/G_n (docs/sysid.md), staged with the model in one commit.
+        #[arg(long)]
+        keep_loop: bool,
         /// Append a JSON line per change here [default: $XDG_STATE_HOME/amb-host-tool/audit.jsonl].
         #[arg(long, value_name = "FILE")]
         audit_log: Option<PathBuf>,

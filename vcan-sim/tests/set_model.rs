@@ -56,6 +56,7 @@ fn opts(file: PathBuf) -> SetModelOptions {
         file,
         watch_s: 0.5,
         force: false,
+        keep_loop: false,
         audit_log: None,
     }
 }
@@ -91,7 +92,7 @@ fn set_model_applies_get_reads_it_and_the_observers_invert_it() {
     run(&mut client, 3000);
     let (z, d2_before) = means(&mut client, 0.1);
     let file = model_file("fitted", &fitted);
-    let report = set_model(&mut client, &opts(file.clone())).unwrap();
+    let report = set_model(&mut client, &opts(file.clone())).unwrap().tune;
     eprintln!("{}: {}", report.changes.join(", "), report.node_verdict);
     assert_eq!(report.outcome, "applied", "kept after the watch");
     assert_eq!(report.changes.len(), 5);

@@ -10,8 +10,9 @@ use controller::analysis::{self, DiscretePlant, Law};
 use controller::filter::SAMPLE_PERIOD;
 use controller::nominal::PhysicalParams;
 use controller::{Mode, NominalModel, Params};
-use host_tool::commands::set_model::{SetModelOptions, set_model};
+use host_tool::commands::set_model::{GainChange, SetModelOptions, set_model};
 use host_tool::commands::sysid::{SysidOptions, SysidReport, sysid};
+use num_complex::Complex64;
 use vcan_sim::plant::cases::PlantCase;
 use vcan_sim::plant::linear::SmallSignal;
 use vcan_sim::sim::disturbance::{Disturbances, Injection, Signal};
@@ -128,17 +129,43 @@ fn rms_um(records: &[vcan_sim::sim::recorder::Record]) -> f64 {
     1e6 * (records.iter().map(|r| (r.z - mean).powi(2)).sum::<f64>() / n).sqrt()
 }
 
+/// One CDOB run through the node: z rms and p-p in each of [`WINDOWS`] (µm), the estimate's
+/// error in each (amplifier injection only, else empty), the model and parameters the loop
+/// ran, and the PID change `set-model --keep-loop` staged.
+struct Run {
+    rms: Vec<f64>,
+    pp: Vec<f64>,
+    estimate: Vec<Complex64>,
+    model: NominalModel,
+    params: Params,
+    kept_loop: Vec<GainChange>,
+}
+
+/// `d̂/d` at 50 Hz over `records` (a whole number of periods), by correlation with the
+/// 50 Hz phasor: what the sensor noise adds is not in it.
+fn estimate_tracking(records: &[vcan_sim::sim::recorder::Record]) -> Complex64 {
+    let w = 2.0 * std::f64::consts::PI * 50.0;
+    let phasor = |f: &dyn Fn(&vcan_sim::sim::recorder::Record) -> f64| -> Complex64 {
+        records
+            .iter()
+            .map(|r| f(r) * Complex64::from_polar(1.0, -w * r.t))
+            .sum()
+    };
+    phasor(&|r| r.d_hat) / phasor(&|r| r.amplifier_v)
+}
+
 /// CDOB at the case's offset under a 50 Hz disturbance at `injection` (amplitude in its
 /// unit), the observers inverting the model of `file`, pushed with `host-tool set-model`
-/// over the in-process bus (0.2 s watch) before the disturbance starts: z rms and p-p in each
-/// of [`WINDOWS`], µm, and the model the loop ran.
+/// (with `--keep-loop` if `keep_loop`) over the in-process bus (0.2 s watch) before the
+/// disturbance starts.
 fn cdob_through_the_node(
     case: PlantCase,
     file: &Path,
+    keep_loop: bool,
     injection: Injection,
     amplitude: f64,
     seed: u64,
-) -> (Vec<f64>, Vec<f64>, NominalModel) {
+) -> Run {
     let scenario = Scenario {
         disturbances: Disturbances::single(
             injection,
@@ -154,10 +181,11 @@ fn cdob_through_the_node(
         file: file.to_owned(),
         watch_s: 0.2,
         force: false,
+        keep_loop,
         audit_log: None,
     };
     let report = set_model(&mut client, &opts).unwrap();
-    assert_eq!(report.outcome, "applied", "{case:?} {file:?}");
+    assert_eq!(report.tune.outcome, "applied", "{case:?} {file:?}");
     let t = client.bus_mut().board.sim.time();
     assert!(t < DISTURBANCE_AT_S - 0.1, "set-model done at {t} s");
     common::run(&mut client, ((3.0 - t) / 1e-4).round() as u32);
@@ -165,17 +193,28 @@ fn cdob_through_the_node(
     assert_eq!(board.sim.contact().touchdowns, 0, "{case:?} {injection:?}");
     assert!(board.controller().faults().is_empty());
     let rec = board.sim.recorder();
-    let rms = WINDOWS
-        .iter()
-        .map(|&(a, b)| rms_um(rec.window(a, b)))
-        .collect();
-    let pp = WINDOWS.iter().map(|&(a, b)| rec.z_pp(a, b) * 1e6).collect();
-    (rms, pp, *board.controller().model())
+    let estimate = match injection {
+        Injection::Amplifier => WINDOWS
+            .iter()
+            .map(|&(a, b)| estimate_tracking(rec.window(a, b)))
+            .collect(),
+        Injection::RotorForce => vec![],
+    };
+    Run {
+        rms: WINDOWS
+            .iter()
+            .map(|&(a, b)| rms_um(rec.window(a, b)))
+            .collect(),
+        pp: WINDOWS.iter().map(|&(a, b)| rec.z_pp(a, b) * 1e6).collect(),
+        estimate,
+        model: *board.controller().model(),
+        params: *board.controller().params(),
+        kept_loop: report.kept_loop,
+    }
 }
 
-/// The implemented discrete loop's `|z/d|` at 50 Hz with observers for `fitted` over that
-/// for the centre model, on the linearised plant at the offset (`controller::analysis`).
-fn predicted_ratio(truth: &SmallSignal, fitted: &NominalModel, injection: Injection) -> f64 {
+/// The linearised plant at the case's offset, sampled (with back-EMF).
+fn offset_plant(truth: &SmallSignal) -> DiscretePlant {
     let plant = PhysicalParams {
         mass: truth.mass,
         kxz: truth.kxz,
@@ -183,16 +222,57 @@ fn predicted_ratio(truth: &SmallSignal, fitted: &NominalModel, injection: Inject
         inductance: truth.inductance,
         ..PhysicalParams::CENTRE
     };
-    let plant = DiscretePlant::new(&plant, true, SAMPLE_PERIOD);
-    let inj = match injection {
+    DiscretePlant::new(&plant, true, SAMPLE_PERIOD)
+}
+
+fn analysis_injection(injection: Injection) -> analysis::Injection {
+    match injection {
         Injection::Amplifier => analysis::Injection::Amplifier,
         Injection::RotorForce => analysis::Injection::RotorForce,
-    };
-    let h = |m: &NominalModel| {
-        let law = Law::new(&Params::default(), m).unwrap();
-        analysis::disturbance_to_displacement(&law, &plant, inj, 50.0).norm()
-    };
-    h(fitted) / h(&NominalModel::centre())
+    }
+}
+
+/// The implemented discrete loop's `|z/d|` at 50 Hz for `params` with observers for
+/// `model`, on the linearised plant at the offset (`controller::analysis`).
+fn predicted_gain(
+    truth: &SmallSignal,
+    params: &Params,
+    model: &NominalModel,
+    injection: Injection,
+) -> f64 {
+    let law = Law::new(params, model).unwrap();
+    analysis::disturbance_to_displacement(
+        &law,
+        &offset_plant(truth),
+        analysis_injection(injection),
+        50.0,
+    )
+    .norm()
+}
+
+/// `d̂/d` at 50 Hz in the linear loop (amplifier injection).
+fn predicted_tracking(truth: &SmallSignal, params: &Params, model: &NominalModel) -> Complex64 {
+    let law = Law::new(params, model).unwrap();
+    let (a, deg) = analysis::tracking(
+        &law,
+        &offset_plant(truth),
+        analysis::Injection::Amplifier,
+        50.0,
+    );
+    Complex64::from_polar(a, deg.to_radians())
+}
+
+/// Largest closed-loop pole radius on the node guard's six plants (with back-EMF), and the
+/// plant it is on.
+fn six_plants_radius(params: &Params, model: &NominalModel) -> (f64, &'static str) {
+    let law = Law::new(params, model).unwrap();
+    PhysicalParams::SIX
+        .iter()
+        .map(|(name, p)| {
+            let r = analysis::closed_loop_radius(&law, &DiscretePlant::new(p, true, SAMPLE_PERIOD));
+            (r, *name)
+        })
+        .fold((0.0, ""), |a, b| if b.0 > a.0 { b } else { a })
 }
 
 fn mean(v: &[f64]) -> f64 {
@@ -204,18 +284,28 @@ fn range(v: &[f64]) -> (f64, f64) {
         .fold((f64::MAX, f64::MIN), |(lo, hi), &x| (lo.min(x), hi.max(x)))
 }
 
-/// With the model identified at the offset pushed to the node (`set-model`), CDOB there
-/// against the centre model the shipped controller inverts (pushed the same way, so both
-/// runs see the same requests), at both injection points, over 3 noise seeds x 5 windows.
+/// The sets compared: the centre model with the shipped PID, the identified model with the
+/// shipped PID, the identified model with the PID that keeps the loop (`--keep-loop`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Set {
+    Centre,
+    Fitted,
+    KeptLoop,
+}
+
+/// With the model identified at the offset pushed to the node (`set-model`, and `set-model
+/// --keep-loop`), CDOB there against the centre model the shipped controller inverts (pushed
+/// the same way, so all runs see the same requests), at both injection points, over 3 noise
+/// seeds x 5 windows.
 ///
-/// Issue 11 expects "at least as well". It does not hold, and not by noise: the fitted model
-/// is 1.5-2.5 % worse in rms, in every window of every seed, by what the implemented linear
-/// loop predicts. Why (docs/sysid.md): within the observers' band the loop follows the
-/// nominal model, not the plant (`z/d ≈ (1 − Q)/(C + 1/G_n)`); the centre model has the
-/// smallest `Kxz/Kiz` of the three operating points, so inverting it at an offset adds
-/// stiffness the fixed PID gains from, and the identified model takes it away. So this
-/// asserts what is established: the measured ratio agrees with the prediction, and the
-/// claim's verdict is printed.
+/// Issue 11 expects "at least as well". With the shipped PID it does not, and not by noise:
+/// the fitted model is 1.5-2.5 % worse in rms, in every window of every seed, by what the
+/// implemented linear loop predicts. Why (docs/sysid.md): within the observers' band the loop
+/// follows the nominal model, not the plant (`z/d ≈ (1 − Q)/(C + 1/G_n)`); the centre model
+/// has the smallest `Kxz/Kiz` of the three operating points, so inverting it at an offset
+/// adds stiffness the fixed PID gains from, and the identified model takes it away. With the
+/// PID retuned to keep `C + 1/G_n` (`--keep-loop`) the stiffness is given back. Asserted: each
+/// measured ratio agrees with the linear prediction, and the claim where it holds.
 fn fitted_model_against_the_centre_model(case: PlantCase) {
     let (fitted, truth, output) = check(case);
     let fitted_file = output.join("model.json");
@@ -230,60 +320,155 @@ fn fitted_model_against_the_centre_model(case: PlantCase) {
         back_emf: None,
     };
     std::fs::write(&centre_file, serde_json::to_string(&centre_model).unwrap()).unwrap();
+    let shipped = Params::default();
+    let mut held: Vec<(Set, Params, NominalModel)> = vec![];
     for (injection, amplitude) in [(Injection::Amplifier, 0.2), (Injection::RotorForce, 2.0)] {
-        let (mut rms, mut pp, mut paired) = ([vec![], vec![]], [vec![], vec![]], vec![]);
-        for seed in SEEDS {
-            let (rc, pc, held_c) =
-                cdob_through_the_node(case, &centre_file, injection, amplitude, seed);
-            let (rf, pf, held_f) =
-                cdob_through_the_node(case, &fitted_file, injection, amplitude, seed);
-            assert_eq!(held_c.kxz, f64::from(c.kxz as f32), "the centre model ran");
-            assert_eq!(
-                held_f.kxz,
-                f64::from(fitted.kxz as f32),
-                "the fitted model ran"
-            );
-            paired.extend(rf.iter().zip(&rc).map(|(f, c)| f / c));
-            rms[0].extend(rc);
-            rms[1].extend(rf);
-            pp[0].extend(pc);
-            pp[1].extend(pf);
+        let mut runs: Vec<(Set, Vec<Run>)> = vec![];
+        for set in [Set::Centre, Set::Fitted, Set::KeptLoop] {
+            let (file, keep) = match set {
+                Set::Centre => (&centre_file, false),
+                Set::Fitted => (&fitted_file, false),
+                Set::KeptLoop => (&fitted_file, true),
+            };
+            let seeds: Vec<Run> = SEEDS
+                .iter()
+                .map(|&seed| cdob_through_the_node(case, file, keep, injection, amplitude, seed))
+                .collect();
+            for r in &seeds {
+                let want = if set == Set::Centre {
+                    c.kxz
+                } else {
+                    fitted.kxz
+                };
+                assert_eq!(
+                    r.model.kxz,
+                    f64::from(want as f32),
+                    "{set:?}: the model ran"
+                );
+                assert_eq!(r.kept_loop.is_empty(), !keep);
+                for g in &r.kept_loop {
+                    let ran = match g.name {
+                        "kp" => r.params.kp,
+                        "ki" => r.params.ki,
+                        _ => r.params.kd,
+                    };
+                    assert_eq!(f64::from(ran), g.new, "{set:?}: {} ran", g.name);
+                }
+                if !keep {
+                    assert_eq!(
+                        (r.params.kp, r.params.ki, r.params.kd),
+                        (shipped.kp, shipped.ki, shipped.kd)
+                    );
+                }
+            }
+            if !held.iter().any(|h| h.0 == set) {
+                held.push((set, seeds[0].params, seeds[0].model));
+            }
+            runs.push((set, seeds));
         }
-        let measured = mean(&rms[1]) / mean(&rms[0]);
-        let (lo, hi) = range(&paired);
-        let predicted = predicted_ratio(&truth, &fitted, injection);
-        let (pp_c, pp_f) = (range(&pp[0]), range(&pp[1]));
+        let all = |set: usize, f: &dyn Fn(&Run) -> &Vec<f64>| -> Vec<f64> {
+            runs[set].1.iter().flat_map(|r| f(r).clone()).collect()
+        };
+        let centre_rms = all(0, &|r| &r.rms);
+        let h_centre = predicted_gain(&truth, &shipped, &c, injection);
+        for set in [1, 2] {
+            let rms = all(set, &|r| &r.rms);
+            let paired: Vec<f64> = rms.iter().zip(&centre_rms).map(|(f, c)| f / c).collect();
+            let measured = mean(&rms) / mean(&centre_rms);
+            let (lo, hi) = range(&paired);
+            let (name, params, model) = &held[set];
+            let predicted = predicted_gain(&truth, params, model, injection) / h_centre;
+            let (pp_c, pp_f) = (range(&all(0, &|r| &r.pp)), range(&all(set, &|r| &r.pp)));
+            eprintln!(
+                "{} CDOB, 50 Hz at {injection:?} ({amplitude}), {name:?} against Centre, {} seeds x \
+                 {} windows: z rms {:.3} um against {:.3} um ({:+.2} %, window by window \
+                 {:+.2} .. {:+.2} %; the linear loop predicts {:+.2} %); p-p {:.2}-{:.2} um \
+                 against {:.2}-{:.2} um; issue 11's claim (no worse than centre): {}",
+                case.name(),
+                SEEDS.len(),
+                WINDOWS.len(),
+                mean(&rms),
+                mean(&centre_rms),
+                100.0 * (measured - 1.0),
+                100.0 * (lo - 1.0),
+                100.0 * (hi - 1.0),
+                100.0 * (predicted - 1.0),
+                pp_f.0,
+                pp_f.1,
+                pp_c.0,
+                pp_c.1,
+                if measured <= 1.0 {
+                    "holds"
+                } else {
+                    "does not hold"
+                },
+            );
+            // The measured ratio is what the loop's structure predicts (to the spread of the
+            // window-by-window ratios, at least 0.5 %), not an artefact of one seed or window.
+            let tolerance = (hi - lo).max(0.005);
+            assert!(
+                (measured - predicted).abs() < tolerance,
+                "{case:?} {injection:?} {name:?}: measured {measured}, predicted {predicted}"
+            );
+            if *name == Set::KeptLoop && predicted < 1.0 - tolerance {
+                // the claim, asserted where the prediction makes it (beyond the spread)
+                assert!(
+                    hi < 1.0,
+                    "{case:?} {injection:?}: kept loop worse in a window ({hi})"
+                );
+            }
+        }
+        if injection == Injection::Amplifier {
+            let mut centre_estimate = None;
+            for (set, seeds) in &runs {
+                let t: Vec<Complex64> = seeds.iter().flat_map(|r| r.estimate.clone()).collect();
+                let measured = t.iter().sum::<Complex64>() / t.len() as f64;
+                let (_, params, model) = held.iter().find(|h| h.0 == *set).unwrap();
+                let predicted = predicted_tracking(&truth, params, model);
+                let errors: Vec<f64> = t.iter().map(|t| (t - 1.0).norm()).collect();
+                let (lo, hi) = range(&errors);
+                eprintln!(
+                    "{} {set:?}: estimate at 50 Hz d_hat/d = {:.4} at {:+.3} deg, |d_hat/d - 1| \
+                     {:.2} % (windows {:.2} .. {:.2} %); the linear loop: {:.4} at {:+.3} deg, \
+                     {:.2} %",
+                    case.name(),
+                    measured.norm(),
+                    measured.arg().to_degrees(),
+                    100.0 * (measured - 1.0).norm(),
+                    100.0 * lo,
+                    100.0 * hi,
+                    predicted.norm(),
+                    predicted.arg().to_degrees(),
+                    100.0 * (predicted - 1.0).norm()
+                );
+                // The magnitude is the linear loop's; the phase is offset by the same half
+                // sample (0.9 deg at 50 Hz) for every set, where the simulator and the linear
+                // loop time the disturbance differently: compared to the centre set's.
+                let tolerance = (hi - lo).max(0.002);
+                assert!(
+                    (measured.norm() - predicted.norm()).abs() < tolerance,
+                    "{set:?}: estimate {measured} measured, {predicted} predicted"
+                );
+                let (m0, p0) = *centre_estimate.get_or_insert((measured, predicted));
+                assert!(
+                    (measured / m0 - predicted / p0).norm() < tolerance,
+                    "{set:?}: estimate {measured} measured, {predicted} predicted, against \
+                     {m0}, {p0} with the centre model"
+                );
+            }
+        }
+    }
+    for (set, params, model) in &held {
+        let (radius, plant) = six_plants_radius(params, model);
         eprintln!(
-            "{} CDOB, 50 Hz at {injection:?} ({amplitude}), set-model over the bus, {} seeds x \
-             {} windows: z rms {:.3} um with the centre model, {:.3} um with the fitted one \
-             ({:+.2} %, window by window {:+.2} .. {:+.2} %; the linear loop predicts {:+.2} %); \
-             p-p {:.2}-{:.2} um vs {:.2}-{:.2} um; issue 11's claim (fitted <= centre): {}",
+            "{} {set:?}: kp {} ki {} kd {}; largest pole radius on the guard's six plants {radius:.5} \
+             ({plant}; the node's limit 0.9999)",
             case.name(),
-            SEEDS.len(),
-            WINDOWS.len(),
-            mean(&rms[0]),
-            mean(&rms[1]),
-            100.0 * (measured - 1.0),
-            100.0 * (lo - 1.0),
-            100.0 * (hi - 1.0),
-            100.0 * (predicted - 1.0),
-            pp_c.0,
-            pp_c.1,
-            pp_f.0,
-            pp_f.1,
-            if measured <= 1.0 {
-                "holds"
-            } else {
-                "does not hold"
-            },
+            params.kp,
+            params.ki,
+            params.kd
         );
-        // The measured ratio is what the loop's structure predicts (to the spread of the
-        // window-by-window ratios, at most 0.5 %), not an artefact of one seed or window.
-        let tolerance = (hi - lo).max(0.005);
-        assert!(
-            (measured - predicted).abs() < tolerance,
-            "{case:?} {injection:?}: measured {measured}, predicted {predicted}"
-        );
+        assert!(radius < 0.9999, "{set:?} on {plant}: {radius}");
     }
     tidy(&output);
 }

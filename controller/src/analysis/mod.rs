@@ -23,11 +23,13 @@
 //! assert!((sensitivity_peak(0.0, 3e-4, 3e-4).value - 1.61).abs() < 0.02);
 //! ```
 
+mod keep_loop;
 mod loops;
 mod plant;
 mod robust;
 pub mod roots;
 
+pub use keep_loop::{PidGains, inverse_model_terms, keep_loop, loop_mismatch};
 pub use loops::{
     Law, Margins, characteristic, closed_loop_radius, disturbance_to_displacement,
     estimate_tracking, is_stable, margins, pid_loop_gain, pid_loop_tf, pid_margins, tracking,

@@ -110,12 +110,14 @@ pub fn run(cli: &Cli) -> Result<Exit> {
             file,
             watch,
             force,
+            keep_loop,
             audit_log,
         } => {
             let opts = set_model::SetModelOptions {
                 file: file.clone(),
                 watch_s: *watch,
                 force: *force,
+                keep_loop: *keep_loop,
                 audit_log: audit_log.clone().or_else(tune::default_audit_log),
             };
             set_model::model_writes(file)?; // the file, checked before the bus

@@ -14,15 +14,25 @@
 //! the node as one guarded transaction ([`super::tune`]): host-tool's check with the new
 //! model, `Stage` of each, one `Commit` (the node's guard, the observers rebuilt in the
 //! background and installed at one period boundary) under a watch window.
+//!
+//! `--keep-loop` keeps the loop the PID was designed for (docs/sysid.md, "Keeping the designed
+//! loop"): within the observers' band the loop follows `C + 1/G_n`, so a new nominal model
+//! with the old PID is another loop. host-tool reads the node's PID and model, retunes `kp`,
+//! `ki`, `kd` so that `C' + 1/G_n' = C + 1/G_n` ([`controller::analysis::keep_loop`]), and
+//! stages the model and the gains in the same transaction: never a new model with old gains.
 
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use controller::NominalModel;
+use controller::analysis::{PidGains, keep_loop};
+
 use super::params::Writes;
-use super::tune::{TuneOptions, TuneReport, tune};
+use super::tune::{TuneOptions, TuneReport, node_law, tune};
 use crate::client::Client;
 use crate::error::{Error, Result};
+use crate::output::Report;
 use crate::transport::Bus;
 
 /// The model as a file holds it (what `sysid` writes as `model.json`).
@@ -54,6 +64,17 @@ impl ModelValues {
             ("model_k_wz", self.k_wz),
             ("model_w_pz", self.w_pz),
         ]
+    }
+
+    /// The model the observers would invert.
+    pub fn nominal(&self) -> NominalModel {
+        NominalModel {
+            mass: self.mass,
+            kxz: self.kxz,
+            kiz: self.kiz,
+            k_wz: self.k_wz,
+            w_pz: self.w_pz,
+        }
     }
 
     /// The five writes, each checked against this build's catalogue; the error names the
@@ -109,14 +130,111 @@ pub struct SetModelOptions {
     pub watch_s: f64,
     /// Apply even if a guard refuses (only under a watch).
     pub force: bool,
+    /// Retune the PID so the loop stays the one it was designed for ([`kept_loop_writes`]).
+    pub keep_loop: bool,
     /// Local audit log.
     pub audit_log: Option<PathBuf>,
 }
 
-/// `set-model`: the model of `opts.file` to the node as one guarded transaction.
-pub fn set_model<B: Bus>(client: &mut Client<B>, opts: &SetModelOptions) -> Result<TuneReport> {
-    let (_, writes) = model_writes(&opts.file)?;
-    tune(
+/// One PID gain that `--keep-loop` changes.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct GainChange {
+    /// Catalogue name (`kp`, `ki`, `kd`).
+    pub name: &'static str,
+    /// The node's value.
+    pub old: f64,
+    /// The value staged with the model.
+    pub new: f64,
+}
+
+/// The `set-model` report: the transaction, and the PID change with `--keep-loop`.
+#[derive(Debug, Serialize)]
+pub struct SetModelReport {
+    /// The PID change staged with the model (empty without `--keep-loop`).
+    pub kept_loop: Vec<GainChange>,
+    /// The transaction.
+    #[serde(flatten)]
+    pub tune: TuneReport,
+}
+
+impl Report for SetModelReport {
+    fn human(&self) -> String {
+        let gains: String = self
+            .kept_loop
+            .iter()
+            .map(|g| {
+                format!(
+                    "  keep the loop: {} {} -> {} ({:+.2} %)\n",
+                    g.name,
+                    g.old as f32,
+                    g.new as f32,
+                    100.0 * (g.new / g.old - 1.0)
+                )
+            })
+            .collect();
+        format!("{gains}{}", self.tune.human())
+    }
+}
+
+/// The PID for `new` that keeps the loop the node's `pid` makes with its model `old`, as
+/// changes of `kp`, `ki`, `kd` (`kf` is kept), each rounded to the f32 the node holds.
+pub fn kept_loop_gains(pid: &PidGains, old: &NominalModel, new: &NominalModel) -> Vec<GainChange> {
+    let k = keep_loop(pid, old, new);
+    let f32_of = |v: f64| f64::from(v as f32);
+    [
+        ("kp", pid.kp, k.kp),
+        ("ki", pid.ki, k.ki),
+        ("kd", pid.kd, k.kd),
+    ]
+    .into_iter()
+    .map(|(name, old, new)| GainChange {
+        name,
+        old,
+        new: f32_of(new),
+    })
+    .collect()
+}
+
+/// The model's writes and, for `gains`, the PID's, checked against the catalogue together:
+/// a design that asks for a gain out of its range is refused naming it (nothing sent).
+pub fn kept_loop_writes(path: &Path, model: &ModelValues, gains: &[GainChange]) -> Result<Writes> {
+    let args: Vec<String> = model
+        .assignments()
+        .iter()
+        .map(|(name, v)| format!("{name}={v}"))
+        .chain(gains.iter().map(|g| format!("{}={}", g.name, g.new as f32)))
+        .collect();
+    Writes::parse(&args).map_err(|e| Error::BadFile {
+        path: path.to_owned(),
+        message: format!(
+            "--keep-loop: the PID that keeps the loop with this model is not one the node \
+             accepts ({}): {e}",
+            gains
+                .iter()
+                .map(|g| format!("{} {} -> {}", g.name, g.old as f32, g.new as f32))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    })
+}
+
+/// `set-model`: the model of `opts.file` to the node as one guarded transaction (with the
+/// PID that keeps the loop, under `--keep-loop`).
+pub fn set_model<B: Bus>(client: &mut Client<B>, opts: &SetModelOptions) -> Result<SetModelReport> {
+    let (model, mut writes) = model_writes(&opts.file)?;
+    let mut kept_loop = Vec::new();
+    if opts.keep_loop {
+        let (params, old) = node_law(client)?;
+        let pid = PidGains {
+            kp: params.kp.into(),
+            ki: params.ki.into(),
+            kd: params.kd.into(),
+            kf: params.kf.into(),
+        };
+        kept_loop = kept_loop_gains(&pid, &old, &model.nominal());
+        writes = kept_loop_writes(&opts.file, &model, &kept_loop)?;
+    }
+    let tune = tune(
         client,
         &TuneOptions {
             writes,
@@ -124,7 +242,8 @@ pub fn set_model<B: Bus>(client: &mut Client<B>, opts: &SetModelOptions) -> Resu
             force: opts.force,
             audit_log: opts.audit_log.clone(),
         },
-    )
+    )?;
+    Ok(SetModelReport { kept_loop, tune })
 }
 
 #[cfg(test)]
@@ -162,6 +281,63 @@ mod tests {
             ]
         );
         assert_eq!(w.items()[4].1, "4345.7");
+    }
+
+    fn shipped() -> PidGains {
+        PidGains {
+            kp: 2050.0,
+            ki: 0.05,
+            kd: 1.3e-3,
+            kf: 5e-5,
+        }
+    }
+
+    /// `--keep-loop` stages the model and the three gains in one set; the stiffer model
+    /// raises kp by the change of `Kxz/(Kiz k_wz)`.
+    #[test]
+    fn keep_loop_stages_the_model_and_the_gains_together() {
+        let m = parse(MODEL).unwrap();
+        let gains = kept_loop_gains(&shipped(), &NominalModel::centre(), &m.nominal());
+        let c = NominalModel::centre();
+        let d0 = m.kxz / (m.kiz * m.k_wz) - c.kxz / (c.kiz * c.k_wz);
+        assert_eq!(gains[0].name, "kp");
+        assert!((gains[0].new - 2050.0 - d0).abs() < 1e-3, "{gains:?}");
+        let w = kept_loop_writes(Path::new("m.json"), &m, &gains).unwrap();
+        let names: Vec<&str> = w.items().iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names[5..], ["kp", "ki", "kd"]);
+        assert_eq!(names.len(), 8);
+        let text = SetModelReport {
+            kept_loop: gains,
+            tune: TuneReport {
+                changes: vec![],
+                host_check: super::super::tune::HostCheck {
+                    plants: vec![],
+                    sensitivity_peak: 1.0,
+                    peak_limit: 2.0,
+                },
+                node_verdict: String::new(),
+                audit: 1,
+                outcome: "applied",
+                ratio: 0.0,
+            },
+        }
+        .human();
+        assert!(
+            text.contains("keep the loop: kp 2050 -> 2094.95 (+2.19 %)"),
+            "{text}"
+        );
+    }
+
+    /// A model so far from the node's that the kept loop needs a kp beyond the catalogue's
+    /// 10^5 V/m (each model value in range) is refused before anything is sent, naming it.
+    #[test]
+    fn keep_loop_refuses_a_gain_out_of_range() {
+        let m = parse(&MODEL.replace("74.244", "10.0").replace("69557.0", "1e6")).unwrap();
+        m.writes(Path::new("m.json")).unwrap();
+        let gains = kept_loop_gains(&shipped(), &NominalModel::centre(), &m.nominal());
+        assert!(gains[0].new > 1e5, "{gains:?}");
+        let e = message(kept_loop_writes(Path::new("m.json"), &m, &gains).unwrap_err());
+        assert!(e.starts_with("--keep-loop:") && e.contains("kp"), "{e}");
     }
 
     /// What `sysid` writes as `model.json` reads back as it was.

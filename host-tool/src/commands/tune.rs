@@ -242,7 +242,7 @@ pub const MODEL_FIELDS: [ParamId; 5] = [
 ];
 
 /// The node's law parameters and the nominal model its observers invert, now.
-fn node_law<B: Bus>(client: &mut Client<B>) -> Result<(Params, NominalModel)> {
+pub fn node_law<B: Bus>(client: &mut Client<B>) -> Result<(Params, NominalModel)> {
     let mut law = (Params::default(), NominalModel::centre());
     for key in LAW_FIELDS.into_iter().chain(MODEL_FIELDS) {
         let raw = get_raw(client, key, "the parameters in force")?;
