@@ -257,3 +257,81 @@ fn bad_and_destabilising_models_are_refused_and_change_nothing() {
     assert_eq!(client.bus_mut().board.sim.contact().touchdowns, 0);
     let _ = std::fs::remove_file(file);
 }
+
+/// Below the setpoint, µm: `z_ref − min z` (true displacement) over `[t0, t1]`.
+fn sink_um(client: &mut Client<Lockstep<'static>>, z_ref: f64, t0: f64, t1: f64) -> f64 {
+    let w = client.bus_mut().board.sim.recorder().window(t0, t1);
+    1e6 * (z_ref - w.iter().map(|r| r.z).fold(f64::MAX, f64::min))
+}
+
+/// The set-model work's open item: before the observer-retune fix, one rollback right after a
+/// model change let the rotor sink 22 µm below its setpoint (the rollback restarts the
+/// observers a second time). Re-checked at −0.1 mm: the watch ratio at its floor (1.1), so
+/// that the watch takes the model back on the little a retune still stirs, then 0.3 s of the
+/// loop after the rollback; the sink is compared with the same span before the change.
+#[test]
+fn a_model_rolled_back_by_the_watch_does_not_let_the_rotor_sink() {
+    let case = PlantCase::Minus100um;
+    let mut client = levitated_at(case);
+    let t = SmallSignal::at(&case.params(), case.offset_m());
+    let fitted = NominalModel {
+        mass: t.mass,
+        kxz: t.kxz,
+        kiz: t.kiz,
+        k_wz: t.k_wz,
+        w_pz: t.w_pz,
+    };
+    run(&mut client, 3000);
+    host_tool::commands::params::set(
+        &mut client,
+        &host_tool::commands::params::Writes::parse(&["watch_ratio=1.1".to_owned()]).unwrap(),
+    )
+    .unwrap();
+    let before = *client.bus_mut().board.controller().model();
+    let file = model_file("rolled-back", &fitted);
+    let z_ref = case.offset_m();
+    let mut attempts = 0;
+    let (t0, t1, after_ms) = loop {
+        attempts += 1;
+        assert!(
+            attempts <= 5,
+            "the watch never rolled the model back at ratio 1.1"
+        );
+        let t0 = client.bus_mut().board.sim.time();
+        match set_model(&mut client, &opts(file.clone())) {
+            Err(Error::RolledBack { after_ms, .. }) => {
+                run(&mut client, 3000);
+                break (t0, client.bus_mut().board.sim.time(), after_ms);
+            }
+            Ok(_) => {
+                // kept: put the centre model back (it may roll back too) and try again
+                let centre = model_file("rolled-back-centre", &NominalModel::centre());
+                let _ = set_model(&mut client, &opts(centre.clone()));
+                let _ = std::fs::remove_file(centre);
+                run(&mut client, 3000);
+            }
+            Err(e) => panic!("{e}"),
+        }
+    };
+    let span = t1 - t0;
+    let quiet = sink_um(&mut client, z_ref, t0 - span, t0);
+    let sink = sink_um(&mut client, z_ref, t0, t1);
+    eprintln!(
+        "attempt {attempts}: rolled back after {after_ms} ms; below the setpoint at most \
+         {sink:.2} um from the commit to 0.3 s after the rollback ({span:.2} s), {quiet:.2} um \
+         over the same span before"
+    );
+    let board = &client.bus_mut().board;
+    assert_eq!(
+        *board.controller().model(),
+        before,
+        "the model before is back"
+    );
+    assert_eq!(board.sim.contact().touchdowns, 0);
+    assert!(board.controller().faults().is_empty());
+    assert!(
+        sink < 1.5 * quiet,
+        "sank {sink} um after the rollback, {quiet} um before"
+    );
+    let _ = std::fs::remove_file(file);
+}
