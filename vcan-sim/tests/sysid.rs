@@ -469,6 +469,21 @@ fn fitted_model_against_the_centre_model(case: PlantCase) {
             params.kd
         );
         assert!(radius < 0.9999, "{set:?} on {plant}: {radius}");
+        let gains = |p: &Params| analysis::PidGains {
+            kp: p.kp.into(),
+            ki: p.ki.into(),
+            kd: p.kd.into(),
+            kf: p.kf.into(),
+        };
+        let mismatch = analysis::loop_mismatch(&gains(&shipped), &c, &gains(params), model, 50.0);
+        eprintln!(
+            "{} {set:?}: |C + 1/G_n| at 50 Hz off the centre design's by {:.2} %",
+            case.name(),
+            100.0 * mismatch
+        );
+        if *set == Set::KeptLoop {
+            assert!(mismatch < 0.005, "the kept loop is off by {mismatch}");
+        }
     }
     tidy(&output);
 }
