@@ -67,13 +67,21 @@ fn files_are_checked_before_the_bus() {
     let e = run(&["set-model", model.to_str().unwrap()]);
     assert_eq!(e.exit(), Exit::Usage, "{e}");
     assert!(e.to_string().contains("model_kiz = 0 refused"), "{e}");
-    std::fs::write(&model, text.replace(r#""kiz": 0.0"#, r#""kiz": 74.2"#)).unwrap();
-    let e = run(&["set-model", model.to_str().unwrap()]);
+    let e = run(&["set-model", model.to_str().unwrap(), "--keep-loop"]);
     assert_eq!(
         e.exit(),
-        Exit::Transport,
-        "a good model gets as far as the bus: {e}"
+        Exit::Usage,
+        "--keep-loop checks the file first too: {e}"
     );
+    std::fs::write(&model, text.replace(r#""kiz": 0.0"#, r#""kiz": 74.2"#)).unwrap();
+    for keep in [&[][..], &["--keep-loop"]] {
+        let e = run(&[&["set-model", model.to_str().unwrap()][..], keep].concat());
+        assert_eq!(
+            e.exit(),
+            Exit::Transport,
+            "a good model gets as far as the bus ({keep:?}): {e}"
+        );
+    }
 
     let e = run(&["backup", "/nonexistent/dir/backup.toml"]);
     assert!(e.to_string().contains("does not exist"), "{e}");
