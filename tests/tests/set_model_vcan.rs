@@ -1,7 +1,8 @@
 //! `host-tool set-model` against a running `vcan-sim run` over real SocketCAN (signed writes):
 //! a model file applied under a watch window and read back with `get`; a non-physical file
 //! refused before the bus (exit 2) and a destabilising model refused by the guard (exit 3),
-//! each naming the field or the plant, with the model unchanged.
+//! each naming the field or the plant, with the model unchanged; `--keep-loop` stages the
+//! model with the PID that keeps the loop, and `get` reads the new `kp` back.
 
 #[path = "host_tool_common/mod.rs"]
 mod common;
@@ -79,4 +80,40 @@ fn set_model_over_vcan_applies_and_refuses() {
         "unchanged"
     );
     assert_eq!(get_number(iface.name(), "model_kxz"), 65_800.0, "unchanged");
+
+    // --keep-loop: a stiffer model (as identified at -0.1 mm) with the PID that keeps the loop,
+    // one commit; kp rises by the change of Kxz/(Kiz k_wz), the node's model and PID read.
+    let stiff = model_file(&dir, "stiff.json", 69_557.0, 74.244, 0.086);
+    let kp = get_number(iface.name(), "kp");
+    let model_gain = |kxz: f64, kiz: f64| kxz / (kiz * 0.983);
+    let node_gain = model_gain(
+        get_number(iface.name(), "model_kxz"),
+        get_number(iface.name(), "model_kiz"),
+    );
+    let out = host_tool_ok(
+        iface.name(),
+        &[
+            "--json",
+            "set-model",
+            &stiff,
+            "--keep-loop",
+            "--watch",
+            "0.5",
+            "--audit-log",
+            audit,
+        ],
+    );
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("one JSON document");
+    eprintln!("{v}");
+    assert_eq!(v["outcome"], "applied", "{out}");
+    assert_eq!(v["changes"].as_array().unwrap().len(), 8, "{out}");
+    let gains = v["kept_loop"].as_array().unwrap();
+    assert_eq!(gains.len(), 3, "{out}");
+    assert_eq!(gains[0]["name"], "kp");
+    let want = kp + model_gain(69_557.0, 74.244) - node_gain;
+    let new_kp = get_number(iface.name(), "kp");
+    assert!((new_kp - want).abs() < 0.01, "kp {new_kp}, want {want}");
+    // get prints the f32's shortest decimal, the report the f32 as f64
+    assert_eq!(new_kp as f32, gains[0]["new"].as_f64().unwrap() as f32);
+    assert_eq!(get_number(iface.name(), "model_kxz"), 69_557.0);
 }
