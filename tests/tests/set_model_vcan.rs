@@ -113,7 +113,8 @@ fn set_model_over_vcan_applies_and_refuses() {
     let want = kp + model_gain(69_557.0, 74.244) - node_gain;
     let new_kp = get_number(iface.name(), "kp");
     assert!((new_kp - want).abs() < 0.01, "kp {new_kp}, want {want}");
-    // get prints the f32's shortest decimal, the report the f32 as f64
-    assert_eq!(new_kp as f32, gains[0]["new"].as_f64().unwrap() as f32);
+    // both print the f32's shortest decimal
+    assert_eq!(new_kp, gains[0]["new"].as_f64().unwrap());
+    assert_eq!(gains[0]["old"].as_f64().unwrap(), kp);
     assert_eq!(get_number(iface.name(), "model_kxz"), 69_557.0);
 }

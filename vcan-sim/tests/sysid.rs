@@ -352,7 +352,7 @@ fn fitted_model_against_the_centre_model(case: PlantCase) {
                         "ki" => r.params.ki,
                         _ => r.params.kd,
                     };
-                    assert_eq!(f64::from(ran), g.new, "{set:?}: {} ran", g.name);
+                    assert_eq!(ran, g.new as f32, "{set:?}: {} ran", g.name);
                 }
                 if !keep {
                     assert_eq!(

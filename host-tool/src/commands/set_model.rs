@@ -177,10 +177,11 @@ impl Report for SetModelReport {
 }
 
 /// The PID for `new` that keeps the loop the node's `pid` makes with its model `old`, as
-/// changes of `kp`, `ki`, `kd` (`kf` is kept), each rounded to the f32 the node holds.
+/// changes of `kp`, `ki`, `kd` (`kf` is kept), each the shortest decimal of the f32 the node
+/// holds (what `get` prints: 0.05, not 0.05000000074505806).
 pub fn kept_loop_gains(pid: &PidGains, old: &NominalModel, new: &NominalModel) -> Vec<GainChange> {
     let k = keep_loop(pid, old, new);
-    let f32_of = |v: f64| f64::from(v as f32);
+    let dec = |v: f64| (v as f32).to_string().parse().unwrap_or(v);
     [
         ("kp", pid.kp, k.kp),
         ("ki", pid.ki, k.ki),
@@ -189,8 +190,8 @@ pub fn kept_loop_gains(pid: &PidGains, old: &NominalModel, new: &NominalModel) -
     .into_iter()
     .map(|(name, old, new)| GainChange {
         name,
-        old,
-        new: f32_of(new),
+        old: dec(old),
+        new: dec(new),
     })
     .collect()
 }
