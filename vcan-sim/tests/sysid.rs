@@ -485,6 +485,24 @@ fn fitted_model_against_the_centre_model(case: PlantCase) {
             assert!(mismatch < 0.005, "the kept loop is off by {mismatch}");
         }
     }
+    // Why the kept loop does better than the centre design, not just as well: with
+    // `C' = C + Δ`, `1/G_n' = 1/G_n − Δ`, the denominator `1 − Q + G_p (C + Q/G_n)` gains
+    // `G_p (1 − Q) Δ`: the PID change acts on the whole loop, the model change only through
+    // `Q`. Not the offset plant's stiffness: on the centre plant the linear loop gives the
+    // kept loop's gain too.
+    let centre_plant = SmallSignal::at(&PlantCase::Centre.params(), 0.0);
+    let (_, kept_params, kept_model) = &held[2];
+    for injection in [Injection::Amplifier, Injection::RotorForce] {
+        let ratio = predicted_gain(&centre_plant, kept_params, kept_model, injection)
+            / predicted_gain(&centre_plant, &shipped, &c, injection);
+        eprintln!(
+            "{} KeptLoop on the centre plant, {injection:?}: the linear loop predicts {:+.2} % \
+             against the centre design",
+            case.name(),
+            100.0 * (ratio - 1.0)
+        );
+        assert!(ratio < 0.99, "{injection:?}: {ratio}");
+    }
     tidy(&output);
 }
 
