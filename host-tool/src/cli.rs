@@ -120,11 +120,26 @@ pub enum Command {
     },
     /// The node's audit log of changes (applied, refused by the guard, rolled back), newest first.
     Audit,
-    /// Switch the control mode (bumpless on the node).
+    /// Switch the control mode (bumpless on the node), guarded like `tune`: host-tool checks
+    /// the new law's closed loop on the plants of the operating region (the centre ones, and
+    /// the offset ones when the setpoint is more than 25 µm off the centre) and refuses naming
+    /// the failing plant (exit status 3); the node checks again (adding the measured
+    /// position). With --force and --watch it is applied under the watch and rolled back by
+    /// the node if the vibration grows (exit status 8). docs/tuning.md.
     Mode {
         /// The control law.
         #[arg(value_parser = mode_parser())]
         mode: Mode,
+        /// Watch window, s (0 = none, at most 60): the node rolls back on growing vibration.
+        #[arg(long, default_value_t = 0.0, value_name = "SECONDS")]
+        watch: f64,
+        /// Apply even if a guard refuses: skips host-tool's refusal and asks the node to
+        /// apply under the watch window, which is then mandatory.
+        #[arg(long)]
+        force: bool,
+        /// Append a JSON line per switch here [default: $XDG_STATE_HOME/amb-host-tool/audit.jsonl].
+        #[arg(long, value_name = "FILE")]
+        audit_log: Option<PathBuf>,
     },
     /// Store the node's current parameters in its non-volatile memory.
     Save,
@@ -417,7 +432,7 @@ mod tests {
         for m in Mode::ALL {
             let cli = Cli::try_parse_from(["host-tool", "mode", m.name()]).unwrap();
             assert!(
-                matches!(cli.command, Command::Mode { mode } if mode == m),
+                matches!(cli.command, Command::Mode { mode, .. } if mode == m),
                 "{m:?}"
             );
         }

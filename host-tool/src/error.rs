@@ -89,8 +89,8 @@ pub enum Error {
     /// The stability guard refused a change: the plant it fails on and by what margin (the
     /// node's guard, or host-tool's fuller check before sending).
     #[error(
-        "{by} refused {what}: {finding}; nothing changed (host-tool tune --force applies it under a \
-         mandatory watch window, docs/tuning.md)"
+        "{by} refused {what}: {finding}; nothing changed (host-tool tune --force or mode --force \
+         applies it under a mandatory watch window, docs/tuning.md)"
     )]
     Unstable {
         /// `node 128's guard` or `host-tool's check`.

@@ -8,7 +8,7 @@ use std::time::{Duration, Instant, SystemTime};
 
 use host_tool::client::{Answer, Client};
 use host_tool::commands::params::{Reads, Writes};
-use host_tool::commands::{faults, info, params};
+use host_tool::commands::{faults, info, params, tune};
 use host_tool::dbc::decode_signal;
 use host_tool::error::Error;
 use host_tool::session::{HostSession, Stream};
@@ -102,7 +102,17 @@ fn set_get_and_refusals_change_nothing() {
 #[test]
 fn mode_save_load_defaults_and_faults() {
     let mut c = client();
-    params::mode(&mut c, proto::Mode::Pid).unwrap();
+    let r = tune::tune(
+        &mut c,
+        &tune::TuneOptions {
+            writes: Writes::one("mode", "pid").unwrap(),
+            watch_s: 0.0,
+            force: false,
+            audit_log: None,
+        },
+    )
+    .unwrap();
+    assert_eq!(r.outcome, "applied");
     assert_eq!(c.bus_mut().in_force().params().mode, controller::Mode::Pid);
     set(&mut c, "g_ob", "0.25").unwrap();
     assert_eq!(c.request(Op::Save, "save").unwrap(), Answer::Done);

@@ -26,9 +26,10 @@ use vcan_sim::sim::scenario::Scenario;
 /// the shipped `g_ob` (docs/tuning.md shows the radii), so `g_ob` carries the test.
 const BAD: &str = "g_ob=0";
 
-#[test]
-fn a_destabilising_change_is_refused_then_forced_and_rolled_back_before_touchdown() {
-    let case = PlantCase::Minus100um04A;
+/// The simulated pump on `case`, levitated at the centre and moved to the case's offset in
+/// closed loop (as the paper's tests), settled, with the real node on the in-process bus and
+/// host-tool's client; and the parameters in force.
+fn pump_at_offset(case: PlantCase) -> (Client<Lockstep<'static>>, Params) {
     let mut sim = Scenario::new(case, Mode::Cdob, 10.0).build().unwrap();
     // Levitated at the centre, moved to −0.1 mm in closed loop (as the paper's tests), settled.
     let offset = case.offset_m();
@@ -45,17 +46,24 @@ fn a_destabilising_change_is_refused_then_forced_and_rolled_back_before_touchdow
     let before = *sim.law().params();
     assert!((f64::from(before.z_ref) - offset).abs() < 1e-9);
     let node_id = NodeId::DEFAULT;
-    let mut link = Link::new();
+    // the link outlives the test's pump (leaked: one per pump)
+    let link = Box::leak(Box::new(Link::new()));
     let key = proto::auth::Key::from_bytes(*b"guarded test key");
     let mut node = Node::new(node_id, MemStorage::default());
     node.set_security_key(Some(key.clone()));
-    let board = Board::new(sim, node, &mut link);
-    let mut client = Client::new(
+    let board = Board::new(sim, node, link);
+    let client = Client::new(
         Lockstep::new(board, u64::MAX),
         node_id,
         Duration::from_secs(2),
     )
     .with_key(Some(key));
+    (client, before)
+}
+
+#[test]
+fn a_destabilising_change_is_refused_then_forced_and_rolled_back_before_touchdown() {
+    let (mut client, before) = pump_at_offset(PlantCase::Minus100um04A);
     let log = std::env::temp_dir().join(format!("guarded-tuning-{}.jsonl", std::process::id()));
     let _ = std::fs::remove_file(&log);
     let opts = |force: bool, watch_s: f64| TuneOptions {
@@ -176,5 +184,89 @@ fn a_destabilising_change_is_refused_then_forced_and_rolled_back_before_touchdow
         .map(|l| l["outcome"].as_str().unwrap())
         .collect();
     assert_eq!(outcomes, ["refused_by_host_check", "rolled_back_vibration"]);
+    let _ = std::fs::remove_file(&log);
+}
+
+/// A switch to the conventional DOB is judged where the rotor is: at the centre it is
+/// applied; at −0.1 mm on the 0.4 A plant host-tool's check and the node's guard refuse it
+/// naming `minus100um_0.4A`, and forced under a watch the node takes it back before any
+/// touchdown; the audit log shows the refusal and the rollback.
+#[test]
+fn a_switch_to_dob_is_judged_where_the_rotor_is() {
+    let mode = |force: bool, watch_s: f64, log: &std::path::Path| TuneOptions {
+        writes: Writes::one("mode", "dob").unwrap(),
+        watch_s,
+        force,
+        audit_log: Some(log.to_owned()),
+    };
+    let log = std::env::temp_dir().join(format!("guarded-mode-{}.jsonl", std::process::id()));
+    let _ = std::fs::remove_file(&log);
+
+    let (mut client, _) = pump_at_offset(PlantCase::Centre04A);
+    let r = tune(&mut client, &mode(false, 0.0, &log)).unwrap();
+    assert_eq!(r.outcome, "applied");
+    assert_eq!(client.bus_mut().board.controller().params().mode, Mode::Dob);
+
+    let (mut client, before) = pump_at_offset(PlantCase::Minus100um04A);
+    let e = tune(&mut client, &mode(false, 0.0, &log)).unwrap_err();
+    let text = e.to_string();
+    eprintln!("{text}");
+    assert!(matches!(e, Error::Unstable { .. }), "{text}");
+    assert!(text.contains("host-tool's check"), "{text}");
+    assert!(text.contains("plant minus100um_0.4A"), "{text}");
+    let e = client
+        .request(Op::SetMode(Mode::Dob), "mode dob")
+        .unwrap_err();
+    let text = e.to_string();
+    eprintln!("{text}");
+    assert!(text.contains("node 128's guard"), "{text}");
+    assert!(text.contains("unstable on plant minus100um_0.4A"), "{text}");
+    assert_eq!(client.bus_mut().board.controller().params(), &before);
+
+    let e = tune(&mut client, &mode(true, 2.0, &log)).unwrap_err();
+    let text = e.to_string();
+    eprintln!("{text}");
+    let Error::RolledBack { after_ms, .. } = e else {
+        panic!("{text}")
+    };
+    assert!(after_ms < 500, "rolled back after {after_ms} ms: {text}");
+    let board = &client.bus_mut().board;
+    assert_eq!(board.sim.contact().touchdowns, 0, "no touchdown");
+    assert_eq!(board.controller().params(), &before, "CDOB is back");
+    let report = audit(&mut client).unwrap();
+    let outcomes: Vec<&str> = report.records.iter().map(|r| r.outcome).collect();
+    assert_eq!(
+        outcomes,
+        [Outcome::RolledBackVibration.name(), Outcome::Refused.name()],
+        "{report:?}"
+    );
+    let rolled = &report.records[0];
+    let rec = client.bus_mut().board.sim.recorder();
+    eprintln!(
+        "z p-p {:.2} um in the 0.1 s before, {:.2} um in the {after_ms} ms under DOB, {:.2} um \
+         in the 50 ms after the rollback; ratio {:.2}",
+        rec.z_pp(rolled.at_s - 0.1, rolled.at_s) * 1e6,
+        rec.z_pp(rolled.at_s, rolled.decided_s) * 1e6,
+        rec.z_pp(rolled.decided_s, rolled.decided_s + 0.05) * 1e6,
+        rolled.ratio
+    );
+    assert_eq!(report.records[0].changes, ["mode = dob"]);
+    let lines = std::fs::read_to_string(&log).unwrap();
+    let outcomes: Vec<&str> = lines
+        .lines()
+        .map(|l| {
+            let v: serde_json::Value = serde_json::from_str(l).unwrap();
+            match v["outcome"].as_str().unwrap() {
+                "applied" => "applied",
+                "refused_by_host_check" => "refused_by_host_check",
+                "rolled_back_vibration" => "rolled_back_vibration",
+                other => panic!("{other}"),
+            }
+        })
+        .collect();
+    assert_eq!(
+        outcomes,
+        ["applied", "refused_by_host_check", "rolled_back_vibration"]
+    );
     let _ = std::fs::remove_file(&log);
 }

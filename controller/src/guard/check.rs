@@ -44,14 +44,62 @@ pub fn judged(before: &Params, after: &Params) -> Params {
     }
 }
 
-/// Whether a change from `before` to `after` touches what the guard judges: `g_ob`, `τ_a`,
-/// `τ_b` and the PID gains (the candidate is then checked with the mode it runs). A mode
-/// switch alone is not guarded: it is the operator's comparison of the laws (PID, the
-/// conventional DOB, CDOB; docs/control.md says where each is stable), and PID is the
-/// supervisor's fallback. The setpoint and current limit are not either.
+/// Whether a change from `before` to `after` touches the law's parameters: `g_ob`, `τ_a`,
+/// `τ_b` and the PID gains (the candidate is then checked with the mode it runs, on all six
+/// plants). A mode switch or a setpoint move alone is judged on the operating region instead
+/// ([`judgement`]); the current limit is not judged.
 pub fn guards_law(before: &Params, after: &Params) -> bool {
     let law = |p: &Params| (p.g_ob, p.tau_a, p.tau_b, p.kp, p.ki, p.kd, p.kf);
     law(before) != law(after)
+}
+
+/// Every plant of [`PhysicalParams::SIX`] (one bit each, in its order).
+pub const ALL_PLANTS: u8 = (1 << PhysicalParams::SIX.len()) - 1;
+
+/// Axial offset of each plant of [`PhysicalParams::SIX`], m.
+const PLANT_OFFSETS_M: [f32; 6] = [0.0, -1e-4, 1e-4, 0.0, -1e-4, 1e-4];
+
+/// How far from the operating region an offset plant is still judged, m. The six plants sample
+/// ±0.1 mm every 0.1 mm; an offset plant is left out only while the region stays within
+/// 25 µm of the centre. (On the 0.4 A plants interpolated between the centre and ±0.1 mm the
+/// conventional DOB's pole radius stays at the centre's 0.99611 up to 62.5 µm and crosses 1
+/// near 80 µm: docs/tuning.md, "Guarded mode switches".)
+pub const REGION_REACH_M: f32 = 75e-6;
+
+/// The plants of the operating region `[lo, hi]` (m): the centre plants always (the nominal
+/// model's operating point), an offset plant when the region comes within
+/// [`REGION_REACH_M`] of its offset.
+pub fn region_plants(lo: f32, hi: f32) -> u8 {
+    let mut mask = 0;
+    for (k, &g) in PLANT_OFFSETS_M.iter().enumerate() {
+        if g == 0.0 || (lo - REGION_REACH_M <= g && g <= hi + REGION_REACH_M) {
+            mask |= 1 << k;
+        }
+    }
+    mask
+}
+
+/// What the guard judges for a change from `before` to `after` with the rotor measured at
+/// `z_m` (m): the set and the plants (a mask of [`PhysicalParams::SIX`]), or `None` when the
+/// change is not guarded (the current limit alone).
+///
+/// - A change of the law's parameters ([`guards_law`]): [`judged`] on all six plants, since
+///   the rotor may be put anywhere in ±0.1 mm while they are in force.
+/// - A switch of the mode or a move of the setpoint: `after` as it runs, on the plants of the
+///   operating region, the span of the setpoint before and after and the measured position
+///   ([`region_plants`]). The conventional DOB, unstable on the 0.4 A offsets, is so allowed
+///   at the centre and refused at an offset, and a setpoint move under it is judged again.
+pub fn judgement(before: &Params, after: &Params, z_m: f32) -> Option<(Params, u8)> {
+    if guards_law(before, after) {
+        return Some((judged(before, after), ALL_PLANTS));
+    }
+    if before.mode == after.mode && before.z_ref == after.z_ref {
+        return None;
+    }
+    let z = if z_m.is_finite() { z_m } else { 0.0 };
+    let lo = before.z_ref.min(after.z_ref).min(z);
+    let hi = before.z_ref.max(after.z_ref).max(z);
+    Some((*after, region_plants(lo, hi)))
 }
 
 /// Bisection steps of a plant's pole radius over `[0, 2]`: to 2e-6.
@@ -70,6 +118,8 @@ pub struct Check {
     law: Law,
     params: Params,
     peak_limit: f32,
+    /// The plants judged (a mask of [`PhysicalParams::SIX`]).
+    plants: u8,
     next: usize,
     worst: Option<GuardVerdict>,
     /// The loop's characteristic polynomial of the plant under check (between its two stages).
@@ -113,12 +163,20 @@ impl Check {
             law: Law::new(params, model)?,
             params: *params,
             peak_limit,
+            plants: ALL_PLANTS,
             next: 0,
             worst: None,
             loop_poly: Poly::new(&[1.0]),
             lowpass,
             peak: (0.0, 0),
         })
+    }
+
+    /// The same check on the plants of `mask` only (a mask of [`PhysicalParams::SIX`]; the
+    /// others' stages pass at once). At least the centre is judged.
+    pub fn on_plants(mut self, mask: u8) -> Self {
+        self.plants = (mask & ALL_PLANTS) | 1;
+        self
     }
 
     /// The candidate under check.
@@ -140,6 +198,9 @@ impl Check {
         self.next += 1;
         let plants = 2 * PhysicalParams::SIX.len();
         let found = if stage < plants {
+            if self.plants & (1 << (stage / 2)) == 0 {
+                return None; // outside the region judged
+            }
             let (_, plant) = PhysicalParams::SIX[stage / 2];
             if stage.is_multiple_of(2) {
                 let sampled = DiscretePlant::new(&plant, true, SAMPLE_PERIOD);
@@ -306,6 +367,56 @@ mod tests {
             assert!(c.step().is_none());
         }
         assert!(c.step().is_some());
+    }
+
+    #[test]
+    fn the_region_takes_the_offset_plants_beyond_25_um() {
+        assert_eq!(region_plants(0.0, 0.0), 0b001_001, "the centre plants");
+        assert_eq!(region_plants(-2.4e-5, 2.4e-5), 0b001_001);
+        assert_eq!(region_plants(-1e-4, 0.0), 0b011_011);
+        assert_eq!(region_plants(0.0, 3e-5), 0b101_101);
+        assert_eq!(region_plants(-1e-4, 1e-4), ALL_PLANTS);
+    }
+
+    #[test]
+    fn a_switch_or_a_move_is_judged_on_its_region_a_law_change_everywhere() {
+        let a = Params::default();
+        let dob = Params {
+            mode: Mode::Dob,
+            ..a
+        };
+        assert_eq!(judgement(&a, &dob, 1e-6), Some((dob, 0b001_001)));
+        // the rotor measured at −0.1 mm, or the setpoint moving there
+        assert_eq!(judgement(&a, &dob, -1e-4), Some((dob, 0b011_011)));
+        let moved = Params {
+            z_ref: -1e-4,
+            ..dob
+        };
+        assert_eq!(judgement(&dob, &moved, 0.0), Some((moved, 0b011_011)));
+        let law = Params { g_ob: 0.5, ..a };
+        assert_eq!(judgement(&a, &law, 0.0), Some((law, ALL_PLANTS)));
+        assert_eq!(
+            judgement(
+                &a,
+                &Params {
+                    current_limit: 0.3,
+                    ..a
+                },
+                0.0
+            ),
+            None
+        );
+        // DOB on the centre plants passes; on the region of −0.1 mm it fails there
+        let on = |mask| {
+            Check::new(&dob, &NominalModel::centre(), 1.7)
+                .unwrap()
+                .on_plants(mask)
+                .run()
+        };
+        assert!(on(0b001_001).passed());
+        let v = on(0b011_011);
+        assert_eq!(PLANT_NAMES[v.plant as usize], "minus100um_0.4A");
+        assert!(!v.passed());
     }
 
     #[test]

@@ -15,5 +15,7 @@ pub mod schur;
 pub mod watch;
 
 pub use audit::AuditLog;
-pub use check::{Check, RADIUS_LIMIT, guards_law, judged};
+pub use check::{
+    ALL_PLANTS, Check, RADIUS_LIMIT, REGION_REACH_M, guards_law, judged, judgement, region_plants,
+};
 pub use watch::{Trip, Watch, WindowStats};

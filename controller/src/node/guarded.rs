@@ -1,7 +1,8 @@
 //! Guarded and transactional tuning in the node ([`crate::guard`], docs/tuning.md):
 //!
-//! - a `Set` that changes the law (`τ_a`, `τ_b`, `g_ob`, the PID gains, the mode) and every
-//!   `Commit` are parked before they are served while the stability guard checks the
+//! - a `Set` that changes the law (`τ_a`, `τ_b`, `g_ob`, the PID gains: judged on all six
+//!   plants), a mode switch (`SetMode`, `Set` of `mode`) or a setpoint move (judged on the
+//!   plants of the operating region, [`crate::guard::judgement`]) and every `Commit` are parked before they are served while the stability guard checks the
 //!   candidate set, one stage per poll ([`Check::STAGES`] polls); the requests behind wait
 //!   in order. A failing check answers `GuardRefused` (the plant and its finding) and changes
 //!   nothing; a passing one is served as usual, rebuilt and installed at one period boundary;
@@ -20,7 +21,7 @@ use super::settings;
 use super::storage::Storage;
 use super::{Node, inbox};
 use crate::capture::RingStore;
-use crate::guard::{AuditLog, Check, Trip, Watch, guards_law, judged};
+use crate::guard::{ALL_PLANTS, AuditLog, Check, Trip, Watch, judged, judgement};
 use crate::link::{Background, Report};
 use crate::{NominalModel, Params};
 
@@ -217,6 +218,13 @@ impl<S: Storage, R: RingStore> Node<S, R> {
             Op::Set { id, raw } if settings::is_control(id) => {
                 self.candidate_of(&[Change { id, raw }], bg)
             }
+            Op::SetMode(m) => self.candidate_of(
+                &[Change {
+                    id: catalogue::id::MODE,
+                    raw: proto::Value::Enum(m as u8).to_raw(),
+                }],
+                bg,
+            ),
             Op::Commit { .. } if !self.tuner.staged.is_empty() => {
                 let staged = self.tuner.staged.clone();
                 self.candidate_of(&staged, bg)
@@ -227,17 +235,21 @@ impl<S: Storage, R: RingStore> Node<S, R> {
             return Gate::Serve(req);
         };
         let base = InForce::of(bg);
-        if matches!(req.op, Op::Set { .. })
-            && !guards_law(&base.params, &candidate.params)
-            && candidate.model == base.model
-        {
-            return Gate::Serve(req); // the setpoint or current limit: nothing to judge
-        }
         // A new model is judged like a change of the law: the observers it builds, on every
         // plant of the uncertainty set.
-        let judged = judged(&base.params, &candidate.params);
+        let model_changed = candidate.model != base.model;
+        let (judged, plants) = match judgement(&base.params, &candidate.params, bg.sample().z) {
+            _ if model_changed => (judged(&base.params, &candidate.params), ALL_PLANTS),
+            Some(j) => j,
+            // a commit that changes nothing the guard judges is still checked as a whole
+            None if matches!(req.op, Op::Commit { .. }) => {
+                (judged(&base.params, &candidate.params), ALL_PLANTS)
+            }
+            None => return Gate::Serve(req), // the current limit, or no change: nothing to judge
+        };
         match Check::new(&judged, &candidate.model, self.config.guard_peak_limit) {
             Ok(check) => {
+                let check = check.on_plants(plants);
                 self.tuner.parked = Some(Parked {
                     req,
                     check,
@@ -273,6 +285,13 @@ impl<S: Storage, R: RingStore> Node<S, R> {
         match op {
             Op::Set { id, raw } => {
                 let _ = v.push(Change { id: *id, raw: *raw });
+            }
+            Op::SetMode(m) => {
+                let raw = proto::Value::Enum(*m as u8).to_raw();
+                let _ = v.push(Change {
+                    id: catalogue::id::MODE,
+                    raw,
+                });
             }
             Op::Commit { .. } => v = self.tuner.staged.clone(),
             _ => {}

@@ -43,7 +43,9 @@ impl<S: Storage, R: RingStore> Node<S, R> {
             }
             Op::SetMode(m) => {
                 let raw = Value::Enum(m as u8).to_raw();
-                match self.write(id::MODE, raw, bg) {
+                let written = self.write(id::MODE, raw, bg);
+                self.audit_set(id::MODE, raw, written.is_ok());
+                match written {
                     Ok(()) => Ok(self.value_reply(id::MODE, bg)),
                     Err(e) => return e.reply(),
                 }

@@ -124,7 +124,20 @@ pub fn run(cli: &Cli) -> Result<Exit> {
             on_client(g, |c| set_model::set_model(c, &opts))
         }
         Command::Audit => on_client(g, tune::audit),
-        Command::Mode { mode } => on_client(g, |c| params::mode(c, *mode)),
+        Command::Mode {
+            mode,
+            watch,
+            force,
+            audit_log,
+        } => {
+            let opts = tune::TuneOptions {
+                writes: params::Writes::one("mode", mode.name())?,
+                watch_s: *watch,
+                force: *force,
+                audit_log: audit_log.clone().or_else(tune::default_audit_log),
+            };
+            on_client(g, |c| tune::tune(c, &opts))
+        }
         Command::Save => on_client(g, |c| simple(c, proto::messages::Op::Save, "save")),
         Command::Load => on_client(g, |c| simple(c, proto::messages::Op::Load, "load")),
         Command::Defaults => on_client(g, |c| simple(c, proto::messages::Op::Defaults, "defaults")),

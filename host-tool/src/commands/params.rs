@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use proto::messages::{ErrorCode, Mode, Op};
+use proto::messages::{ErrorCode, Op};
 use proto::value::{ParamId, Raw};
 use serde::{Deserialize, Serialize};
 
@@ -326,24 +326,6 @@ fn check_budget<B: Bus>(client: &mut Client<B>, planned: &[(Param, u32, String)]
         }
     }
     Ok(())
-}
-
-/// `mode pid|dob|cdob`.
-pub fn mode<B: Bus>(client: &mut Client<B>, m: Mode) -> Result<ValueReport> {
-    client.info()?;
-    match client.request(Op::SetMode(m), &format!("mode {}", m.name()))? {
-        Answer::Value { raw, .. } => Ok(ValueReport {
-            name: "mode".into(),
-            value: Mode::from_index(raw).map_or_else(|| raw.into(), |m| m.name().into()),
-            unit: String::new(),
-            action: "written",
-        }),
-        other => Err(Error::BadAnswer {
-            node: client.node().get(),
-            what: "mode".into(),
-            detail: format!("expected the new mode, got {other:?}"),
-        }),
-    }
 }
 
 /// The contents of a backup file.

@@ -1,5 +1,5 @@
 //! `tune`: a guarded, transactional change of several control parameters (docs/tuning.md,
-//! "Guarded changes").
+//! "Guarded changes"); `mode` is a `tune` of the mode alone.
 //!
 //! 1. host-tool's fuller check ([`host_check`]): the candidate set (the node's parameters with
 //!    the new values) on more plants than the node's six (each with and without back-EMF, and
@@ -111,33 +111,67 @@ fn midpoint(a: &PhysicalParams, b: &PhysicalParams) -> PhysicalParams {
 /// The plants of host-tool's check: the node's six, and the operating points half-way between
 /// the centre and each offset (at both current stiffnesses), each with and without back-EMF.
 pub fn host_plants() -> Vec<(String, PhysicalParams, bool)> {
+    offset_plants()
+        .into_iter()
+        .flat_map(|(n, p, _)| [(format!("{n}+emf"), p, true), (n, p, false)])
+        .collect()
+}
+
+/// The ten operating points of [`host_plants`] with their axial offsets, m.
+fn offset_plants() -> Vec<(String, PhysicalParams, f32)> {
     let six = PhysicalParams::SIX;
-    let mut plants: Vec<(String, PhysicalParams)> =
-        six.iter().map(|(n, p)| ((*n).to_owned(), *p)).collect();
+    let offsets = [0.0, -1e-4, 1e-4, 0.0, -1e-4, 1e-4];
+    let mut plants: Vec<(String, PhysicalParams, f32)> = six
+        .iter()
+        .zip(offsets)
+        .map(|((n, p), z)| ((*n).to_owned(), *p, z))
+        .collect();
     for (centre, minus, plus, suffix) in [(0, 1, 2, ""), (3, 4, 5, "_0.4A")] {
         plants.push((
             format!("minus50um{suffix}"),
             midpoint(&six[centre].1, &six[minus].1),
+            -5e-5,
         ));
         plants.push((
             format!("plus50um{suffix}"),
             midpoint(&six[centre].1, &six[plus].1),
+            5e-5,
         ));
     }
     plants
+}
+
+/// The plants of [`host_plants`] in the operating region `[lo, hi]` (m), by the node's rule
+/// (`controller::guard::region_plants`): the centre ones, and each offset one the region
+/// comes within `REGION_REACH_M` of.
+pub fn region_host_plants(lo: f32, hi: f32) -> Vec<(String, PhysicalParams, bool)> {
+    let reach = controller::guard::REGION_REACH_M;
+    offset_plants()
         .into_iter()
-        .flat_map(|(n, p)| [(format!("{n}+emf"), p, true), (n, p, false)])
+        .filter(|(_, _, z)| *z == 0.0 || (lo - reach <= *z && *z <= hi + reach))
+        .flat_map(|(n, p, _)| [(format!("{n}+emf"), p, true), (n, p, false)])
         .collect()
 }
 
-/// host-tool's check of `params` with observers for `model`.
+/// host-tool's check of `params` with observers for `model`, on every plant of
+/// [`host_plants`].
 pub fn host_check(params: &Params, model: &NominalModel, peak_limit: f64) -> Result<HostCheck> {
+    host_check_on(params, model, peak_limit, host_plants())
+}
+
+/// host-tool's check of `params` on `plants`.
+pub fn host_check_on(
+    params: &Params,
+    model: &NominalModel,
+    peak_limit: f64,
+    plants: Vec<(String, PhysicalParams, bool)>,
+) -> Result<HostCheck> {
     let law = Law::new(params, model).map_err(|e| Error::BadValue {
         name: "tune".into(),
         value: format!("{params:?}"),
         expected: format!("a parameter set the controller builds ({e})"),
     })?;
-    let plants = host_plants()
+    let plants = plants
         .into_iter()
         .map(|(plant, p, emf)| {
             let radius = closed_loop_radius(&law, &DiscretePlant::new(&p, emf, SAMPLE_PERIOD));
@@ -221,8 +255,9 @@ impl Report for TuneReport {
     }
 }
 
-const LAW_FIELDS: [ParamId; 8] = [
+const LAW_FIELDS: [ParamId; 9] = [
     id::MODE,
+    id::Z_REF,
     id::G_OB,
     id::TAU_A,
     id::TAU_B,
@@ -241,7 +276,7 @@ pub const MODEL_FIELDS: [ParamId; 5] = [
     id::MODEL_W_PZ,
 ];
 
-/// The node's law parameters and the nominal model its observers invert, now.
+/// The node's law parameters, setpoint and the nominal model its observers invert, now.
 pub fn node_law<B: Bus>(client: &mut Client<B>) -> Result<(Params, NominalModel)> {
     let mut law = (Params::default(), NominalModel::centre());
     for key in LAW_FIELDS.into_iter().chain(MODEL_FIELDS) {
@@ -273,6 +308,22 @@ fn apply((p, m): &mut (Params, NominalModel), key: ParamId, raw: u32) {
     }
 }
 
+/// The plants host-tool judges a change from `before` to `after` on, by the node's rule
+/// (`controller::guard::judgement`): every plant for a change of the law's parameters, the
+/// operating region's (the setpoint before and after) for a mode switch or a setpoint move.
+/// (The node adds the rotor's measured position to the region.)
+fn plants_judged(before: &Params, after: &Params) -> Vec<(String, PhysicalParams, bool)> {
+    let region = !controller::guard::guards_law(before, after)
+        && (before.mode != after.mode || before.z_ref != after.z_ref);
+    if region {
+        let lo = before.z_ref.min(after.z_ref);
+        let hi = before.z_ref.max(after.z_ref);
+        region_host_plants(lo, hi)
+    } else {
+        host_plants()
+    }
+}
+
 /// `tune`: checks, stages, commits, follows the watch. `Err(Error::Unstable)` when a guard
 /// refuses, `Err(Error::RolledBack)` when the node took the change back.
 pub fn tune<B: Bus>(client: &mut Client<B>, opts: &TuneOptions) -> Result<TuneReport> {
@@ -300,12 +351,19 @@ pub fn tune<B: Bus>(client: &mut Client<B>, opts: &TuneOptions) -> Result<TuneRe
     let what = format!("tune {}", changes.join(", "));
     let mut log = LocalAudit::new(client.node().get(), &changes, opts);
 
-    let mut candidate = node_law(client)?;
+    let before = node_law(client)?;
+    let mut candidate = before;
     for (p, raw, _) in &values {
         apply(&mut candidate, p.key(), *raw);
     }
     let peak_limit = f32::from_bits(get_raw(client, id::GUARD_PEAK_LIMIT, "guard_peak_limit")?);
-    let check = host_check(&candidate.0, &candidate.1, peak_limit.into())?;
+    // a new model is judged on every plant, as the node does
+    let plants = if candidate.1 == before.1 {
+        plants_judged(&before.0, &candidate.0)
+    } else {
+        host_plants()
+    };
+    let check = host_check_on(&candidate.0, &candidate.1, peak_limit.into(), plants)?;
     log.host_check = check.failure();
     if let (Some(finding), false) = (check.failure(), opts.force) {
         log.outcome = "refused_by_host_check";

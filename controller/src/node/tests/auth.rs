@@ -19,7 +19,8 @@ impl Bench {
         self.sent();
         self.can.rx.extend(frames.iter().copied());
         let mut resp = Vec::new();
-        for _ in 0..4 {
+        // a mode switch waits for the stability guard's check
+        for _ in 0..4 + crate::guard::Check::STAGES {
             self.step();
             resp.extend(self.sent().into_iter().filter(|f| {
                 f.id() == Id::Extended(ids::response_id(NODE)) && f.data()[0] >> 4 == 0

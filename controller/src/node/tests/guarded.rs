@@ -1,7 +1,7 @@
 //! The stability guard in the node: a destabilising write refused naming the plant, a staged
 //! set committed at one period boundary, the watch's rollback, the audit log.
 
-use proto::tune::{GuardCheck, Outcome, PLANT_NAMES};
+use proto::tune::{Change, GuardCheck, Outcome, PLANT_NAMES};
 
 use super::*;
 use crate::guard::Check;
@@ -168,4 +168,114 @@ fn the_watch_rolls_back_when_the_vibration_grows() {
     assert_eq!(rec.outcome, Outcome::RolledBackVibration);
     assert!(rec.ratio() > 2.0, "{}", rec.ratio());
     assert_eq!(audit(&mut b, 1).outcome, Outcome::Refused);
+}
+
+fn set_mode(b: &mut Bench, m: Mode) -> Reply<'static> {
+    b.reply(Op::SetMode(m))
+}
+
+/// A mode switch is judged on the plants of the operating region: the conventional DOB at the
+/// centre (where it is stable) goes through and is logged; at −0.1 mm it is refused naming
+/// `minus100um_0.4A`, by `SetMode` and by a `Set` of `mode` alike, and nothing changes; the
+/// switch to PID (the fallback law) passes there.
+#[test]
+fn a_mode_switch_is_judged_where_the_rotor_is() {
+    let mut b = Bench::new();
+    b.steps(2);
+    let r = set_mode(&mut b, Mode::Dob);
+    assert_eq!(
+        r,
+        Reply::Value {
+            id: id::MODE,
+            raw: Value::Enum(Mode::Dob as u8).to_raw()
+        }
+    );
+    assert_eq!(b.boundary().params().mode, Mode::Dob);
+    let rec = audit(&mut b, 0);
+    assert_eq!(rec.outcome, Outcome::Applied);
+    assert_eq!(rec.changes()[0].id, id::MODE);
+    assert!(rec.verdict.passed(), "{:?}", rec.verdict);
+    assert!(matches!(set_mode(&mut b, Mode::Cdob), Reply::Value { .. }));
+
+    // the setpoint at −0.1 mm (CDOB passes on every plant)
+    assert!(matches!(
+        b.set(id::Z_REF, Value::F32(-1e-4)),
+        Reply::Value { .. }
+    ));
+    let refused = b.node.counters().refused_writes;
+    for r in [
+        set_mode(&mut b, Mode::Dob),
+        b.set(id::MODE, Value::Enum(Mode::Dob as u8)),
+    ] {
+        let Reply::GuardRefused(v) = r else {
+            panic!("{r:?}")
+        };
+        assert_eq!(PLANT_NAMES[v.plant as usize], "minus100um_0.4A");
+        assert!(v.value() > 1.0, "{v:?}");
+        let rec = audit(&mut b, 0);
+        assert_eq!(rec.outcome, Outcome::Refused);
+        assert_eq!(
+            rec.changes(),
+            [Change {
+                id: id::MODE,
+                raw: Value::Enum(Mode::Dob as u8).to_raw()
+            }]
+        );
+    }
+    assert_eq!(b.boundary().params().mode, Mode::Cdob, "nothing changed");
+    assert_eq!(b.node.counters().refused_writes, refused + 2);
+    assert!(matches!(set_mode(&mut b, Mode::Pid), Reply::Value { .. }));
+    assert_eq!(b.boundary().params().mode, Mode::Pid);
+}
+
+/// Under the conventional DOB (allowed at the centre) a setpoint move to −0.1 mm is judged
+/// with the law in force and refused; one that stays near the centre goes through.
+#[test]
+fn a_setpoint_move_under_dob_is_judged_on_its_region() {
+    let mut b = Bench::new();
+    b.steps(2);
+    assert!(matches!(set_mode(&mut b, Mode::Dob), Reply::Value { .. }));
+    let r = b.set(id::Z_REF, Value::F32(-1e-4));
+    let Reply::GuardRefused(v) = r else {
+        panic!("{r:?}")
+    };
+    assert_eq!(PLANT_NAMES[v.plant as usize], "minus100um_0.4A");
+    assert_eq!(b.boundary().params().z_ref, Params::default().z_ref);
+    assert!(matches!(
+        b.set(id::Z_REF, Value::F32(-2e-5)),
+        Reply::Value { .. }
+    ));
+    assert_eq!(b.boundary().params().z_ref, -2e-5);
+}
+
+/// A refused switch can be forced only under a watch, as a staged commit: applied with the
+/// failing finding, watched, and logged as `forced_watching`.
+#[test]
+fn a_refused_switch_is_forced_only_under_a_watch() {
+    let mut b = Bench::new();
+    b.steps(2);
+    assert!(matches!(
+        b.set(id::Z_REF, Value::F32(-1e-4)),
+        Reply::Value { .. }
+    ));
+    let r = b.reply(Op::Stage {
+        id: id::MODE,
+        raw: Value::Enum(Mode::Dob as u8).to_raw(),
+    });
+    assert_eq!(r, Reply::Staged(1));
+    assert!(matches!(commit(&mut b, 0, false), Reply::GuardRefused(_)));
+    assert_eq!(
+        commit(&mut b, 0, true),
+        Reply::Error(ErrorCode::WatchRequired)
+    );
+    let r = commit(&mut b, 200, true);
+    let Reply::Committed(c) = r else {
+        panic!("{r:?}")
+    };
+    assert_eq!(c.outcome, Outcome::ForcedWatching);
+    assert_eq!(PLANT_NAMES[c.verdict.plant as usize], "minus100um_0.4A");
+    assert_eq!(b.boundary().params().mode, Mode::Dob);
+    let rec = audit(&mut b, 0);
+    assert_eq!(rec.outcome, Outcome::ForcedWatching);
+    assert_eq!(rec.changes()[0].id, id::MODE);
 }

@@ -22,12 +22,12 @@ fn request(seq: u8, op: Op) -> RawFrame {
 
 use crate::security::guard::MAX_VERIFY_PER_POLL;
 
-/// A signed setpoint write, its freshness value its sequence number (a fresh node's first
+/// A signed current-limit write, its freshness value its sequence number (a fresh node's first
 /// values).
-fn set_z_ref(seq: u8, z: f32) -> Vec<RawFrame> {
+fn set_limit(seq: u8, a: f32) -> Vec<RawFrame> {
     let op = Op::Set {
-        id: id::Z_REF,
-        raw: Value::F32(z).to_raw(),
+        id: id::CURRENT_LIMIT,
+        raw: Value::F32(a).to_raw(),
     };
     signed_frames(seq, op, &bench_key(), NODE, u32::from(seq))
 }
@@ -35,7 +35,7 @@ fn set_z_ref(seq: u8, z: f32) -> Vec<RawFrame> {
 /// Queues writes `seqs` on the bus, at most the node's verifications per poll.
 fn send_writes(b: &mut Bench, seqs: impl IntoIterator<Item = u8>) {
     for k in seqs {
-        b.can.rx.extend(set_z_ref(k, z_ref(k)));
+        b.can.rx.extend(set_limit(k, limit(k)));
     }
 }
 
@@ -72,9 +72,10 @@ fn poll(b: &mut Bench) -> Vec<(u8, String)> {
     responses(&b.sent())
 }
 
-/// A setpoint write: a control write (one rebuild) the stability guard need not judge.
-fn z_ref(k: u8) -> f32 {
-    -1e-6 * f32::from(k)
+/// A current-limit write: a control write (one rebuild) the stability guard does not judge
+/// (a setpoint move is judged on the operating region: it waits for the check).
+fn limit(k: u8) -> f32 {
+    0.5 + 0.01 * f32::from(k)
 }
 
 #[test]
@@ -88,13 +89,13 @@ fn writes_arriving_faster_than_served_are_applied_one_per_poll_in_order() {
     let first = poll(&mut b);
     assert_eq!(
         first,
-        [(1, value_reply(id::Z_REF, Value::F32(z_ref(1))))],
+        [(1, value_reply(id::CURRENT_LIMIT, Value::F32(limit(1))))],
         "one write served in the first poll"
     );
-    assert_eq!(b.bg.params().z_ref, z_ref(1), "queued");
+    assert_eq!(b.bg.params().current_limit, limit(1), "queued");
     assert_eq!(
-        b.ctl().params().z_ref,
-        Params::default().z_ref,
+        b.ctl().params().current_limit,
+        Params::default().current_limit,
         "not before the next step"
     );
     for k in 2..=16u8 {
@@ -102,17 +103,22 @@ fn writes_arriving_faster_than_served_are_applied_one_per_poll_in_order() {
         if next <= 16 {
             send_writes(&mut b, next..=next + 1);
         } else if next == 17 {
-            b.can.rx.push_back(request(17, Op::Get { id: id::Z_REF }));
+            b.can.rx.push_back(request(
+                17,
+                Op::Get {
+                    id: id::CURRENT_LIMIT,
+                },
+            ));
         }
-        let mut want = vec![(k, value_reply(id::Z_REF, Value::F32(z_ref(k))))];
+        let mut want = vec![(k, value_reply(id::CURRENT_LIMIT, Value::F32(limit(k))))];
         if k == 16 {
             // the read waited behind the writes, and sees the last one
-            want.push((17, value_reply(id::Z_REF, Value::F32(z_ref(16)))));
+            want.push((17, value_reply(id::CURRENT_LIMIT, Value::F32(limit(16)))));
         }
         assert_eq!(poll(&mut b), want, "poll {k}");
         assert_eq!(
-            b.ctl().params().z_ref,
-            z_ref(k - 1),
+            b.ctl().params().current_limit,
+            limit(k - 1),
             "installed at the step before poll {k}"
         );
     }
@@ -155,7 +161,7 @@ fn a_full_queue_refuses_with_busy_and_changes_nothing() {
     let want: Vec<u8> = (1..=48).filter(|s| !refused.contains(s)).collect();
     assert_eq!(served, want);
     let last = *served.last().unwrap();
-    assert_eq!(b.ctl().params().z_ref, z_ref(last));
+    assert_eq!(b.ctl().params().current_limit, limit(last));
     assert_eq!(
         served.len() + refused.len(),
         48,
@@ -177,12 +183,15 @@ fn a_rebuild_waits_until_the_loop_has_installed_the_one_before() {
         assert!(responses(&b.sent()).is_empty());
     }
     assert!(b.bg.install_pending());
-    assert_eq!(b.ctl().params().z_ref, Params::default().z_ref);
+    assert_eq!(
+        b.ctl().params().current_limit,
+        Params::default().current_limit
+    );
     assert_eq!(
         poll(&mut b),
-        [(2, value_reply(id::Z_REF, Value::F32(z_ref(2))))],
+        [(2, value_reply(id::CURRENT_LIMIT, Value::F32(limit(2))))],
         "served once the loop has stepped"
     );
-    assert_eq!(b.ctl().params().z_ref, z_ref(1));
-    assert_eq!(b.boundary().params().z_ref, z_ref(2));
+    assert_eq!(b.ctl().params().current_limit, limit(1));
+    assert_eq!(b.boundary().params().current_limit, limit(2));
 }

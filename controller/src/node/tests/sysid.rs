@@ -104,16 +104,27 @@ fn a_mode_change_and_the_comm_timeout_stop_the_excitation() {
     let mut b = Bench::new();
     b.steps(2);
     b.open_session(7);
+    // PID for the runs: the bench has no plant, so under CDOB the observers drift to the
+    // current limit within about 0.1 s (a saturation fault would end the second run); the
+    // switch to CDOB and back each wait for the guard's check
+    assert!(matches!(
+        b.reply(Op::SetMode(Mode::Pid)),
+        Reply::Value { .. }
+    ));
     assert!(matches!(start(&mut b, 50.0, 0.02, 10), Reply::Sysid(_)));
     b.steps(20);
     assert!(b.ctl().sysid().phase.running());
     assert!(matches!(
-        b.reply(Op::SetMode(Mode::Pid)),
+        b.reply(Op::SetMode(Mode::Cdob)),
         Reply::Value { .. }
     ));
     b.steps(3);
     assert_eq!(b.ctl().sysid().phase, SysidPhase::Aborted);
     assert_eq!(b.ctl().sysid().abort, SysidAbort::ModeChanged);
+    assert!(matches!(
+        b.reply(Op::SetMode(Mode::Pid)),
+        Reply::Value { .. }
+    ));
 
     // 10 periods at 5 Hz: 2 s, longer than the timeout
     assert!(matches!(start(&mut b, 5.0, 0.02, 10), Reply::Sysid(_)));
@@ -126,7 +137,12 @@ fn a_mode_change_and_the_comm_timeout_stop_the_excitation() {
     b.steps(timeout + 10);
     assert!(!b.node.session_open());
     assert_eq!(b.ctl().sysid().phase, SysidPhase::Aborted);
-    assert_eq!(b.ctl().sysid().abort, SysidAbort::CommTimeout);
+    assert_eq!(
+        b.ctl().sysid().abort,
+        SysidAbort::CommTimeout,
+        "{:?}",
+        b.ctl().faults()
+    );
     let u0 = b.ctl().sample().u;
     b.steps(7);
     assert_eq!(b.ctl().sample().u, u0, "no sine any more");
