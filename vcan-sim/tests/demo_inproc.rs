@@ -48,9 +48,14 @@ fn host_switches_to_cdob_and_telemetry_matches_the_record() {
     );
     assert_eq!(r.host.switch_sent_at, 15_000);
     // Signed, three frames: the first frame, the node's flow control a poll later, the two
-    // consecutive frames; served in the poll after step 15002, CDOB from step 15003 on
+    // consecutive frames; parked in the poll after step 15002 while the guard checks the
+    // switch (`Check::STAGES` polls), served after step 15023, CDOB from step 15024 on
     // (virtual time, exact).
-    assert_eq!(r.cdob_from, Some(15_003), "{text}");
+    assert_eq!(
+        r.cdob_from,
+        Some(15_003 + controller::guard::Check::STAGES as u32),
+        "{text}"
+    );
 
     // Every 10 kHz sample of both windows arrived and agrees with the record.
     assert_eq!(r.samples, (5_000, 5_000));
