@@ -25,6 +25,7 @@ use crate::can::fault_bus::{FailingStorage, FaultBus, FaultBusStats, StoreSwitch
 use crate::can::inject::{LoopFaults, NEVER_POLL, PowerEdge, cold_start, discard_pending};
 use crate::can::pace::{CpuClockError, PaceStats, Pacer};
 use crate::can::pump_loop::{Board, Clock, LoopStats, step_batch};
+use crate::can::ramp::SetpointRamp;
 use crate::can::storage::FileStorage;
 use crate::plant::cases::PlantCase;
 use crate::sim::disturbance::{ImpactSpec, ImpactTrain, Injection, Signal};
@@ -46,7 +47,7 @@ pub struct RunArgs {
     pub scenario: CaseArg,
     /// How the rotor starts: landed on the protective bearing at -0.3 mm (a power-up: the node
     /// lifts off when `levitate_at_power_up` is set, the default), landed-plus (at +0.3 mm), or
-    /// levitated at the setpoint.
+    /// levitated (at the centre, the setpoint ramped to the case's offset in 0.15 s).
     #[arg(long, value_enum, default_value = "landed")]
     pub start: StartArg,
     /// Run unpaced, as fast as the CPU allows (telemetry rates scale up with it).
@@ -216,7 +217,8 @@ pub enum StartArg {
     Landed,
     /// On the protective bearing at +0.3 mm, coil off.
     LandedPlus,
-    /// At rest at the setpoint, the loop closed.
+    /// At rest at the centre, the loop closed; at an offset case the setpoint then ramps to
+    /// the offset in closed loop over 0.15 s, as in the paper's scenarios.
     Levitated,
 }
 
@@ -360,9 +362,13 @@ pub fn build_simulation(args: &RunArgs) -> Result<Simulation<Controller>, RunErr
             Signal::Impacts(ImpactTrain::generate(spec, 0.0, horizon, 1)),
         );
     }
-    // At the case's offset from the start (no setpoint ramp), with the chosen substeps, and
-    // nothing recorded: a long run must not grow memory.
-    scenario.ramp_s = 0.0;
+    // Levitated at an offset: at the centre, the setpoint ramped to the offset by the run's
+    // loop (`setpoint_ramp`; `Scenario::build` starts such a run at the centre). Landed: the
+    // lift-off goes to the offset. With the chosen substeps, and nothing recorded: a long run
+    // must not grow memory.
+    if setpoint_ramp(args).is_none() {
+        scenario.ramp_s = 0.0;
+    }
     scenario.start = args.start.start();
     scenario.integrator = crate::plant::integrator::Integrator::Rk4 {
         substeps: args.substeps,
@@ -375,6 +381,13 @@ pub fn build_simulation(args: &RunArgs) -> Result<Simulation<Controller>, RunErr
         sim.plant().params(),
     ));
     Ok(sim)
+}
+
+/// The setpoint ramp of a levitated start at an offset case (`None`: landed, or the centre).
+pub fn setpoint_ramp(args: &RunArgs) -> Option<SetpointRamp> {
+    let offset = args.scenario.0.offset_m();
+    (matches!(args.start, StartArg::Levitated) && offset != 0.0)
+        .then(|| SetpointRamp::new(offset, crate::sim::scenario::RAMP_S))
 }
 
 /// The node's storage: the flash file, failing while an injected `store-fail` lasts.
@@ -422,6 +435,7 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
     let node = start_node(node_id, args, key.clone(), &store);
     let mut link = Link::new();
     let mut board = Board::new(sim, node, &mut link);
+    let mut ramp = setpoint_ramp(args);
 
     let slack = Duration::from_secs_f64(args.slack_ms.max(0.0) / 1000.0);
     let mut pacer = Pacer::new(Duration::from_secs_f64(CONTROL_PERIOD_S), slack, !args.fast);
@@ -454,6 +468,7 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
                 let sim = cold_start(sim, &node).map_err(RunError::Params)?;
                 eprintln!("vcan-sim run: power cut at t={t:.3} s: node dark, coil off");
                 board = Board::new(sim, node, &mut link);
+                ramp = None; // the cold start lifts off to the stored setpoint
                 power.cuts += 1;
                 power.contact_at_cut = stats.contact_steps;
             }
@@ -479,6 +494,16 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
         } else {
             args.poll_every
         };
+        if let Some(r) = ramp.as_mut() {
+            r.apply(board.sim.time(), &mut board.background);
+            if r.done() {
+                eprintln!(
+                    "vcan-sim run: setpoint at the case's offset, t={:.3} s",
+                    board.sim.time()
+                );
+                ramp = None;
+            }
+        }
         let batch = args.batch;
         let timing = step_batch(&mut board, &mut sock, batch, every, clock, &mut stats)?;
         k += u64::from(args.batch);
@@ -502,6 +527,7 @@ pub fn run(args: &RunArgs, stop: Arc<AtomicBool>) -> Result<RunSummary, RunError
             let sim = cold_start(sim, &node).map_err(RunError::Params)?;
             eprintln!("vcan-sim run: ECU reset at t={:.3} s", sim.time());
             board = Board::new(sim, node, &mut link);
+            ramp = None;
             clock = Clock::Wall(Instant::now());
         }
         if Instant::now() >= next_status {
