@@ -436,8 +436,8 @@ fn gen_addressing() -> String {
     writeln!(
         s,
         "\nFor node id `nn` the ids are `0x18DAnnF1` and `0x18DAF1nn` (shown for the factory id \
-         `0x{:02X}`). Timing: P2 server {} ms, P2* server {} ms (the node never needs it: it \
-         sends no NRC 0x78), S3 server {} ms. Requests up to {} bytes, responses up to {} \
+         `0x{:02X}`). Timing: P2 server {} ms, P2* server {} ms (after the NRC 0x78 of a `2E` \
+         the stability guard checks), S3 server {} ms. Requests up to {} bytes, responses up to {} \
          bytes, at most {} DIDs per `22`.",
         n.get(),
         uds::P2_SERVER_MS,
@@ -514,7 +514,7 @@ fn gen_nrcs() -> String {
         ),
         (
             Nrc::ConditionsNotCorrect,
-            "`11` while the rotor is not landed (a reset would drop it); `27 01` on a node without a provisioned key",
+            "`11` while the rotor is not landed (a reset would drop it); `27 01` on a node without a provisioned key; a `2E` of a control parameter the stability guard refuses (the failing plant is in the audit log)",
         ),
         (
             Nrc::RequestSequenceError,
@@ -540,6 +540,10 @@ fn gen_nrcs() -> String {
         (
             Nrc::GeneralProgrammingFailure,
             "the non-volatile store failed",
+        ),
+        (
+            Nrc::RequestCorrectlyReceivedResponsePending,
+            "a `2E` of a control parameter while the stability guard checks it (in the poll it is taken up, again every 2.5 s): its answer follows within P2*",
         ),
         (
             Nrc::ServiceNotSupportedInActiveSession,

@@ -42,7 +42,8 @@ pub const TAG_SEED: u8 = 0x03;
 /// P2 server: the node answers every request within this time, ms (in `50 xx` responses).
 pub const P2_SERVER_MS: u16 = 50;
 /// P2* server: the longest answer after a "response pending" NRC 0x78, ms (sent in 10 ms
-/// units). The node never sends 0x78: every service completes within its poll.
+/// units). The node sends 0x78 for a `2E` of a control parameter while its stability guard
+/// checks the write (a few ms), and again every half P2* while it waits.
 pub const P2_STAR_SERVER_MS: u32 = 5_000;
 /// S3 server: a non-default session with no request for this long returns to the default
 /// session (and relocks security), ms.

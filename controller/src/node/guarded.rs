@@ -37,6 +37,30 @@ struct Parked {
     at_ms: u32,
 }
 
+/// A UDS `2E` write of a control parameter under the guard's check (the UDS request stays at
+/// the head of its queue meanwhile; docs/diagnostics.md).
+#[derive(Debug)]
+struct UdsCheck {
+    change: Change,
+    check: Check,
+    decided: Option<GuardVerdict>,
+    base: InForce,
+    at_ms: u32,
+    /// When the last `7F 2E 78` (responsePending) went out, µs.
+    pending_sent_us: Option<u64>,
+}
+
+/// What the guard made of a UDS write ([`Node::guard_uds_write`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) enum UdsGate {
+    /// Write it now: nothing to judge, or the check passed.
+    Clear,
+    /// Still checking: the request waits (a responsePending went out).
+    Pending,
+    /// Refused: the failing finding (recorded, nothing changed).
+    Refused(GuardVerdict),
+}
+
 /// What [`Node::guard_gate`] made of a request.
 pub(super) enum Gate {
     /// Serve it now.
@@ -82,6 +106,8 @@ pub(super) struct Tuner {
     watching: Option<Watching>,
     trip: Option<Trip>,
     audit: AuditLog,
+    /// The UDS write under check.
+    uds: Option<UdsCheck>,
 }
 
 impl<S: Storage, R: RingStore> Node<S, R> {
@@ -260,6 +286,101 @@ impl<S: Storage, R: RingStore> Node<S, R> {
                 Gate::Parked
             }
             Err(_) => Gate::Serve(req), // does not build: served, and refused as `Rejected`
+        }
+    }
+
+    /// The guard for a UDS `2E` write of control parameter `id` = `raw` (validated): judged
+    /// like a `Set` ([`judgement`]), in the background, one stage per poll and only in a poll
+    /// whose stage the project protocol's parked request does not take. `respond_pending` is
+    /// called when the tester must be told to wait (the first poll, then every half P2*).
+    /// A passed check is kept until [`Node::uds_write_done`] (the write may wait for a
+    /// rebuild).
+    pub(super) fn guard_uds_write(
+        &mut self,
+        id: proto::ParamId,
+        raw: Raw,
+        bg: &Background<'_>,
+        mut respond_pending: impl FnMut(&mut Self),
+    ) -> UdsGate {
+        let change = Change { id, raw };
+        if self
+            .tuner
+            .uds
+            .as_ref()
+            .is_some_and(|u| u.change != change || u.base != InForce::of(bg))
+        {
+            self.tuner.uds = None; // another request, or the set in force changed: anew
+        }
+        if self.tuner.uds.is_none() {
+            let base = InForce::of(bg);
+            let Some(candidate) = self.candidate_of(&[change], bg) else {
+                return UdsGate::Clear; // the write refuses it with its precise NRC
+            };
+            let (judged, plants) = if candidate.model != base.model {
+                (judged(&base.params, &candidate.params), ALL_PLANTS)
+            } else {
+                match judgement(&base.params, &candidate.params, bg.sample().z) {
+                    Some(j) => j,
+                    None => return UdsGate::Clear,
+                }
+            };
+            let Ok(check) = Check::new(&judged, &candidate.model, self.config.guard_peak_limit)
+            else {
+                return UdsGate::Clear;
+            };
+            self.tuner.uds = Some(UdsCheck {
+                change,
+                check: check.on_plants(plants),
+                decided: None,
+                base,
+                at_ms: self.now_ms(),
+                pending_sent_us: None,
+            });
+        }
+        let now_us = self.now_us;
+        let project_busy = self.tuner.parked.is_some();
+        let Some(u) = self.tuner.uds.as_mut() else {
+            return UdsGate::Pending; // cannot happen: set above
+        };
+        if u.decided.is_none() && !project_busy {
+            u.decided = u.check.step();
+        }
+        match u.decided {
+            Some(v) if v.passed() => UdsGate::Clear,
+            Some(v) => {
+                let at_ms = u.at_ms;
+                self.tuner.uds = None;
+                self.counters.refused_writes = self.counters.refused_writes.wrapping_add(1);
+                let now = self.now_ms();
+                self.tuner
+                    .audit
+                    .push(at_ms, now, &[change], Outcome::Refused, v, 0);
+                UdsGate::Refused(v)
+            }
+            None => {
+                let half_p2_star = u64::from(proto::uds::P2_STAR_SERVER_MS) * 500;
+                if u.pending_sent_us
+                    .is_none_or(|t| now_us.saturating_sub(t) >= half_p2_star)
+                {
+                    u.pending_sent_us = Some(now_us);
+                    respond_pending(self);
+                }
+                UdsGate::Pending
+            }
+        }
+    }
+
+    /// After a UDS write the guard cleared was served: its audit record when it was judged
+    /// and went through, and the check's end.
+    pub(super) fn uds_write_done(&mut self, ok: bool) {
+        let Some(u) = self.tuner.uds.take() else {
+            return;
+        };
+        if let (Some(v), true) = (u.decided, ok) {
+            let now = self.now_ms();
+            self.tuner
+                .audit
+                .push(u.at_ms, now, &[u.change], Outcome::Applied, v, 0);
         }
     }
 

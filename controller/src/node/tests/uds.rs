@@ -21,6 +21,13 @@ impl Bench {
     /// whole response arrived or `steps` passed, and returns it (`None`: no response). Asserts
     /// every frame the node sent on the diagnostic response id is padded to 8 bytes.
     fn uds_on(&mut self, id: u32, req: &[u8], steps: usize) -> Option<Vec<u8>> {
+        self.uds_all(id, req, steps).pop()
+    }
+
+    /// [`Bench::uds_on`], every response in order: the responsePendings (`7F sid 78`) a
+    /// tester waits on, then the final one.
+    fn uds_all(&mut self, id: u32, req: &[u8], steps: usize) -> Vec<Vec<u8>> {
+        let mut all = Vec::new();
         self.sent();
         let mut tx = isotp::Sender::<64>::new();
         tx.start(req).unwrap();
@@ -45,6 +52,7 @@ impl Bench {
                     continue;
                 }
                 match rx.on_frame(f.data(), self.t_us).unwrap() {
+                    RxEvent::Complete([0x7F, _, 0x78]) => all.push(rx_pending(f.data())),
                     RxEvent::Complete(m) => got = Some(m.to_vec()),
                     RxEvent::SendFlowControl(fc) => {
                         let n = fc.encode(&mut out);
@@ -59,7 +67,8 @@ impl Bench {
                 break;
             }
         }
-        got
+        all.extend(got);
+        all
     }
 
     fn uds(&mut self, req: &[u8]) -> Vec<u8> {
@@ -74,6 +83,11 @@ impl Bench {
         self.extended();
         self.node.uds.unlock_for_test(); // SecurityAccess (0x27) is not served yet
     }
+}
+
+/// The responsePending in single frame `data`.
+fn rx_pending(data: &[u8]) -> Vec<u8> {
+    data[1..4].to_vec()
 }
 
 fn nrc(service: u8, code: u8) -> Vec<u8> {
@@ -279,9 +293,16 @@ fn writes_share_the_polls_one_rebuild() {
     let mut b = Bench::new();
     b.unlocked();
     b.sent();
-    // Two control writes in the same poll: the second waits for the next poll.
+    // Two control writes in the same poll: the second waits for the next poll. (The current
+    // limit: a write the stability guard does not judge, so nothing else waits.)
+    let limit_record = |v: f32| {
+        let mut r = vec![0x2E];
+        r.extend(parameter_did(id::CURRENT_LIMIT).to_be_bytes());
+        r.extend(v.to_bits().to_be_bytes());
+        r
+    };
     for v in [0.4f32, 0.3] {
-        let r = g_ob_record(v);
+        let r = limit_record(v + 0.1);
         let mut f = vec![r.len() as u8];
         f.extend(&r);
         b.can.rx.push_back(RawFrame::new(ext(PHYS), &f).unwrap());
@@ -293,13 +314,17 @@ fn writes_share_the_polls_one_rebuild() {
             .count()
     };
     b.step();
-    assert_eq!(b.bg.params().g_ob, 0.4, "queued for the loop");
+    assert_eq!(b.bg.params().current_limit, 0.5, "queued for the loop");
     assert_eq!(positives(&mut b), 1);
     b.step();
-    assert_eq!(b.ctl().params().g_ob, 0.4, "in force from the step after");
-    assert_eq!(b.bg.params().g_ob, 0.3);
+    assert_eq!(
+        b.ctl().params().current_limit,
+        0.5,
+        "in force from the step after"
+    );
+    assert_eq!(b.bg.params().current_limit, 0.4);
     assert_eq!(positives(&mut b), 1);
-    assert_eq!(b.boundary().params().g_ob, 0.3);
+    assert_eq!(b.boundary().params().current_limit, 0.4);
 }
 
 #[test]
@@ -786,4 +811,59 @@ fn ten_thousand_random_diagnostic_frames_change_nothing() {
         b.t_us as u32 / 100 - 10,
         "every step ran"
     );
+}
+
+/// A `2E` write of a control parameter goes through the stability guard as a `Set` does: the
+/// tester gets `7F 2E 78` (responsePending) in the first poll, then after the check's stages
+/// the answer; a destabilising value is NRC 0x22 conditionsNotCorrect and changes nothing,
+/// a mode switch is judged on the operating region; each outcome is in the audit log.
+#[test]
+fn a_control_write_is_guarded_with_a_pending_response() {
+    use proto::tune::{Outcome, PLANT_NAMES};
+    let mut b = Bench::new();
+    b.unlocked();
+    let audit = |b: &mut Bench| match b.reply(Op::ReadAudit { back: 0 }) {
+        Reply::Audit(r) => r,
+        r => panic!("{r:?}"),
+    };
+    let t0 = b.t_us;
+    let all = b.uds_all(PHYS, &g_ob_record(0.0), 100);
+    assert_eq!(
+        all,
+        [nrc(0x2E, 0x78), nrc(0x2E, 0x22)],
+        "pending, then refused"
+    );
+    // refused at the first failing plant, `minus100um_0.4A`'s radius (stage 10 of 21)
+    let polls = ((b.t_us - t0) / 100) as usize;
+    assert!(polls >= 10, "decided after {polls} polls");
+    assert_eq!(*b.boundary().params(), Params::default(), "nothing changed");
+    let rec = audit(&mut b);
+    assert_eq!(rec.outcome, Outcome::Refused);
+    assert_eq!(rec.changes()[0].id, id::G_OB);
+    assert_eq!(PLANT_NAMES[rec.verdict.plant as usize], "minus100um_0.4A");
+    assert_eq!(b.node.counters().refused_writes, 1);
+
+    let t0 = b.t_us;
+    let all = b.uds_all(PHYS, &g_ob_record(0.5), 100);
+    assert_eq!(all, [nrc(0x2E, 0x78), vec![0x6E, 0x40, 0x02]]);
+    let polls = ((b.t_us - t0) / 100) as usize;
+    assert!(
+        polls >= crate::guard::Check::STAGES,
+        "passed after {polls} polls"
+    );
+    assert_eq!(b.boundary().params().g_ob, 0.5);
+    assert_eq!(audit(&mut b).outcome, Outcome::Applied);
+
+    // the setpoint to −0.1 mm (CDOB passes there), then DOB refused there
+    let mut z_ref = vec![0x2E];
+    z_ref.extend(parameter_did(id::Z_REF).to_be_bytes());
+    z_ref.extend((-1e-4f32).to_bits().to_be_bytes());
+    assert_eq!(b.uds(&z_ref), [0x6E, 0x40, id::Z_REF.0]);
+    assert_eq!(
+        b.uds(&[0x2E, 0x40, 0x01, 0x01]),
+        nrc(0x2E, 0x22),
+        "DOB at −0.1 mm"
+    );
+    assert_eq!(b.boundary().params().mode, crate::Mode::Cdob);
+    assert_eq!(b.uds(&[0x2E, 0x40, 0x01, 0x00]), [0x6E, 0x40, 0x01], "PID");
 }

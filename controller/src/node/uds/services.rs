@@ -13,6 +13,7 @@ use super::state::ResetKind;
 use crate::capture::RingStore;
 use crate::link::Background;
 use crate::node::budget::WriteError;
+use crate::node::guarded::UdsGate;
 use crate::node::storage::Storage;
 use crate::node::{Node, settings};
 
@@ -95,7 +96,7 @@ impl<S: Storage, R: RingStore> Node<S, R> {
             }
             0x14 => self.clear_diagnostic_information(b, bg, out),
             0x27 => self.security_access(b, out),
-            0x2E => self.write_data(b, bg, out)?,
+            0x2E => self.write_data(req.target, b, bg, out)?,
             0x28 => self.communication_control(b, out),
             0x85 => self.control_dtc_setting(b, out),
             _ => Err(Nrc::ServiceNotSupported),
@@ -250,9 +251,18 @@ impl<S: Storage, R: RingStore> Node<S, R> {
     }
 
     /// `2E`: WriteDataByIdentifier of a read-write catalogue parameter, through the project
-    /// protocol's own write (catalogue validation, then one tuning queued for the loop). `None`: a control
-    /// parameter and this poll's rebuild is spent.
-    fn write_data(&mut self, b: &[u8], bg: &mut Background<'_>, out: &mut [u8]) -> Option<Served> {
+    /// protocol's own write (catalogue validation, then one tuning queued for the loop). A
+    /// control parameter's write goes through the stability guard first, like a `Set`
+    /// ([`crate::guard::judgement`]): while it checks, the tester gets `7F 2E 78`
+    /// (responsePending) and the request waits; a refusal is NRC 0x22 conditionsNotCorrect.
+    /// `None`: still checking, or this poll's rebuild is spent.
+    fn write_data(
+        &mut self,
+        target: uds::Target,
+        b: &[u8],
+        bg: &mut Background<'_>,
+        out: &mut [u8],
+    ) -> Option<Served> {
         if b.len() < 4 {
             return Some(Err(Nrc::IncorrectMessageLengthOrInvalidFormat));
         }
@@ -267,10 +277,31 @@ impl<S: Storage, R: RingStore> Node<S, R> {
         let Some(raw) = uds::decode_param(spec.ty, &b[3..]) else {
             return Some(Err(Nrc::IncorrectMessageLengthOrInvalidFormat));
         };
-        if settings::is_control(spec.id) && !self.inbox.take_rebuild() {
-            return None;
+        if settings::is_control(spec.id) {
+            let pending = |node: &mut Self| {
+                node.send_uds(
+                    target,
+                    &[
+                        uds::NEGATIVE_RESPONSE,
+                        0x2E,
+                        Nrc::RequestCorrectlyReceivedResponsePending as u8,
+                    ],
+                )
+            };
+            match self.guard_uds_write(spec.id, raw, bg, pending) {
+                UdsGate::Clear => {}
+                UdsGate::Pending => return None,
+                UdsGate::Refused(_) => return Some(Err(Nrc::ConditionsNotCorrect)),
+            }
+            if !self.inbox.take_rebuild() {
+                return None;
+            }
         }
-        Some(match self.write(spec.id, raw, bg) {
+        let written = self.write(spec.id, raw, bg);
+        if settings::is_control(spec.id) {
+            self.uds_write_done(written.is_ok());
+        }
+        Some(match written {
             Ok(()) => positive(out, 0x2E, &b[1..3], false),
             Err(WriteError::Code(ErrorCode::StorageFailed)) => Err(Nrc::GeneralProgrammingFailure),
             Err(_) => Err(Nrc::RequestOutOfRange),
