@@ -124,7 +124,7 @@ pub enum Command {
     /// the new law's closed loop on the plants of the operating region (the centre ones, and
     /// the offset ones when the setpoint is more than 25 µm off the centre) and refuses naming
     /// the failing plant (exit status 3); the node checks again (adding the measured
-    /// position). With --force and --watch it is applied under the watch and rolled back by
+    /// position of a rotor that does not levitate). With --force and --watch it is applied under the watch and rolled back by
     /// the node if the vibration grows (exit status 8). docs/tuning.md.
     Mode {
         /// The control law.

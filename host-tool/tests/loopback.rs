@@ -102,8 +102,9 @@ fn set_get_and_refusals_change_nothing() {
 #[test]
 fn mode_save_load_defaults_and_faults() {
     let mut c = client();
-    let r = tune::tune(
+    let r = tune::mode(
         &mut c,
+        proto::Mode::Pid,
         &tune::TuneOptions {
             writes: Writes::one("mode", "pid").unwrap(),
             watch_s: 0.0,

@@ -11,7 +11,7 @@ use controller::node::{MemStorage, Node};
 use controller::{Mode, Params};
 use host_tool::client::Client;
 use host_tool::commands::params::Writes;
-use host_tool::commands::tune::{TuneOptions, audit, tune};
+use host_tool::commands::tune::{TuneOptions, audit, mode, tune};
 use host_tool::error::Error;
 use proto::catalogue::id;
 use proto::tune::Outcome;
@@ -193,7 +193,7 @@ fn a_destabilising_change_is_refused_then_forced_and_rolled_back_before_touchdow
 /// touchdown; the audit log shows the refusal and the rollback.
 #[test]
 fn a_switch_to_dob_is_judged_where_the_rotor_is() {
-    let mode = |force: bool, watch_s: f64, log: &std::path::Path| TuneOptions {
+    let opts = |force: bool, watch_s: f64, log: &std::path::Path| TuneOptions {
         writes: Writes::one("mode", "dob").unwrap(),
         watch_s,
         force,
@@ -203,12 +203,14 @@ fn a_switch_to_dob_is_judged_where_the_rotor_is() {
     let _ = std::fs::remove_file(&log);
 
     let (mut client, _) = pump_at_offset(PlantCase::Centre04A);
-    let r = tune(&mut client, &mode(false, 0.0, &log)).unwrap();
+    // one SetMode, judged by host-tool and by the node on the centre plants
+    let r = mode(&mut client, Mode::Dob, &opts(false, 0.0, &log)).unwrap();
     assert_eq!(r.outcome, "applied");
+    assert!(r.node_verdict.contains("stable on plant"), "{r:?}");
     assert_eq!(client.bus_mut().board.controller().params().mode, Mode::Dob);
 
     let (mut client, before) = pump_at_offset(PlantCase::Minus100um04A);
-    let e = tune(&mut client, &mode(false, 0.0, &log)).unwrap_err();
+    let e = mode(&mut client, Mode::Dob, &opts(false, 0.0, &log)).unwrap_err();
     let text = e.to_string();
     eprintln!("{text}");
     assert!(matches!(e, Error::Unstable { .. }), "{text}");
@@ -223,7 +225,7 @@ fn a_switch_to_dob_is_judged_where_the_rotor_is() {
     assert!(text.contains("unstable on plant minus100um_0.4A"), "{text}");
     assert_eq!(client.bus_mut().board.controller().params(), &before);
 
-    let e = tune(&mut client, &mode(true, 2.0, &log)).unwrap_err();
+    let e = mode(&mut client, Mode::Dob, &opts(true, 2.0, &log)).unwrap_err();
     let text = e.to_string();
     eprintln!("{text}");
     let Error::RolledBack { after_ms, .. } = e else {

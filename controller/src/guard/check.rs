@@ -79,14 +79,14 @@ pub fn region_plants(lo: f32, hi: f32) -> u8 {
     mask
 }
 
-/// What the guard judges for a change from `before` to `after` with the rotor measured at
-/// `z_m` (m): the set and the plants (a mask of [`PhysicalParams::SIX`]), or `None` when the
+/// What the guard judges for a change from `before` to `after` with the rotor at `z_m` (m;
+/// the node passes the setpoint while the rotor levitates, else its measured position): the set and the plants (a mask of [`PhysicalParams::SIX`]), or `None` when the
 /// change is not guarded (the current limit alone).
 ///
 /// - A change of the law's parameters ([`guards_law`]): [`judged`] on all six plants, since
 ///   the rotor may be put anywhere in ±0.1 mm while they are in force.
 /// - A switch of the mode or a move of the setpoint: `after` as it runs, on the plants of the
-///   operating region, the span of the setpoint before and after and the measured position
+///   operating region, the span of the setpoint before and after and `z_m`
 ///   ([`region_plants`]). The conventional DOB, unstable on the 0.4 A offsets, is so allowed
 ///   at the centre and refused at an offset, and a setpoint move under it is judged again.
 pub fn judgement(before: &Params, after: &Params, z_m: f32) -> Option<(Params, u8)> {

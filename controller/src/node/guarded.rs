@@ -264,7 +264,11 @@ impl<S: Storage, R: RingStore> Node<S, R> {
         // A new model is judged like a change of the law: the observers it builds, on every
         // plant of the uncertainty set.
         let model_changed = candidate.model != base.model;
-        let (judged, plants) = match judgement(&base.params, &candidate.params, bg.sample().z) {
+        let (judged, plants) = match judgement(
+            &base.params,
+            &candidate.params,
+            rotor_at(&candidate.params, bg),
+        ) {
             _ if model_changed => (judged(&base.params, &candidate.params), ALL_PLANTS),
             Some(j) => j,
             // a commit that changes nothing the guard judges is still checked as a whole
@@ -319,7 +323,11 @@ impl<S: Storage, R: RingStore> Node<S, R> {
             let (judged, plants) = if candidate.model != base.model {
                 (judged(&base.params, &candidate.params), ALL_PLANTS)
             } else {
-                match judgement(&base.params, &candidate.params, bg.sample().z) {
+                match judgement(
+                    &base.params,
+                    &candidate.params,
+                    rotor_at(&candidate.params, bg),
+                ) {
                     Some(j) => j,
                     None => return UdsGate::Clear,
                 }
@@ -542,6 +550,18 @@ impl<S: Storage, R: RingStore> Node<S, R> {
                 0,
             );
         }
+    }
+}
+
+/// Where the rotor is for the operating region of a change to `candidate`: at the setpoint
+/// while it levitates (the integral action holds its mean there; a vibration about it is no
+/// other operating point), else where it is measured (landed, lifting off or landing: it
+/// travels from there to the setpoint).
+fn rotor_at(candidate: &Params, bg: &Background<'_>) -> f32 {
+    if bg.bearing_state() == proto::BearingState::Levitating {
+        candidate.z_ref
+    } else {
+        bg.sample().z
     }
 }
 

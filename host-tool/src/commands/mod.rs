@@ -136,7 +136,7 @@ pub fn run(cli: &Cli) -> Result<Exit> {
                 force: *force,
                 audit_log: audit_log.clone().or_else(tune::default_audit_log),
             };
-            on_client(g, |c| tune::tune(c, &opts))
+            on_client(g, |c| tune::mode(c, *mode, &opts))
         }
         Command::Save => on_client(g, |c| simple(c, proto::messages::Op::Save, "save")),
         Command::Load => on_client(g, |c| simple(c, proto::messages::Op::Load, "load")),

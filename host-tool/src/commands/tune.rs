@@ -311,7 +311,7 @@ fn apply((p, m): &mut (Params, NominalModel), key: ParamId, raw: u32) {
 /// The plants host-tool judges a change from `before` to `after` on, by the node's rule
 /// (`controller::guard::judgement`): every plant for a change of the law's parameters, the
 /// operating region's (the setpoint before and after) for a mode switch or a setpoint move.
-/// (The node adds the rotor's measured position to the region.)
+/// (The node adds the rotor's measured position while it does not levitate.)
 fn plants_judged(before: &Params, after: &Params) -> Vec<(String, PhysicalParams, bool)> {
     let region = !controller::guard::guards_law(before, after)
         && (before.mode != after.mode || before.z_ref != after.z_ref);
@@ -327,6 +327,27 @@ fn plants_judged(before: &Params, after: &Params) -> Vec<(String, PhysicalParams
 /// `tune`: checks, stages, commits, follows the watch. `Err(Error::Unstable)` when a guard
 /// refuses, `Err(Error::RolledBack)` when the node took the change back.
 pub fn tune<B: Bus>(client: &mut Client<B>, opts: &TuneOptions) -> Result<TuneReport> {
+    tune_by(client, opts, None)
+}
+
+/// `mode pid|dob|cdob`: a guarded change of the mode alone, judged by host-tool on the plants
+/// of the operating region and then by the node. Without a watch it is one `SetMode` (the
+/// node's guard judges it the same way); with `--watch` (and `--force`) a [`tune`] of `mode`.
+pub fn mode<B: Bus>(client: &mut Client<B>, m: Mode, opts: &TuneOptions) -> Result<TuneReport> {
+    let opts = TuneOptions {
+        writes: Writes::one("mode", m.name())?,
+        ..opts.clone()
+    };
+    let plain = opts.watch_s == 0.0 && !opts.force;
+    tune_by(client, &opts, plain.then_some(m))
+}
+
+/// [`tune`], or with `set_mode` one `SetMode` in place of the stage and commit.
+fn tune_by<B: Bus>(
+    client: &mut Client<B>,
+    opts: &TuneOptions,
+    set_mode: Option<Mode>,
+) -> Result<TuneReport> {
     let watch_ms = (opts.watch_s * 1000.0).round();
     if !(0.0..=f64::from(proto::tune::MAX_WATCH_MS)).contains(&watch_ms)
         || (opts.force && watch_ms < 1.0)
@@ -372,6 +393,46 @@ pub fn tune<B: Bus>(client: &mut Client<B>, opts: &TuneOptions) -> Result<TuneRe
             by: "host-tool's check".into(),
             what,
             finding,
+        });
+    }
+
+    if let Some(m) = set_mode {
+        let what = format!("mode {}", m.name());
+        match client.request(Op::SetMode(m), &what) {
+            Ok(Answer::Value { .. }) => {}
+            Ok(other) => {
+                return Err(Error::BadAnswer {
+                    node: client.node().get(),
+                    what,
+                    detail: format!("expected the new mode, got {other:?}"),
+                });
+            }
+            Err(e) => {
+                log.outcome = "refused_by_node";
+                log.node_guard = Some(e.to_string());
+                log.write(opts.audit_log.as_deref())?;
+                return Err(e);
+            }
+        }
+        // the node's record of it (a read: no signature), unless the mode was in force already
+        let record = match client.request(Op::ReadAudit { back: 0 }, "read the audit log") {
+            Ok(Answer::Audit(r)) if before.0.mode != m => Some(r),
+            _ => None,
+        };
+        log.audit = record.map(|r| r.number.0);
+        log.node_guard = record.map(|r| describe_verdict(&r.verdict));
+        log.outcome = Outcome::Applied.name();
+        log.write(opts.audit_log.as_deref())?;
+        return Ok(TuneReport {
+            changes,
+            host_check: check,
+            node_verdict: log
+                .node_guard
+                .clone()
+                .unwrap_or_else(|| "not needed".into()),
+            audit: log.audit.unwrap_or_default(),
+            outcome: Outcome::Applied.name(),
+            ratio: 0.0,
         });
     }
 
