@@ -110,22 +110,19 @@ pub enum Command {
         /// Watch window, s (0 = none, at most 60): the node rolls back on growing vibration.
         #[arg(long, default_value_t = 0.0, value_name = "SECONDS")]
         watch: f64,
-        /// Apply even if a guard refuses: skips host-tool's check and asks the node to apply
-        /// under the watch window, which is then mandatory.
-        #[arg(long)]
-        force: bool,
-        /// Append a JSON line per change here [default: $XDG_STATE_HOME/amb-host-tool/audit.jsonl].
-        #[arg(long, value_name = "FILE")]
-        audit_log: Option<PathBuf>,
+        /// --force and --audit-log.
+        #[command(flatten)]
+        guard: GuardedChange,
     },
     /// The node's audit log of changes (applied, refused by the guard, rolled back), newest first.
     Audit,
     /// Switch the control mode (bumpless on the node), guarded like `tune`: host-tool checks
     /// the new law's closed loop on the plants of the operating region (the centre ones, and
     /// the offset ones when the setpoint is more than 25 µm off the centre) and refuses naming
-    /// the failing plant (exit status 3); the node checks again (adding the measured
-    /// position of a rotor that does not levitate). With --force and --watch it is applied under the watch and rolled back by
-    /// the node if the vibration grows (exit status 8). docs/tuning.md.
+    /// the failing plant (exit status 3); the node checks again (adding the measured position
+    /// of a rotor that does not levitate). With --force and --watch it is applied under the
+    /// watch and rolled back by the node if the vibration grows (exit status 8).
+    /// docs/tuning.md.
     Mode {
         /// The control law.
         #[arg(value_parser = mode_parser())]
@@ -133,13 +130,9 @@ pub enum Command {
         /// Watch window, s (0 = none, at most 60): the node rolls back on growing vibration.
         #[arg(long, default_value_t = 0.0, value_name = "SECONDS")]
         watch: f64,
-        /// Apply even if a guard refuses: skips host-tool's refusal and asks the node to
-        /// apply under the watch window, which is then mandatory.
-        #[arg(long)]
-        force: bool,
-        /// Append a JSON line per switch here [default: $XDG_STATE_HOME/amb-host-tool/audit.jsonl].
-        #[arg(long, value_name = "FILE")]
-        audit_log: Option<PathBuf>,
+        /// --force and --audit-log.
+        #[command(flatten)]
+        guard: GuardedChange,
     },
     /// Store the node's current parameters in its non-volatile memory.
     Save,
@@ -217,16 +210,13 @@ pub enum Command {
         /// Watch window, s (0 = none, at most 60): the node rolls back on growing vibration.
         #[arg(long, default_value_t = 2.0, value_name = "SECONDS")]
         watch: f64,
-        /// Apply even if a guard refuses (the watch window is then mandatory).
-        #[arg(long)]
-        force: bool,
         /// Keep the designed loop: retune kp, ki, kd from the node's PID and model so that
         /// C' + 1/G_n' = C + 1/G_n (docs/sysid.md), staged with the model in one commit.
         #[arg(long)]
         keep_loop: bool,
-        /// Append a JSON line per change here [default: $XDG_STATE_HOME/amb-host-tool/audit.jsonl].
-        #[arg(long, value_name = "FILE")]
-        audit_log: Option<PathBuf>,
+        /// --force and --audit-log.
+        #[command(flatten)]
+        guard: GuardedChange,
     },
     /// System identification in closed loop (docs/sysid.md): at each of --points log-spaced
     /// frequencies the node adds a sine of --amplitude volts to the amplifier input and
@@ -321,6 +311,18 @@ pub enum Command {
         #[arg(long, short)]
         output: Option<PathBuf>,
     },
+}
+
+/// The options every guarded change shares (`tune`, `mode`, `set-model`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct GuardedChange {
+    /// Apply even if a guard refuses: skips host-tool's refusal and asks the node to apply
+    /// under the watch window, which is then mandatory.
+    #[arg(long)]
+    pub force: bool,
+    /// Append a JSON line per change here [default: $XDG_STATE_HOME/amb-host-tool/audit.jsonl].
+    #[arg(long, value_name = "FILE")]
+    pub audit_log: Option<PathBuf>,
 }
 
 /// `did` actions.

@@ -92,49 +92,38 @@ pub fn run(cli: &Cli) -> Result<Exit> {
             let writes = params::Writes::one("g_ob", value)?;
             on_client_all(g, |c| params::set(c, &writes))
         }
-        Command::Tune {
-            set,
-            watch,
-            force,
-            audit_log,
-        } => {
+        Command::Tune { set, watch, guard } => {
             let opts = tune::TuneOptions {
                 writes: params::Writes::parse(set)?,
                 watch_s: *watch,
-                force: *force,
-                audit_log: audit_log.clone().or_else(tune::default_audit_log),
+                force: guard.force,
+                audit_log: guard.audit_log.clone().or_else(tune::default_audit_log),
             };
             on_client(g, |c| tune::tune(c, &opts))
         }
         Command::SetModel {
             file,
             watch,
-            force,
             keep_loop,
-            audit_log,
+            guard,
         } => {
             let opts = set_model::SetModelOptions {
                 file: file.clone(),
                 watch_s: *watch,
-                force: *force,
+                force: guard.force,
                 keep_loop: *keep_loop,
-                audit_log: audit_log.clone().or_else(tune::default_audit_log),
+                audit_log: guard.audit_log.clone().or_else(tune::default_audit_log),
             };
             set_model::model_writes(file)?; // the file, checked before the bus
             on_client(g, |c| set_model::set_model(c, &opts))
         }
         Command::Audit => on_client(g, tune::audit),
-        Command::Mode {
-            mode,
-            watch,
-            force,
-            audit_log,
-        } => {
+        Command::Mode { mode, watch, guard } => {
             let opts = tune::TuneOptions {
                 writes: params::Writes::one("mode", mode.name())?,
                 watch_s: *watch,
-                force: *force,
-                audit_log: audit_log.clone().or_else(tune::default_audit_log),
+                force: guard.force,
+                audit_log: guard.audit_log.clone().or_else(tune::default_audit_log),
             };
             on_client(g, |c| tune::mode(c, *mode, &opts))
         }
