@@ -81,14 +81,7 @@ fn as_f32(m: &NominalModel) -> NominalModel {
 fn set_model_applies_get_reads_it_and_the_observers_invert_it() {
     let case = PlantCase::Minus100um;
     let mut client = levitated_at(case);
-    let t = SmallSignal::at(&case.params(), case.offset_m());
-    let fitted = NominalModel {
-        mass: t.mass,
-        kxz: t.kxz,
-        kiz: t.kiz,
-        k_wz: t.k_wz,
-        w_pz: t.w_pz,
-    };
+    let fitted = SmallSignal::at(&case.params(), case.offset_m()).nominal_model();
     run(&mut client, 3000);
     let (z, d2_before) = means(&mut client, 0.1);
     let file = model_file("fitted", &fitted);
@@ -273,14 +266,7 @@ fn sink_um(client: &mut Client<Lockstep<'static>>, z_ref: f64, t0: f64, t1: f64)
 fn a_model_rolled_back_by_the_watch_does_not_let_the_rotor_sink() {
     let case = PlantCase::Minus100um;
     let mut client = levitated_at(case);
-    let t = SmallSignal::at(&case.params(), case.offset_m());
-    let fitted = NominalModel {
-        mass: t.mass,
-        kxz: t.kxz,
-        kiz: t.kiz,
-        k_wz: t.k_wz,
-        w_pz: t.w_pz,
-    };
+    let fitted = SmallSignal::at(&case.params(), case.offset_m()).nominal_model();
     run(&mut client, 3000);
     host_tool::commands::params::set(
         &mut client,

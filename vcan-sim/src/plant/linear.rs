@@ -6,6 +6,8 @@
 //! (`FluxMap::operating_point`: `∂F/∂z`, `∂F/∂i` — also the back-EMF coefficient — and the
 //! incremental inductance), and the amplifier's `k_wz`, `ω_pz` (eq. 4) for that inductance.
 
+use controller::nominal::NominalModel;
+
 use crate::plant::flux::FluxMap;
 use crate::plant::params::PlantParams;
 
@@ -47,6 +49,18 @@ impl SmallSignal {
             k_wz: params.k_wz(),
             w_pz: params.w_pz(local.inductance),
             back_emf: params.back_emf_scale * local.kiz / local.inductance,
+        }
+    }
+
+    /// The nominal model the observers would invert here: what an exact identification
+    /// pushes with `set-model` (the back-EMF, which the observers do not model, left out).
+    pub fn nominal_model(&self) -> NominalModel {
+        NominalModel {
+            mass: self.mass,
+            kxz: self.kxz,
+            kiz: self.kiz,
+            k_wz: self.k_wz,
+            w_pz: self.w_pz,
         }
     }
 }
