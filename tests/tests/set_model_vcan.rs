@@ -10,15 +10,8 @@ mod common;
 use std::path::Path;
 use std::time::Duration;
 
-use common::{Sim, host_tool, host_tool_ok, scratch};
+use common::{Sim, get_number, host_tool, host_tool_ok, scratch};
 use vcan_tests::vcan;
-
-/// `host-tool --json get NAME`'s number.
-fn get_number(iface: &str, name: &str) -> f64 {
-    let text = host_tool_ok(iface, &["--json", "get", name]);
-    let v: serde_json::Value = serde_json::from_str(text.trim()).expect("get --json prints JSON");
-    v["value"].as_f64().unwrap_or_else(|| panic!("{text}"))
-}
 
 fn model_file(dir: &Path, name: &str, kxz: f64, kiz: f64, mass: f64) -> String {
     let path = dir.join(name);
@@ -27,6 +20,19 @@ fn model_file(dir: &Path, name: &str, kxz: f64, kiz: f64, mass: f64) -> String {
     );
     std::fs::write(&path, text).unwrap();
     path.to_str().unwrap().to_owned()
+}
+
+/// `host-tool --json set-model FILE EXTRA.. --watch 0.5`, which must succeed and apply: its
+/// JSON report.
+fn set_model_applied(iface: &str, file: &str, extra: &[&str], audit: &str) -> serde_json::Value {
+    let mut args = vec!["--json", "set-model", file];
+    args.extend_from_slice(extra);
+    args.extend_from_slice(&["--watch", "0.5", "--audit-log", audit]);
+    let out = host_tool_ok(iface, &args);
+    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("one JSON document");
+    eprintln!("{v}");
+    assert_eq!(v["outcome"], "applied", "{out}");
+    v
 }
 
 #[test]
@@ -40,22 +46,8 @@ fn set_model_over_vcan_applies_and_refuses() {
 
     // A model close to the centre plant (as an identification there finds it): applied.
     let good = model_file(&dir, "model.json", 65_800.0, 73.2, 0.086);
-    let out = host_tool_ok(
-        iface.name(),
-        &[
-            "--json",
-            "set-model",
-            &good,
-            "--watch",
-            "0.5",
-            "--audit-log",
-            audit,
-        ],
-    );
-    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("one JSON document");
-    eprintln!("{v}");
-    assert_eq!(v["outcome"], "applied", "{out}");
-    assert_eq!(v["changes"].as_array().unwrap().len(), 5, "{out}");
+    let v = set_model_applied(iface.name(), &good, &[], audit);
+    assert_eq!(v["changes"].as_array().unwrap().len(), 5, "{v}");
     assert_eq!(get_number(iface.name(), "model_kxz"), 65_800.0);
     assert_eq!(get_number(iface.name(), "model_kiz") as f32, 73.2);
     assert_eq!(get_number(iface.name(), "model_w_pz"), 4980.0);
@@ -90,25 +82,10 @@ fn set_model_over_vcan_applies_and_refuses() {
         get_number(iface.name(), "model_kxz"),
         get_number(iface.name(), "model_kiz"),
     );
-    let out = host_tool_ok(
-        iface.name(),
-        &[
-            "--json",
-            "set-model",
-            &stiff,
-            "--keep-loop",
-            "--watch",
-            "0.5",
-            "--audit-log",
-            audit,
-        ],
-    );
-    let v: serde_json::Value = serde_json::from_str(out.trim()).expect("one JSON document");
-    eprintln!("{v}");
-    assert_eq!(v["outcome"], "applied", "{out}");
-    assert_eq!(v["changes"].as_array().unwrap().len(), 8, "{out}");
+    let v = set_model_applied(iface.name(), &stiff, &["--keep-loop"], audit);
+    assert_eq!(v["changes"].as_array().unwrap().len(), 8, "{v}");
     let gains = v["kept_loop"].as_array().unwrap();
-    assert_eq!(gains.len(), 3, "{out}");
+    assert_eq!(gains.len(), 3, "{v}");
     assert_eq!(gains[0]["name"], "kp");
     let want = kp + model_gain(69_557.0, 74.244) - node_gain;
     let new_kp = get_number(iface.name(), "kp");
