@@ -324,9 +324,11 @@ pub enum Op {
     },
     /// Save the persisted parameters to non-volatile storage. Reply: [`Reply::Done`].
     Save,
-    /// Load and apply the saved parameters. Reply: [`Reply::Done`].
+    /// Load and apply the saved parameters, checked by the stability guard like a `Commit` of
+    /// them. Reply: [`Reply::Done`] or [`Reply::GuardRefused`].
     Load,
-    /// Apply factory defaults (not saved until `Save`). Reply: [`Reply::Done`].
+    /// Apply factory defaults (not saved until `Save`), checked like `Load`. Reply:
+    /// [`Reply::Done`] or [`Reply::GuardRefused`].
     Defaults,
     /// Switch mode (bumpless). Reply: [`Reply::Value`] of the `mode` parameter.
     SetMode(Mode),
@@ -558,7 +560,8 @@ pub enum Reply<'a> {
     Staged(u8),
     /// Answer to `Commit`: in force.
     Committed(crate::tune::CommitReply),
-    /// The stability guard refused the change (a `Set` of a guarded parameter or a `Commit`):
+    /// The stability guard refused the change (a `Set` of a guarded parameter, a `SetMode`,
+    /// a `Commit`, a `Load` or `Defaults`):
     /// nothing changed; the verdict names the failing plant and check.
     GuardRefused(crate::tune::GuardVerdict),
     /// Answer to `ReadAudit`.

@@ -17,7 +17,7 @@ use proto::catalogue;
 use proto::tune::{self, Change, CommitReply, GuardVerdict, MAX_STAGED, Outcome};
 use proto::{Access, ErrorCode, Op, Raw, Reply, Request, U16Le};
 
-use super::settings;
+use super::settings::{self, Settings};
 use super::storage::Storage;
 use super::{Node, inbox};
 use crate::capture::RingStore;
@@ -83,6 +83,13 @@ impl InForce {
         InForce {
             params: *bg.params(),
             model: *bg.model(),
+        }
+    }
+
+    fn of_settings(s: &Settings) -> Self {
+        InForce {
+            params: s.params,
+            model: s.model,
         }
     }
 }
@@ -202,7 +209,7 @@ impl<S: Storage, R: RingStore> Node<S, R> {
             self.tuner.parked = None;
             self.counters.refused_writes = self.counters.refused_writes.wrapping_add(1);
             self.counters.rx_requests = self.counters.rx_requests.wrapping_add(1);
-            let changes = self.changes_of(&req.op);
+            let changes = self.changes_of(&req.op, bg);
             let now = self.now_ms();
             self.tuner.audit.push(
                 at_ms,
@@ -255,6 +262,13 @@ impl<S: Storage, R: RingStore> Node<S, R> {
                 let staged = self.tuner.staged.clone();
                 self.candidate_of(&staged, bg)
             }
+            // a whole set, judged like a commit of it (a record that does not read is served,
+            // and refused with its storage error)
+            Op::Load => self
+                .stored_settings()
+                .ok()
+                .map(|s| InForce::of_settings(&s)),
+            Op::Defaults => Some(InForce::of_settings(&Settings::factory())),
             _ => None,
         };
         let Some(candidate) = candidate else {
@@ -409,7 +423,7 @@ impl<S: Storage, R: RingStore> Node<S, R> {
         })
     }
 
-    fn changes_of(&self, op: &Op) -> Vec<Change, MAX_STAGED> {
+    fn changes_of(&mut self, op: &Op, bg: &Background<'_>) -> Vec<Change, MAX_STAGED> {
         let mut v = Vec::new();
         match op {
             Op::Set { id, raw } => {
@@ -423,6 +437,12 @@ impl<S: Storage, R: RingStore> Node<S, R> {
                 });
             }
             Op::Commit { .. } => v = self.tuner.staged.clone(),
+            Op::Load => {
+                if let Ok(stored) = self.stored_settings() {
+                    v = control_changes(&self.settings(bg), &stored);
+                }
+            }
+            Op::Defaults => v = control_changes(&self.settings(bg), &Settings::factory()),
             _ => {}
         }
         v
@@ -535,6 +555,20 @@ impl<S: Storage, R: RingStore> Node<S, R> {
         }))
     }
 
+    /// After a `Load` or `Defaults` the guard cleared was served: its record in the audit log,
+    /// with the control parameters `after` changed from `before`.
+    pub(super) fn audit_whole_set(&mut self, before: &Settings, after: &Settings, ok: bool) {
+        if let Some((verdict, at_ms)) = self.tuner.cleared.take()
+            && ok
+        {
+            let changes = control_changes(before, after);
+            let now = self.now_ms();
+            self.tuner
+                .audit
+                .push(at_ms, now, &changes, Outcome::Applied, verdict, 0);
+        }
+    }
+
     /// After a guarded `Set` was served: its record in the audit log.
     pub(super) fn audit_set(&mut self, key: proto::ParamId, raw: Raw, ok: bool) {
         if let Some((verdict, at_ms)) = self.tuner.cleared.take()
@@ -551,6 +585,28 @@ impl<S: Storage, R: RingStore> Node<S, R> {
             );
         }
     }
+}
+
+/// The control parameters (law and model) `after` changes from `before`, in catalogue order;
+/// an audit record holds the first [`MAX_STAGED`] of them.
+fn control_changes(before: &Settings, after: &Settings) -> Vec<Change, MAX_STAGED> {
+    let mut v = Vec::new();
+    for spec in catalogue::CATALOGUE {
+        if !settings::is_control(spec.id) {
+            continue;
+        }
+        if let Some(new) = after.get(spec.id)
+            && before.get(spec.id) != Some(new)
+            && v.push(Change {
+                id: spec.id,
+                raw: new.to_raw(),
+            })
+            .is_err()
+        {
+            break;
+        }
+    }
+    v
 }
 
 /// Where the rotor is for the operating region of a change to `candidate`: at the setpoint

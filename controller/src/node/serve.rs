@@ -58,14 +58,25 @@ impl<S: Storage, R: RingStore> Node<S, R> {
                 None => Err(ErrorCode::IndexOutOfRange),
             },
             Op::Save => self.save(bg).map(|()| Reply::Done),
-            Op::Load => match self.load(bg) {
-                Ok(()) => Ok(Reply::Done),
-                Err(e) => return e.reply(),
-            },
-            Op::Defaults => match self.commit_checked(Settings::factory(), bg) {
-                Ok(()) => Ok(Reply::Done),
-                Err(e) => return e.reply(),
-            },
+            Op::Load => {
+                let before = self.settings(bg);
+                let after = self.stored_settings().unwrap_or(before);
+                let loaded = self.load(bg);
+                self.audit_whole_set(&before, &after, loaded.is_ok());
+                match loaded {
+                    Ok(()) => Ok(Reply::Done),
+                    Err(e) => return e.reply(),
+                }
+            }
+            Op::Defaults => {
+                let before = self.settings(bg);
+                let restored = self.commit_checked(Settings::factory(), bg);
+                self.audit_whole_set(&before, &Settings::factory(), restored.is_ok());
+                match restored {
+                    Ok(()) => Ok(Reply::Done),
+                    Err(e) => return e.reply(),
+                }
+            }
             Op::ReadFaults => Ok(self.faults_reply(bg)),
             Op::ClearFaults => bg
                 .clear_faults()
@@ -312,23 +323,30 @@ impl<S: Storage, R: RingStore> Node<S, R> {
     }
 
     fn load(&mut self, bg: &mut Background<'_>) -> Result<(), WriteError> {
+        match self.stored_settings() {
+            Ok(s) => self.commit_checked(s, bg),
+            Err(e) => {
+                self.counters.refused_writes = self.counters.refused_writes.wrapping_add(1);
+                Err(e.into())
+            }
+        }
+    }
+
+    /// The settings `Load` would put in force: the stored record over the factory settings.
+    pub(super) fn stored_settings(&mut self) -> Result<Settings, ErrorCode> {
         let mut buf = [0u8; storage::RECORD_MAX];
-        let refused = |node: &mut Self, e: ErrorCode| {
-            node.counters.refused_writes = node.counters.refused_writes.wrapping_add(1);
-            Err(e.into())
-        };
         let n = match storage::load_record(&mut self.storage, RecordKind::Params, &mut buf) {
             Ok(n) => n,
-            Err(StorageError::Corrupt) => return refused(self, ErrorCode::StorageCorrupt),
-            Err(_) => return refused(self, ErrorCode::StorageFailed),
+            Err(StorageError::Corrupt) => return Err(ErrorCode::StorageCorrupt),
+            Err(_) => return Err(ErrorCode::StorageFailed),
         };
         let mut s = Settings::factory();
         match storage::decode_record(&buf[..n], |k, v| {
             s.set(k, v);
         }) {
-            Ok(()) => self.commit_checked(s, bg),
-            Err(RecordError::Empty) => refused(self, ErrorCode::StorageEmpty),
-            Err(RecordError::Corrupt) => refused(self, ErrorCode::StorageCorrupt),
+            Ok(()) => Ok(s),
+            Err(RecordError::Empty) => Err(ErrorCode::StorageEmpty),
+            Err(RecordError::Corrupt) => Err(ErrorCode::StorageCorrupt),
         }
     }
 }

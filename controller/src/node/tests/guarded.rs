@@ -279,3 +279,49 @@ fn a_refused_switch_is_forced_only_under_a_watch() {
     assert_eq!(rec.outcome, Outcome::ForcedWatching);
     assert_eq!(rec.changes()[0].id, id::MODE);
 }
+
+/// `Load` and `Defaults` put a whole set in force and are judged like a commit of it: a set
+/// saved under the conventional DOB at the centre, loaded while the rotor is held at −0.1 mm
+/// in CDOB, is refused naming `minus100um_0.4A` (the setpoint's region reaches the offset)
+/// and changes nothing; the factory set (CDOB) goes through. Both are in the audit log with
+/// the control parameters they change.
+#[test]
+fn load_and_defaults_are_judged_like_a_commit_of_the_whole_set() {
+    let mut b = Bench::new();
+    b.steps(2);
+    assert!(matches!(set_mode(&mut b, Mode::Dob), Reply::Value { .. }));
+    assert_eq!(b.reply(Op::Save), Reply::Done);
+    assert!(matches!(set_mode(&mut b, Mode::Cdob), Reply::Value { .. }));
+    assert!(matches!(
+        b.set(id::Z_REF, Value::F32(-1e-4)),
+        Reply::Value { .. }
+    ));
+    let refused = b.node.counters().refused_writes;
+
+    let r = b.reply(Op::Load);
+    let Reply::GuardRefused(v) = r else {
+        panic!("{r:?}")
+    };
+    assert_eq!(PLANT_NAMES[v.plant as usize], "minus100um_0.4A");
+    assert!(v.value() > 1.0, "{v:?}");
+    assert_eq!(b.boundary().params().mode, Mode::Cdob, "nothing changed");
+    assert_eq!(b.boundary().params().z_ref, -1e-4, "nothing changed");
+    assert_eq!(b.node.counters().refused_writes, refused + 1);
+    let rec = audit(&mut b, 0);
+    assert_eq!(rec.outcome, Outcome::Refused);
+    let ids: std::vec::Vec<_> = rec.changes().iter().map(|c| c.id).collect();
+    assert_eq!(ids, [id::MODE, id::Z_REF], "{rec:?}");
+
+    assert_eq!(b.reply(Op::Defaults), Reply::Done);
+    assert_eq!(b.boundary().params(), &Params::default());
+    let rec = audit(&mut b, 0);
+    assert_eq!(rec.outcome, Outcome::Applied);
+    assert!(rec.verdict.passed(), "{:?}", rec.verdict);
+    assert_eq!(
+        rec.changes(),
+        [Change {
+            id: id::Z_REF,
+            raw: Value::F32(Params::default().z_ref).to_raw()
+        }]
+    );
+}
