@@ -127,7 +127,7 @@ impl Tester {
     }
 
     /// A request through a kernel ISO-TP socket (the same kernel stack as can-utils, without
-    /// starting two processes per request: the VM emulates the CPU).
+    /// starting two processes per request: the VM emulates the CPU); its final answer.
     fn request(&self, bytes: &str) -> Vec<u8> {
         let id = |hex: &str| ExtendedId::new(u32::from_str_radix(hex, 16).unwrap()).unwrap();
         let mut socket =
@@ -135,9 +135,12 @@ impl Tester {
                 .unwrap_or_else(|e| panic!("kernel ISO-TP socket on {}: {e}", self.iface));
         socket.set_nonblocking(true).expect("non-blocking");
         socket.write(&hex_bytes(bytes)).expect("ISO-TP write");
-        let start = Instant::now();
+        let mut start = Instant::now();
         loop {
             match socket.read() {
+                // responsePending (a `2E` under the stability guard's check): as a tester
+                // does (ISO 14229-1), wait on for the final answer, within P2* again
+                Ok([0x7F, _, 0x78]) => start = Instant::now(),
                 Ok(answer) => return answer.to_vec(),
                 Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
                     assert!(start.elapsed() < DEFAULT_TIMEOUT, "no answer to {bytes}");
