@@ -108,7 +108,7 @@ pub enum Command {
         )]
         set: Vec<String>,
         /// Watch window, s (0 = none, at most 60): the node rolls back on growing vibration.
-        #[arg(long, default_value_t = 0.0, value_name = "SECONDS")]
+        #[arg(long, default_value_t = 0.0, value_name = "SECONDS", value_parser = parse_watch)]
         watch: f64,
         /// --force and --audit-log.
         #[command(flatten)]
@@ -128,7 +128,7 @@ pub enum Command {
         #[arg(value_parser = mode_parser())]
         mode: Mode,
         /// Watch window, s (0 = none, at most 60): the node rolls back on growing vibration.
-        #[arg(long, default_value_t = 0.0, value_name = "SECONDS")]
+        #[arg(long, default_value_t = 0.0, value_name = "SECONDS", value_parser = parse_watch)]
         watch: f64,
         /// --force and --audit-log.
         #[command(flatten)]
@@ -208,7 +208,7 @@ pub enum Command {
         /// The model file (JSON).
         file: PathBuf,
         /// Watch window, s (0 = none, at most 60): the node rolls back on growing vibration.
-        #[arg(long, default_value_t = 2.0, value_name = "SECONDS")]
+        #[arg(long, default_value_t = 2.0, value_name = "SECONDS", value_parser = parse_watch)]
         watch: f64,
         /// Keep the designed loop: retune kp, ki, kd from the node's PID and model so that
         /// C' + 1/G_n' = C + 1/G_n (docs/sysid.md), staged with the model in one commit.
@@ -398,6 +398,15 @@ pub fn parse_seconds(s: &str) -> Result<Duration, String> {
         return Err(format!("`{s}`: seconds must be finite, 0..=1e7"));
     }
     Ok(Duration::from_secs_f64(v))
+}
+
+/// A watch window in seconds, checked before the bus: finite, `0 ..= MAX_WATCH_MS / 1000`.
+fn parse_watch(s: &str) -> Result<f64, String> {
+    let max = f64::from(proto::tune::MAX_WATCH_MS) / 1000.0;
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && (0.0..=max).contains(&v) => Ok(v),
+        _ => Err(format!("`{s}`: a watch window is seconds in 0..={max}")),
+    }
 }
 
 #[cfg(test)]

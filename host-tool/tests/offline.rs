@@ -46,6 +46,21 @@ fn bad_values_are_refused_before_the_bus() {
     }
 }
 
+/// `--watch` of the guarded changes is checked while parsing the command line, before the bus.
+#[test]
+fn watch_windows_out_of_range_are_refused_by_the_parser() {
+    for args in [
+        &["tune", "--set", "g_ob=0.5", "--watch", "100"][..],
+        &["mode", "dob", "--watch", "61"],
+        &["set-model", "model.json", "--watch", "nan"],
+    ] {
+        let e = Cli::try_parse_from([&["host-tool", "--iface", NO_IFACE][..], args].concat())
+            .expect_err("refused");
+        assert_eq!(e.exit_code(), 2, "{args:?}: {e}");
+        assert!(e.to_string().contains("seconds in 0..=60"), "{args:?}: {e}");
+    }
+}
+
 #[test]
 fn files_are_checked_before_the_bus() {
     let dir = support::scratch("offline");
