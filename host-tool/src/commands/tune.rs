@@ -18,11 +18,12 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use controller::analysis::{DiscretePlant, Law, closed_loop_radius, sensitivity_peak};
 use controller::filter::SAMPLE_PERIOD;
+use controller::node::{NodeConfig, Settings};
 use controller::nominal::{NominalModel, PhysicalParams};
 use controller::{Mode, Params};
-use proto::catalogue::id;
+use proto::catalogue::{self, id};
 use proto::tune::{AuditRecord, GuardCheck, GuardVerdict, Outcome, plant_name};
-use proto::{ErrorCode, Op, ParamId, U16Le};
+use proto::{ErrorCode, Op, ParamId, Raw, U16Le, Value};
 use serde::Serialize;
 
 use super::info::get_raw;
@@ -286,25 +287,21 @@ pub fn node_law<B: Bus>(client: &mut Client<B>) -> Result<(Params, NominalModel)
     Ok(law)
 }
 
+/// `key` = `raw` into the law and model by the node's own mapping ([`Settings::set`]; a
+/// model value that is its f64 rounded to f32 keeps the f64, as on the node).
 fn apply((p, m): &mut (Params, NominalModel), key: ParamId, raw: u32) {
-    let f = f32::from_bits(raw);
-    match key {
-        id::MODEL_MASS => m.mass = f.into(),
-        id::MODEL_KXZ => m.kxz = f.into(),
-        id::MODEL_KIZ => m.kiz = f.into(),
-        id::MODEL_K_WZ => m.k_wz = f.into(),
-        id::MODEL_W_PZ => m.w_pz = f.into(),
-        id::MODE => p.mode = Mode::from_index(raw).unwrap_or(p.mode),
-        id::G_OB => p.g_ob = f,
-        id::TAU_A => p.tau_a = f,
-        id::TAU_B => p.tau_b = f,
-        id::KP => p.kp = f,
-        id::KI => p.ki = f,
-        id::KD => p.kd = f,
-        id::KF => p.kf = f,
-        id::Z_REF => p.z_ref = f,
-        id::CURRENT_LIMIT => p.current_limit = f,
-        _ => {}
+    let Some(v) =
+        catalogue::by_id(key).and_then(|spec| Value::from_raw(spec.ty, Raw::from_bits(raw)))
+    else {
+        return;
+    };
+    let mut s = Settings {
+        params: *p,
+        model: *m,
+        config: NodeConfig::default(),
+    };
+    if s.set(key, v) {
+        (*p, *m) = (s.params, s.model);
     }
 }
 
